@@ -1,0 +1,1 @@
+"""Co-simulation master, verification and benchmark front ends for terrain-aware bipedal locomotion."""

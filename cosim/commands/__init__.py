@@ -1,0 +1,1 @@
+"""Sub-commands of ``cosim``: one module each, with ``register(subparsers)``."""
