@@ -7,4 +7,4 @@ cd "$ROOT"
 export OMP_NUM_THREADS=1
 mkdir -p results/main
 "$ROOT/.venv/bin/cosim" verify --json results/main/verify.json
-"$ROOT/.venv/bin/cosim" report --out results/main
+"$ROOT/.venv/bin/cosim" bench --json results/main/bench.json
