@@ -1,0 +1,224 @@
+"""Build every FMU of the project into ``fmus/<name>.fmu`` (incremental).
+
+Pipeline per FMU (``fmus/<name>/declaration.py`` defines ``FMU``):
+
+1. CasADi functions of the declaration -> self-contained C (``<name>_casadi.c``, ``model_functions.c``);
+2. declaration -> ``modelDescription.xml``, ``fmu_config.h``, ``fmu_variables.c``;
+3. compile generic layer + model file + generated C with ``cc -std=c99 -fvisibility=hidden`` (hand-written
+   files with ``-Wall -Wextra -Wpedantic -Werror``) and link ``binaries/linux64/<name>.so`` with ``-lm``;
+4. zip modelDescription.xml, the binary and every source into the FMU.
+
+Intermediates go to ``fmus/build/<name>/``. An FMU is rebuilt only when one of its inputs changed (a
+SHA-256 stamp over the declaration folder, the generic layer, the toolchain, ``controllers/``, ``models/``,
+the compiler and CasADi versions). ``docs/fmus.md`` is regenerated from all declarations.
+
+Usage: ``cosim fmus build [NAME ...] [--force]`` or ``python -m fmus.build``.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+FMUS_DIR = Path(__file__).resolve().parent
+ROOT = FMUS_DIR.parent
+BUILD_DIR = FMUS_DIR / "build"
+FMI2_DIR = FMUS_DIR / "fmi2"
+TOOLCHAIN_DIR = FMUS_DIR / "toolchain"
+DOCS_FILE = ROOT / "docs" / "fmus.md"
+PLATFORM = "linux64"
+
+CC = os.environ.get("CC", "cc")
+BASE_FLAGS = ["-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off"]
+STRICT_FLAGS = ["-Wall", "-Wextra", "-Wpedantic", "-Werror"]
+# CasADi's generated code triggers unused-parameter style warnings; it is generated, so it is not linted.
+GENERATED_FLAGS = ["-Wall", "-Wno-unused-parameter", "-Wno-unused-function"]
+GENERIC_SOURCES = ["fmi2_functions.c"]
+GENERIC_HEADERS = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "fmu_instance.h"]
+
+
+class BuildError(RuntimeError):
+    """Compiling or packing an FMU failed; the message names the FMU, the step and the compiler output."""
+
+
+def fmu_names() -> list[str]:
+    """Names of all declared FMUs: folders ``fmus/<name>/`` holding a ``declaration.py``."""
+    return sorted(p.parent.name for p in FMUS_DIR.glob("*/declaration.py") if p.parent.name != "build")
+
+
+def fmu_path(name: str) -> Path:
+    return FMUS_DIR / f"{name}.fmu"
+
+
+def load_declaration(name: str):
+    """Import ``fmus/<name>/declaration.py`` and return its ``FMU`` (a FMUDeclaration)."""
+    path = FMUS_DIR / name / "declaration.py"
+    if not path.is_file():
+        raise KeyError(f"no FMU named {name!r}; declared FMUs: {fmu_names()}")
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    mod_name = f"fmus.{name}.declaration"
+    if mod_name in sys.modules:
+        mod = sys.modules[mod_name]
+    else:
+        spec = importlib.util.spec_from_file_location(mod_name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[mod_name] = mod
+        spec.loader.exec_module(mod)
+    decl = mod.FMU
+    if decl.name != name:
+        raise ValueError(f"{path}: FMU.name is {decl.name!r}, expected the folder name {name!r}")
+    decl.directory = str(path.parent)
+    return decl
+
+
+def _compiler_version() -> str:
+    try:
+        return subprocess.run([CC, "--version"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError) as exc:
+        raise BuildError(f"C compiler {CC!r} not usable: {exc}") from None
+
+
+def _hash_files(h, paths) -> None:
+    for p in sorted(paths):
+        if p.is_file() and "__pycache__" not in p.parts:
+            h.update(str(p.relative_to(ROOT)).encode())
+            h.update(p.read_bytes())
+
+
+def input_stamp(name: str) -> str:
+    """SHA-256 of everything that determines ``fmus/<name>.fmu``."""
+    import casadi
+
+    h = hashlib.sha256()
+    _hash_files(h, (FMUS_DIR / name).rglob("*"))
+    _hash_files(h, FMI2_DIR.rglob("*"))
+    _hash_files(h, TOOLCHAIN_DIR.rglob("*.py"))
+    _hash_files(h, [Path(__file__)])
+    for pkg in ("controllers", "models"):
+        _hash_files(h, (ROOT / pkg).rglob("*.py"))
+    h.update(_compiler_version().encode())
+    h.update(casadi.__version__.encode())
+    h.update(" ".join(BASE_FLAGS + STRICT_FLAGS + GENERATED_FLAGS).encode())
+    return h.hexdigest()
+
+
+def _run(cmd: list[str], what: str, cwd=None) -> None:
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    if r.returncode != 0:
+        raise BuildError(f"{what} failed (exit {r.returncode}):\n$ {' '.join(cmd)}\n{r.stdout}{r.stderr}")
+
+
+def build_one(name: str, force: bool = False, quiet: bool = False) -> Path:
+    """Build ``fmus/<name>.fmu`` if any input changed (or ``force``); return its path."""
+    from fmus.toolchain import generate
+
+    out = fmu_path(name)
+    work = BUILD_DIR / name
+    stamp_file = work / "stamp"
+    stamp = input_stamp(name)
+    if not force and out.is_file() and stamp_file.is_file() and stamp_file.read_text() == stamp:
+        if not quiet:
+            print(f"fmus: {name}.fmu is up to date")
+        return out
+    if not quiet:
+        print(f"fmus: building {name}.fmu")
+    decl = load_declaration(name)
+    if work.exists():
+        shutil.rmtree(work)
+    src = work / "sources"
+    obj = work / "obj"
+    src.mkdir(parents=True)
+    obj.mkdir()
+
+    # 1. numerical code
+    generated = generate.casadi_sources(decl, src)
+    # 2. generic layer and model file
+    for f in GENERIC_SOURCES + GENERIC_HEADERS:
+        shutil.copy2(FMI2_DIR / f, src / f)
+    model_dir = FMUS_DIR / name
+    shutil.copy2(model_dir / decl.model_c, src / decl.model_c)
+    for extra in sorted(model_dir.glob("*.h")):
+        shutil.copy2(extra, src / extra.name)
+    sources = sorted(GENERIC_SOURCES + [decl.model_c, "fmu_variables.c"] + [g for g in generated if g.endswith(".c")])
+    headers = sorted({p.name for p in src.glob("*.h")} | {"fmu_config.h"})
+    xml = generate.model_description(decl, sources)
+    guid = generate.guid_of(xml)
+    (src / "fmu_config.h").write_text(generate.config_header(decl, guid))
+    (src / "fmu_variables.c").write_text(generate.variables_c(decl))
+    (src / "README.txt").write_text(
+        f"Sources of {name}.fmu ({generate.GENERATED_NOTE.format(name=name)})\n"
+        f"Rebuild with any C99 compiler, e.g.:\n"
+        f"  cc -std=c99 -O2 -shared -fPIC -fvisibility=hidden -o {name}.so {' '.join(sources)} -lm\n"
+        f"and place the result in binaries/<platform>/{name}.so.\n")
+
+    # 3. compile and link
+    objects = []
+    for c in sources:
+        o = obj / (Path(c).stem + ".o")
+        flags = GENERATED_FLAGS if c in generated else STRICT_FLAGS
+        _run([CC, *BASE_FLAGS, *flags, "-I", str(src), "-c", str(src / c), "-o", str(o)], f"{name}: compiling {c}")
+        objects.append(str(o))
+    so = work / "binaries" / PLATFORM / f"{name}.so"
+    so.parent.mkdir(parents=True)
+    _run([CC, "-shared", "-fPIC", "-Wl,--no-undefined", "-o", str(so), *objects, "-lm"], f"{name}: linking")
+
+    # 4. pack (fixed timestamps: the zip depends only on its contents)
+    tmp = out.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        def add(arcname: str, data: bytes):
+            info = zipfile.ZipInfo(arcname, date_time=(2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, data)
+        add("modelDescription.xml", xml.encode())
+        add(f"binaries/{PLATFORM}/{name}.so", so.read_bytes())
+        for f in sorted(sources + headers + ["README.txt"]):
+            add(f"sources/{f}", (src / f).read_bytes())
+        readme = model_dir / "README.md"
+        if readme.is_file():
+            add("documentation/README.md", readme.read_bytes())
+    os.replace(tmp, out)
+    (work / "modelDescription.xml").write_text(xml)
+    stamp_file.write_text(stamp)
+    return out
+
+
+def write_docs(names: list[str] | None = None) -> bool:
+    """Regenerate docs/fmus.md from all declarations; return True if it changed."""
+    from fmus.toolchain import generate
+
+    decls = [load_declaration(n) for n in (names or fmu_names())]
+    text = generate.docs(decls)
+    if DOCS_FILE.is_file() and DOCS_FILE.read_text() == text:
+        return False
+    DOCS_FILE.parent.mkdir(parents=True, exist_ok=True)
+    DOCS_FILE.write_text(text)
+    return True
+
+
+def build(names: list[str] | None = None, force: bool = False, quiet: bool = False) -> list[Path]:
+    """Build the named FMUs (all when None) and refresh docs/fmus.md; return the FMU paths."""
+    all_names = fmu_names()
+    names = names or all_names
+    unknown = sorted(set(names) - set(all_names))
+    if unknown:
+        raise KeyError(f"unknown FMU(s) {unknown}; declared FMUs: {all_names}")
+    paths = [build_one(n, force=force, quiet=quiet) for n in names]
+    if write_docs(all_names) and not quiet:
+        print(f"fmus: wrote {DOCS_FILE.relative_to(ROOT)}")
+    return paths
+
+
+def ensure_built(name: str) -> Path:
+    """The path of ``fmus/<name>.fmu``, building it (incrementally) first."""
+    return build_one(name, quiet=True)
+
+
+if __name__ == "__main__":
+    build(sys.argv[1:] or None, force="--force" in sys.argv)

@@ -1,0 +1,93 @@
+"""impact_map.fmu: the ALIP impact map (3.11) with (3.12) or the slope-aware (4.12), as a stateless FMU."""
+from __future__ import annotations
+
+import numpy as np
+
+from fmus.toolchain import Case, FMUDeclaration, Integer, Real
+
+STATE = ("x_c", "y_c", "L_x", "L_y")
+UNIT = {"x_c": "m", "y_c": "m", "L_x": "kg.m2/s", "L_y": "kg.m2/s"}
+INPUTS = STATE + ("u_x", "u_y", "k_x", "k_y", "v_x_eos", "v_y_eos", "v_z_eos")
+
+
+def casadi_functions():
+    import casadi as ca
+
+    from controllers import alip_casadi as ac
+
+    x = ca.SX.sym("x", 4)
+    u = ca.SX.sym("u", 2)
+    k = ca.SX.sym("k", 2)
+    v = ca.SX.sym("v_eos", 3)
+    m = ca.SX.sym("m")
+    f312 = ca.Function("impact_312", [x, u], [x + ca.mtimes(ac.impact_B_312(), u)], ["x", "u"], ["x_plus"])
+    B = ac.impact_B_412(m, k[0], k[1], v[0], v[1], v[2])
+    f412 = ca.Function("impact_412", [x, u, k, v, m], [x + ca.mtimes(B, u)], ["x", "u", "k", "v_eos", "m"],
+                       ["x_plus"])
+    return [f312, f412]
+
+
+def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
+    cases = []
+    for _ in range(n):
+        params = {"m": float(rng.uniform(5.0, 80.0)), "impact_model": int(rng.integers(0, 2))}
+        inp = {"x_c": rng.uniform(-0.3, 0.3), "y_c": rng.uniform(-0.3, 0.3), "L_x": rng.uniform(-30, 30),
+               "L_y": rng.uniform(-30, 30), "u_x": rng.uniform(-0.5, 0.5), "u_y": rng.uniform(-0.6, 0.6),
+               "k_x": rng.uniform(-0.4, 0.4), "k_y": rng.uniform(-0.4, 0.4), "v_x_eos": rng.uniform(-2, 2),
+               "v_y_eos": rng.uniform(-1, 1), "v_z_eos": rng.uniform(-0.5, 0.5)}
+        cases.append(Case(params, [{k: float(v) for k, v in inp.items()}], h=float(rng.uniform(1e-3, 0.1))))
+    return cases
+
+
+def reference(case: Case) -> list[dict]:
+    from models import alip
+
+    out = []
+    for inp in case.inputs:
+        x = [inp[s] for s in STATE]
+        u = [inp["u_x"], inp["u_y"]]
+        if case.params["impact_model"] == 1:
+            B = alip.impact_B_412(case.params["m"], inp["k_x"], inp["k_y"],
+                                  (inp["v_x_eos"], inp["v_y_eos"], inp["v_z_eos"]))
+        else:
+            B = alip.impact_B_312()
+        xp = alip.apply_impact(x, u, B)
+        out.append({f"{s}_plus": float(xp[i]) for i, s in enumerate(STATE)})
+    return out
+
+
+FMU = FMUDeclaration(
+    name="impact_map",
+    description="ALIP impact map x+ = x- + B u with B from (3.12) or the slope-aware (4.12)",
+    doc=r"""
+Reset (3.11) of the 3D-ALIP at a step transition, re-expressing the state about the new contact point
+`p_new = p_old + [u_x, u_y, k_x u_x + k_y u_y]`:
+
+- `impact_model = 0`, (3.12): `x+ = x- + [-u_x, -u_y, 0, 0]` (momentum about the contact unchanged);
+- `impact_model = 1`, (4.12) in its dimensionally consistent form (entries of the momentum rows multiplied
+  by `m`, as `models.alip.impact_B_412`):
+  `L_x+ = L_x- + m [k_x v_y u_x + (k_y v_y - v_z) u_y]`, `L_y+ = L_y- + m [(v_z - k_x v_x) u_x - k_y v_x u_y]`
+  with `v = (v_x_eos, v_y_eos, v_z_eos)` the CoM velocity at the end of the step.
+
+Stateless: the outputs follow the inputs immediately (direct feedthrough); `fmi2DoStep` only advances time.
+Reference: `models.alip.apply_impact` with `impact_B_312` / `impact_B_412`.
+""",
+    variables=[
+        Real("m", "parameter", "total mass", "kg", start=31.8852, min=1e-6),
+        Integer("impact_model", "parameter", "impact map: 0 = (3.12), 1 = slope-aware (4.12)", start=0,
+                min=0, max=1, allowed=(0, 1)),
+        *[Real(s, "input", f"pre-impact {s} about the old contact", UNIT[s], start=0.0) for s in STATE],
+        Real("u_x", "input", "foot placement, old contact to new contact, x (heading frame)", "m", start=0.0),
+        Real("u_y", "input", "foot placement, old contact to new contact, y (heading frame)", "m", start=0.0),
+        Real("k_x", "input", "ground slope tan(alpha_x), sagittal", "1", start=0.0),
+        Real("k_y", "input", "ground slope tan(alpha_y), lateral", "1", start=0.0),
+        Real("v_x_eos", "input", "CoM velocity x at the end of the step", "m/s", start=0.0),
+        Real("v_y_eos", "input", "CoM velocity y at the end of the step", "m/s", start=0.0),
+        Real("v_z_eos", "input", "CoM velocity z at the end of the step", "m/s", start=0.0),
+        *[Real(f"{s}_plus", "output", f"post-impact {s} about the new contact", UNIT[s]) for s in STATE],
+    ],
+    casadi_functions=casadi_functions,
+    random_cases=random_cases,
+    reference=reference,
+    step_size=1e-3,
+)

@@ -1,0 +1,4 @@
+"""FMU toolchain: declarations (``declaration``), generators (``generate``) and test harnesses (``harness``)."""
+from .spec import Case, DeclarationError, FMUDeclaration, Integer, Real, StateField, Variable
+
+__all__ = ["Case", "DeclarationError", "FMUDeclaration", "Integer", "Real", "StateField", "Variable"]

@@ -1,0 +1,191 @@
+"""Declarations of FMUs: one :class:`FMUDeclaration` per FMU, the single source of its interface.
+
+From a declaration the toolchain generates ``modelDescription.xml``, the C header ``fmu_config.h`` (value
+references, the ``ModelVariables`` and ``ModelState`` structs), the variable table ``fmu_variables.c`` used by
+the generic layer for get/set and validation, and the FMU's section of ``docs/fmus.md``.
+
+A declaration lives in ``fmus/<name>/declaration.py`` as the module attribute ``FMU``; see fmus/README.md.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+CAUSALITIES = ("parameter", "input", "output", "local")
+TYPES = ("Real", "Integer")
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class DeclarationError(ValueError):
+    """A declaration is inconsistent (unknown causality, duplicate name, start outside its range, ...)."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMU variable.
+
+    Parameters
+    ----------
+    name : str
+        C identifier, used verbatim in modelDescription.xml, the C struct and the docs.
+    type : {"Real", "Integer"}
+    causality : {"parameter", "input", "output", "local"}
+    description : str
+        One sentence; shown in modelDescription.xml and docs/fmus.md.
+    unit : str
+        SI unit ("m", "kg", "s", "m/s", "m/s2", "kg.m2/s", "1"); "" for Integer flags.
+    start : float or int, optional
+        Required for parameters and inputs.
+    min, max : float, optional
+        Inclusive bounds, enforced by fmi2SetReal/fmi2SetInteger (fmi2Error outside).
+    allowed : tuple of int, optional
+        For Integer variables: the only valid values (e.g. stance (-1, 1)).
+    variability : str, optional
+        Defaults: parameter "fixed", Real input/output "continuous", Integer "discrete".
+    """
+
+    name: str
+    type: str
+    causality: str
+    description: str
+    unit: str = ""
+    start: float | int | None = None
+    min: float | None = None
+    max: float | None = None
+    allowed: tuple[int, ...] = ()
+    variability: str | None = None
+
+    def resolved_variability(self) -> str:
+        if self.variability:
+            return self.variability
+        if self.causality == "parameter":
+            return "fixed"
+        return "continuous" if self.type == "Real" else "discrete"
+
+
+def Real(name, causality, description, unit="1", **kw) -> Variable:
+    """Shorthand for a Real :class:`Variable`."""
+    return Variable(name, "Real", causality, description, unit, **kw)
+
+
+def Integer(name, causality, description, unit="", **kw) -> Variable:
+    """Shorthand for an Integer :class:`Variable`."""
+    return Variable(name, "Integer", causality, description, unit, **kw)
+
+
+@dataclass(frozen=True)
+class StateField:
+    """A field of the model-internal ``ModelState`` struct (not visible to importers)."""
+
+    ctype: str      # "double", "int", "double[2]"
+    name: str
+    doc: str        # unit and meaning, copied into the C comment
+
+
+@dataclass
+class Case:
+    """One test run of an FMU: fixed parameters, then ``len(inputs)`` communication steps of size ``h``.
+
+    ``inputs[k]`` holds the input values set before step k (names of input variables); unspecified inputs keep
+    their start value.
+    """
+
+    params: dict
+    inputs: list[dict]
+    h: float
+    start_time: float = 0.0
+
+
+@dataclass
+class FMUDeclaration:
+    """Everything that defines one FMU.
+
+    Parameters
+    ----------
+    name : str
+        Model identifier and file name (``fmus/<name>.fmu``).
+    description : str
+        One line for modelDescription.xml.
+    doc : str
+        Markdown: the equations and behaviour, for docs/fmus.md.
+    variables : sequence of Variable
+        In value-reference order (vr = index).
+    state : sequence of StateField
+        Internal state of the model file.
+    casadi_functions : callable () -> list of casadi.Function
+        The numerical code; each function is generated to C as ``<name>_<function name>``.
+    model_c : str
+        File name of the thin model file next to the declaration.
+    random_cases : callable (numpy Generator, n) -> list of Case
+        Random test runs for ``fmu.<name>.matches_reference`` and ``libcosim_equals_fmpy``.
+    reference : callable (Case) -> list of dict
+        Python reference outputs after each step of a case (output name -> value).
+    lifecycle_inputs : dict, optional
+        Inputs the C lifecycle driver sets before stepping (defaults to start values).
+    step_size : float
+        Nominal communication step for benchmarks and the lifecycle driver (s).
+    """
+
+    name: str
+    description: str
+    doc: str
+    variables: Sequence[Variable]
+    casadi_functions: Callable[[], list]
+    random_cases: Callable
+    reference: Callable
+    state: Sequence[StateField] = ()
+    model_c: str = "model.c"
+    step_size: float = 1e-3
+    lifecycle_inputs: dict = field(default_factory=dict)
+    directory: str = ""   # filled by the loader: fmus/<name>
+
+    def __post_init__(self):
+        self.validate()
+
+    # -- queries -----------------------------------------------------------------------------------------
+    def vr(self, name: str) -> int:
+        for i, v in enumerate(self.variables):
+            if v.name == name:
+                return i
+        raise KeyError(f"{self.name}: unknown variable {name!r}; valid names: {[v.name for v in self.variables]}")
+
+    def var(self, name: str) -> Variable:
+        return self.variables[self.vr(name)]
+
+    def by_causality(self, causality: str) -> list[Variable]:
+        return [v for v in self.variables if v.causality == causality]
+
+    # -- validation --------------------------------------------------------------------------------------
+    def validate(self) -> None:
+        if not _NAME.match(self.name):
+            raise DeclarationError(f"FMU name {self.name!r} must be a C identifier")
+        seen = set()
+        for v in self.variables:
+            where = f"{self.name}.{v.name}"
+            if not _NAME.match(v.name):
+                raise DeclarationError(f"{where}: variable name must be a C identifier")
+            if v.name in seen:
+                raise DeclarationError(f"{where}: declared twice")
+            seen.add(v.name)
+            if v.type not in TYPES:
+                raise DeclarationError(f"{where}: type must be one of {TYPES}, got {v.type!r}")
+            if v.causality not in CAUSALITIES:
+                raise DeclarationError(f"{where}: causality must be one of {CAUSALITIES}, got {v.causality!r}")
+            if v.causality in ("parameter", "input") and v.start is None:
+                raise DeclarationError(f"{where}: a {v.causality} needs a start value")
+            if v.start is not None:
+                s = float(v.start)
+                if not math.isfinite(s):
+                    raise DeclarationError(f"{where}: start must be finite, got {v.start!r}")
+                if (v.min is not None and s < v.min) or (v.max is not None and s > v.max):
+                    raise DeclarationError(f"{where}: start {v.start} outside [{v.min}, {v.max}]")
+                if v.allowed and int(v.start) not in v.allowed:
+                    raise DeclarationError(f"{where}: start {v.start} not in allowed values {v.allowed}")
+            if v.allowed and v.type != "Integer":
+                raise DeclarationError(f"{where}: allowed values are for Integer variables only")
+            if len(v.allowed) > 8:
+                raise DeclarationError(f"{where}: at most 8 allowed values")
+        if not self.by_causality("output"):
+            raise DeclarationError(f"{self.name}: an FMU needs at least one output")
