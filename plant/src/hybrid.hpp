@@ -1,0 +1,192 @@
+// HybridPlant: the hybrid simulator. CVODE owns time; each contact point is free, stick or slip; guards are
+// CVODE root functions; the reset is the inelastic impact (A.3) generalised to any set of contacts.
+//
+// Guards (every root function is positive while its mode is valid and is located when it crosses to <= 0,
+// direction -1, like a "positive then non-positive" witness):
+//   free  : gap(q) = n . (p - p_surface)                 touchdown        -> impact reset
+//   stick : lambda_n / (m g)                              lift-off         -> free
+//           (mu lambda_n - |lambda_t|) / (m g)            leaves the cone  -> slip, direction -lambda_t/|lambda_t|
+//   slip  : lambda_n / (m g)                              lift-off         -> free
+//           v_t . s                                       sliding stops    -> stick (or slip the other way)
+// A point that enters the terrain without a touchdown (released by an impact while moving down, assumption
+// (iv) below (A.3), or crossing a patch edge from the side) is "disarmed"; its guard is -gap and it re-arms
+// when it comes out (hysteresis against re-triggering).
+#pragma once
+#include <Eigen/Dense>
+#include <deque>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "model.hpp"
+#include "spec.hpp"
+
+namespace plant {
+
+enum class Mode { Free = 0, Stick = 1, Slip = 2 };
+const char* mode_name(Mode m);
+
+/// One entry of the event log.
+struct Event {
+  double t = 0;          ///< s
+  std::string kind;      ///< touchdown | impact | release | liftoff | stick_to_slip | slip_to_stick | zeno |
+                         ///< rearm | disarm | friction_change | warning
+  int contact = -1;      ///< contact index (-1: none)
+  double value = 0;      ///< kind-dependent: impact: normal impulse (N s); touchdown: approach speed (m/s);
+                         ///< friction_change: new mu
+  std::string detail;
+};
+
+/// Integrator failure: time and message; the plant keeps the last good state.
+class IntegratorError : public std::runtime_error {
+ public:
+  IntegratorError(double t, const std::string& msg) : std::runtime_error(msg), time(t) {}
+  double time;
+};
+
+/// Terrain: piecewise-planar patches z = z0 + k_x x + k_y y with a friction coefficient each.
+class Terrain {
+ public:
+  explicit Terrain(const TerrainSpec& spec);
+  int patch_at(double x, double y) const;
+  /// Unit normal n and tangents t1 (in the x-z plane when planar), t2 = n x t1.
+  void frame(int patch, bool planar, Vector3d& n, Vector3d& t1, Vector3d& t2) const;
+  double gap(int patch, bool planar, const Vector3d& p) const;  ///< signed distance along n (m)
+  double mu(int patch) const { return spec_.patches[patch].mu; }
+  TerrainSpec& spec() { return spec_; }
+  const TerrainSpec& spec() const { return spec_; }
+
+ private:
+  TerrainSpec spec_;
+};
+
+/// Per-point hybrid state.
+struct ContactState {
+  Mode mode = Mode::Free;
+  bool armed = true;        ///< gap guard armed (see header comment)
+  Vector3d anchor{0, 0, 0}; ///< stick: the point on the surface it is held at
+  Vector3d slip_dir{1, 0, 0};  ///< slip: unit sliding direction (world, tangent)
+  int patch = 0;            ///< terrain patch it touches
+  std::deque<double> impact_times;  ///< for Zeno detection
+};
+
+/// Result of the generalised impact map (A.3).
+struct ImpactResult {
+  VectorXd u_plus;                  ///< post-impact speeds (nu)
+  std::vector<Vector3d> impulse;    ///< per contact, world frame (N s)
+  std::vector<Mode> impact_mode;    ///< per contact: Free (no impulse), Stick, Slip (impulse on the cone)
+  std::vector<Mode> post_mode;      ///< per contact mode after the impact
+  std::vector<int> released;        ///< contacts released for a pulling impulse
+  int iterations = 0;
+};
+
+/// Constrained dynamics at the current model state.
+struct Dynamics {
+  VectorXd udot;
+  std::vector<double> lambda_n;       ///< per contact normal force (N), 0 when free
+  std::vector<Eigen::Vector2d> lambda_t;  ///< per contact tangential force in (t1, t2) (N)
+  std::vector<Vector3d> force;        ///< per contact world force (N)
+  std::vector<double> gap, v_n, a_n;  ///< per contact
+  std::vector<Vector3d> v_t;          ///< per contact tangential velocity (world)
+  std::vector<Vector3d> n, t1, t2;
+  std::vector<int> patch;
+  VectorXd pos, vel;                  ///< stacked contact positions/velocities (3 nc)
+  MatrixXd J;                         ///< stacked contact Jacobians (3 nc x nu)
+};
+
+struct ExternalForce {
+  int body = -1;
+  Vector3d point{0, 0, 0};   ///< body frame (m)
+  Vector3d force{0, 0, 0};   ///< world frame (N) at t0
+  Vector3d rate{0, 0, 0};    ///< N/s (first-order hold)
+  double t0 = 0;
+};
+
+class HybridPlant {
+ public:
+  HybridPlant(const RobotSpec& robot, const TerrainSpec& terrain, const Options& options);
+  ~HybridPlant();
+  HybridPlant(const HybridPlant&) = delete;
+  HybridPlant& operator=(const HybridPlant&) = delete;
+
+  Model& model() { return model_; }
+  const Options& options() const { return opt_; }
+  Terrain& terrain() { return terrain_; }
+  int num_contacts() const { return int(cs_.size()); }
+  int contact_index(const std::string& name) const;
+  const std::vector<ContactState>& contact_states() const { return cs_; }
+
+  /// Sets time and state; modes are re-derived (points touching and pressed become stick).
+  void set_state(double t, const VectorXd& q, const VectorXd& u);
+  /// Forces a mode (Stick anchors the point where it is), then re-checks consistency.
+  void set_mode(int contact, Mode m);
+  void set_contact_enabled(int contact, bool enabled);
+  double time() const { return t_; }
+  VectorXd q() const { return x_.head(model_.nq()); }
+  VectorXd u() const { return x_.tail(model_.nu()); }
+
+  void set_torques(const VectorXd& tau);  ///< actuator order, held until changed; non-finite -> invalid_argument
+  const VectorXd& torques() const { return tau_; }
+  void set_external_force(int body, const Vector3d& point, const Vector3d& force, const Vector3d& rate);
+  void clear_external_forces() { ext_.clear(); }
+
+  /// Integrates to t_end with every event inside; returns the events of this call (also appended to the log).
+  std::vector<Event> advance(double t_end);
+  const std::vector<Event>& event_log() const { return log_; }
+  void clear_event_log() { log_.clear(); }
+  long impact_count() const { return impacts_; }
+
+  /// Constrained dynamics at the current state and modes.
+  Dynamics dynamics();
+  /// The generalised impact map (A.3) at (q, u^-) with `impacting` touching down; does not change the plant.
+  ImpactResult impact_map(const VectorXd& q, const VectorXd& u, const std::vector<int>& impacting,
+                          const std::vector<Mode>& modes, const std::vector<double>& restitution);
+
+  double max_constraint_drift() const { return max_drift_; }  ///< m, since last reset
+  void reset_constraint_drift() { max_drift_ = 0; }
+  long num_rhs_evals() const { return nrhs_; }
+
+  // CVODE callbacks (public for the C trampolines).
+  int rhs(double t, const double* x, double* xdot);
+  int roots(double t, const double* x, double* g);
+
+ private:
+  void load(double t, const double* x);  ///< set model state from a CVODE vector
+  Dynamics solve(double t, const std::vector<Mode>& modes);
+  void settle(double t);
+  void handle_roots(double t, const int* found);
+  void apply_impact(double t, const std::vector<int>& touching);
+  void stick_at(int i, const Dynamics& d);
+  void log(double t, const std::string& kind, int c, double v, const std::string& detail = "");
+  void init_cvode();
+  void reinit_cvode();
+  void measure_drift();
+  std::vector<Mode> modes() const;
+
+  Model model_;
+  Terrain terrain_;
+  Options opt_;
+  std::vector<ContactState> cs_;
+  std::vector<int> cbody_;
+  std::vector<Vector3d> cpos_;
+  std::vector<int> lbody_;         ///< loop stations: 2 per loop (a, b)
+  std::vector<Vector3d> lpos_;
+  std::vector<bool> enabled_;
+  double t_ = 0;
+  VectorXd x_;                     ///< [q; u]
+  VectorXd tau_;
+  std::vector<ExternalForce> ext_;
+  std::vector<Event> log_;
+  std::vector<Event>* sink_ = nullptr;
+  long impacts_ = 0;
+  double max_drift_ = 0;
+  long nrhs_ = 0;
+  size_t next_fc_ = 0;             ///< next friction change
+  std::string cb_error_;
+  struct Cvode;
+  std::unique_ptr<Cvode> cv_;
+  double weight_ = 1;              ///< m g (N), scale of force guards
+};
+
+}  // namespace plant

@@ -1,0 +1,80 @@
+// Model: Simbody as a dynamics server. Builds the multibody tree from a RobotSpec and evaluates, in the
+// project's coordinate order (RobotSpec order: base coordinates, then one per 1-DoF joint), the terms of
+//   D(q) qdd + C(q, qd) qd + G(q) = B u + J_c^T lambda                                   (A.1)
+// plus station Jacobians J, their bias Jdot*u, energies, CoM and angular momentum.
+// Every file that includes this header must be compiled with -UNDEBUG (Debian's Simbody 3.7 layout).
+#pragma once
+#include <Eigen/Dense>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "spec.hpp"
+
+namespace plant {
+
+using Eigen::Matrix3Xd;
+using Eigen::MatrixXd;
+using Eigen::Vector3d;
+using Eigen::VectorXd;
+
+struct SimbodyParts;  // pimpl: keeps Simbody headers out of the bindings
+
+class Model {
+ public:
+  explicit Model(const RobotSpec& spec);
+  ~Model();
+  Model(const Model&) = delete;
+  Model& operator=(const Model&) = delete;
+
+  const RobotSpec& spec() const { return spec_; }
+  int nq() const { return nq_; }  ///< number of generalised coordinates
+  int nu() const { return nu_; }  ///< number of generalised speeds
+  bool planar() const { return spec_.base_type == "planar"; }
+  const std::vector<std::string>& coordinate_names() const { return qnames_; }
+  const std::vector<std::string>& speed_names() const { return unames_; }
+  int body_index(const std::string& name, const std::string& what) const;  ///< throws naming `what`
+  int joint_coordinate(const std::string& joint) const;  ///< index in q (= in u) of a 1-DoF joint, or -1
+  double total_mass() const { return total_mass_; }
+
+  /// Sets (q, u) and realises Simbody through the Velocity stage. Sizes nq, nu.
+  void set_state(const VectorXd& q, const VectorXd& u);
+  const VectorXd& q() const { return q_; }
+  const VectorXd& u() const { return u_; }
+
+  MatrixXd mass_matrix() const;  ///< D(q) (nu x nu), including reflected rotor inertia when enabled
+  VectorXd bias() const;         ///< C(q,u) u + G(q) (nu), without springs
+  VectorXd spring_force() const; ///< joint spring-damper generalised force (nu)
+  VectorXd qdot(const VectorXd& u) const;  ///< qdot = N(q) u
+  VectorXd actuation(const VectorXd& tau) const;  ///< B tau (nu) for actuator torques in actuator order
+
+  // Station kinematics for point p (body frame) on body b (index into spec().bodies), world frame.
+  Vector3d station_position(int b, const Vector3d& p) const;
+  Vector3d station_velocity(int b, const Vector3d& p) const;
+  Matrix3Xd station_jacobian(int b, const Vector3d& p) const;   ///< 3 x nu, v = J u
+  Vector3d station_bias(int b, const Vector3d& p) const;        ///< Jdot u
+  /// Several stations in one sweep (J stacked 3*n x nu).
+  void stations(const std::vector<int>& b, const std::vector<Vector3d>& p, MatrixXd& J, VectorXd& Jdotu,
+                VectorXd& pos, VectorXd& vel) const;
+
+  double kinetic_energy() const;   ///< 1/2 u^T D u (J)
+  double potential_energy() const; ///< gravity (zero at z = 0) + springs (J)
+  Vector3d com() const;
+  Vector3d com_velocity() const;
+  Vector3d angular_momentum(const Vector3d& about) const;  ///< sum over bodies, about a world point
+  Vector3d body_origin(int b) const;
+  double body_pitch(int b) const;  ///< rotation of body b about +y (planar models)
+
+ private:
+  RobotSpec spec_;
+  std::unique_ptr<SimbodyParts> sb_;
+  int nq_ = 0, nu_ = 0;
+  std::vector<int> qmap_, umap_;  ///< user index -> Simbody index
+  std::vector<std::string> qnames_, unames_;
+  std::vector<int> joint_coord_;  ///< per body: user coordinate index of its 1-DoF joint, or -1
+  VectorXd rotor_diag_;           ///< reflected inertia per speed (nu)
+  VectorXd q_, u_;
+  double total_mass_ = 0;
+};
+
+}  // namespace plant
