@@ -1,0 +1,659 @@
+"""Scenario files: schema, loading, validation, overrides and FMU path resolution.
+
+A scenario is a TOML file (see ``docs/scenarios.md``) with the tables ``[scenario]``, ``[components.<name>]``,
+``[[connections]]``, ``[terrain]``, ``[[schedule]]``, ``[[stop]]``, ``[logging]``, ``[signals]``,
+``[[events]]`` and ``[metrics]``. :func:`load_scenario` checks everything that can be checked without opening
+an FMU (keys, types, ranges, names); :mod:`cosim.wiring` checks variables, causalities and types against the
+FMUs' model descriptions. Every error is a :class:`ScenarioError` naming the file, the key and what was
+expected.
+"""
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .cli import UserError
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+SCENARIO_DIR = PACKAGE_DIR / "scenarios"
+ALGORITHMS = ("gauss-seidel", "jacobi")
+EVENT_KINDS = ("impact", "mode", "slip", "status", "step", "contact")
+EVENT_TRIGGERS = ("change", "rise", "nonzero")
+TERRAIN_OUTPUTS = ("k_x", "k_y", "z_0", "mu", "z")
+#: relative tolerance used for every comparison of communication points and step ratios
+TIME_RTOL = 1e-9
+
+
+class ScenarioError(UserError, ValueError):
+    """A scenario file (or an override of it) is malformed; the message names the file and the key."""
+
+
+def fmu_dirs() -> list[Path]:
+    """Folders searched for FMUs given by a relative path: ``$COSIM_FMU_DIR`` (os.pathsep separated), then
+    the project's ``fmus/``."""
+    dirs = [Path(p) for p in os.environ.get("COSIM_FMU_DIR", "").split(os.pathsep) if p]
+    dirs.append(PACKAGE_DIR.parent / "fmus")
+    return dirs
+
+
+def closest(name: str, candidates, n: int = 3) -> list[str]:
+    """The ``n`` names in ``candidates`` closest to ``name`` (difflib), best first."""
+    return difflib.get_close_matches(name, list(candidates), n=n, cutoff=0.5)
+
+
+def _did_you_mean(name: str, candidates) -> str:
+    near = closest(name, candidates)
+    return f"; did you mean {', '.join(repr(c) for c in near)}?" if near else ""
+
+
+def _choices(name: str, candidates, label: str) -> str:
+    """'; did you mean 'x'? <label>: a, b' or '. <label>: a, b'."""
+    cands = list(candidates)
+    near = _did_you_mean(name, cands)
+    listing = f"{label}: {', '.join(cands) or 'none'}"
+    return f"{near} {listing}" if near else f". {listing}"
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The schema: one declarative entry per key: (kind, required, default, doc)
+# kinds: "str", "float", "pos_float", "nonneg_float", "int", "nonneg_int", "bool", "str_list", "range",
+# "signal" (a "component.variable" string), "choice:<a>|<b>", "value" (number, bool or string)
+# ---------------------------------------------------------------------------------------------------------
+REQUIRED = object()
+
+SCHEMA_SCENARIO = {
+    "name": ("str", False, None, "scenario name (default: the file name without .toml)"),
+    "description": ("str", False, "", "one line shown by `cosim list`"),
+    "robot": ("str", False, "", "robot the scenario is about (rabbit, cassie, digit, alip)"),
+    "start_time": ("nonneg_float", False, 0.0, "start time (s)"),
+    "stop_time": ("pos_float", True, REQUIRED, "stop time (s)"),
+    "step": ("pos_float", True, REQUIRED, "base communication step (s); component steps are multiples of it"),
+    "algorithm": ("choice:gauss-seidel|jacobi", False, "gauss-seidel", "coupling algorithm"),
+    "order": ("str_list", False, None, "Gauss-Seidel order of the components (default: as declared)"),
+    "init_iterations": ("nonneg_int", False, None,
+                        "passes of output->input propagation in initialisation mode (default: number of "
+                        "components)"),
+}
+SCHEMA_COMPONENT = {
+    "fmu": ("str", True, REQUIRED, "path of the FMU (relative: to the scenario file, the working folder, "
+                                   "then the FMU folders)"),
+    "role": ("str", False, None, "role the component plays, for --controller ROLE=FMU (default: its name)"),
+    "step": ("pos_float", False, None, "communication step of this component (s), an integer multiple of "
+                                       "scenario.step (default: scenario.step)"),
+    "parameters": ("table", False, {}, "start values of parameters, inputs and states, by variable name"),
+    "description": ("str", False, "", "free text"),
+}
+SCHEMA_CONNECTION = {
+    "from": ("signal", True, REQUIRED, "source 'component.output' (or 'terrain.k_x|k_y|z_0|mu|z')"),
+    "to": ("signal", True, REQUIRED, "destination 'component.input'"),
+    "gain": ("float", False, 1.0, "the input receives gain * output + offset (Real only)"),
+    "offset": ("float", False, 0.0, "see gain (Real only)"),
+}
+SCHEMA_TERRAIN = {
+    "probe_x": ("signal", False, None, "signal giving the x where terrain.* outputs are evaluated"),
+    "probe_y": ("signal", False, None, "signal giving the y where terrain.* outputs are evaluated"),
+    "patches": ("array", False, None, "piecewise-planar patches z = k_x x + k_y y + z_0"),
+}
+SCHEMA_PATCH = {
+    "k_x": ("float", False, None, "slope dz/dx (tan of the angle)"),
+    "k_y": ("float", False, None, "slope dz/dy (tan of the angle)"),
+    "angle_x_deg": ("float", False, None, "slope angle about y (deg); k_x = tan(angle)"),
+    "angle_y_deg": ("float", False, None, "lateral slope angle (deg); k_y = tan(angle)"),
+    "z_0": ("float", False, 0.0, "height at x = y = 0 (m)"),
+    "mu": ("pos_float", False, 1.0, "friction coefficient"),
+    "x": ("range", False, [-math.inf, math.inf], "[x_min, x_max] bounds of the patch (m)"),
+    "y": ("range", False, [-math.inf, math.inf], "[y_min, y_max] bounds of the patch (m)"),
+}
+SCHEMA_SCHEDULE = {
+    "time": ("nonneg_float", True, REQUIRED, "when the value is set (s)"),
+    "set": ("str", True, REQUIRED, "'component.variable', 'terrain.mu' or 'terrain.patches.N.<key>'"),
+    "value": ("value", True, REQUIRED, "the value set"),
+    "duration": ("pos_float", False, None, "restore the previous value after this long (s), e.g. a push"),
+    "note": ("str", False, "", "free text written to the event log"),
+}
+SCHEMA_STOP = {
+    "signal": ("signal", True, REQUIRED, "'component.output' or a [signals] alias"),
+    "below": ("float", False, None, "stop when the signal drops below this value"),
+    "above": ("float", False, None, "stop when the signal rises above this value"),
+    "after": ("nonneg_float", False, 0.0, "ignore the rule before this time (s)"),
+    "fall": ("bool", False, True, "the rule detects a fall (metrics fell / fell_time)"),
+    "reason": ("str", False, None, "text for the event log and metrics (default: generated)"),
+}
+SCHEMA_LOGGING = {
+    "interval": ("pos_float", False, None, "logging interval (s), a multiple of scenario.step (default: the "
+                                           "multiple of scenario.step closest to 0.01 s)"),
+    "variables": ("str_list", False, ["*"], "'component.variable' names or fnmatch patterns ('plant.*'); "
+                                           "'*' is every output"),
+    "flush_interval": ("pos_float", False, 1.0, "wall-clock seconds between flushes of the CSV"),
+}
+SCHEMA_EVENT = {
+    "signal": ("signal", True, REQUIRED, "watched 'component.output' or alias"),
+    "kind": ("choice:" + "|".join(EVENT_KINDS), True, REQUIRED, "event kind, used by the metrics"),
+    "on": ("choice:" + "|".join(EVENT_TRIGGERS), False, "change", "when to log: any change, an increase, "
+                                                                  "or a change to a non-zero value"),
+}
+SCHEMA_METRICS = {
+    "settle_time": ("nonneg_float", False, 0.0, "time excluded from the velocity tracking error (s)"),
+}
+SCHEMA_DERIVED = {
+    "signal": ("signal", True, REQUIRED, "'component.variable' the alias reads"),
+    "gain": ("float", False, 1.0, "the alias is gain * signal + offset"),
+    "offset": ("float", False, 0.0, "see gain"),
+}
+TOP_LEVEL = ("scenario", "components", "connections", "terrain", "schedule", "stop", "logging", "signals",
+             "events", "metrics")
+
+
+@dataclass
+class Patch:
+    k_x: float
+    k_y: float
+    z_0: float
+    mu: float
+    x: tuple[float, float]
+    y: tuple[float, float]
+
+    def contains(self, x: float, y: float) -> bool:
+        return self.x[0] <= x <= self.x[1] and self.y[0] <= y <= self.y[1]
+
+    def height(self, x: float, y: float) -> float:
+        return self.k_x * x + self.k_y * y + self.z_0
+
+
+@dataclass
+class Scenario:
+    """A loaded, schema-checked scenario.
+
+    ``data`` is the resolved document (defaults filled in, FMU paths absolute); ``source`` the file it came
+    from; ``overrides`` the ``--set`` and ``--controller`` changes applied to it, in order.
+    """
+
+    data: dict
+    source: Path
+    overrides: list[str] = field(default_factory=list)
+    raw: dict = field(default_factory=dict, repr=False)  #: the document before validation (for re-loading)
+
+    @property
+    def name(self) -> str:
+        return self.data["scenario"]["name"]
+
+    @property
+    def settings(self) -> dict:
+        return self.data["scenario"]
+
+    @property
+    def components(self) -> dict:
+        return self.data["components"]
+
+    def patches(self) -> list[Patch]:
+        return [Patch(**p) for p in self.data["terrain"]["patches"]]
+
+    def err(self, key: str, message: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: key '{key}': {message}")
+
+
+# ---------------------------------------------------------------------------------------------------------
+def _type_name(v) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+            dict: "a table"}.get(type(v), type(v).__name__)
+
+
+class _Checker:
+    def __init__(self, source: Path):
+        self.source = source
+
+    def fail(self, key: str, message: str):
+        raise ScenarioError(f"{self.source}: key '{key}': {message}")
+
+    def value(self, key: str, kind: str, v):
+        def num():
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                self.fail(key, f"expected a number, got {_type_name(v)} {v!r}")
+            if not math.isfinite(v):
+                self.fail(key, f"expected a finite number, got {v!r}")
+            return float(v)
+
+        if kind == "str":
+            if not isinstance(v, str):
+                self.fail(key, f"expected a string, got {_type_name(v)} {v!r}")
+            return v
+        if kind == "float":
+            return num()
+        if kind == "pos_float":
+            x = num()
+            if not x > 0:
+                self.fail(key, f"expected a positive number, got {v!r}")
+            return x
+        if kind == "nonneg_float":
+            x = num()
+            if x < 0:
+                self.fail(key, f"expected a non-negative number, got {v!r}")
+            return x
+        if kind in ("int", "nonneg_int"):
+            if isinstance(v, bool) or not isinstance(v, int):
+                self.fail(key, f"expected an integer, got {_type_name(v)} {v!r}")
+            if kind == "nonneg_int" and v < 0:
+                self.fail(key, f"expected a non-negative integer, got {v!r}")
+            return v
+        if kind == "bool":
+            if not isinstance(v, bool):
+                self.fail(key, f"expected true or false, got {_type_name(v)} {v!r}")
+            return v
+        if kind == "str_list":
+            if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
+                self.fail(key, f"expected an array of strings, got {v!r}")
+            return list(v)
+        if kind == "range":
+            if (not isinstance(v, list) or len(v) != 2
+                    or any(isinstance(s, bool) or not isinstance(s, (int, float)) for s in v)):
+                self.fail(key, f"expected [min, max] (two numbers), got {v!r}")
+            if not v[0] < v[1]:
+                self.fail(key, f"expected [min, max] with min < max, got {v!r}")
+            return (float(v[0]), float(v[1]))
+        if kind == "signal":
+            if not isinstance(v, str):
+                self.fail(key, f"expected a string 'component.variable', got {_type_name(v)} {v!r}")
+            return v
+        if kind.startswith("choice:"):
+            choices = kind.split(":", 1)[1].split("|")
+            if v not in choices:
+                self.fail(key, f"expected one of {', '.join(repr(c) for c in choices)}, got {v!r}"
+                               f"{_did_you_mean(str(v), choices)}")
+            return v
+        if kind == "value":
+            if isinstance(v, float) and not math.isfinite(v):
+                self.fail(key, f"expected a finite value, got {v!r}")
+            if not isinstance(v, (bool, int, float, str)):
+                self.fail(key, f"expected a number, boolean or string, got {_type_name(v)} {v!r}")
+            return v
+        if kind == "table":
+            if not isinstance(v, dict):
+                self.fail(key, f"expected a table, got {_type_name(v)} {v!r}")
+            return v
+        if kind == "array":
+            if not isinstance(v, list):
+                self.fail(key, f"expected an array of tables, got {_type_name(v)} {v!r}")
+            return v
+        raise AssertionError(kind)
+
+    def table(self, key: str, t, schema: dict) -> dict:
+        if not isinstance(t, dict):
+            self.fail(key, f"expected a table with keys {', '.join(schema)}, got {_type_name(t)} {t!r}")
+        for k in t:
+            if k not in schema:
+                self.fail(f"{key}.{k}" if key else k,
+                          f"unknown key{_choices(k, schema, 'Valid keys here')}")
+        out = {}
+        for k, (kind, required, default, doc) in schema.items():
+            full = f"{key}.{k}" if key else k
+            if k in t:
+                out[k] = self.value(full, kind, t[k])
+            elif required:
+                self.fail(full, f"missing; expected {doc}")
+            else:
+                out[k] = copy.deepcopy(default)
+        return out
+
+    def array_of_tables(self, key: str, a, schema: dict) -> list[dict]:
+        if a is None:
+            return []
+        if not isinstance(a, list):
+            self.fail(key, f"expected an array of tables ([[{key}]]), got {_type_name(a)} {a!r}")
+        return [self.table(f"{key}[{i}]", t, schema) for i, t in enumerate(a)]
+
+
+def split_signal(name: str) -> tuple[str, str]:
+    """``'plant.com_z'`` -> ``('plant', 'com_z')``; the variable part may contain dots (FMI names)."""
+    comp, _, var = name.partition(".")
+    return comp, var
+
+
+def _check_signal_syntax(chk: _Checker, key: str, name: str, aliases: dict | None = None) -> None:
+    if aliases is not None and name in aliases:
+        return
+    comp, var = split_signal(name)
+    if not comp or not var:
+        extra = f" or one of the [signals] aliases {sorted(aliases)}" if aliases else ""
+        chk.fail(key, f"expected 'component.variable'{extra}, got {name!r}")
+
+
+def validate(raw: dict, source: Path) -> dict:
+    """Check ``raw`` (a parsed TOML document) against the schema; return the resolved document."""
+    chk = _Checker(source)
+    for k in raw:
+        if k not in TOP_LEVEL:
+            chk.fail(k, f"unknown top-level table{_choices(k, TOP_LEVEL, 'Valid tables')}")
+    if "scenario" not in raw:
+        chk.fail("scenario", "missing; expected a [scenario] table with at least stop_time and step")
+    doc: dict = {"scenario": chk.table("scenario", raw["scenario"], SCHEMA_SCENARIO)}
+    sc = doc["scenario"]
+    if sc["name"] is None:
+        sc["name"] = source.stem
+    if sc["stop_time"] <= sc["start_time"]:
+        chk.fail("scenario.stop_time", f"expected a time after scenario.start_time = {sc['start_time']}, "
+                                       f"got {sc['stop_time']}")
+    base = sc["step"]
+    if sc["step"] > sc["stop_time"] - sc["start_time"]:
+        chk.fail("scenario.step", f"expected a step no longer than the run ({sc['stop_time']} s), got {base}")
+
+    comps = raw.get("components")
+    if not isinstance(comps, dict) or not comps:
+        chk.fail("components", "missing or empty; expected at least one [components.<name>] table with fmu")
+    doc["components"] = {}
+    for name, t in comps.items():
+        if name == "terrain" or not name.isidentifier():
+            chk.fail(f"components.{name}", "expected a component name that is an identifier and not "
+                                           "'terrain' (which is the built-in terrain source)")
+        c = chk.table(f"components.{name}", t, SCHEMA_COMPONENT)
+        if c["role"] is None:
+            c["role"] = name
+        if c["step"] is None:
+            c["step"] = base
+        ratio = c["step"] / base
+        if abs(ratio - round(ratio)) > TIME_RTOL * ratio or round(ratio) < 1:
+            chk.fail(f"components.{name}.step", f"expected an integer multiple of scenario.step = {base}, "
+                                                f"got {c['step']} ({ratio:g} times)")
+        c["decimation"] = int(round(ratio))
+        for pk, pv in c["parameters"].items():
+            chk.value(f"components.{name}.parameters.{pk}", "value", pv)
+        doc["components"][name] = c
+    roles = [c["role"] for c in doc["components"].values()]
+    for r in roles:
+        if roles.count(r) > 1:
+            chk.fail("components", f"role {r!r} is played by more than one component; roles must be unique "
+                                   "so that --controller ROLE=FMU is unambiguous")
+
+    names = list(doc["components"])
+    if sc["order"] is None:
+        sc["order"] = names
+    else:
+        for n in sc["order"]:
+            if n not in names:
+                chk.fail("scenario.order", f"unknown component {n!r}{_choices(n, names, 'Components')}")
+        if sorted(sc["order"]) != sorted(names):
+            missing = [n for n in names if n not in sc["order"]]
+            dup = sorted({n for n in sc["order"] if sc["order"].count(n) > 1})
+            chk.fail("scenario.order", f"expected every component exactly once; missing {missing}, "
+                                       f"repeated {dup}")
+    if sc["init_iterations"] is None:
+        sc["init_iterations"] = len(names)
+
+    aliases = raw.get("signals", {})
+    if not isinstance(aliases, dict):
+        chk.fail("signals", f"expected a table alias = 'component.variable', got {_type_name(aliases)}")
+    doc["signals"] = {}
+    for a, target in aliases.items():
+        if not a.isidentifier():
+            chk.fail(f"signals.{a}", "expected an alias name that is an identifier")
+        if isinstance(target, dict):
+            t = chk.table(f"signals.{a}", target, SCHEMA_DERIVED)
+        else:
+            t = {"signal": chk.value(f"signals.{a}", "signal", target), "gain": 1.0, "offset": 0.0}
+        _check_signal_syntax(chk, f"signals.{a}", t["signal"])
+        doc["signals"][a] = t
+
+    doc["connections"] = chk.array_of_tables("connections", raw.get("connections"), SCHEMA_CONNECTION)
+    for i, c in enumerate(doc["connections"]):
+        for end in ("from", "to"):
+            _check_signal_syntax(chk, f"connections[{i}].{end}", c[end])
+            comp, var = split_signal(c[end])
+            if comp == "terrain":
+                if end == "to":
+                    chk.fail(f"connections[{i}].to", "the terrain is a source; it has no inputs")
+                if var not in TERRAIN_OUTPUTS:
+                    chk.fail(f"connections[{i}].from", f"terrain has no output {var!r}"
+                                                       f"{_choices(var, TERRAIN_OUTPUTS, 'Terrain outputs')}")
+            elif comp not in names:
+                chk.fail(f"connections[{i}].{end}", f"unknown component {comp!r}{_choices(comp, names, 'Components')}")
+    seen: dict[str, int] = {}
+    for i, c in enumerate(doc["connections"]):
+        if c["to"] in seen:
+            chk.fail(f"connections[{i}].to", f"input {c['to']!r} is already driven by connections"
+                                             f"[{seen[c['to']]}]; an input takes one connection")
+        seen[c["to"]] = i
+
+    terrain = raw.get("terrain", {})
+    t = chk.table("terrain", terrain, SCHEMA_TERRAIN)
+    patches = chk.array_of_tables("terrain.patches", t["patches"], SCHEMA_PATCH)
+    if not patches:
+        patches = [chk.table("terrain.patches[0]", {}, SCHEMA_PATCH)]
+    for i, p in enumerate(patches):
+        for axis in ("x", "y"):
+            if p[f"k_{axis}"] is not None and p[f"angle_{axis}_deg"] is not None:
+                chk.fail(f"terrain.patches[{i}].k_{axis}", f"give either k_{axis} or angle_{axis}_deg, not both")
+            if p[f"angle_{axis}_deg"] is not None:
+                if not abs(p[f"angle_{axis}_deg"]) < 80.0:
+                    chk.fail(f"terrain.patches[{i}].angle_{axis}_deg",
+                             f"expected an angle within (-80, 80) deg, got {p[f'angle_{axis}_deg']}")
+                p[f"k_{axis}"] = math.tan(math.radians(p[f"angle_{axis}_deg"]))
+            elif p[f"k_{axis}"] is None:
+                p[f"k_{axis}"] = 0.0
+            del p[f"angle_{axis}_deg"]
+    t["patches"] = patches
+    for k in ("probe_x", "probe_y"):
+        if t[k] is not None:
+            _check_signal_syntax(chk, f"terrain.{k}", t[k], doc["signals"])
+    doc["terrain"] = t
+
+    doc["schedule"] = chk.array_of_tables("schedule", raw.get("schedule"), SCHEMA_SCHEDULE)
+    for i, s in enumerate(doc["schedule"]):
+        comp, var = split_signal(s["set"])
+        if comp == "terrain":
+            if var == "mu":
+                pass
+            elif var.startswith("patches."):
+                parts = var.split(".")
+                if (len(parts) != 3 or not parts[1].isdigit() or int(parts[1]) >= len(patches)
+                        or parts[2] not in ("mu", "k_x", "k_y", "z_0")):
+                    chk.fail(f"schedule[{i}].set", f"expected 'terrain.patches.N.mu|k_x|k_y|z_0' with N < "
+                                                   f"{len(patches)}, got {s['set']!r}")
+            else:
+                chk.fail(f"schedule[{i}].set", f"expected 'terrain.mu' or 'terrain.patches.N.<key>', got "
+                                               f"{s['set']!r}")
+        else:
+            _check_signal_syntax(chk, f"schedule[{i}].set", s["set"])
+            if comp not in names:
+                chk.fail(f"schedule[{i}].set", f"unknown component {comp!r}{_choices(comp, names, 'Components')}")
+            if s["set"] in seen:
+                chk.fail(f"schedule[{i}].set", f"input {s['set']!r} is driven by connections[{seen[s['set']]}]"
+                                               "; a scheduled value would be overwritten every step")
+        if s["time"] > sc["stop_time"]:
+            chk.fail(f"schedule[{i}].time", f"expected a time before scenario.stop_time = {sc['stop_time']}, "
+                                            f"got {s['time']}")
+
+    doc["stop"] = chk.array_of_tables("stop", raw.get("stop"), SCHEMA_STOP)
+    for i, r in enumerate(doc["stop"]):
+        _check_signal_syntax(chk, f"stop[{i}].signal", r["signal"], doc["signals"])
+        if r["below"] is None and r["above"] is None:
+            chk.fail(f"stop[{i}]", "expected 'below' or 'above' (or both)")
+        if r["reason"] is None:
+            cond = " or ".join(x for x in (f"< {r['below']}" if r["below"] is not None else "",
+                                            f"> {r['above']}" if r["above"] is not None else "") if x)
+            r["reason"] = f"{r['signal']} {cond}"
+
+    lg = chk.table("logging", raw.get("logging", {}), SCHEMA_LOGGING)
+    if lg["interval"] is None:
+        lg["interval"] = base * max(1, round(0.01 / base))
+    ratio = lg["interval"] / base
+    if abs(ratio - round(ratio)) > TIME_RTOL * ratio or round(ratio) < 1:
+        chk.fail("logging.interval", f"expected an integer multiple of scenario.step = {base}, got "
+                                     f"{lg['interval']}")
+    lg["decimation"] = int(round(ratio))
+    doc["logging"] = lg
+
+    doc["events"] = chk.array_of_tables("events", raw.get("events"), SCHEMA_EVENT)
+    for i, e in enumerate(doc["events"]):
+        _check_signal_syntax(chk, f"events[{i}].signal", e["signal"], doc["signals"])
+    doc["metrics"] = chk.table("metrics", raw.get("metrics", {}), SCHEMA_METRICS)
+    return doc
+
+
+# ---------------------------------------------------------------------------------------------------------
+def find_scenario(name_or_path: str | os.PathLike) -> Path:
+    """A scenario file: a path, or the name of a bundled scenario (``cosim list``)."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p.resolve()
+    if p.suffix != ".toml" and (SCENARIO_DIR / f"{p.name}.toml").is_file() and len(p.parts) == 1:
+        return SCENARIO_DIR / f"{p.name}.toml"
+    bundled = sorted(q.stem for q in SCENARIO_DIR.glob("*.toml"))
+    raise ScenarioError(f"{name_or_path}: no such scenario file and no bundled scenario of that name"
+                        f"{_choices(p.stem, bundled, 'Bundled scenarios')}")
+
+
+def resolve_fmu(path: str, base_dir: Path | None, key: str, source: Path | str) -> Path:
+    """Absolute path of an FMU: as given if absolute, else relative to ``base_dir`` (the scenario's folder),
+    the working folder, then each of :func:`fmu_dirs`."""
+    p = Path(path).expanduser()
+    tried = []
+    if p.is_absolute():
+        tried.append(p)
+    else:
+        if base_dir is not None:
+            tried.append(base_dir / p)
+        tried.append(Path.cwd() / p)
+        tried.extend(d / p for d in fmu_dirs())
+    for q in tried:
+        if q.is_file():
+            return q.resolve()
+    if not p.suffix == ".fmu":
+        raise ScenarioError(f"{source}: key '{key}': expected the path of an .fmu file, got {path!r}")
+    raise ScenarioError(f"{source}: key '{key}': FMU {path!r} not found; looked in "
+                        f"{', '.join(str(q.parent) for q in tried)}. Build the project's FMUs with "
+                        "`cosim fmus build`.")
+
+
+def parse_value(text: str):
+    """A ``--set`` value: TOML syntax (``0.6``, ``true``, ``[1, 2]``, ``"x"``), else the raw string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _set_path(doc: dict, key: str, value, source: Path) -> None:
+    parts = key.split(".")
+    if parts[0] not in TOP_LEVEL:
+        comps = doc.get("components", {})
+        if parts[0] in comps and len(parts) >= 2:
+            # shorthand: COMPONENT.VARIABLE=value sets a start value / parameter
+            parts = ["components", parts[0], "parameters", ".".join(parts[1:])]
+        elif parts[0] in SCHEMA_SCENARIO and len(parts) == 1:
+            parts = ["scenario", parts[0]]
+        else:
+            raise ScenarioError(
+                f"{source}: --set {key}: expected a key path into the scenario ('scenario.stop_time', "
+                f"'components.NAME.parameters.VAR', 'terrain.patches.0.mu'), a shorthand 'COMPONENT.VARIABLE' "
+                f"or a [scenario] key; components are {', '.join(comps) or 'none'}")
+    node = doc
+    for i, part in enumerate(parts[:-1]):
+        where = ".".join(parts[: i + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ScenarioError(f"{source}: --set {key}: '{where}' expected an index below {len(node)}")
+            node = node[int(part)]
+        elif isinstance(node, dict):
+            if part not in node:
+                if parts[0] == "components" and i == 2 and part == "parameters":
+                    node[part] = {}
+                elif parts[0] in ("terrain",) and part == "patches" and i == 1:
+                    node[part] = [{}]
+                elif i == 0 and part in ("terrain", "logging", "metrics", "signals"):
+                    node[part] = {}
+                else:
+                    raise ScenarioError(f"{source}: --set {key}: no key '{where}' in the scenario"
+                                        f"{_did_you_mean(part, node)}")
+            node = node[part]
+        else:
+            raise ScenarioError(f"{source}: --set {key}: '{where}' is a value, not a table")
+    last = parts[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise ScenarioError(f"{source}: --set {key}: expected an index below {len(node)}")
+        node[int(last)] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ScenarioError(f"{source}: --set {key}: cannot set a key inside a value")
+
+
+def load_scenario(scenario, sets=(), controllers=()) -> Scenario:
+    """Load and check a scenario.
+
+    Parameters
+    ----------
+    scenario : str, os.PathLike, Scenario or dict
+        A TOML file, the name of a bundled scenario, an already loaded :class:`Scenario` (overrides are
+        applied to a copy) or a raw document (its FMU paths relative to the working folder).
+    sets : sequence of str or (str, value)
+        ``"key=value"`` overrides (``--set``); values in TOML syntax. Applied before validation.
+    controllers : sequence of str or (str, str)
+        ``"ROLE=FMU"`` swaps (``--controller``): the component playing ROLE runs FMU instead.
+
+    Returns
+    -------
+    Scenario
+        With FMU paths resolved to absolute paths and defaults filled in.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the file and the key, with what was expected.
+    """
+    overrides: list[str] = []
+    if isinstance(scenario, Scenario):
+        raw, source, overrides = copy.deepcopy(scenario.raw), scenario.source, list(scenario.overrides)
+        base_dir = source.parent if source.is_file() else None
+    elif isinstance(scenario, dict):
+        raw, source, base_dir = copy.deepcopy(scenario), Path("<scenario>"), None
+    else:
+        source = find_scenario(scenario)
+        try:
+            with open(source, "rb") as fh:
+                raw = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(f"{source}: not valid TOML (not UTF-8 text): {exc}") from None
+        base_dir = source.parent
+    for s in sets:
+        key, value = _split_override(s, "--set", "key=value", source)
+        _set_path(raw, key, parse_value(value) if isinstance(s, str) else value, source)
+        overrides.append(f"set {key}={value!r}" if not isinstance(s, str) else f"set {s}")
+    swaps = []
+    for s in controllers:
+        role, fmu = _split_override(s, "--controller", "ROLE=FMU", source)
+        swaps.append((role, str(fmu)))
+    doc = validate(raw, source)
+    for name, c in doc["components"].items():
+        # a relative fmu given in the file is relative to the file; a resolved one stays absolute
+        c["fmu"] = str(resolve_fmu(c["fmu"], base_dir, f"components.{name}.fmu", source))
+    roles = {c["role"]: n for n, c in doc["components"].items()}
+    for role, fmu in swaps:
+        if role not in roles:
+            raise ScenarioError(f"{source}: --controller {role}={fmu}: no component plays role {role!r}"
+                                f"{_choices(role, sorted(roles), 'Roles')}")
+        c = doc["components"][roles[role]]
+        c["fmu"] = str(resolve_fmu(fmu, None, f"--controller {role}", source))
+        raw["components"][roles[role]]["fmu"] = c["fmu"]  # so that re-loading keeps the swap
+        overrides.append(f"controller {role}={c['fmu']}")
+    return Scenario(doc, source, overrides, raw)
+
+
+def _split_override(s, flag: str, form: str, source) -> tuple[str, object]:
+    if isinstance(s, tuple):
+        return s
+    key, eq, value = str(s).partition("=")
+    if not eq or not key.strip():
+        raise ScenarioError(f"{source}: {flag} {s!r}: expected {form}")
+    return key.strip(), value.strip()
+
+
+def bundled_scenarios() -> list[Path]:
+    """The bundled scenario files, by name."""
+    return sorted(SCENARIO_DIR.glob("*.toml"))
