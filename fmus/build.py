@@ -9,8 +9,8 @@ Pipeline per FMU (``fmus/<name>/declaration.py`` defines ``FMU``):
 4. zip modelDescription.xml, the binary and every source into the FMU.
 
 Intermediates go to ``fmus/build/<name>/``. An FMU is rebuilt only when one of its inputs changed (a
-SHA-256 stamp over the declaration folder, the generic layer, the toolchain, ``controllers/``, ``models/``,
-the compiler and CasADi versions). ``docs/fmus.md`` is regenerated from all declarations.
+SHA-256 stamp over the declaration folder, the generic layer, the toolchain, the declaration's
+``codegen_sources`` (the Python files its CasADi formulation imports), the compiler and CasADi versions). ``docs/fmus.md`` is regenerated from all declarations.
 
 Usage: ``cosim fmus build [NAME ...] [--force]`` or ``python -m fmus.build``.
 """
@@ -100,8 +100,11 @@ def input_stamp(name: str) -> str:
     _hash_files(h, FMI2_DIR.rglob("*"))
     _hash_files(h, TOOLCHAIN_DIR.rglob("*.py"))
     _hash_files(h, [Path(__file__)])
-    for pkg in ("controllers", "models"):
-        _hash_files(h, (ROOT / pkg).rglob("*.py"))
+    for dep in load_declaration(name).codegen_sources:
+        dep_path = ROOT / dep
+        if not dep_path.exists():
+            raise BuildError(f"{name}: codegen source {dep!r} (declaration codegen_sources) does not exist")
+        _hash_files(h, dep_path.rglob("*.py") if dep_path.is_dir() else [dep_path])
     h.update(_compiler_version().encode())
     h.update(casadi.__version__.encode())
     h.update(" ".join(BASE_FLAGS + STRICT_FLAGS + GENERATED_FLAGS).encode())
@@ -221,4 +224,4 @@ def ensure_built(name: str) -> Path:
 
 
 if __name__ == "__main__":
-    build(sys.argv[1:] or None, force="--force" in sys.argv)
+    build([a for a in sys.argv[1:] if a != "--force"] or None, force="--force" in sys.argv)

@@ -148,6 +148,7 @@ each impact, so the CoM position is `p_st + (x_c, y_c, .)`. Reference: `models.a
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
+    codegen_sources=("controllers/alip_casadi.py",),
     step_size=5e-4,
     lifecycle_inputs={"x_c0": 0.05, "L_y0": 10.0, "L_x0": -2.0, "u_x": 0.1, "u_y": -0.2},
 )

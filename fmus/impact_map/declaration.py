@@ -89,5 +89,6 @@ Reference: `models.alip.apply_impact` with `impact_B_312` / `impact_B_412`.
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
+    codegen_sources=("controllers/alip_casadi.py",),
     step_size=1e-3,
 )

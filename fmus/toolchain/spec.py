@@ -123,7 +123,9 @@ class FMUDeclaration:
     reference : callable (Case) -> list of dict
         Python reference outputs after each step of a case (output name -> value).
     lifecycle_inputs : dict, optional
-        Inputs the C lifecycle driver sets before stepping (defaults to start values).
+        Parameters and inputs the C lifecycle/benchmark driver sets in initialisation mode.
+    codegen_sources : tuple of str
+        Repository-relative files or folders the CasADi formulation imports; a change there rebuilds the FMU.
     step_size : float
         Nominal communication step for benchmarks and the lifecycle driver (s).
     """
@@ -139,6 +141,7 @@ class FMUDeclaration:
     model_c: str = "model.c"
     step_size: float = 1e-3
     lifecycle_inputs: dict = field(default_factory=dict)
+    codegen_sources: tuple = ("controllers", "models")
     directory: str = ""   # filled by the loader: fmus/<name>
 
     def __post_init__(self):

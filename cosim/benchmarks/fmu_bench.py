@@ -1,0 +1,58 @@
+"""Per-communication-step cost of each FMU: through fmpy, with the same loop called from C as the baseline.
+
+One step = ``fmi2DoStep`` (which also computes the outputs) + ``fmi2GetReal`` of the Real outputs, at the
+declaration's nominal ``step_size``, from the declaration's ``lifecycle_inputs`` (each sample restarts from
+them). ``fmu.<name>.do_step``: fmpy samples, baseline ``c_direct`` (fmus/tools/fmu_driver.c bench mode).
+"""
+from __future__ import annotations
+
+from cosim.benchmarks.registry import Samples, benchmark, time_call
+
+REPEATS = 30
+STEPS_PER_SAMPLE = 200
+
+
+def _fmus():
+    from fmus import build
+
+    return build.fmu_names()
+
+
+def _bench(name):
+    def run() -> Samples:
+        from fmus import build
+        from fmus.toolchain import harness
+
+        decl = build.load_declaration(name)
+        path = build.ensure_built(name)
+        c_samples = harness.c_step_cost(path, decl, REPEATS, STEPS_PER_SAMPLE * 10)
+        s = harness.FmpySession(path, decl, instance_name="bench")
+        params = {k: v for k, v in decl.lifecycle_inputs.items()}
+        out_vr = [decl.vr(v.name) for v in decl.variables if v.causality == "output" and v.type == "Real"]
+        h = decl.step_size
+        fmu = s.fmu
+        state = {"n": 0}
+
+        def restart():
+            s.start(params)
+            state["n"] = 0
+
+        def one_sample():
+            restart()
+            for _ in range(STEPS_PER_SAMPLE):
+                fmu.doStep(state["n"] * h, h)
+                fmu.getReal(out_vr)
+                state["n"] += 1
+
+        try:
+            # time_call gives the mean per sample; divide by the steps in a sample (restart cost included,
+            # amortised over STEPS_PER_SAMPLE steps, about 1 %).
+            samples = [v / STEPS_PER_SAMPLE for v in time_call(one_sample, REPEATS)]
+        finally:
+            s.close()
+        return Samples(samples, baseline="c_direct", baseline_values=c_samples)
+    return run
+
+
+for _name in _fmus():
+    benchmark(f"fmu.{_name}.do_step", unit="us")(_bench(_name))

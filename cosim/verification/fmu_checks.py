@@ -1,0 +1,245 @@
+"""Verification checks of every FMU this project builds (``fmus/<name>/declaration.py``), plus the closed loop
+of ``alip_1step.fmu`` driving ``alip_model.fmu``.
+
+Per FMU (generated in a loop, so a new declaration gets them all):
+
+- ``fmu.<name>.validate``: problems reported by ``fmpy.validation.validate_fmu``;
+- ``fmu.<name>.exports``: FMI 2.0 functions missing from, plus other symbols in, the binary's dynamic table;
+- ``fmu.<name>.rebuild_from_sources``: output values that differ bitwise between the shipped binary and one
+  rebuilt from the FMU's own ``sources/`` (fmpy's CMake project), over 200 random runs;
+- ``fmu.<name>.matches_reference``: ``max |fmu - ref| / max(1, |ref|)`` over 1000 random runs against the
+  Python reference (``models.alip``) named by the declaration;
+- ``fmu.<name>.libcosim_equals_fmpy``: the same measure between libcosim (libcosimpy) and fmpy over 20 runs;
+- ``fmu.<name>.bad_input``: invalid values not refused with fmi2Error/fmi2Discard plus a logged message, or
+  not recoverable by fmi2Reset (run in a child process: a crash counts as a problem);
+- ``fmu.<name>.lifecycle``: valgrind memcheck errors (incl. definite/indirect leaks) over 1000
+  instantiate/run/reset/run/state/terminate/free cycles of a C importer.
+
+Every check builds its FMU first (incrementally).
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+
+import numpy as np
+
+from cosim.verification.registry import check
+
+SEED = 20231201
+N_REFERENCE = 1000
+N_LIBCOSIM = 20
+N_REBUILD = 200
+
+
+def _fmus():
+    from fmus import build
+
+    return build.fmu_names()
+
+
+def _load(name):
+    from fmus import build
+
+    return build.load_declaration(name), build.ensure_built(name)
+
+
+def _validate(name):
+    def run():
+        from fmpy.validation import validate_fmu
+
+        _, path = _load(name)
+        problems = validate_fmu(str(path))
+        return len(problems), {"problems": problems[:20]}
+    return run
+
+
+def _exports(name):
+    def run():
+        from fmus.toolchain import harness
+
+        _, path = _load(name)
+        return harness.export_problems(path, name)
+    return run
+
+
+def _rebuild(name):
+    def run():
+        from fmus.toolchain import harness
+
+        decl, path = _load(name)
+        cases = decl.random_cases(np.random.default_rng(SEED + 1), N_REBUILD)
+        with tempfile.TemporaryDirectory() as d:
+            unz = harness.rebuild_from_sources(path, d)
+            a = harness.FmpySession(path, decl, instance_name="shipped")
+            b = harness.FmpySession(path, decl, unzipdir=str(unz), instance_name="rebuilt")
+            try:
+                out_a = [a.run_case(c) for c in cases]
+                out_b = [b.run_case(c) for c in cases]
+            finally:
+                a.close()
+                b.close()
+        n_diff = harness.bitwise_differences(out_a, out_b)
+        n_values = sum(len(s) for c in out_a for s in c)
+        worst, where = harness.compare_outputs(out_b, out_a)
+        return n_diff, {"values_compared": n_values, "max_rel_difference": worst, "worst": where,
+                        "builder": "fmpy.build.build_platform_binary (CMake, Release)"}
+    return run
+
+
+def _matches_reference(name):
+    def run():
+        from fmus.toolchain import harness
+
+        decl, path = _load(name)
+        cases = decl.random_cases(np.random.default_rng(SEED), N_REFERENCE)
+        s = harness.FmpySession(path, decl, instance_name="reference")
+        try:
+            got = [s.run_case(c) for c in cases]
+        finally:
+            s.close()
+        want = [decl.reference(c) for c in cases]
+        worst, where = harness.compare_outputs(got, want)
+        return worst, {"cases": len(cases), "steps": sum(len(c.inputs) for c in cases), "worst": where,
+                       "metric": "|fmu - ref| / max(1, |ref|)"}
+    return run
+
+
+def _libcosim(name):
+    def run():
+        from fmus.toolchain import harness
+
+        decl, path = _load(name)
+        cases = decl.random_cases(np.random.default_rng(SEED + 2), N_LIBCOSIM)
+        for c in cases:  # libcosim's clock counts nanoseconds: use whole-millisecond steps
+            c.h = max(1e-3, round(c.h, 3))
+        lc = [harness.run_case_libcosim(path, decl, c) for c in cases]
+        s = harness.FmpySession(path, decl, instance_name="fmpy")
+        try:
+            fm = [s.run_case(c) for c in cases]
+        finally:
+            s.close()
+        worst, where = harness.compare_outputs(lc, fm)
+        return worst, {"cases": len(cases), "bitwise_different_values": harness.bitwise_differences(lc, fm),
+                       "worst": where}
+    return run
+
+
+def _bad_input(name):
+    def run():
+        from fmus.toolchain import harness
+
+        _load(name)
+        rep = harness.bad_input_in_child(name)
+        return rep["problems"], {"cases": rep.get("cases"), "findings": rep.get("findings", [])[:20],
+                                 "examples": [r["message"] for r in rep.get("results", [])[:4]]}
+    return run
+
+
+def _lifecycle(name):
+    def run():
+        from fmus.toolchain import harness
+
+        decl, path = _load(name)
+        return harness.lifecycle_under_valgrind(path, decl, n_outer=1000, n_steps=10)
+    return run
+
+
+_PER_FMU = {
+    "validate": (_validate, 0, "problems"),
+    "exports": (_exports, 0, "symbols"),
+    "rebuild_from_sources": (_rebuild, 0, "values"),
+    "matches_reference": (_matches_reference, 1e-12, "rel"),
+    "libcosim_equals_fmpy": (_libcosim, 1e-12, "rel"),
+    "bad_input": (_bad_input, 0, "problems"),
+    "lifecycle": (_lifecycle, 0, "errors"),
+}
+
+for _name in _fmus():
+    for _kind, (_factory, _tol, _unit) in _PER_FMU.items():
+        _f = _factory(_name)
+        _f.__doc__ = f"{_kind} of fmus/{_name}.fmu (see cosim/verification/fmu_checks.py)"
+        check(f"fmu.{_name}.{_kind}", tolerance=_tol, unit=_unit)(_f)
+
+
+# ---- closed loop: alip_1step.fmu driving alip_model.fmu -------------------------------------------------
+
+CLOSED_LOOP_STEPS = 20
+CLOSED_LOOP_DT = 0.01          # s, communication step of both FMUs
+V_DES = (0.5, 0.2)             # m/s, commanded average (forward, lateral) velocity
+
+
+def closed_loop(k_x: float, k_y: float, wire_slope: bool = True, n_steps: int = CLOSED_LOOP_STEPS,
+                v_des=V_DES, robot: str = "cassie") -> dict:
+    """Run alip_1step.fmu -> alip_model.fmu (fmpy, Gauss-Seidel: controller first) for ``n_steps`` steps.
+
+    The plant uses the slope-aware impact (4.12) on a slope and (3.12) on flat ground; the controller gets the
+    true slope when ``wire_slope`` (terrain-aware 1-step), else ``k = 0`` (the thesis's ALIP-1step baseline).
+    The average CoM velocity over the last two steps (one gait period) is compared with the command.
+    """
+    from models.alip import load_alip_params
+
+    from fmus.toolchain import harness
+
+    p = load_alip_params(robot)
+    ctrl_decl, ctrl_path = _load("alip_1step")
+    plant_decl, plant_path = _load("alip_model")
+    ctrl = harness.FmpySession(ctrl_path, ctrl_decl, instance_name="controller")
+    plant = harness.FmpySession(plant_path, plant_decl, instance_name="plant")
+    sloped = k_x != 0.0 or k_y != 0.0
+    try:
+        plant.start({"m": p.m, "z_H": p.z_H, "T_s": p.T_s, "g": p.g, "impact_model": 1 if sloped else 0,
+                     "stance0": 1}, {"k_x": k_x, "k_y": k_y})
+        ctrl.start({"m": p.m, "z_H": p.z_H, "T_s": p.T_s, "W": p.W, "g": p.g},
+                   {"k_x": k_x if wire_slope else 0.0, "k_y": k_y if wire_slope else 0.0,
+                    "v_x_des": v_des[0], "v_y_des": v_des[1]})
+        n_comm = int(round(n_steps * p.T_s / CLOSED_LOOP_DT))
+        com = {}
+        for n in range(n_comm):
+            t = n * CLOSED_LOOP_DT
+            y = plant.get(["x_c", "y_c", "L_x", "L_y", "t_in_step", "stance", "impact_count", "p_st_x", "p_st_y"])
+            com.setdefault(y["impact_count"], (y["p_st_x"] + y["x_c"], y["p_st_y"] + y["y_c"]))
+            ctrl.set({k: y[k] for k in ("x_c", "y_c", "L_x", "L_y", "t_in_step", "stance")})
+            u = ctrl.get(["u_x", "u_y"])
+            ctrl.call(ctrl.fmu.doStep, t, CLOSED_LOOP_DT)
+            plant.set({"u_x": u["u_x"], "u_y": u["u_y"]})
+            plant.call(plant.fmu.doStep, t, CLOSED_LOOP_DT)
+        y = plant.get(["x_c", "y_c", "impact_count", "p_st_x", "p_st_y"])
+        com.setdefault(y["impact_count"], (y["p_st_x"] + y["x_c"], y["p_st_y"] + y["y_c"]))
+    finally:
+        ctrl.close()
+        plant.close()
+    last = max(com)
+    a, b, c = np.array(com[last - 4]), np.array(com[last - 2]), np.array(com[last])
+    v = (c - b) / (2 * p.T_s)
+    v_prev = (b - a) / (2 * p.T_s)
+    err = float(np.linalg.norm(v - np.asarray(v_des)))
+    return {"velocity": v.tolist(), "v_des": list(v_des), "error": err, "impacts": last,
+            "change_from_previous_period": float(np.linalg.norm(v - v_prev)),
+            "k": [k_x, k_y], "controller_slope_wired": wire_slope}
+
+
+@check("fmu.closed_loop.alip_1step_flat_velocity_error", tolerance=1e-6, unit="m/s")
+def closed_loop_flat():
+    """|average velocity over steps 19-20 - command| of alip_1step.fmu driving alip_model.fmu, flat ground."""
+    r = closed_loop(0.0, 0.0)
+    return r["error"], r
+
+
+@check("fmu.closed_loop.alip_1step_slope10_velocity_error", tolerance=1e-3, unit="m/s")
+def closed_loop_slope10():
+    """Same on a 10 degree lateral slope, plant impact (4.12), controller given the slope.
+
+    The deadbeat controller hits its momentum targets exactly, but the targets (3.21) and the velocity map
+    ``desired_momenta`` assume momentum conservation at impact; under (4.12) on a lateral slope the momentum
+    jumps by ``m k_y (v_y u_x - v_x u_y)`` at every impact, which leaves a small steady bias (measured
+    3.5e-4 m/s, 0.07 % of the command; it no longer changes from one gait period to the next). The tolerance
+    1e-3 m/s is 0.2 % of the command. The details also report the thesis's baseline (controller slope wired
+    to 0: 1.4e-3 m/s, which would fail) and a 10 degree incline (exact).
+    """
+    k = math.tan(math.radians(10.0))
+    r = closed_loop(0.0, k)
+    r["baseline_k0_lateral_slope"] = closed_loop(0.0, k, wire_slope=False)
+    r["incline_10deg"] = closed_loop(k, 0.0)
+    r["baseline_k0_incline_10deg"] = closed_loop(k, 0.0, wire_slope=False)
+    return r["error"], r
