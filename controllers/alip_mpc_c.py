@@ -1,0 +1,95 @@
+"""ctypes access to the C core of ``alip_mpc.fmu`` (controllers/qp), for tests and the solve-time benchmark.
+
+The FMU is the product; this harness calls the very same C files without the FMI layer, so that the solve time
+can be measured inside C (``clock_gettime`` around ``alip_mpc_solve``) with no Python overhead per call.
+The library is compiled on first use into ``build/alip_mpc_c/`` (keyed by a hash of the sources).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from .alip_mpc import FORMS, IMPACT_MAPS, N_MAX, AlipMpcConfig, MpcInput, MpcResult
+
+QP_DIR = Path(__file__).resolve().parent / "qp"
+SOURCES = ("alip_mpc_qp.c", "alip_mpc_core.c", "alip_mpc_flat.c")
+CFG_LEN, IN_LEN, OUT_LEN = 49, 35, 67
+_LIB = None
+
+
+class CoreError(RuntimeError):
+    """The C core rejected a configuration or an input (message from C)."""
+
+
+def _library() -> ctypes.CDLL:
+    global _LIB
+    if _LIB is not None:
+        return _LIB
+    h = hashlib.sha1()
+    for f in SOURCES + ("alip_mpc_qp.h", "alip_mpc_core.h"):
+        h.update((QP_DIR / f).read_bytes())
+    out_dir = QP_DIR.parents[1] / "build" / "alip_mpc_c"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    so = out_dir / f"libalip_mpc_{h.hexdigest()[:12]}.so"
+    if not so.exists():
+        tmp = so.with_suffix(".tmp.so")
+        subprocess.run(["cc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-Wall", "-Wextra", "-Werror",
+                        "-fPIC", "-shared", "-o", str(tmp), *[str(QP_DIR / s) for s in SOURCES], "-lm"],
+                       check=True, capture_output=True)
+        tmp.replace(so)
+    lib = ctypes.CDLL(str(so))
+    dp = ctypes.POINTER(ctypes.c_double)
+    lib.alip_mpc_flat_run.argtypes = [dp, dp, ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_char_p, ctypes.c_int]
+    lib.alip_mpc_flat_run.restype = ctypes.c_int
+    _LIB = lib
+    return lib
+
+
+def pack_config(cfg: AlipMpcConfig, warm_start: bool = True, max_iter: int = 200) -> np.ndarray:
+    p = cfg.p
+    v = [p.m, p.z_H, p.T_s, p.W, p.g, cfg.N_s, FORMS.index(cfg.form), IMPACT_MAPS.index(cfg.impact_map),
+         cfg.terminal_period, *cfg.Q.ravel(), *cfg.R.ravel(), cfg.x_com_min, cfg.x_com_max, cfg.u_x_min,
+         cfg.u_x_max, cfg.u_y_min, cfg.u_y_max, *cfg.S, *cfg.slack_max, cfg.slack_policy, cfg.slack_tol,
+         int(warm_start), max_iter]
+    a = np.array(v, dtype=float)
+    assert a.size == CFG_LEN
+    return a
+
+
+def pack_input(inp: MpcInput, N: int) -> np.ndarray:
+    terr = np.zeros((N_MAX, 3))
+    terr[:, 2] = 0.6
+    t = inp.terrain_rows(N)
+    terr[:N] = t
+    a = np.concatenate([np.asarray(inp.x, dtype=float), [inp.t_in_step, inp.stance, inp.v_x_des, inp.v_y_des,
+                                                          inp.k_x, inp.k_y, inp.mu], terr.ravel()])
+    assert a.size == IN_LEN
+    return a
+
+
+def unpack_output(v: np.ndarray, N: int) -> MpcResult:
+    U = v[2:18].reshape(N_MAX, 2)[:N].copy()
+    slacks = v[18:58].reshape(N_MAX, 5)[:N].copy()
+    return MpcResult(v[0:2].copy(), U, slacks, int(v[64]), float(v[63]), int(v[65]))
+
+
+def run(cfg: AlipMpcConfig, inputs: list[MpcInput], repeats: int = 1, warm_start: bool = True):
+    """Solve ``inputs`` in sequence with one C instance. Returns ``(results, times_us (k, repeats))``."""
+    lib = _library()
+    k = len(inputs)
+    cv = pack_config(cfg, warm_start)
+    iv = np.ascontiguousarray(np.stack([pack_input(i, cfg.N_s) for i in inputs]))
+    ov = np.zeros((k, OUT_LEN))
+    tv = np.zeros((k, max(repeats, 1)))
+    msg = ctypes.create_string_buffer(512)
+    dp = ctypes.POINTER(ctypes.c_double)
+    rc = lib.alip_mpc_flat_run(cv.ctypes.data_as(dp), iv.ctypes.data_as(dp), k, repeats, ov.ctypes.data_as(dp),
+                               tv.ctypes.data_as(dp), msg, len(msg))
+    if rc != 0:
+        where = "configuration" if rc == -1 else f"input {-2 - rc}"
+        raise CoreError(f"{where}: {msg.value.decode()}")
+    return [unpack_output(o, cfg.N_s) for o in ov], tv
