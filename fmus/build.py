@@ -145,10 +145,14 @@ def build_one(name: str, force: bool = False, quiet: bool = False) -> Path:
     for f in GENERIC_SOURCES + GENERIC_HEADERS:
         shutil.copy2(FMI2_DIR / f, src / f)
     model_dir = FMUS_DIR / name
-    shutil.copy2(model_dir / decl.model_c, src / decl.model_c)
+    for c in (decl.model_c, *decl.extra_sources):
+        if not (model_dir / c).is_file():
+            raise BuildError(f"{name}: source {c!r} named by the declaration is missing in {model_dir}")
+        shutil.copy2(model_dir / c, src / c)
     for extra in sorted(model_dir.glob("*.h")):
         shutil.copy2(extra, src / extra.name)
-    sources = sorted(GENERIC_SOURCES + [decl.model_c, "fmu_variables.c"] + [g for g in generated if g.endswith(".c")])
+    sources = sorted(GENERIC_SOURCES + [decl.model_c, *decl.extra_sources, "fmu_variables.c"]
+                     + [g for g in generated if g.endswith(".c")])
     headers = sorted({p.name for p in src.glob("*.h")} | {"fmu_config.h"})
     xml = generate.model_description(decl, sources)
     guid = generate.guid_of(xml)

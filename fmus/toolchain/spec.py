@@ -124,6 +124,8 @@ class FMUDeclaration:
         Python reference outputs after each step of a case (output name -> value).
     lifecycle_inputs : dict, optional
         Parameters and inputs the C lifecycle/benchmark driver sets in initialisation mode.
+    extra_sources : tuple of str
+        More hand-written ``.c`` files in the FMU folder, compiled (strict warnings) and shipped.
     codegen_sources : tuple of str
         Repository-relative files or folders the CasADi formulation imports; a change there rebuilds the FMU.
     step_size : float
@@ -141,6 +143,7 @@ class FMUDeclaration:
     model_c: str = "model.c"
     step_size: float = 1e-3
     lifecycle_inputs: dict = field(default_factory=dict)
+    extra_sources: tuple = ()
     codegen_sources: tuple = ("controllers", "models")
     directory: str = ""   # filled by the loader: fmus/<name>
 
