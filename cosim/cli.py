@@ -42,4 +42,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # `python -m cosim.cli`: dispatch through the imported module, so that the UserError raised by
+    # sub-commands (which import cosim.cli) is the class caught in main()
+    from cosim.cli import main as _main
+
+    sys.exit(_main())
