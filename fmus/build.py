@@ -118,7 +118,20 @@ def _run(cmd: list[str], what: str, cwd=None) -> None:
 
 
 def build_one(name: str, force: bool = False, quiet: bool = False) -> Path:
-    """Build ``fmus/<name>.fmu`` if any input changed (or ``force``); return its path."""
+    """Build ``fmus/<name>.fmu`` if any input changed (or ``force``); return its path.
+
+    Holds an exclusive lock on ``fmus/build/<name>.lock`` so that concurrent builds (pytest and
+    ``cosim verify`` at once) do not interleave.
+    """
+    import fcntl
+
+    BUILD_DIR.mkdir(parents=True, exist_ok=True)
+    with open(BUILD_DIR / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return _build_one_locked(name, force, quiet)
+
+
+def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
     from fmus.toolchain import generate
 
     out = fmu_path(name)

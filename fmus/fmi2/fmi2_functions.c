@@ -126,8 +126,8 @@ static int value_ok(ModelInstance *inst, const char *fn, const VariableInfo *vi,
         return 0;
     }
     if ((vi->has_min && value < vi->min) || (vi->has_max && value > vi->max)) {
-        fmu_log(inst, fmi2Error, "logStatusError", "%s: variable '%s' = %.17g %s is out of its range [%g, %g]",
-                fn, vi->name, value, vi->unit, vi->has_min ? vi->min : -INFINITY,
+        fmu_log(inst, fmi2Error, "logStatusError", "%s: variable '%s' = %.17g%s%s is out of its range [%g, %g]",
+                fn, vi->name, value, vi->unit[0] ? " " : "", vi->unit, vi->has_min ? vi->min : -INFINITY,
                 vi->has_max ? vi->max : INFINITY);
         return 0;
     }

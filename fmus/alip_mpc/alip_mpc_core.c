@@ -1,0 +1,559 @@
+/* ALIP-MPC foot placement in C (see alip_mpc_core.h and controllers/alip_mpc.py for the problem). */
+#include "alip_mpc_core.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#define NU_MAX (2 * ALIP_MPC_NMAX)
+
+/* ---------------------------------------------------------------------------------------------------- */
+/* 4x4 helpers (row-major)                                                                              */
+/* ---------------------------------------------------------------------------------------------------- */
+static void mm4(const double *A, const double *B, double *C)
+{
+    double T[16];
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) {
+            double s = 0.0;
+            for (int k = 0; k < 4; ++k) s += A[4 * i + k] * B[4 * k + j];
+            T[4 * i + j] = s;
+        }
+    memcpy(C, T, sizeof T);
+}
+
+static void tr4(const double *A, double *T)
+{
+    double X[16];
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) X[4 * j + i] = A[4 * i + j];
+    memcpy(T, X, sizeof X);
+}
+
+static int inv4(const double *A, double *Ai)
+{
+    double M[4][8];
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 8; ++j) M[i][j] = j < 4 ? A[4 * i + j] : (double)(j - 4 == i);
+    for (int c = 0; c < 4; ++c) {
+        int p = c;
+        for (int i = c + 1; i < 4; ++i)
+            if (fabs(M[i][c]) > fabs(M[p][c])) p = i;
+        if (M[p][c] == 0.0) return -1;
+        if (p != c)
+            for (int j = 0; j < 8; ++j) {
+                double t = M[c][j];
+                M[c][j] = M[p][j];
+                M[p][j] = t;
+            }
+        double piv = M[c][c];
+        for (int j = 0; j < 8; ++j) M[c][j] /= piv;
+        for (int i = 0; i < 4; ++i)
+            if (i != c && M[i][c] != 0.0) {
+                double f = M[i][c];
+                for (int j = 0; j < 8; ++j) M[i][j] -= f * M[c][j];
+            }
+    }
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) Ai[4 * i + j] = M[i][j + 4];
+    return 0;
+}
+
+/* exp(A t) of (3.10) in closed form (models.alip.transition). */
+static void transition(const AlipMpcWork *w, double t, double *T)
+{
+    double lt = w->ell * t, c = cosh(lt), s = sinh(lt), k = w->cfg.m * w->cfg.z_H * w->ell;
+    double M[16] = {c, 0, 0, s / k, 0, c, -s / k, 0, 0, -k * s, c, 0, k * s, 0, 0, c};
+    memcpy(T, M, sizeof M);
+}
+
+static void mv4(const double *A, const double *x, double *y)
+{
+    double t[4];
+    for (int i = 0; i < 4; ++i) t[i] = A[4 * i] * x[0] + A[4 * i + 1] * x[1] + A[4 * i + 2] * x[2] + A[4 * i + 3] * x[3];
+    memcpy(y, t, sizeof t);
+}
+
+/* ---------------------------------------------------------------------------------------------------- */
+/* Periodic orbit (3.21) and terminal cost (4.9)-(4.11)                                                 */
+/* ---------------------------------------------------------------------------------------------------- */
+static void desired_state(const AlipMpcWork *w, int sigma, double Ly, double Lx_off, double *xd)
+{
+    double k = w->cfg.m * w->cfg.z_H * w->ell, th = tanh(w->ell * w->cfg.T_s / 2.0);
+    xd[0] = th / k * Ly;
+    xd[1] = -0.5 * sigma * w->cfg.W - th / k * Lx_off;   /* exact lateral offset, docs/models.md */
+    xd[2] = 0.5 * sigma * k * w->cfg.W * th + Lx_off;
+    xd[3] = Ly;
+}
+
+/* Structured doubling for the stabilising DARE solution of (A_ip, B_ip, Q, R_ip) with the lifted period-Np
+ * system (4.10): A_ip = Abar^Np, B_ip = [Abar^Np B, ..., Abar B], B = (3.12). */
+static int terminal_cost(AlipMpcWork *w, int Np, char *msg, size_t len)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    double det = c->R[0] * c->R[3] - c->R[1] * c->R[2];
+    if (!(c->R[0] > 0.0) || !(det > 0.0)) {
+        snprintf(msg, len, "R must be positive definite (R = [[%g, %g], [%g, %g]])", c->R[0], c->R[1], c->R[2], c->R[3]);
+        return -1;
+    }
+    double Ri[4] = {c->R[3] / det, -c->R[1] / det, -c->R[2] / det, c->R[0] / det};
+    double Ak[16], G[16] = {0}, H[16], Pw[16];
+    memcpy(Pw, w->Abar, sizeof Pw);                          /* Abar^i, i = 1 .. Np */
+    for (int i = 1; i <= Np; ++i) {
+        /* column block Abar^i B = -Abar^i[:, 0:2]; G += (Abar^i B) R^{-1} (Abar^i B)^T */
+        for (int r = 0; r < 4; ++r)
+            for (int s = 0; s < 4; ++s) {
+                double acc = 0.0;
+                for (int a = 0; a < 2; ++a)
+                    for (int bb = 0; bb < 2; ++bb) acc += Pw[4 * r + a] * Ri[2 * a + bb] * Pw[4 * s + bb];
+                G[4 * r + s] += acc;
+            }
+        if (i < Np) mm4(w->Abar, Pw, Pw);
+    }
+    memcpy(Ak, Pw, sizeof Ak);                               /* A_ip = Abar^Np */
+    memcpy(H, c->Q, sizeof H);
+    for (int it = 0; it < 200; ++it) {
+        double IGH[16], Wi[16], T1[16], T2[16], At[16], An[16], Gn[16], Hn[16];
+        mm4(G, H, IGH);
+        for (int i = 0; i < 4; ++i) IGH[5 * i] += 1.0;
+        if (inv4(IGH, Wi) != 0) break;
+        mm4(Ak, Wi, T1);
+        mm4(T1, Ak, An);                                     /* A W A */
+        mm4(T1, G, T2);
+        tr4(Ak, At);
+        mm4(T2, At, Gn);                                     /* G + A W G A^T */
+        mm4(At, H, T1);
+        mm4(T1, Wi, T2);
+        mm4(T2, Ak, Hn);                                     /* H + A^T H W A */
+        double dn = 0.0, hn = 0.0;
+        for (int i = 0; i < 16; ++i) {
+            Gn[i] += G[i];
+            Hn[i] += H[i];
+        }
+        for (int i = 0; i < 4; ++i)
+            for (int j = 0; j < 4; ++j) {
+                double gs = 0.5 * (Gn[4 * i + j] + Gn[4 * j + i]), hs = 0.5 * (Hn[4 * i + j] + Hn[4 * j + i]);
+                T1[4 * i + j] = gs;
+                T2[4 * i + j] = hs;
+            }
+        for (int i = 0; i < 16; ++i) {
+            dn += (T2[i] - H[i]) * (T2[i] - H[i]);
+            hn += T2[i] * T2[i];
+        }
+        memcpy(Ak, An, sizeof Ak);
+        memcpy(G, T1, sizeof G);
+        memcpy(H, T2, sizeof H);
+        if (dn <= 1e-30 * hn) {
+            memcpy(w->P, H, sizeof H);
+            return 0;
+        }
+    }
+    snprintf(msg, len, "the DARE (4.11) of the %d-step periodic system did not converge", Np);
+    return -1;
+}
+
+void alip_mpc_slip_bounds(double mu, double k, double z_H, double *lo, double *hi)
+{
+    double d = 1.0 + k * k;
+    *lo = -(mu + k) * z_H / d;
+    *hi = (mu - k) * z_H / d;
+}
+
+void alip_mpc_config_from_vector(const double *v, AlipMpcConfig *c)
+{
+    memset(c, 0, sizeof *c);
+    c->m = v[0];
+    c->z_H = v[1];
+    c->T_s = v[2];
+    c->W = v[3];
+    c->g = v[4];
+    c->N_s = (int)v[5];
+    c->form = (int)v[6];
+    c->impact_map = (int)v[7];
+    c->terminal_period = (int)v[8];
+    memcpy(c->Q, v + 9, 16 * sizeof(double));
+    memcpy(c->R, v + 25, 4 * sizeof(double));
+    c->x_com_min = v[29];
+    c->x_com_max = v[30];
+    c->u_x_min = v[31];
+    c->u_x_max = v[32];
+    c->u_y_min = v[33];
+    c->u_y_max = v[34];
+    memcpy(c->S, v + 35, 5 * sizeof(double));
+    memcpy(c->slack_max, v + 40, 5 * sizeof(double));
+    c->slack_policy = (int)v[45];
+    c->slack_tol = v[46];
+    c->warm_start = (int)v[47];
+    c->max_iter = (int)v[48];
+}
+
+int alip_mpc_init(AlipMpcWork *w, const AlipMpcConfig *cfg, char *msg, size_t len)
+{
+    memset(w, 0, sizeof *w);
+    w->cfg = *cfg;
+    const AlipMpcConfig *c = &w->cfg;
+    if (!(c->m > 0 && c->z_H > 0 && c->T_s > 0 && c->g > 0 && c->W >= 0)) {
+        snprintf(msg, len, "m, z_H, T_s, g must be positive and W >= 0 (m = %g, z_H = %g, T_s = %g, W = %g, g = %g)",
+                 c->m, c->z_H, c->T_s, c->W, c->g);
+        return -1;
+    }
+    if (c->N_s < 1 || c->N_s > ALIP_MPC_NMAX) {
+        snprintf(msg, len, "N_s must be in [1, %d], got %d", ALIP_MPC_NMAX, c->N_s);
+        return -1;
+    }
+    if (c->terminal_period < 0 || c->terminal_period > ALIP_MPC_NMAX) {
+        snprintf(msg, len, "terminal_period must be in [0, %d], got %d", ALIP_MPC_NMAX, c->terminal_period);
+        return -1;
+    }
+    if (!(c->x_com_min <= 0.0 && 0.0 <= c->x_com_max && c->u_x_min < c->u_x_max && 0.0 <= c->u_y_min &&
+          c->u_y_min < c->u_y_max)) {
+        snprintf(msg, len, "bounds need x_com_min <= 0 <= x_com_max, u_x_min < u_x_max, 0 <= u_y_min < u_y_max");
+        return -1;
+    }
+    for (int k = 0; k < ALIP_MPC_NSLACK; ++k)
+        if (!(c->S[k] > 0.0) || !(c->slack_max[k] > 0.0)) {
+            snprintf(msg, len, "slack penalty S[%d] = %g and limit slack_max[%d] = %g must be positive", k, c->S[k], k,
+                     c->slack_max[k]);
+            return -1;
+        }
+    w->ell = sqrt(c->g / c->z_H);
+    transition(w, c->T_s, w->Abar);
+    if (terminal_cost(w, c->terminal_period ? c->terminal_period : c->N_s, msg, len) != 0) return -1;
+    return 0;
+}
+
+int alip_mpc_check_input(const AlipMpcWork *w, const AlipMpcInput *in, char *msg, size_t len)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    for (int i = 0; i < 4; ++i)
+        if (!isfinite(in->x[i])) {
+            snprintf(msg, len, "state component %d is not finite (%g)", i, in->x[i]);
+            return -1;
+        }
+    if (!(in->t_in_step >= 0.0 && in->t_in_step <= c->T_s)) {
+        snprintf(msg, len, "t_in_step must be in [0, T_s = %g], got %g", c->T_s, in->t_in_step);
+        return -1;
+    }
+    if (in->stance != 1 && in->stance != -1) {
+        snprintf(msg, len, "stance must be +1 (left) or -1 (right), got %d", in->stance);
+        return -1;
+    }
+    if (!isfinite(in->v_x_des) || !isfinite(in->v_y_des) || !isfinite(in->k_x) || !isfinite(in->k_y) ||
+        !isfinite(in->mu)) {
+        snprintf(msg, len, "velocity command and current terrain must be finite");
+        return -1;
+    }
+    for (int j = 0; j < c->N_s; ++j)
+        for (int a = 0; a < 2; ++a) {
+            double k = in->terrain[j][a], mu = in->terrain[j][2];
+            if (!isfinite(k) || !(mu > fabs(k)) || !(mu * fabs(k) < 1.0)) {
+                snprintf(msg, len, "terrain of horizon step %d: need finite slopes with mu > |k| and mu |k| < 1 "
+                         "(the slip bound (3.20) must contain 0), got mu_%d = %g, k_%c_%d = %g", j, j, mu,
+                         a ? 'y' : 'x', j, k);
+                return -1;
+            }
+        }
+    return 0;
+}
+
+/* ---------------------------------------------------------------------------------------------------- */
+/* Problem construction                                                                                 */
+/* ---------------------------------------------------------------------------------------------------- */
+
+/* Prediction (3.13), impact matrices, desired states, cost of the foot placements (no slacks). */
+static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in, double *cost_const)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    int N = c->N_s, nu = 2 * N;
+    double T[16], mz = c->m * c->z_H;
+    transition(w, c->T_s - in->t_in_step, T);
+    mv4(T, in->x, w->c[0]);                                  /* x_0 (3.13) */
+    memset(w->G, 0, sizeof w->G);
+    /* desired momenta and orbit (3.21); periodic footsteps */
+    double kk = mz * w->ell, th = tanh(w->ell * c->T_s / 2.0), gain = kk * c->T_s / (2.0 * th);
+    double Ly = gain * in->v_x_des, Lx_off = -gain * in->v_y_des;
+    int sg = in->stance;
+    for (int j = 0; j <= N; ++j, sg = -sg) desired_state(w, sg, Ly, Lx_off, w->xdes[j]);
+    double Tm[16];
+    transition(w, -c->T_s, Tm);
+    for (int j = 0; j < N; ++j) {
+        double post[4];
+        mv4(Tm, w->xdes[j + 1], post);
+        w->uper[j][0] = w->xdes[j][0] - post[0];
+        w->uper[j][1] = w->xdes[j][1] - post[1];
+    }
+    /* impact matrices B_j (3.12) or (4.12) */
+    for (int j = 0; j < N; ++j) {
+        double *B = w->B[j];
+        memset(B, 0, 8 * sizeof(double));
+        B[0] = -1.0;
+        B[3] = -1.0;
+        if (c->impact_map == ALIP_MPC_IMPACT_412) {
+            const double *xs = j == 0 ? w->c[0] : w->xdes[j];
+            double kxp = j == 0 ? in->k_x : in->terrain[j - 1][0], kyp = j == 0 ? in->k_y : in->terrain[j - 1][1];
+            double vx = xs[3] / mz, vy = -xs[2] / mz, vz = kxp * vx + kyp * vy;
+            double kx = in->terrain[j][0], ky = in->terrain[j][1];
+            B[4] = c->m * kx * vy;
+            B[5] = c->m * (ky * vy - vz);
+            B[6] = c->m * (vz - kx * vx);
+            B[7] = -c->m * ky * vx;
+        }
+    }
+    /* pre-impact states x_{j+1} = Abar (x_j + B_j u_j) = c_{j+1} + G_{j+1} u */
+    for (int j = 0; j < N; ++j) {
+        double Gp[4][NU_MAX];
+        memcpy(Gp, w->G[j], sizeof Gp);
+        for (int r = 0; r < 4; ++r) {
+            Gp[r][2 * j] += w->B[j][2 * r];
+            Gp[r][2 * j + 1] += w->B[j][2 * r + 1];
+        }
+        mv4(w->Abar, w->c[j], w->c[j + 1]);
+        for (int r = 0; r < 4; ++r)
+            for (int q = 0; q <= 2 * j + 1; ++q)
+                w->G[j + 1][r][q] = w->Abar[4 * r] * Gp[0][q] + w->Abar[4 * r + 1] * Gp[1][q] +
+                                    w->Abar[4 * r + 2] * Gp[2][q] + w->Abar[4 * r + 3] * Gp[3][q];
+    }
+    /* slip and mechanical bounds per step */
+    for (int j = 0; j < N; ++j) {
+        double lo, hi;
+        alip_mpc_slip_bounds(in->terrain[j][2], in->terrain[j][0], c->z_H, &lo, &hi);
+        w->lb[j][1][0] = lo;
+        w->lb[j][1][1] = hi;
+        alip_mpc_slip_bounds(in->terrain[j][2], in->terrain[j][1], c->z_H, &lo, &hi);
+        w->lb[j][2][0] = lo;
+        w->lb[j][2][1] = hi;
+        w->lb[j][0][0] = c->x_com_min;
+        w->lb[j][0][1] = c->x_com_max;
+    }
+    (void)nu;
+    *cost_const = 0.0;
+}
+
+/* Hessian and gradient of the foot-placement part of (3.16)/(4.6) into H (n x n, leading nu block), h. */
+static void build_cost(AlipMpcWork *w, int n)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    int N = c->N_s, nu = 2 * N;
+    memset(w->H, 0, (size_t)n * n * sizeof(double));
+    memset(w->h, 0, (size_t)n * sizeof(double));
+    for (int j = 1; j <= N; ++j) {
+        const double *Wt = j < N ? c->Q : w->P;
+        double e[4], WG[4][NU_MAX], We[4];
+        for (int r = 0; r < 4; ++r) e[r] = w->c[j][r] - w->xdes[j][r];
+        int nq = 2 * j;                                      /* G_j depends on u_0 .. u_{j-1} */
+        for (int r = 0; r < 4; ++r) {
+            We[r] = 0.0;
+            for (int s = 0; s < 4; ++s) We[r] += Wt[4 * r + s] * e[s];
+            for (int q = 0; q < nq; ++q) {
+                double acc = 0.0;
+                for (int s = 0; s < 4; ++s) acc += Wt[4 * r + s] * w->G[j][s][q];
+                WG[r][q] = acc;
+            }
+        }
+        for (int a = 0; a < nq; ++a) {
+            double ga = 0.0;
+            for (int r = 0; r < 4; ++r) ga += w->G[j][r][a] * We[r];
+            w->h[a] += 2.0 * ga;
+            for (int bq = a; bq < nq; ++bq) {
+                double acc = 0.0;
+                for (int r = 0; r < 4; ++r) acc += w->G[j][r][a] * WG[r][bq];
+                w->H[a * n + bq] += 2.0 * acc;
+            }
+        }
+    }
+    if (c->form == ALIP_MPC_FORM_DIGIT)                      /* (4.6): R (u_j - u_j^per) */
+        for (int j = 0; j < N; ++j)
+            for (int a = 0; a < 2; ++a) {
+                for (int bq = 0; bq < 2; ++bq) {
+                    if (bq >= a) w->H[(2 * j + a) * n + 2 * j + bq] += 2.0 * c->R[2 * a + bq];
+                    w->h[2 * j + a] -= 2.0 * c->R[2 * a + bq] * w->uper[j][bq];
+                }
+            }
+    for (int a = 0; a < nu; ++a)                             /* symmetric fill */
+        for (int bq = 0; bq < a; ++bq) w->H[a * n + bq] = w->H[bq * n + a];
+    for (int j = 0; j < N && n > nu; ++j)                    /* (4.13) slack penalties S lambda^2 */
+        for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
+            int q = nu + ALIP_MPC_NSLACK * j + k;
+            w->H[q * n + q] = 2.0 * c->S[k];
+        }
+}
+
+/* One row: coef . u [+ sc * lambda_col] <= rhs. The u part is sign * (position row `r` of a point). */
+typedef struct { const double *cst; double coef[2][NU_MAX]; } Point;
+
+static int add_row(AlipMpcWork *w, int n, int m, const double *coef_u, double sign, int scol, double rhs)
+{
+    double *row = &w->C[m * n];
+    int nu = 2 * w->cfg.N_s;
+    for (int q = 0; q < n; ++q) row[q] = q < nu ? sign * coef_u[q] : 0.0;
+    if (scol >= 0) row[scol] = -1.0;
+    w->b[m] = rhs;
+    return m + 1;
+}
+
+/* Constraint rows; soft != 0 adds slack columns (layout fixed for a given N_s, so warm starts carry over). */
+static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int soft)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    int N = c->N_s, nu = 2 * N, m = 0;
+    for (int j = 0; j < N; ++j) {
+        Point pts[2];
+        /* post-impact x_j^+ = c_j + (G_j + B_j e_j) u; pre-impact x_{j+1} = c_{j+1} + G_{j+1} u */
+        pts[0].cst = w->c[j];
+        pts[1].cst = w->c[j + 1];
+        for (int r = 0; r < 2; ++r)
+            for (int q = 0; q < nu; ++q) {
+                pts[0].coef[r][q] = w->G[j][r][q] + (q == 2 * j ? w->B[j][2 * r] : 0.0) +
+                                    (q == 2 * j + 1 ? w->B[j][2 * r + 1] : 0.0);
+                pts[1].coef[r][q] = w->G[j + 1][r][q];
+            }
+        int s0 = soft ? nu + ALIP_MPC_NSLACK * j : -1;
+        for (int p = 0; p < 2; ++p) {
+            const double *k0 = pts[p].cst;
+            if (soft) {
+                m = add_row(w, n, m, pts[p].coef[0], 1.0, s0 + 0, w->lb[j][0][1] - k0[0]);
+                m = add_row(w, n, m, pts[p].coef[0], -1.0, s0 + 0, -(w->lb[j][0][0] - k0[0]));
+                m = add_row(w, n, m, pts[p].coef[0], 1.0, s0 + 1, w->lb[j][1][1] - k0[0]);
+                m = add_row(w, n, m, pts[p].coef[0], -1.0, s0 + 1, -(w->lb[j][1][0] - k0[0]));
+            } else {
+                double hi = fmin(w->lb[j][0][1], w->lb[j][1][1]), lo = fmax(w->lb[j][0][0], w->lb[j][1][0]);
+                m = add_row(w, n, m, pts[p].coef[0], 1.0, -1, hi - k0[0]);
+                m = add_row(w, n, m, pts[p].coef[0], -1.0, -1, -(lo - k0[0]));
+            }
+            m = add_row(w, n, m, pts[p].coef[1], 1.0, soft ? s0 + 2 : -1, w->lb[j][2][1] - k0[1]);
+            m = add_row(w, n, m, pts[p].coef[1], -1.0, soft ? s0 + 2 : -1, -(w->lb[j][2][0] - k0[1]));
+        }
+        double ex[NU_MAX] = {0}, ey[NU_MAX] = {0};
+        double side = -(double)in->stance * ((j % 2) ? -1.0 : 1.0);  /* (4.14): s_j = -sigma (-1)^j */
+        ex[2 * j] = 1.0;
+        ey[2 * j + 1] = side;
+        m = add_row(w, n, m, ex, 1.0, soft ? s0 + 3 : -1, c->u_x_max);
+        m = add_row(w, n, m, ex, -1.0, soft ? s0 + 3 : -1, -c->u_x_min);
+        m = add_row(w, n, m, ey, 1.0, soft ? s0 + 4 : -1, c->u_y_max);
+        m = add_row(w, n, m, ey, -1.0, soft ? s0 + 4 : -1, -c->u_y_min);
+    }
+    if (soft)                                                 /* slack limits; lambda >= 0 is implied */
+        for (int j = 0; j < N; ++j)
+            for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
+                double *row = &w->C[m * n];
+                for (int q = 0; q < n; ++q) row[q] = 0.0;
+                row[nu + ALIP_MPC_NSLACK * j + k] = 1.0;
+                w->b[m++] = c->slack_max[k];
+            }
+    return m;
+}
+
+/* Cost (3.16)/(4.6) evaluated directly as a sum of squares (accurate near zero). */
+static double objective(const AlipMpcWork *w, const double *z, int soft)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    int N = c->N_s, nu = 2 * N;
+    double J = 0.0;
+    for (int j = 1; j <= N; ++j) {
+        const double *Wt = j < N ? c->Q : w->P;
+        double e[4];
+        for (int r = 0; r < 4; ++r) {
+            double s = w->c[j][r] - w->xdes[j][r];
+            for (int q = 0; q < 2 * j; ++q) s += w->G[j][r][q] * z[q];
+            e[r] = s;
+        }
+        for (int r = 0; r < 4; ++r)
+            for (int s = 0; s < 4; ++s) J += e[r] * Wt[4 * r + s] * e[s];
+    }
+    if (c->form == ALIP_MPC_FORM_DIGIT)
+        for (int j = 0; j < N; ++j) {
+            double du[2] = {z[2 * j] - w->uper[j][0], z[2 * j + 1] - w->uper[j][1]};
+            for (int a = 0; a < 2; ++a)
+                for (int bq = 0; bq < 2; ++bq) J += du[a] * c->R[2 * a + bq] * du[bq];
+        }
+    if (soft)
+        for (int j = 0; j < N; ++j)
+            for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
+                double l = z[nu + ALIP_MPC_NSLACK * j + k];
+                J += c->S[k] * l * l;
+            }
+    return J;
+}
+
+static double max_violation(const AlipMpcWork *w, int n, int m, const double *z)
+{
+    double v = 0.0;
+    for (int i = 0; i < m; ++i) {
+        double s = -w->b[i];
+        for (int q = 0; q < n; ++q) s += w->C[i * n + q] * z[q];
+        if (s > v) v = s;
+    }
+    return v;
+}
+
+/* Solve one phase; returns the QP code (optimal only if also verified feasible). */
+static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, int *iters)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    int N = c->N_s, n = 2 * N + (soft ? ALIP_MPC_NSLACK * N : 0), na = 0, it = 0;
+    build_cost(w, n);
+    int m = build_constraints(w, in, n, soft);
+    int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
+    int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, w->z, c->warm_start ? warm : NULL,
+                                 c->warm_start ? *nw : 0, c->max_iter, w->active, &na, &it);
+    *iters += it;
+    if (code == ALIP_MPC_QP_OPTIMAL && max_violation(w, n, m, w->z) > 1e-9) code = ALIP_MPC_QP_NOT_PD;
+    if (code == ALIP_MPC_QP_OPTIMAL) {
+        memcpy(warm, w->active, (size_t)na * sizeof(int));
+        *nw = na;
+    } else {
+        *nw = 0;
+    }
+    return code;
+}
+
+int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    int N = c->N_s, nu = 2 * N, iters = 0, code = ALIP_MPC_QP_INFEASIBLE, soft = 0;
+    double cc;
+    memset(out, 0, sizeof *out);
+    build_prediction(w, in, &cc);
+    if (c->slack_policy == 0) code = solve_phase(w, in, 0, &iters);
+    if (code != ALIP_MPC_QP_OPTIMAL) {
+        soft = 1;
+        code = solve_phase(w, in, 1, &iters);
+    }
+    out->qp_code = code;
+    out->iterations = iters;
+    if (code == ALIP_MPC_QP_OPTIMAL) {
+        for (int j = 0; j < N; ++j) {
+            out->U[j][0] = w->z[2 * j];
+            out->U[j][1] = w->z[2 * j + 1];
+            for (int k = 0; k < ALIP_MPC_NSLACK && soft; ++k) {
+                double l = fmax(0.0, w->z[nu + ALIP_MPC_NSLACK * j + k]);
+                out->slack[j][k] = l;
+                if (l > out->slack_kind_max[k]) out->slack_kind_max[k] = l;
+            }
+        }
+        out->objective = objective(w, w->z, soft);
+        double smax = 0.0;
+        for (int k = 0; k < ALIP_MPC_NSLACK; ++k) smax = fmax(smax, out->slack_kind_max[k]);
+        out->status = (soft && (c->slack_policy == 0 || smax > c->slack_tol)) ? ALIP_MPC_SLACK : ALIP_MPC_SOLVED;
+    } else {
+        /* Fallback: unconstrained minimiser of the hard cost, clipped to the outer foot-placement box. */
+        int na = 0, it = 0;
+        build_cost(w, nu);
+        alip_mpc_qp_solve(&w->qp, nu, 0, w->H, w->h, w->C, w->b, w->z, NULL, 0, 0, w->active, &na, &it);
+        for (int j = 0; j < N; ++j) {
+            double side = -(double)in->stance * ((j % 2) ? -1.0 : 1.0);
+            double ux = fmin(fmax(w->z[2 * j], c->u_x_min - c->slack_max[3]), c->u_x_max + c->slack_max[3]);
+            double sy = fmin(fmax(side * w->z[2 * j + 1], c->u_y_min - c->slack_max[4]), c->u_y_max + c->slack_max[4]);
+            w->z[2 * j] = ux;
+            w->z[2 * j + 1] = side * sy;
+            out->U[j][0] = ux;
+            out->U[j][1] = side * sy;
+        }
+        out->objective = objective(w, w->z, 0);
+        out->status = ALIP_MPC_FALLBACK;
+        w->n_warm_hard = w->n_warm_soft = 0;
+    }
+    out->u[0] = out->U[0][0];
+    out->u[1] = out->U[0][1];
+    return out->status;
+}

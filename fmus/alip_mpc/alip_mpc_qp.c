@@ -1,0 +1,306 @@
+/* Goldfarb-Idnani dual active-set QP (see alip_mpc_qp.h).
+ *
+ * D. Goldfarb and A. Idnani, "A numerically stable dual method for solving strictly convex quadratic
+ * programs", Math. Programming 27 (1983). Implementation follows the paper's factorised form: J = L^{-T} Q with
+ * J^T N_active = [R; 0], updated by Givens rotations when a constraint is added or dropped. Constraints are
+ * stored as C x <= b; internally the paper's form a^T x >= beta uses a = -C_i, beta = -b_i, so the slack of row
+ * i is s_i = b_i - C_i x (violated when negative).
+ */
+#include "alip_mpc_qp.h"
+
+#include <math.h>
+#include <string.h>
+
+#define NM ALIP_MPC_QP_NMAX
+#define QP_TOL 1e-11        /* violation tolerance of a row (rows are in metres) */
+#define QP_DEP 1e-10        /* |d_2| <= QP_DEP |d|: the new normal depends on the active ones */
+
+/* w->J[i][j] etc. with a fixed row stride NM */
+#define AT(M, i, j) ((M)[(i) * NM + (j)])
+
+static int cholesky(AlipMpcQpWork *w, int n, const double *H)
+{
+    for (int j = 0; j < n; ++j) {
+        double s = H[j * n + j];
+        for (int k = 0; k < j; ++k) s -= AT(w->L, j, k) * AT(w->L, j, k);
+        if (!(s > 0.0)) return -1;
+        double ljj = sqrt(s);
+        AT(w->L, j, j) = ljj;
+        for (int i = j + 1; i < n; ++i) {
+            double t = H[i * n + j];
+            for (int k = 0; k < j; ++k) t -= AT(w->L, i, k) * AT(w->L, j, k);
+            AT(w->L, i, j) = t / ljj;
+        }
+    }
+    /* J = L^{-T}: column j of L^{-1} by forward substitution, stored transposed (J upper triangular). */
+    for (int j = 0; j < n; ++j) {
+        for (int i = 0; i < n; ++i) AT(w->J, j, i) = 0.0;
+        for (int i = j; i < n; ++i) {
+            double t = (i == j) ? 1.0 : 0.0;
+            for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(w->J, j, k);
+            AT(w->J, j, i) = t / AT(w->L, i, i);
+        }
+    }
+    return 0;
+}
+
+/* d = J^T v */
+static void jt_times(const AlipMpcQpWork *w, int n, const double *v, double *d)
+{
+    for (int k = 0; k < n; ++k) d[k] = 0.0;
+    for (int i = 0; i < n; ++i) {
+        double vi = v[i];
+        if (vi == 0.0) continue;
+        const double *Ji = &w->J[i * NM];
+        for (int k = 0; k < n; ++k) d[k] += Ji[k] * vi;
+    }
+}
+
+/* Append the constraint with d = J^T n: rotate d[iq..n-1] onto d[iq] (columns of J follow), new R column. */
+static int add_constraint(AlipMpcQpWork *w, int n, double *d)
+{
+    int iq = w->iq;
+    for (int j = n - 1; j >= iq + 1; --j) {
+        double cc = d[j - 1], ss = d[j], h = hypot(cc, ss);
+        if (h == 0.0) continue;
+        d[j] = 0.0;
+        ss /= h;
+        cc /= h;
+        if (cc < 0.0) {
+            cc = -cc;
+            ss = -ss;
+            d[j - 1] = -h;
+        } else {
+            d[j - 1] = h;
+        }
+        double xny = ss / (1.0 + cc);
+        for (int k = 0; k < n; ++k) {
+            double t1 = AT(w->J, k, j - 1), t2 = AT(w->J, k, j);
+            AT(w->J, k, j - 1) = t1 * cc + t2 * ss;
+            AT(w->J, k, j) = xny * (t1 + AT(w->J, k, j - 1)) - t2;
+        }
+    }
+    w->iq = ++iq;
+    for (int i = 0; i < iq; ++i) AT(w->R, i, iq - 1) = d[i];
+    if (fabs(d[iq - 1]) <= 1e-14 * w->R_norm) {
+        w->iq--;
+        return -1;
+    }
+    if (fabs(d[iq - 1]) > w->R_norm) w->R_norm = fabs(d[iq - 1]);
+    return 0;
+}
+
+/* Remove active constraint at position l; the candidate slot iq (A, u) moves down with the others. */
+static void delete_constraint(AlipMpcQpWork *w, int n, int l)
+{
+    int iq = w->iq;
+    for (int i = l; i < iq - 1; ++i) {
+        w->A[i] = w->A[i + 1];
+        w->u[i] = w->u[i + 1];
+        for (int j = 0; j < n; ++j) AT(w->R, j, i) = AT(w->R, j, i + 1);
+    }
+    w->A[iq - 1] = w->A[iq];
+    w->u[iq - 1] = w->u[iq];
+    w->A[iq] = -1;
+    w->u[iq] = 0.0;
+    for (int j = 0; j < iq; ++j) AT(w->R, j, iq - 1) = 0.0;
+    w->iq = --iq;
+    for (int j = l; j < iq; ++j) {
+        double cc = AT(w->R, j, j), ss = AT(w->R, j + 1, j), h = hypot(cc, ss);
+        if (h == 0.0) continue;
+        cc /= h;
+        ss /= h;
+        AT(w->R, j + 1, j) = 0.0;
+        if (cc < 0.0) {
+            AT(w->R, j, j) = -h;
+            cc = -cc;
+            ss = -ss;
+        } else {
+            AT(w->R, j, j) = h;
+        }
+        double xny = ss / (1.0 + cc);
+        for (int k = j + 1; k < iq; ++k) {
+            double t1 = AT(w->R, j, k), t2 = AT(w->R, j + 1, k);
+            AT(w->R, j, k) = t1 * cc + t2 * ss;
+            AT(w->R, j + 1, k) = xny * (t1 + AT(w->R, j, k)) - t2;
+        }
+        for (int k = 0; k < n; ++k) {
+            double t1 = AT(w->J, k, j), t2 = AT(w->J, k, j + 1);
+            AT(w->J, k, j) = t1 * cc + t2 * ss;
+            AT(w->J, k, j + 1) = xny * (AT(w->J, k, j) + t1) - t2;
+        }
+    }
+}
+
+static double row_slack(const double *C, const double *b, int n, int i, const double *x)
+{
+    const double *Ci = &C[i * n];
+    double s = b[i];
+    for (int k = 0; k < n; ++k) s -= Ci[k] * x[k];
+    return s;
+}
+
+/* Solve R^T v = rhs (forward) into v, then R y = v (back) into y; both of length iq. */
+static void r_solves(const AlipMpcQpWork *w, const double *rhs, double *v, double *y)
+{
+    int iq = w->iq;
+    for (int k = 0; k < iq; ++k) {
+        double t = rhs[k];
+        for (int j = 0; j < k; ++j) t -= AT(w->R, j, k) * v[j];
+        v[k] = t / AT(w->R, k, k);
+    }
+    for (int k = iq - 1; k >= 0; --k) {
+        double t = v[k];
+        for (int j = k + 1; j < iq; ++j) t -= AT(w->R, k, j) * y[j];
+        y[k] = t / AT(w->R, k, k);
+    }
+}
+
+int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const double *g, const double *C,
+                      const double *b, double *x, const int *warm, int n_warm, int max_iter, int *active,
+                      int *n_active, int *iters)
+{
+    unsigned char is_active[ALIP_MPC_QP_MMAX];
+    double rhs[NM + 1], v[NM + 1], y[NM + 1];
+    int it = 0, status = ALIP_MPC_QP_OPTIMAL;
+    *n_active = 0;
+    *iters = 0;
+    if (n < 1 || n > NM || m < 0 || m > ALIP_MPC_QP_MMAX) return ALIP_MPC_QP_NOT_PD;
+    if (cholesky(w, n, H) != 0) return ALIP_MPC_QP_NOT_PD;
+    memset(is_active, 0, (size_t)m);
+    w->iq = 0;
+    w->R_norm = 1.0;
+    /* unconstrained minimiser x_u = -H^{-1} g = -J J^T g */
+    jt_times(w, n, g, w->d);
+    for (int i = 0; i < n; ++i) {
+        double s = 0.0;
+        for (int k = i; k < n; ++k) s += AT(w->J, i, k) * w->d[k];
+        w->xu[i] = -s;
+        x[i] = -s;
+    }
+
+    /* ---- warm start: factorise the given working set, drop negative multipliers, jump to its minimiser --- */
+    if (warm != NULL && n_warm > 0) {
+        for (int q = 0; q < n_warm && w->iq < n; ++q) {
+            int i = warm[q];
+            if (i < 0 || i >= m || is_active[i]) continue;
+            for (int k = 0; k < n; ++k) w->np_[k] = -C[i * n + k];
+            jt_times(w, n, w->np_, w->d);
+            double dd = 0.0, dd2 = 0.0;
+            for (int k = 0; k < n; ++k) dd += w->d[k] * w->d[k];
+            for (int k = w->iq; k < n; ++k) dd2 += w->d[k] * w->d[k];
+            if (!(dd2 > QP_DEP * QP_DEP * dd)) continue;
+            w->A[w->iq] = i;
+            if (add_constraint(w, n, w->d) != 0) continue;
+            is_active[i] = 1;
+        }
+        for (;;) {
+            if (w->iq == 0) break;
+            for (int k = 0; k < w->iq; ++k) rhs[k] = -row_slack(C, b, n, w->A[k], w->xu);
+            r_solves(w, rhs, v, y);
+            int worst = -1;
+            double ymin = 0.0;
+            for (int k = 0; k < w->iq; ++k)
+                if (y[k] < ymin) {
+                    ymin = y[k];
+                    worst = k;
+                }
+            if (worst < 0) break;
+            is_active[w->A[worst]] = 0;
+            w->A[w->iq] = -1;
+            w->u[w->iq] = 0.0;
+            delete_constraint(w, n, worst);
+        }
+        if (w->iq > 0) {
+            for (int i = 0; i < n; ++i) {
+                double s = w->xu[i];
+                for (int k = 0; k < w->iq; ++k) s += AT(w->J, i, k) * v[k];
+                x[i] = s;
+            }
+            for (int k = 0; k < w->iq; ++k) w->u[k] = y[k];
+        }
+    }
+
+    /* ---- Goldfarb-Idnani iteration ---------------------------------------------------------------------- */
+    for (;;) {
+        int ip = -1;
+        double smin = -QP_TOL;
+        for (int i = 0; i < m; ++i) {
+            if (is_active[i]) continue;
+            double s = row_slack(C, b, n, i, x);
+            if (s < smin) {
+                smin = s;
+                ip = i;
+            }
+        }
+        if (ip < 0) break;                                   /* primal feasible: optimal */
+        if (it >= max_iter) {
+            status = ALIP_MPC_QP_MAXITER;
+            break;
+        }
+        for (int k = 0; k < n; ++k) w->np_[k] = -C[ip * n + k];
+        w->A[w->iq] = ip;
+        w->u[w->iq] = 0.0;
+        double ss = smin;
+        for (;;) {                                           /* step 2 of the paper */
+            if (++it > max_iter) {
+                status = ALIP_MPC_QP_MAXITER;
+                goto done;
+            }
+            int iq = w->iq;
+            jt_times(w, n, w->np_, w->d);
+            double dd = 0.0, dd2 = 0.0, zn = 0.0;
+            for (int k = 0; k < n; ++k) dd += w->d[k] * w->d[k];
+            for (int k = iq; k < n; ++k) dd2 += w->d[k] * w->d[k];
+            for (int i = 0; i < n; ++i) {                   /* primal direction z = J_2 d_2 */
+                double s = 0.0;
+                for (int k = iq; k < n; ++k) s += AT(w->J, i, k) * w->d[k];
+                w->z[i] = s;
+                zn += s * w->np_[i];
+            }
+            for (int k = iq - 1; k >= 0; --k) {             /* dual direction r = R^{-1} d_1 */
+                double s = w->d[k];
+                for (int j = k + 1; j < iq; ++j) s -= AT(w->R, k, j) * w->r[j];
+                w->r[k] = s / AT(w->R, k, k);
+            }
+            double t1 = INFINITY, t2 = INFINITY;
+            int l = -1;
+            for (int k = 0; k < iq; ++k)
+                if (w->r[k] > 0.0 && w->u[k] / w->r[k] < t1) {
+                    t1 = w->u[k] / w->r[k];
+                    l = k;
+                }
+            int dependent = !(dd2 > QP_DEP * QP_DEP * dd) || !(zn > 0.0);
+            if (!dependent) t2 = -ss / zn;
+            double t = t1 < t2 ? t1 : t2;
+            if (isinf(t)) {                                  /* no primal or dual step: infeasible */
+                status = ALIP_MPC_QP_INFEASIBLE;
+                goto done;
+            }
+            for (int k = 0; k < iq; ++k) w->u[k] -= t * w->r[k];
+            w->u[iq] += t;
+            if (isinf(t2)) {                                 /* dual step only, then drop the blocking one */
+                is_active[w->A[l]] = 0;
+                delete_constraint(w, n, l);
+                continue;
+            }
+            for (int i = 0; i < n; ++i) x[i] += t * w->z[i];
+            if (t == t2) {                                   /* full step: the candidate becomes active */
+                if (add_constraint(w, n, w->d) != 0) {
+                    status = ALIP_MPC_QP_NOT_PD;
+                    goto done;
+                }
+                is_active[ip] = 1;
+                break;
+            }
+            is_active[w->A[l]] = 0;                          /* partial step: drop the blocking constraint */
+            delete_constraint(w, n, l);
+            ss = row_slack(C, b, n, ip, x);
+        }
+    }
+done:
+    *iters = it;
+    *n_active = w->iq;
+    for (int k = 0; k < w->iq; ++k) active[k] = w->A[k];
+    return status;
+}
