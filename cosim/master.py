@@ -226,6 +226,7 @@ class Master:
                            bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.2f}/{total:.2f} s "
                                       "[{elapsed}<{remaining}{postfix}]")
             last_bar = time.perf_counter()
+            self._loop_start = last_bar
             stop = False
             for n in range(n_total):
                 t = t0 + n * h
@@ -300,6 +301,7 @@ class Master:
                         last_bar = now
                 if stop:
                     break
+            self._loop_end = time.perf_counter()
             if state["reason"] is None:
                 state["reason"] = "stop_time reached"
                 state["complete"] = True
@@ -363,6 +365,8 @@ class Master:
             "base_steps": state["n"],
             "wall_time": wall,
             "real_time_factor": sim / wall if wall > 0 else None,
+            "step_loop_wall_time": (getattr(self, "_loop_end", None) or time.perf_counter())
+                                   - getattr(self, "_loop_start", wall0 + wall),
             "algorithm": st["algorithm"],
             **self.acc.summary(),
             "controllers": {n: {"role": r["role"], "fmu": r["path"], "sha256": r["sha256"]}

@@ -56,9 +56,10 @@ def jacobi_system(stop_time: float = 3.0, step: float = 0.01) -> dict:
             "components": comps, "connections": conns, "logging": {"interval": step, "variables": ["*"]}}
 
 
-def run_libcosim(doc: dict) -> tuple[list[str], np.ndarray]:
+def run_libcosim(doc: dict, observe: bool = True) -> tuple[list[str], np.ndarray]:
     """Run ``doc`` (a :func:`jacobi_system`-like raw scenario) in libcosim's fixed-step (Jacobi) algorithm;
-    return the output names and an array (steps x outputs) of the outputs after each step."""
+    return the output names and an array (steps x outputs) of the outputs after each step (with
+    ``observe=False`` all steps run in one ``simulate_until`` call and nothing is read)."""
     from fmpy import read_model_description
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -101,6 +102,11 @@ def run_libcosim(doc: dict) -> tuple[list[str], np.ndarray]:
                 reads.append((name, t, [v.valueReference for v in vs]))
                 names += [f"{name}.{v.name}" for v in vs]
     rows = []
+    if not observe:
+        if not ex.simulate_until(target_time=n_steps * h_ns):
+            raise RuntimeError(f"libcosim: simulate_until failed (status {ex.status()})")
+        del ex
+        return names, np.zeros((0, len(names)))
     for _ in range(n_steps):
         if not ex.step(step_count=1):
             raise RuntimeError(f"libcosim: step failed (status {ex.status()})")
