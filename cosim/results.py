@@ -99,7 +99,11 @@ class ResultsWriter:
         self._last_flush = time.monotonic()
 
     def write_resolved(self, document: dict, overrides: list[str]) -> None:
+        """Write the resolved scenario; it loads and runs again as it is (derived keys are left out)."""
         doc = _toml_safe(document)
+        for c in doc.get("components", {}).values():
+            c.pop("decimation", None)
+        doc.get("logging", {}).pop("decimation", None)
         head = "# Resolved scenario written by cosim: defaults filled in, FMU paths absolute.\n"
         if overrides:
             head += "".join(f"# override: {o}\n" for o in overrides)

@@ -254,7 +254,7 @@ class _Checker:
                 self.fail(key, f"expected [min, max] (two numbers), got {v!r}")
             if not v[0] < v[1]:
                 self.fail(key, f"expected [min, max] with min < max, got {v!r}")
-            return (float(v[0]), float(v[1]))
+            return [float(v[0]), float(v[1])]
         if kind == "signal":
             if not isinstance(v, str):
                 self.fail(key, f"expected a string 'component.variable', got {_type_name(v)} {v!r}")
