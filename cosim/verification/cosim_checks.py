@@ -193,11 +193,12 @@ def swap_controller():
             failures.append("scenario.resolved.toml does not record the --controller override")
         na, va = read_timeseries(tmp / "default")
         nb, vb = read_timeseries(tmp / "swapped")
-        ux = na.index("controller.u_y")
-        diff = float(np.max(np.abs(va[:, ux] - vb[:, ux]))) if va.shape == vb.shape else math.inf
+        ua, ub = va[:, na.index("controller.u_y")], vb[:, nb.index("controller.u_y")]
+        diff = float(np.max(np.abs(ua - ub))) if ua.shape == ub.shape else 0.0
         details["max_u_y_difference"] = diff
         if not diff > 1e-6:
-            failures.append("the swapped controller's outputs equal the default one's")
+            failures.append("the swapped controller's outputs equal the default one's (or the runs differ in "
+                            "length)")
         details["failures"] = failures
         details["swapped_sha256"] = want[:16]
     return float(len(failures)), details
