@@ -1,0 +1,45 @@
+/* joint_pd: tau = sat(K_p (q_ref - q - T_d qd), tau_max) per joint. Stateless; see fmus/joint_pd/README.md. */
+#include <math.h>
+
+#include "fmu_instance.h"
+#include "model_functions.h"
+
+fmi2Status model_exit_initialization(ModelInstance *inst) {
+    (void)inst;
+    return fmi2OK;
+}
+
+fmi2Status model_calculate_outputs(ModelInstance *inst) {
+    ModelVariables *v = V(inst);
+    const double q[4] = {v->q_right_hip, v->q_right_knee, v->q_left_hip, v->q_left_knee};
+    const double qd[4] = {v->qd_right_hip, v->qd_right_knee, v->qd_left_hip, v->qd_left_knee};
+    const double q_ref[4] = {v->q_ref_right_hip, v->q_ref_right_knee, v->q_ref_left_hip, v->q_ref_left_knee};
+    const double p[3] = {v->K_p, v->T_d, v->tau_max};
+    double tau[4], raw[4];
+    const double *arg[4];
+    double *res[2];
+    int i, n_sat = 0;
+    arg[0] = q; arg[1] = qd; arg[2] = q_ref; arg[3] = p;
+    res[0] = tau; res[1] = raw;
+    mf_pd(arg, res);
+    for (i = 0; i < 4; ++i) {
+        if (!isfinite(tau[i])) {
+            fmu_log(inst, fmi2Error, "logStatusError", "joint_pd: non-finite torque at joint %d", i);
+            return fmi2Error;
+        }
+        if (fabs(raw[i]) > v->tau_max) {
+            ++n_sat;
+        }
+    }
+    v->tau_right_hip = tau[0];
+    v->tau_right_knee = tau[1];
+    v->tau_left_hip = tau[2];
+    v->tau_left_knee = tau[3];
+    v->saturated = n_sat;
+    return fmi2OK;
+}
+
+fmi2Status model_do_step(ModelInstance *inst, double t, double h) {
+    (void)inst; (void)t; (void)h;
+    return fmi2OK;
+}
