@@ -6,7 +6,8 @@ FMU ``alip_mpc.fmu``) on the exact two-samples-per-step reduction. Both must agr
 
 Problem (one call, current stance ``sigma``, horizon of ``N_s`` steps)
 ----------------------------------------------------------------------
-* Initial condition (3.13): ``x_0 = exp(A (T_s - t_in_step)) x(t)``, the pre-impact state of the current step.
+* Initial condition (3.13): ``x_0 = exp(A max(T_s - t_in_step, 0)) x(t)``, the pre-impact state of the current
+  step.
 * Horizon step ``j = 0 .. N_s-1`` starts with impact ``j`` (foot placement ``u_j``); its stance sign is
   ``sigma (-1)^(j+1)``, its ground is terrain ``j`` (inputs ``k_x_j, k_y_j, mu_j``) -- the surface ``u_j``
   lands on. The current step's own terrain (``k_x, k_y, mu``) enters only the impact map (4.12) of impact 0.
@@ -170,7 +171,8 @@ class MpcInput:
     Parameters
     ----------
     x : (4,) measured ALIP state ``[x_c, y_c, L_x, L_y]`` about the stance contact.
-    t_in_step : float, time since the last impact (s), in ``[0, T_s]``.
+    t_in_step : float, time since the last impact (s), >= 0; the prediction (3.13) runs for
+        ``max(T_s - t_in_step, 0)``.
     stance : +1 left, -1 right.
     k_x, k_y, mu : current step's ground slopes and friction (used by (4.12) at impact 0).
     terrain : (N, 3) per horizon step ``[k_x_j, k_y_j, mu_j]``; rows beyond ``N_s`` are ignored.
@@ -269,8 +271,8 @@ def validate_input(cfg: AlipMpcConfig, inp: MpcInput) -> np.ndarray:
     x = np.asarray(inp.x, dtype=float)
     if x.shape != (4,) or not np.all(np.isfinite(x)):
         raise ParameterError(f"x must be 4 finite numbers, got {inp.x!r}")
-    if not (np.isfinite(inp.t_in_step) and 0.0 <= inp.t_in_step <= cfg.p.T_s):
-        raise ParameterError(f"t_in_step must be in [0, T_s = {cfg.p.T_s}], got {inp.t_in_step!r}")
+    if not (np.isfinite(inp.t_in_step) and inp.t_in_step >= 0.0):
+        raise ParameterError(f"t_in_step must be finite and >= 0, got {inp.t_in_step!r}")
     if inp.stance not in (1, -1):
         raise ParameterError(f"stance must be +1 (left) or -1 (right), got {inp.stance!r}")
     terrain = inp.terrain_rows(cfg.N_s)
@@ -281,3 +283,37 @@ def validate_input(cfg: AlipMpcConfig, inp: MpcInput) -> np.ndarray:
             except SlipBoundError as exc:
                 raise SlipBoundError(f"terrain of horizon step {j}: {exc}") from None
     return terrain
+
+
+# --------------------------------------------------------------------------------------------------------
+# Flat configuration vector (layout of ALIP_MPC_CFG_LEN in fmus/alip_mpc/alip_mpc_core.h)
+# --------------------------------------------------------------------------------------------------------
+
+CFG_LEN = 49
+
+
+def config_vector(cfg: AlipMpcConfig, warm_start: bool = True, max_iter: int = 200) -> np.ndarray:
+    """The configuration as the C core's flat vector (``alip_mpc_config_from_vector``)."""
+    p = cfg.p
+    v = [p.m, p.z_H, p.T_s, p.W, p.g, cfg.N_s, FORMS.index(cfg.form), IMPACT_MAPS.index(cfg.impact_map),
+         cfg.terminal_period, *cfg.Q.ravel(), *cfg.R.ravel(), cfg.x_com_min, cfg.x_com_max, cfg.u_x_min,
+         cfg.u_x_max, cfg.u_y_min, cfg.u_y_max, *cfg.S, *cfg.slack_max, cfg.slack_policy, cfg.slack_tol,
+         int(warm_start), int(max_iter)]
+    a = np.array(v, dtype=float)
+    if a.size != CFG_LEN:
+        raise AssertionError(f"config vector has {a.size} entries, expected {CFG_LEN}")
+    return a
+
+
+ROBOT_PRESETS = ("cassie", "digit")
+
+
+def preset_function(name: str = "preset"):
+    """CasADi function ``robot (0 Cassie, 1 Digit) -> configuration vector`` with the values of
+    ``models/data/alip_<robot>.toml``; generated to C so that the FMU carries the data files' constants."""
+    import casadi as ca
+
+    robot = ca.SX.sym("robot")
+    vecs = [ca.DM(config_vector(load_config(r))) for r in ROBOT_PRESETS]
+    out = ca.if_else(robot > 0.5, vecs[1], vecs[0])
+    return ca.Function(name, [robot], [out], ["robot"], ["config"])

@@ -1,4 +1,4 @@
-"""ctypes access to the C core of ``alip_mpc.fmu`` (controllers/qp), for tests and the solve-time benchmark.
+"""ctypes access to the C core of ``alip_mpc.fmu`` (fmus/alip_mpc), for tests and the solve-time benchmark.
 
 The FMU is the product; this harness calls the very same C files without the FMI layer, so that the solve time
 can be measured inside C (``clock_gettime`` around ``alip_mpc_solve``) with no Python overhead per call.
@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .alip_mpc import FORMS, IMPACT_MAPS, N_MAX, AlipMpcConfig, MpcInput, MpcResult
+from .alip_mpc import N_MAX, AlipMpcConfig, MpcInput, MpcResult, config_vector
 
-QP_DIR = Path(__file__).resolve().parent / "qp"
+QP_DIR = Path(__file__).resolve().parents[1] / "fmus" / "alip_mpc"
 SOURCES = ("alip_mpc_qp.c", "alip_mpc_core.c", "alip_mpc_flat.c")
-CFG_LEN, IN_LEN, OUT_LEN = 49, 35, 67
+IN_LEN, OUT_LEN = 35, 67
 _LIB = None
 
 
@@ -37,7 +37,7 @@ def _library() -> ctypes.CDLL:
     so = out_dir / f"libalip_mpc_{h.hexdigest()[:12]}.so"
     if not so.exists():
         tmp = so.with_suffix(".tmp.so")
-        subprocess.run(["cc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-Wall", "-Wextra", "-Werror",
+        subprocess.run(["cc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                         "-fPIC", "-shared", "-o", str(tmp), *[str(QP_DIR / s) for s in SOURCES], "-lm"],
                        check=True, capture_output=True)
         tmp.replace(so)
@@ -50,14 +50,7 @@ def _library() -> ctypes.CDLL:
 
 
 def pack_config(cfg: AlipMpcConfig, warm_start: bool = True, max_iter: int = 200) -> np.ndarray:
-    p = cfg.p
-    v = [p.m, p.z_H, p.T_s, p.W, p.g, cfg.N_s, FORMS.index(cfg.form), IMPACT_MAPS.index(cfg.impact_map),
-         cfg.terminal_period, *cfg.Q.ravel(), *cfg.R.ravel(), cfg.x_com_min, cfg.x_com_max, cfg.u_x_min,
-         cfg.u_x_max, cfg.u_y_min, cfg.u_y_max, *cfg.S, *cfg.slack_max, cfg.slack_policy, cfg.slack_tol,
-         int(warm_start), max_iter]
-    a = np.array(v, dtype=float)
-    assert a.size == CFG_LEN
-    return a
+    return config_vector(cfg, warm_start, max_iter)
 
 
 def pack_input(inp: MpcInput, N: int) -> np.ndarray:

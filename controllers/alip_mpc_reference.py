@@ -50,13 +50,20 @@ class AlipMpcReference:
 
     # -- problem construction ----------------------------------------------------------------------------
     def _prediction(self, x0, Bs):
-        """Affine maps of the sampled trajectory: ``pre[j] = c + M u`` (pre-impact states j = 0..N) and the
-        constraint samples of each step (post-impact, then every dt up to the next impact)."""
+        """Affine maps ``pre[j] = c + M u`` of the pre-impact states j = 0..N (cost) and of the constraint samples
+        of each step (post-impact, then every dt of (3.14) up to the next impact)."""
         N, nd = self.cfg.N_s, self.n_dt
+
+        Abar = alip.transition(self.cfg.p, self.cfg.p.T_s)
 
         def run(U):
             X = alip.sampled_trajectory(self.cfg.p, x0, U, self.cfg.dt, np.array(Bs))
-            pre = X[::nd]                                                   # (N+1, 4)
+            # pre-impact states for the cost by the exact step map (equal to X[::nd] up to the rounding that
+            # N_dt products of A_dt accumulate, which the terminal weight would amplify)
+            pre = [np.asarray(x0, dtype=float)]
+            for j in range(N):
+                pre.append(Abar @ (pre[-1] + Bs[j] @ U[j]))
+            pre = np.array(pre)                                             # (N+1, 4)
             samples = np.stack([np.vstack([X[j * nd] + Bs[j] @ U[j], X[j * nd + 1:(j + 1) * nd + 1]])
                                 for j in range(N)])                         # (N, nd+1, 4)
             return pre, samples
@@ -75,7 +82,7 @@ class AlipMpcReference:
     def build(self, inp: MpcInput, soft: bool) -> tuple[QPData, dict]:
         cfg, N = self.cfg, self.cfg.N_s
         terrain = validate_input(cfg, inp)
-        x0 = alip.predict_end_of_step(cfg.p, inp.x, cfg.p.T_s - inp.t_in_step)      # (3.13)
+        x0 = alip.predict_end_of_step(cfg.p, inp.x, max(cfg.p.T_s - inp.t_in_step, 0.0))  # (3.13)
         xdes, uper = desired_sequence(cfg, inp.stance, inp.v_x_des, inp.v_y_des)    # (3.21)
         Bs = impact_matrices(cfg, inp, x0, terrain, xdes)                           # (3.12)/(4.12)
         pre0, Mpre, smp0, Msmp = self._prediction(x0, Bs)
@@ -183,17 +190,32 @@ class AlipMpcReference:
         if act.size:
             Az = qp.A[act] @ z
             b = np.where(np.abs(Az - hi[act]) < np.abs(Az - lo[act]), hi[act], lo[act])
-            K = np.block([[qp.H, qp.A[act].T], [qp.A[act], np.zeros((act.size, act.size))]])
-            try:
-                sol = np.linalg.solve(K, np.concatenate([-qp.f, b]))
-                zp = sol[:len(z)]
-                if qp.violation(zp) <= 1e-11 and qp.objective(zp) <= qp.objective(z) + 1e-9 * abs(qp.objective(z)):
-                    z = zp
-            except np.linalg.LinAlgError:
-                pass
+            zp = AlipMpcReference._equality_qp(qp.H, qp.f, qp.A[act], b)
+            if zp is not None and qp.violation(zp) <= 1e-11 and qp.objective(zp) <= qp.objective(z):
+                z = zp
         else:
             z = np.linalg.solve(qp.H, -qp.f)
         return z, True, int(info.get("iterations", 0)), lam
+
+    @staticmethod
+    def _equality_qp(H, f, A, b):
+        """Minimiser of ``1/2 z'Hz + f'z`` on ``A z = b`` by the null-space method (QR of ``A'``), with two
+        steps of iterative refinement: better conditioned than one solve with the full KKT matrix when the
+        slack penalties make ``H`` span eight orders of magnitude."""
+        k, n = A.shape
+        Qf, Rf = np.linalg.qr(A.T, mode="complete")
+        if k and np.min(np.abs(np.diag(Rf[:k, :k]))) <= 1e-12 * np.max(np.abs(Rf)):
+            return None
+        Q1, Q2 = Qf[:, :k], Qf[:, k:]
+        zp = Q1 @ np.linalg.solve(Rf[:k, :k].T, b)
+        Hr = Q2.T @ H @ Q2
+        z = zp.copy()
+        for _ in range(3):
+            g = H @ z + f
+            if Q2.shape[1]:
+                z = z - Q2 @ np.linalg.solve(Hr, Q2.T @ g)
+            z = z + Q1 @ np.linalg.solve(Rf[:k, :k].T, b - A @ z)
+        return z
 
     def solve(self, inp: MpcInput) -> MpcResult:
         """One MPC solve with the slack policy and status of :mod:`controllers.alip_mpc`."""

@@ -230,8 +230,8 @@ int alip_mpc_check_input(const AlipMpcWork *w, const AlipMpcInput *in, char *msg
             snprintf(msg, len, "state component %d is not finite (%g)", i, in->x[i]);
             return -1;
         }
-    if (!(in->t_in_step >= 0.0 && in->t_in_step <= c->T_s)) {
-        snprintf(msg, len, "t_in_step must be in [0, T_s = %g], got %g", c->T_s, in->t_in_step);
+    if (!(in->t_in_step >= 0.0) || !isfinite(in->t_in_step)) {
+        snprintf(msg, len, "t_in_step must be finite and >= 0, got %g", in->t_in_step);
         return -1;
     }
     if (in->stance != 1 && in->stance != -1) {
@@ -266,7 +266,7 @@ static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in, double *cos
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nu = 2 * N;
     double T[16], mz = c->m * c->z_H;
-    transition(w, c->T_s - in->t_in_step, T);
+    transition(w, fmax(c->T_s - in->t_in_step, 0.0), T);
     mv4(T, in->x, w->c[0]);                                  /* x_0 (3.13) */
     memset(w->G, 0, sizeof w->G);
     /* desired momenta and orbit (3.21); periodic footsteps */

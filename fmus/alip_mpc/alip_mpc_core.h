@@ -39,7 +39,7 @@ typedef struct {
 
 typedef struct {
     double x[4];                     /* measured [x_c (m), y_c (m), L_x, L_y (kg m^2/s)] */
-    double t_in_step;                /* s since the last impact, in [0, T_s] */
+    double t_in_step;                /* s since the last impact (>= 0; prediction max(T_s - t, 0)) */
     int stance;                      /* +1 left, -1 right */
     double v_x_des, v_y_des;         /* m/s */
     double k_x, k_y, mu;             /* current step's slopes and friction ((4.12) at impact 0) */
