@@ -141,3 +141,16 @@ def test_reloading_a_loaded_scenario_keeps_its_overrides():
     assert again.settings["stop_time"] == 2.0 and again.components["alip"]["parameters"]["z_H"] == 0.7
     assert sc.components["alip"]["parameters"] == {}  # the original is not modified
     assert copy.deepcopy(again.data) == again.data
+
+
+def test_every_schema_key_is_documented_in_the_scenario_reference():
+    from cosim import scenario as s
+
+    doc = (ROOT / "docs" / "scenarios.md").read_text()
+    tables = {"scenario": s.SCHEMA_SCENARIO, "components.<name>": s.SCHEMA_COMPONENT,
+              "connections": s.SCHEMA_CONNECTION, "terrain": s.SCHEMA_TERRAIN, "schedule": s.SCHEMA_SCHEDULE,
+              "stop": s.SCHEMA_STOP, "logging": s.SCHEMA_LOGGING, "events": s.SCHEMA_EVENT,
+              "metrics": s.SCHEMA_METRICS, "terrain.patches": s.SCHEMA_PATCH, "signals": s.SCHEMA_DERIVED}
+    missing = [f"{t}.{k}" for t, schema in tables.items() for k in schema if f"`{k}`" not in doc]
+    assert not missing, f"undocumented keys in docs/scenarios.md: {missing}"
+    assert all(f"`{t}`" in doc for t in s.EVENT_KINDS)
