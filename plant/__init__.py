@@ -107,6 +107,11 @@ class Plant:
     def set_contact_enabled(self, contact, enabled: bool) -> None:
         self.core.set_contact_enabled(self._contact(contact), bool(enabled))
 
+    def set_armed(self, contact, armed: bool) -> None:
+        """Disarm (False) a free point's touchdown guard until it has come out of the terrain, e.g. a trailing
+        foot released by an impact while moving down (assumption (iv) below (A.3)); True re-arms it."""
+        self.core.set_armed(self._contact(contact), bool(armed))
+
     def set_torques(self, tau) -> None:
         """Actuator torques (N m, actuator order), held until the next call. Non-finite -> ValueError."""
         self.core.set_torques(np.atleast_1d(np.asarray(tau, float)))
@@ -119,9 +124,13 @@ class Plant:
     def clear_pushes(self) -> None:
         self.core.clear_external_forces()
 
-    def advance(self, t_end: float) -> list:
-        """Integrate to ``t_end`` (s) with every event inside; returns this call's events."""
-        return self.core.advance(float(t_end))
+    def advance(self, t_end: float, stop_on: Sequence[str] = ()) -> list:
+        """Integrate to ``t_end`` (s) with every event inside; returns this call's events.
+
+        With ``stop_on`` (event kinds, e.g. ``["impact"]``) it returns right after the first such event, at its
+        time and with the post-event state.
+        """
+        return self.core.advance(float(t_end), list(stop_on))
 
     @property
     def event_log(self) -> list:

@@ -141,12 +141,14 @@ PYBIND11_MODULE(_plant, m) {
       })
       .def("anchor", [](HybridPlant& p, int i) { return Eigen::Vector3d(p.contact_states().at(i).anchor); })
       .def("set_contact_enabled", &HybridPlant::set_contact_enabled)
+      .def("set_armed", &HybridPlant::set_armed)
       .def("set_torques", &HybridPlant::set_torques)
       .def_property_readonly("torques", &HybridPlant::torques)
       .def("set_external_force", &HybridPlant::set_external_force, py::arg("body"), py::arg("point"), py::arg("force"),
            py::arg("rate"))
       .def("clear_external_forces", &HybridPlant::clear_external_forces)
-      .def("advance", &HybridPlant::advance, py::arg("t_end"), py::call_guard<py::gil_scoped_release>())
+      .def("advance", &HybridPlant::advance, py::arg("t_end"), py::arg("stop_on") = std::vector<std::string>{},
+           py::call_guard<py::gil_scoped_release>())
       .def_property_readonly("event_log", &HybridPlant::event_log)
       .def("clear_event_log", &HybridPlant::clear_event_log)
       .def_property_readonly("impact_count", &HybridPlant::impact_count)

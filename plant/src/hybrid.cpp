@@ -195,6 +195,7 @@ void HybridPlant::set_state(double t, const VectorXd& q, const VectorXd& u) {
     c.patch = terrain_.patch_at(p[0], p[1]);
     const double g = terrain_.gap(c.patch, model_.planar(), p);
     c.mode = Mode::Free;
+    c.rising = false;
     c.armed = g >= -opt_.gap_tol;  // a point starting inside the terrain is ignored until it comes out
     if (model_.spec().contacts[i].bilateral && enabled_[i]) stick_at(int(i), Dynamics());
   }
@@ -225,6 +226,12 @@ void HybridPlant::set_contact_enabled(int i, bool e) {
   enabled_[i] = e;
   if (!e) cs_[i].mode = Mode::Free;
   settle(t_);
+}
+
+void HybridPlant::set_armed(int i, bool a) {
+  if (i < 0 || i >= num_contacts()) throw std::invalid_argument("set_armed: contact index out of range");
+  cs_[i].armed = a;
+  cs_[i].rising = false;
 }
 
 void HybridPlant::set_torques(const VectorXd& tau) {
@@ -268,6 +275,7 @@ void HybridPlant::stick_at(int i, const Dynamics&) {
   c.anchor = p - n * terrain_.gap(c.patch, model_.planar(), p);  // foot of the point on the surface
   c.mode = Mode::Stick;
   c.armed = true;
+  c.rising = false;
 }
 
 // ---------------------------------------------------------------------------------------------- dynamics
@@ -412,7 +420,9 @@ int HybridPlant::roots(double t, const double* x, double* g) {
       if (enabled_[i] && !bil) {
         const double mu = terrain_.mu(d.patch[i]);
         switch (c.mode) {
-          case Mode::Free: ga = c.armed ? d.gap[i] : -d.gap[i]; break;  // touchdown / re-arm
+          case Mode::Free:
+            ga = !c.armed ? -d.gap[i] : c.rising ? d.v_n[i] : d.gap[i];  // re-arm / apex / touchdown
+            break;
           case Mode::Stick:
             ga = d.lambda_n[i] / weight_;                                  // lift-off
             gb = (mu * d.lambda_n[i] - d.lambda_t[i].norm()) / weight_;    // friction ratio reaches mu
@@ -436,7 +446,7 @@ int HybridPlant::roots(double t, const double* x, double* g) {
 // ---------------------------------------------------------------------------------------------- modes
 // Unilateral consistency of the continuous phase: no pulling normal force, tangential force inside the
 // cone, and a touching free point that is pressed into the terrain becomes a contact.
-void HybridPlant::settle(double t) {
+void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
   const int nc = num_contacts();
   for (int it = 0; it < 4 * nc + 8; ++it) {
     load(t, x_.data());
@@ -450,6 +460,7 @@ void HybridPlant::settle(double t) {
     if (worst >= 0) {
       cs_[worst].mode = Mode::Free;
       cs_[worst].armed = true;
+      cs_[worst].rising = true;
       log(t, "liftoff", worst, wv, "pulling contact force released");
       continue;
     }
@@ -468,7 +479,8 @@ void HybridPlant::settle(double t) {
       continue;
     }
     for (int i = 0; i < nc; ++i) {  // 3. touching, at rest along n and pressed in -> contact
-      if (cs_[i].mode != Mode::Free || !enabled_[i] || !cs_[i].armed) continue;
+      if (cs_[i].mode != Mode::Free || !enabled_[i] || !cs_[i].armed || cs_[i].rising) continue;
+      if (std::find(not_resting.begin(), not_resting.end(), i) != not_resting.end()) continue;  // at its apex
       if (std::abs(d.gap[i]) <= opt_.gap_tol && std::abs(d.v_n[i]) <= opt_.vel_tol && d.a_n[i] < -1e-9) {
         worst = i;
         break;
@@ -540,7 +552,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     for (int i = 0; i < nc; ++i) {
       if (!inS[i]) continue;
       const auto Ji = J.middleRows(3 * i, 3);
-      const double target_n = isImp[i] ? -e_eff[i] * vn[i] : 0.0;
+      const double target_n = isImp[i] ? -std::max(e_eff[i], 0.0) * vn[i] : 0.0;
       if (im[i] == Mode::Stick) {
         const Vector3d dirs[3] = {n[i], t1[i], t2[i]};
         for (int k = 0; k <= ntan; ++k) {
@@ -584,7 +596,17 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     const double tol = 1e-10 * scale;
     int worst = -1; double wv = 0;
     for (int i = 0; i < nc; ++i)
-      if (inS[i] && !model_.spec().contacts[i].bilateral && Pn[i] < -tol && Pn[i] < wv) { worst = i; wv = Pn[i]; }
+      if (inS[i] && !model_.spec().contacts[i].bilateral && !(isImp[i] && e_eff[i] < 0) && Pn[i] < -tol &&
+          Pn[i] < wv) {  // (a Zeno point, e_eff < 0, is kept: its tiny residual speed is removed)
+        worst = i; wv = Pn[i];
+      }
+    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
+      // an approaching point whose sticking impulse would pull: try the slipping impact first
+      const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
+      im[worst] = Mode::Slip;
+      sdir[worst] = -ft.normalized();
+      continue;
+    }
     if (worst >= 0) {  // pulling impulse: release and solve again
       inS[worst] = 0; im[worst] = Mode::Free;
       R.released.push_back(worst);
@@ -653,7 +675,7 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching) {
       s << "chattering contact: impact speed " << -vn << " m/s, " << c.impact_times.size()
         << " impacts in the window; sustained contact from here";
       log(t, "zeno", i, -vn, s.str());
-      e[i] = 0;
+      e[i] = -1;  // plastic, and kept in contact by the impact map
     }
   }
   ImpactResult R = impact_map(q, u, touching, modes(), e);
@@ -683,10 +705,15 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching) {
         cs_[i].mode = Mode::Free;
         // Released while moving into the terrain (assumption (iv)): disarm until it comes out again.
         cs_[i].armed = vnp >= -opt_.vel_tol;
+        cs_[i].rising = cs_[i].armed;
         if (!cs_[i].armed) log(t, "disarm", i, vnp, "released point moves into the terrain; ignored until it leaves");
         else log(t, "liftoff", i, vnp, "released by the impact");
       }
-      if (std::find(touching.begin(), touching.end(), i) != touching.end()) cs_[i].armed = true;  // rebound
+      if (std::find(touching.begin(), touching.end(), i) != touching.end()) {  // rebound
+        cs_[i].mode = Mode::Free;
+        cs_[i].armed = true;
+        cs_[i].rising = true;
+      }
     }
   }
 }
@@ -694,23 +721,35 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching) {
 void HybridPlant::handle_roots(double t, const int* found) {
   load(t, x_.data());
   Dynamics d = solve(t, modes());
-  std::vector<int> touching;
+  std::vector<int> touching, apex;
   for (int i = 0; i < num_contacts(); ++i) {
     const bool ra = found[2 * i] != 0, rb = found[2 * i + 1] != 0;
     if (!ra && !rb) continue;
     ContactState& c = cs_[i];
     switch (c.mode) {
       case Mode::Free:
-        if (!c.armed) { c.armed = true; log(t, "rearm", i, d.gap[i]); break; }
+        if (!c.armed) { c.armed = true; c.rising = true; log(t, "rearm", i, d.gap[i]); break; }
+        if (c.rising) {  // apex: from here the gap guard
+          c.rising = false;
+          apex.push_back(i);
+          if (d.gap[i] <= 0) {
+            // The flight is below the integrator's resolution (the apex is not above the surface): the end of a
+            // chattering sequence. Sustained contact from here.
+            stick_at(i, d);
+            log(t, "zeno", i, d.gap[i], "apex not above the terrain; sustained contact from here");
+          }
+          break;
+        }
         if (d.gap[i] < -1e3 * opt_.gap_tol - 1e-6) {  // jumped inside (patch edge crossed from the side)
           c.armed = false;
           log(t, "disarm", i, d.gap[i], "entered the terrain through a patch edge");
           break;
         }
+        if (d.v_n[i] >= 0) break;  // not approaching: a spurious crossing right after a rebound, no impact
         touching.push_back(i);
         break;
       case Mode::Stick:
-        if (ra) { c.mode = Mode::Free; c.armed = true; log(t, "liftoff", i, d.lambda_n[i]); }
+        if (ra) { c.mode = Mode::Free; c.armed = true; c.rising = true; log(t, "liftoff", i, d.lambda_n[i]); }
         else {
           const Vector3d ft = d.lambda_t[i][0] * d.t1[i] + d.lambda_t[i][1] * d.t2[i];
           c.mode = Mode::Slip;
@@ -719,7 +758,7 @@ void HybridPlant::handle_roots(double t, const int* found) {
         }
         break;
       case Mode::Slip:
-        if (ra) { c.mode = Mode::Free; c.armed = true; log(t, "liftoff", i, d.lambda_n[i]); }
+        if (ra) { c.mode = Mode::Free; c.armed = true; c.rising = true; log(t, "liftoff", i, d.lambda_n[i]); }
         else { stick_at(i, d); log(t, "slip_to_stick", i, d.v_t[i].norm()); }
         break;
     }
@@ -733,7 +772,7 @@ void HybridPlant::handle_roots(double t, const int* found) {
         touching.push_back(i);
     apply_impact(t, touching);
   }
-  settle(t);
+  settle(t, apex);
 }
 
 void HybridPlant::measure_drift() {
@@ -753,7 +792,7 @@ void HybridPlant::measure_drift() {
 }
 
 // ---------------------------------------------------------------------------------------------- advance
-std::vector<Event> HybridPlant::advance(double t_end) {
+std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::string>& stop_on) {
   std::vector<Event> out;
   if (!std::isfinite(t_end)) throw std::invalid_argument("advance: t_end must be finite");
   if (t_end < t_) throw std::invalid_argument("advance: t_end must be >= the current time");
@@ -799,9 +838,15 @@ std::vector<Event> HybridPlant::advance(double t_end) {
       last_x = x_;
       if (flag == CV_ROOT_RETURN) {
         cv_check(CVodeGetRootInfo(cv_->mem, found.data()), "CVodeGetRootInfo");
+        const size_t n_before = out.size();
         handle_roots(t_, found.data());
         reinit_cvode();
         last_x = x_;
+        for (size_t k = n_before; k < out.size(); ++k)
+          if (std::find(stop_on.begin(), stop_on.end(), out[k].kind) != stop_on.end()) {
+            load(t_, x_.data());
+            return out;
+          }
         continue;
       }
       if (flag != CV_TSTOP_RETURN) continue;

@@ -10,7 +10,9 @@
 //           v_t . s                                       sliding stops    -> stick (or slip the other way)
 // A point that enters the terrain without a touchdown (released by an impact while moving down, assumption
 // (iv) below (A.3), or crossing a patch edge from the side) is "disarmed"; its guard is -gap and it re-arms
-// when it comes out (hysteresis against re-triggering).
+// when it comes out (hysteresis against re-triggering). A point that leaves the terrain (rebound, lift-off) first
+// watches its normal speed v_n and arms the gap guard at the apex v_n = 0, so that the gap guard always starts
+// strictly positive.
 #pragma once
 #include <Eigen/Dense>
 #include <deque>
@@ -65,6 +67,8 @@ class Terrain {
 struct ContactState {
   Mode mode = Mode::Free;
   bool armed = true;        ///< gap guard armed (see header comment)
+  bool rising = false;      ///< just left the terrain: the guard is v_n until the apex, then the gap
+                            ///< (a flight shorter than one integrator step is not missed)
   Vector3d anchor{0, 0, 0}; ///< stick: the point on the surface it is held at
   Vector3d slip_dir{1, 0, 0};  ///< slip: unit sliding direction (world, tangent)
   int patch = 0;            ///< terrain patch it touches
@@ -122,6 +126,8 @@ class HybridPlant {
   /// Forces a mode (Stick anchors the point where it is), then re-checks consistency.
   void set_mode(int contact, Mode m);
   void set_contact_enabled(int contact, bool enabled);
+  /// Disarm a free point's touchdown guard until it has come out of the terrain (or re-arm it).
+  void set_armed(int contact, bool armed);
   double time() const { return t_; }
   VectorXd q() const { return x_.head(model_.nq()); }
   VectorXd u() const { return x_.tail(model_.nu()); }
@@ -132,7 +138,8 @@ class HybridPlant {
   void clear_external_forces() { ext_.clear(); }
 
   /// Integrates to t_end with every event inside; returns the events of this call (also appended to the log).
-  std::vector<Event> advance(double t_end);
+  /// With `stop_on` non-empty, returns right after the first event whose kind is listed (time = event time).
+  std::vector<Event> advance(double t_end, const std::vector<std::string>& stop_on = {});
   const std::vector<Event>& event_log() const { return log_; }
   void clear_event_log() { log_.clear(); }
   long impact_count() const { return impacts_; }
@@ -154,7 +161,7 @@ class HybridPlant {
  private:
   void load(double t, const double* x);  ///< set model state from a CVODE vector
   Dynamics solve(double t, const std::vector<Mode>& modes);
-  void settle(double t);
+  void settle(double t, const std::vector<int>& not_resting = {});
   void handle_roots(double t, const int* found);
   void apply_impact(double t, const std::vector<int>& touching);
   void stick_at(int i, const Dynamics& d);

@@ -1,0 +1,105 @@
+"""Reference scenarios of the plant's verification: analytic models built with the same core.
+
+Each function builds a :class:`plant.Plant` from a small robot file in ``models/robots/`` and returns measured
+quantities; the analytic references are computed next to them, in the checks (cosim/verification/plant_checks.py).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import Plant, load_robot
+
+# ----------------------------------------------------------------------------------------------- rimless wheel
+
+
+def rimless_wheel_fixed_point(inertia: float, mass: float = 1.0, l: float = 1.0, slope: float = 0.08,
+                              g: float = 9.81, n_spokes: int = 8) -> float:
+    """Analytic post-impact rolling rate of the rimless wheel (hub mass ``mass``, hub inertia ``inertia``).
+
+    .. math::
+
+        \\omega_+^2 = \\frac{c^2 K}{1 - c^2}, \\quad c = \\frac{I + m l^2 \\cos 2\\alpha}{I + m l^2}, \\quad
+        K = \\frac{2 m g l\\,(\\cos(\\gamma - \\alpha) - \\cos(\\gamma + \\alpha))}{I + m l^2}
+
+    with half inter-spoke angle :math:`\\alpha = \\pi / n`: the impact conserves the angular momentum about the
+    new contact, the stance phase conserves energy. Tends to 1.095462840 rad/s as ``inertia`` -> 0 (8 spokes).
+    """
+    a = math.pi / n_spokes
+    J = inertia + mass * l * l
+    c = (inertia + mass * l * l * math.cos(2 * a)) / J
+    K = 2 * mass * g * l * (math.cos(slope - a) - math.cos(slope + a)) / J
+    return math.sqrt(c * c * K / (1 - c * c))
+
+
+def rimless_wheel_run(steps: int = 40, omega0: float = 1.5, slope: float = 0.08, **options):
+    """Roll the rimless wheel down the slope for ``steps`` impacts.
+
+    Returns (post-impact rates (rad/s, positive = rolling downhill), contact positions (m, world), plant).
+    """
+    terrain = {"kind": "slope", "k_x": -math.tan(slope), "mu": 10.0}
+    p = Plant("rimless_wheel", terrain=terrain, **options)
+    a = math.pi / 8
+    # Stance spoke 0 at the origin, making angle (slope - a) with the vertical, i.e. just after an impact.
+    phi = slope - a
+    hub = np.array([-math.sin(phi), math.cos(phi)])  # hub position relative to the foot, l = 1
+    # spoke 0 points along -z of the hub body: pitch = phi rotates it to (-sin phi, -cos phi) from the hub
+    q = np.array([hub[0], hub[1], phi])
+    # rolling downhill (+x) = pitch decreasing? spoke direction (-sin p, -cos p); hub moves +x when the body
+    # rotates clockwise about +y seen from +y... a positive pitch rate moves points above the origin along +x.
+    # The hub is above the foot, so hub velocity = w x r with w = pitch_rate * y: v_x = r_z * pitch_rate.
+    u = np.array([hub[1] * omega0, -hub[0] * omega0, omega0])
+    p.set_state(q, u, modes={"spoke0": "stick"})
+    rates, feet = [], [p.contact_position("spoke0")]
+    for _ in range(steps):
+        ev = p.advance(p.t + 5.0, stop_on=["impact"])
+        if not ev or ev[-1].kind not in ("impact", "release", "liftoff", "disarm"):
+            raise RuntimeError(f"rimless wheel: no impact within 5 s at t = {p.t}")
+        rates.append(p.u[2])
+        st = [n for n, m in p.modes().items() if m == "stick"]
+        if len(st) != 1:
+            raise RuntimeError(f"rimless wheel: expected one stance spoke after the impact, got {p.modes()}")
+        feet.append(p.contact_position(st[0]))
+    return np.array(rates), np.array(feet), p
+
+
+# ----------------------------------------------------------------------------------------------- compass gait
+
+def compass_gait_plant(slope: float = 0.0525, **options) -> Plant:
+    return Plant("compass_gait", terrain={"kind": "slope", "k_x": -math.tan(slope), "mu": 10.0}, **options)
+
+
+def compass_gait_state(s, slope: float = 0.0525):
+    """Post-impact state of the compass gait from the section coordinates s = (alpha, w_stance, w_swing).
+
+    alpha: half inter-leg angle (rad); both feet on the slope, symmetric about its normal, stance foot (leg a)
+    ahead at the origin. w: absolute leg angle rates (rad/s, about +y).
+    """
+    alpha, w_st, w_sw = s
+    # Leg angle a maps the leg's +z (hip -> foot) to (sin a, cos a); the slope normal pointing into the ground,
+    # -(sin g, cos g), is the direction at angle pi + g.
+    a_st = math.pi + slope - alpha  # stance foot ahead (+x): smaller angle than the normal's
+    a_sw = math.pi + slope + alpha
+    d_st = np.array([math.sin(a_st), math.cos(a_st)])
+    hip = -d_st  # foot at the origin, l = 1
+    # hip velocity: rotation of the stance leg about its foot: v = w x r, r = hip - foot = -d_st
+    v_hip = np.array([hip[1] * w_st, -hip[0] * w_st])  # w about +y: v = (r_z w, -r_x w)
+    q = np.array([hip[0], hip[1], a_st, a_sw - a_st])
+    u = np.array([v_hip[0], v_hip[1], w_st, w_sw - w_st])
+    return q, u
+
+
+def compass_gait_step(p: Plant, s, slope: float = 0.0525, t_max: float = 3.0):
+    """One step of the compass gait: the Poincare map P(s) and the step time (s)."""
+    q, u = compass_gait_state(s, slope)
+    p.set_state(q, u, modes={"foot_a": "stick"})
+    p.set_armed("foot_b", False)  # the trailing foot, released into the slope by the impact (iv)
+    ev = p.advance(t_max, stop_on=["impact"])
+    if not any(e.kind == "impact" and e.contact == 1 for e in ev):
+        raise RuntimeError(f"compass gait: no heel strike of the swing foot within {t_max} s (events: {ev[-5:]})")
+    q, u = p.q, p.u
+    a_a, a_b = q[2], q[2] + q[3]
+    w_a, w_b = u[2], u[2] + u[3]
+    alpha = 0.5 * (a_a - a_b)  # leg b is the new stance, ahead: smaller angle
+    return np.array([alpha, w_b, w_a]), p.t
