@@ -103,6 +103,37 @@ class _Resolver:
         return comp, var, _vtype(v)
 
 
+_DIMS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _unit(info: FMUInfo, v):
+    """(unit name, BaseUnit or None) of a variable, from its own unit or its declared type."""
+    name = v.unit or (getattr(v.declaredType, "unit", None) if v.declaredType is not None else None)
+    if not name:
+        return None, None
+    for u in info.md.unitDefinitions:
+        if u.name == name:
+            return name, u.baseUnit
+    return name, None
+
+
+def unit_conversion(src_info: FMUInfo, sv, dst_info: FMUInfo, dv):
+    """``(factor, offset, note)`` converting a value in the source's unit to the destination's, from the
+    FMUs' unit definitions (SI value = factor * value + offset); ``(1, 0, None)`` when either unit is
+    undeclared. Raises ValueError if both are declared with different dimensions."""
+    (sn, sb), (dn, db) = _unit(src_info, sv), _unit(dst_info, dv)
+    if sn is None or dn is None or sn == dn:
+        return 1.0, 0.0, None
+    if sb is None or db is None:
+        raise ValueError(f"units differ ('{sn}' -> '{dn}') and one of them has no definition in its FMU")
+    if any(getattr(sb, d) != getattr(db, d) for d in _DIMS):
+        raise ValueError(f"unit mismatch: '{sn}' and '{dn}' have different dimensions")
+    fs, os_ = (sb.factor or 1.0), (sb.offset or 0.0)
+    fd, od = (db.factor or 1.0), (db.offset or 0.0)
+    # y = (fs x + os - od) / fd
+    return fs / fd, (os_ - od) / fd, f"{sn} -> {dn}"
+
+
 def load_fmu_infos(scenario: Scenario) -> dict:
     infos = {}
     for name, c in scenario.components.items():
@@ -176,7 +207,15 @@ def build_plan(scenario: Scenario, infos: dict | None = None) -> Plan:
         if dtype != "Real" and (c["gain"] != 1.0 or c["offset"] != 0.0):
             raise sc.err(f"connections[{i}].gain", f"gain and offset apply to Real connections; '{c['to']}' is "
                                                    f"{dtype}")
-        conns.append((src, comps[dcomp], dv, c["gain"], c["offset"]))
+        gain, offset = c["gain"], c["offset"]
+        if scomp != "terrain" and dtype == "Real":
+            try:
+                f, o, _ = unit_conversion(infos[scomp], infos[scomp].variables[svar], infos[dcomp], dv)
+            except ValueError as exc:
+                raise sc.err(f"connections[{i}]", f"'{c['from']}' -> '{c['to']}': {exc}") from None
+            # the unit conversion first, then the scenario's gain and offset
+            gain, offset = gain * f, gain * o + offset
+        conns.append((src, comps[dcomp], dv, gain, offset))
 
     aliases_raw = sc.data["signals"]
     alias_targets, derived_raw = {}, {}

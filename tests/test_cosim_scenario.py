@@ -154,3 +154,29 @@ def test_every_schema_key_is_documented_in_the_scenario_reference():
     missing = [f"{t}.{k}" for t, schema in tables.items() for k in schema if f"`{k}`" not in doc]
     assert not missing, f"undocumented keys in docs/scenarios.md: {missing}"
     assert all(f"`{t}`" in doc for t in s.EVENT_KINDS)
+
+
+def test_unit_conversion_uses_the_fmus_unit_definitions():
+    from types import SimpleNamespace as NS
+
+    from cosim.wiring import unit_conversion
+
+    def base(factor=1.0, offset=0.0, **dims):
+        d = {k: 0 for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")} | dims
+        return NS(**d, factor=factor, offset=offset)
+
+    def info(*units):
+        return NS(md=NS(unitDefinitions=[NS(name=n, baseUnit=b) for n, b in units]))
+
+    deg = ("deg", base(factor=0.017453292519943295, rad=1))
+    rad = ("rad", base(rad=1))
+    deg_c = ("degC", base(offset=273.15, K=1))
+    kelvin = ("K", base(K=1))
+    var = lambda u: NS(unit=u, declaredType=None)  # noqa: E731
+    f, o, _ = unit_conversion(info(deg), var("deg"), info(rad), var("rad"))
+    assert f * 90.0 + o == pytest.approx(1.5707963267948966, rel=1e-15)
+    f, o, _ = unit_conversion(info(deg_c), var("degC"), info(kelvin), var("K"))
+    assert f * 20.0 + o == pytest.approx(293.15, rel=1e-15)
+    assert unit_conversion(info(rad), var("rad"), info(rad), var(None))[:2] == (1.0, 0.0)
+    with pytest.raises(ValueError, match="'deg' and 'K' have different dimensions"):
+        unit_conversion(info(deg), var("deg"), info(kelvin), var("K"))
