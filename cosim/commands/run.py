@@ -25,7 +25,9 @@ def register(sub) -> None:
         description="Run SCENARIO (a TOML file or the name of a bundled scenario, see `cosim list`) and write "
                     "its results folder as it goes: timeseries.csv, events.csv, scenario.resolved.toml, "
                     "fmus.json, and at the end metrics.json and plots/*.png. An interrupted run (Ctrl-C, "
-                    "SIGTERM) leaves its partial results and a metrics.json that says why it stopped.")
+                    "SIGTERM) leaves its partial results and a metrics.json that says why it stopped. Exit status: 0, "
+                    "1 when a fall rule stopped the run, 2 on an error in the scenario or an FMU, 130 when "
+                    "interrupted.")
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file or bundled scenario name")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a value (TOML syntax): scenario.stop_time=5, terrain.patches.0.mu=0.3, "
