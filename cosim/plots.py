@@ -56,6 +56,12 @@ def write_plots(result, folder: Path) -> list[Path]:
         for ti in impacts[:400]:
             ax.axvline(ti, color="0.85", lw=0.6, zorder=0)
 
+    def mark_schedule(ax):
+        for e in [e for e in result.events if e["kind"] == "schedule"][:50]:
+            ax.axvline(e["time"], color="tab:purple", ls=":", lw=1.0)
+            ax.annotate(f"{e['source']} = {e['value']}", (e["time"], 1.0), xycoords=("data", "axes fraction"),
+                        fontsize=7, color="tab:purple", rotation=90, va="top", ha="right")
+
     a = {n: _alias(result, n) for n in ("x_c", "y_c", "L_x", "L_y", "u_x", "u_y", "v_x", "v_y", "v_x_des",
                                          "v_y_des", "friction_ratio", "mu", "com_z", "com_x", "com_y",
                                          "p_st_x", "p_st_y", "stance")}
@@ -114,6 +120,7 @@ def write_plots(result, folder: Path) -> list[Path]:
                 ax.plot(t, a[f"{n}_des"], color=c, ls="--", label=f"{n}_des")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("CoM velocity (m/s)")
+        mark_schedule(ax)
         ax.legend(loc="upper right")
         ax.grid(alpha=0.3)
         save(fig, "velocity.png")
@@ -126,6 +133,7 @@ def write_plots(result, folder: Path) -> list[Path]:
             ax.plot(t, mu, "k--", label="mu")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("friction ratio")
+        mark_schedule(ax)
         ax.legend(loc="upper right")
         ax.grid(alpha=0.3)
         save(fig, "friction.png")
