@@ -462,9 +462,7 @@ def validate(raw: dict, source: Path) -> dict:
             if s["set"] in seen:
                 chk.fail(f"schedule[{i}].set", f"input {s['set']!r} is driven by connections[{seen[s['set']]}]"
                                                "; a scheduled value would be overwritten every step")
-        if s["time"] > sc["stop_time"]:
-            chk.fail(f"schedule[{i}].time", f"expected a time before scenario.stop_time = {sc['stop_time']}, "
-                                            f"got {s['time']}")
+        # an entry after stop_time is not an error: a run shortened by --set stop_time simply never reaches it
 
     doc["stop"] = chk.array_of_tables("stop", raw.get("stop"), SCHEMA_STOP)
     for i, r in enumerate(doc["stop"]):

@@ -159,3 +159,19 @@ def test_python_api_shorthand_overrides():
     assert r["controller.v_x_des"][0] == 0.3
     assert r.metrics["velocity_tracking_error"]["samples"] == 301  # every base step (5 ms) from t = 0
     assert r.metrics["overrides"] and not r.metrics["fell"]
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "cosim" / "scenarios").glob("*.toml")), ids=lambda p: p.stem)
+def test_every_bundled_scenario_runs_without_falling(path):
+    r = cosim.run(path, out=False, stop_time=1.5)
+    assert r.metrics["complete"] and not r.metrics["fell"], r.metrics["stop_reason"]
+    assert r.time[-1] == pytest.approx(1.5)
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "cosim" / "scenarios" / "sweeps").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_every_bundled_sweep_loads(path):
+    from cosim.sweep import load_sweep
+
+    sw = load_sweep(path)
+    assert len(sw.runs) >= 2 and len({r.run_id for r in sw.runs}) == len(sw.runs)
