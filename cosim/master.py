@@ -294,7 +294,7 @@ class Master:
                     log_row(t1)
                 if bar is not None:
                     now = time.perf_counter()
-                    if now - last_bar > 0.2 or n + 1 == n_total or stop:
+                    if now - last_bar > 0.2:
                         bar.n = round(t1 - t0, 9)
                         bar.set_postfix_str(f"RTF {(t1 - t0) / max(now - wall0, 1e-9):.2f}", refresh=False)
                         bar.refresh()
@@ -348,7 +348,9 @@ class Master:
 
     def _finish(self, state, wall0, rows_t, rows_v, records, comps, bar) -> RunResult:
         wall = time.perf_counter() - wall0
-        if bar is not None:
+        if bar is not None:  # the final state is drawn once, by close()
+            bar.n = round(self.t - self.scenario.settings["start_time"], 9)
+            bar.set_postfix_str(f"RTF {bar.n / max(wall, 1e-9):.2f}", refresh=False)
             bar.close()
         for c in comps.values():
             c.close()
