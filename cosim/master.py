@@ -33,11 +33,6 @@ class SimulationError(UserError, RuntimeError):
     """A run stopped on an FMU error; the partial results and metrics (with the reason) are on disk."""
 
 
-def is_close(a: float, b: float, h: float) -> bool:
-    """Communication points ``a`` and ``b`` coincide (relative to the base step ``h``)."""
-    return abs(a - b) <= TIME_RTOL * max(1.0, abs(h))
-
-
 @dataclass
 class RunResult:
     """What a run produced (also on disk in ``folder`` when it was written).
@@ -137,6 +132,20 @@ class Master:
 
     # -- the run ----------------------------------------------------------------------------------------
     def run(self) -> RunResult:
+        """Initialise the FMUs and step to ``stop_time`` or a stop rule.
+
+        Returns
+        -------
+        RunResult
+            Also written to ``out`` as the run goes.
+
+        Raises
+        ------
+        SimulationError
+            An FMU call failed; the partial results and ``metrics.json`` (with the reason) are written.
+        KeyboardInterrupt
+            Re-raised after the partial results and ``metrics.json`` are written.
+        """
         sc, plan = self.scenario, self.plan
         st = sc.settings
         t0, h, t_stop = st["start_time"], st["step"], st["stop_time"]
