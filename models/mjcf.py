@@ -167,6 +167,12 @@ class RobotData:
                 return b
         raise KeyError(f"{self.source}: no body '{name}'. Valid names: {[b.name for b in self.bodies]}")
 
+    def body_of_joint(self, joint: str) -> Body:
+        for b in self.bodies[1:]:
+            if b.joint == joint:
+                return b
+        raise KeyError(f"{self.source}: no joint '{joint}'. Valid names: {[b.joint for b in self.joints]}")
+
     @property
     def joints(self) -> list[Body]:
         """The bodies with a moving joint (revolute, prismatic, ball), in file order."""
@@ -519,7 +525,7 @@ def _vec(v) -> str:
 def to_mjcf(robot, *, loops: bool = True, armature: bool = True, damping: bool = True, springs: bool = True,
             frictionloss: bool = True, limits: bool = True, contacts: bool = True, actuators: bool = True,
             timestep: float = 0.0005, min_contact_radius: float = 1e-3, floor_friction: float = 1.0,
-            integrator: str = "implicitfast") -> str:
+            integrator: str = "implicitfast", eq_solref: tuple[float, float] = (0.005, 1.0)) -> str:
     """MJCF text of a robot file (or of a :class:`RobotData`).
 
     Parameters
@@ -543,6 +549,9 @@ def to_mjcf(robot, *, loops: bool = True, armature: bool = True, damping: bool =
         Sliding friction coefficient of the floor (MuJoCo combines geom frictions with max).
     integrator : str
         MuJoCo integrator name.
+    eq_solref : (float, float)
+        MuJoCo ``solref`` (time constant s, damping ratio) of the loop equalities; (0.005, 1) is Cassie's source
+        value. MuJoCo's loops are soft: they hold to about 1e-4 m under standing loads, not to solver precision.
     """
     data = robot if isinstance(robot, RobotData) else load_robot_data(robot)
     if data.kind != "3d" or data.base_type != "free":
@@ -627,12 +636,13 @@ def to_mjcf(robot, *, loops: bool = True, armature: bool = True, damping: bool =
         lines.append("  <equality>")
         for lp in data.loops:
             if lp.kind == "point":
-                lines.append(f"    <connect name={q(lp.name)} site1={q(lp.name + ':a')} site2={q(lp.name + ':b')}/>")
+                lines.append(f"    <connect name={q(lp.name)} site1={q(lp.name + ':a')} site2={q(lp.name + ':b')} "
+                             f'solref="{_vec(eq_solref)}"/>')
             else:
                 (Ra, pa), (Rb, pb) = zero[lp.body_a], zero[lp.body_b]
                 l0 = np.linalg.norm((pa + Ra @ lp.point_a) - (pb + Rb @ lp.point_b))
                 lines.append(f'    <tendon name={q(lp.name)} tendon1={q(lp.name)} '
-                             f'polycoef="{_num(lp.length - l0)} 0 0 0 0"/>')
+                             f'polycoef="{_num(lp.length - l0)} 0 0 0 0" solref="{_vec(eq_solref)}"/>')
         lines.append("  </equality>")
     if actuators and data.actuators:
         lines.append("  <actuator>")
@@ -676,3 +686,113 @@ def load_mujoco(robot, **options):
 
     data = robot if isinstance(robot, RobotData) else load_robot_data(robot)
     return mujoco.MjModel.from_xml_string(to_mjcf(data, **options)), data
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# A consistent standing pose (loops closed, soles flat, CoM over the feet), for PD standing and benchmarks
+
+
+def _rotvec_quat(r) -> np.ndarray:
+    r = np.asarray(r, dtype=float)
+    th = float(np.linalg.norm(r))
+    if th < 1e-12:
+        return np.array([1.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2]]) / math.sqrt(1 + 0.25 * th * th)
+    return np.concatenate([[math.cos(th / 2)], math.sin(th / 2) * r / th])
+
+
+def body_com(data: RobotData, poses) -> np.ndarray:
+    """Whole-body centre of mass in the world (m) for the body poses of :func:`forward_kinematics`."""
+    m = np.array([b.mass for b in data.bodies])
+    c = np.array([poses[b.name][1] + poses[b.name][0] @ b.com for b in data.bodies])
+    return (m[:, None] * c).sum(axis=0) / m.sum()
+
+
+def standing_pose(data: RobotData, fixed: dict[str, float], solve: list[str],
+                  feet: list[list[str]], mirror: list[tuple[str, str, float]] = (), com_over_feet: bool = True,
+                  guess: dict | None = None, tol: float = 1e-12):
+    """Solve the joints ``solve`` (and every ball joint) so that all loops close, each group of contact points in
+    ``feet`` lies at one height (flat soles), mirrored joint pairs agree, and the CoM is above the mean of all
+    contact points in x.
+
+    Parameters
+    ----------
+    fixed : dict
+        Joint coordinates held at given values (rad); every other 1-DoF joint not in ``solve`` is 0.
+    solve : list of str
+        1-DoF joints to solve for, started at their ``[reference_pose]`` value (or 0).
+    feet : list of list of str
+        Contact names per foot; the residual makes their sphere bottoms (pos z - radius) equal within a foot.
+    mirror : list of (str, str, float)
+        ``(a, b, s)``: joints of ``solve`` kept at ``q_a = s q_b`` (symmetric legs; s = -1 for mirrored axes).
+    com_over_feet : bool
+        Add the equation CoM x = mean x of the contact points (needs a free pitch joint in ``solve``).
+    guess : dict, optional
+        First guesses (rad) of joints in ``solve``, to pick the assembly branch of each closed chain.
+
+    Returns
+    -------
+    (joints, balls, base_position, residual)
+        1-DoF joint values (rad), ball quaternions, base origin putting the lowest sphere bottom at z = 0 (m), and
+        the worst loop / flat-foot residual (m).
+    """
+    from scipy.optimize import least_squares
+
+    balls = [b.joint for b in data.joints if b.joint_type == "ball"]
+    byname = {c.name: c for c in data.contacts}
+    def first_guess(j):  # the reference value, or the middle of the joint range when that is outside it
+        v, r = data.reference_joints.get(j, 0.0), data.body_of_joint(j).range
+        return v if r is None or r[0] <= v <= r[1] else 0.5 * (r[0] + r[1])
+
+    guess = guess or {}
+    start = np.array([guess.get(j, first_guess(j)) for j in solve] + [0.0] * (3 * len(balls)))
+
+    def unpack(x):
+        qj = {b.joint: 0.0 for b in data.joints if b.joint_type != "ball"}
+        qj.update(fixed)
+        qj.update(dict(zip(solve, x[:len(solve)])))
+        qb = {j: _rotvec_quat(x[len(solve) + 3 * k:len(solve) + 3 * k + 3]) for k, j in enumerate(balls)}
+        return qj, qb
+
+    def contact_point(poses, c):
+        R, p = poses[c.body]
+        return p + R @ c.pos
+
+    def residual(x, reg=0.0):
+        qj, qb = unpack(x)
+        poses = forward_kinematics(data, np.zeros(3), [1.0, 0, 0, 0], qj, qb)
+        r = []
+        for lp in data.loops:
+            (Ra, pa), (Rb, pb) = poses[lp.body_a], poses[lp.body_b]
+            d = (pa + Ra @ lp.point_a) - (pb + Rb @ lp.point_b)
+            r.extend(d if lp.kind == "point" else [np.linalg.norm(d) - lp.length])
+        pts = []
+        for foot in feet:
+            z = [contact_point(poses, byname[n])[2] - byname[n].radius for n in foot]
+            r.extend(np.array(z[1:]) - z[0])
+            pts += [contact_point(poses, byname[n]) for n in foot]
+        if com_over_feet:
+            r.append(body_com(data, poses)[0] - np.mean(pts, axis=0)[0])
+        r.extend(qj[a] - sgn * qj[b] for a, b, sgn in mirror)
+        if reg:  # the spin of a rod about its own axis is free: keep it small while the branch is found
+            r.extend(reg * x[len(solve):])
+        return np.array(r)
+
+    lo = np.array([data.body_of_joint(j).range[0] if data.body_of_joint(j).range else -np.inf for j in solve]
+                  + [-np.inf] * (3 * len(balls)))
+    hi = np.array([data.body_of_joint(j).range[1] if data.body_of_joint(j).range else np.inf for j in solve]
+                  + [np.inf] * (3 * len(balls)))
+    # within the joint ranges first (this picks the assembly branch), then polished without bounds
+    sol = least_squares(residual, np.clip(start, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), xtol=1e-8, ftol=1e-8,
+                        gtol=1e-8, max_nfev=100, kwargs={"reg": 1e-3})
+    method = "lm" if residual(sol.x).size >= sol.x.size else "trf"
+    sol = least_squares(residual, sol.x, method=method, xtol=tol, ftol=tol, gtol=tol, max_nfev=2000)
+    qj, qb = unpack(sol.x)
+    poses = forward_kinematics(data, np.zeros(3), [1.0, 0, 0, 0], qj, qb)
+    bottom = min(contact_point(poses, c)[2] - c.radius for c in data.contacts)
+    worst = float(np.abs(residual(sol.x)).max())
+    outside = {j: qj[j] for j in solve if data.body_of_joint(j).range is not None
+               and not data.body_of_joint(j).range[0] <= qj[j] <= data.body_of_joint(j).range[1]}
+    if outside:
+        raise RobotDataError(f"{data.source}: standing_pose: joints {outside} (rad) outside their joint_range; "
+                             f"give first guesses in another assembly branch")
+    return qj, qb, np.array([0.0, 0.0, -bottom]), worst
