@@ -42,8 +42,18 @@ def test_impact_inside_a_communication_step_equals_fine_stepping(plant):
 def test_impact_on_a_communication_point_is_applied_in_the_step_ending_there(plant):
     out = _run(plant, 0.1, 0.3)
     assert out["impact_count"] == 1 and out["stance"] == -1
-    assert abs(out["t_in_step"]) < 1e-12
+    assert 0.0 <= out["t_in_step"] < 1e-12  # never negative: controllers require t_in_step >= 0
     assert out["p_st_x"] == pytest.approx(INPUTS["u_x"], abs=0) and out["p_st_y"] == INPUTS["u_y"]
+
+
+def test_time_in_step_is_never_negative_over_many_impacts(plant):
+    plant.start(PARAMS, INPUTS)
+    h, worst = 0.005, 1.0
+    for k in range(2000):  # 10 s, 33 impacts on communication points (0.3 s = 60 steps of 5 ms)
+        plant.call(plant.fmu.doStep, k * h, h)
+        worst = min(worst, plant.get(["t_in_step"])["t_in_step"])
+    assert plant.get(["impact_count"])["impact_count"] == 33
+    assert worst >= 0.0
 
 
 def test_com_position_is_continuous_across_the_impact(plant):

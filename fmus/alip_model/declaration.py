@@ -84,7 +84,7 @@ def reference(case: Case) -> list[dict]:
             stance, n, t = -stance, n + 1, t_imp
         x = alip.flow(p, x, t_end - t)
         o = {s: float(x[i]) for i, s in enumerate(STATE)}
-        o.update(t_in_step=t_end - (t_first + (n - 1) * P["T_s"]), stance=stance, impact_count=n,
+        o.update(t_in_step=max(0.0, t_end - (t_first + (n - 1) * P["T_s"])), stance=stance, impact_count=n,
                  p_st_x=float(pos[0]), p_st_y=float(pos[1]), p_st_z=float(pos[2]))
         out.append(o)
     return out

@@ -35,7 +35,10 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     v->y_c = s->x[1];
     v->L_x = s->x[2];
     v->L_y = s->x[3];
+    /* Right after an impact applied within fmu_is_close of the step end, round-off can give -2e-16 s:
+     * the step started at the impact by construction, so clamp at 0 (consumers require t_in_step >= 0). */
     v->t_in_step = inst->snap.time - (s->t_first_impact + (s->n_impacts - 1) * v->T_s);
+    if (v->t_in_step < 0.0) v->t_in_step = 0.0;
     v->stance = s->stance;
     v->impact_count = s->n_impacts;
     v->p_st_x = s->p[0];
