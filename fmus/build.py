@@ -229,9 +229,24 @@ def build(names: list[str] | None = None, force: bool = False, quiet: bool = Fal
     unknown = sorted(set(names) - set(all_names))
     if unknown:
         raise KeyError(f"unknown FMU(s) {unknown}; declared FMUs: {all_names}")
-    paths = [build_one(n, force=force, quiet=quiet) for n in names]
-    if write_docs(all_names) and not quiet:
+    paths, failures = [], []
+    for n in names:  # one broken FMU does not stop the others from building
+        try:
+            paths.append(build_one(n, force=force, quiet=quiet))
+        except Exception as exc:  # reported together below
+            failures.append(f"{n}: {type(exc).__name__}: {exc}")
+    loadable = []
+    for n in all_names:
+        try:
+            load_declaration(n)
+            loadable.append(n)
+        except Exception as exc:
+            if not any(f.startswith(f"{n}:") for f in failures):
+                failures.append(f"{n}: declaration does not load: {type(exc).__name__}: {exc}")
+    if write_docs(loadable) and not quiet:
         print(f"fmus: wrote {DOCS_FILE.relative_to(ROOT)}")
+    if failures:
+        raise BuildError(f"{len(failures)} FMU(s) failed to build:\n" + "\n".join(failures))
     return paths
 
 
