@@ -45,6 +45,9 @@ def _library() -> ctypes.CDLL:
     dp = ctypes.POINTER(ctypes.c_double)
     lib.alip_mpc_flat_run.argtypes = [dp, dp, ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_char_p, ctypes.c_int]
     lib.alip_mpc_flat_run.restype = ctypes.c_int
+    ip = ctypes.POINTER(ctypes.c_int)
+    lib.alip_mpc_flat_qp.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, dp, dp, dp, ip, ip]
+    lib.alip_mpc_flat_qp.restype = ctypes.c_int
     _LIB = lib
     return lib
 
@@ -86,3 +89,22 @@ def run(cfg: AlipMpcConfig, inputs: list[MpcInput], repeats: int = 1, warm_start
         where = "configuration" if rc == -1 else f"input {-2 - rc}"
         raise CoreError(f"{where}: {msg.value.decode()}")
     return [unpack_output(o, cfg.N_s) for o in ov], tv
+
+
+QP_CODES = {0: "optimal", 1: "infeasible", 2: "max_iter", 3: "not_pd"}
+
+
+def qp_solve(H, g, C, b):
+    """The C Goldfarb-Idnani solver alone: ``min 1/2 x'Hx + g'x, C x <= b``. Returns ``(x, code, iterations)``."""
+    lib = _library()
+    H = np.ascontiguousarray(H, dtype=float)
+    g = np.ascontiguousarray(g, dtype=float)
+    C = np.ascontiguousarray(np.atleast_2d(C), dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    n, m = g.size, b.size
+    x = np.zeros(n)
+    it, na = ctypes.c_int(0), ctypes.c_int(0)
+    dp = ctypes.POINTER(ctypes.c_double)
+    code = lib.alip_mpc_flat_qp(n, m, H.ctypes.data_as(dp), g.ctypes.data_as(dp), C.ctypes.data_as(dp),
+                                b.ctypes.data_as(dp), x.ctypes.data_as(dp), ctypes.byref(it), ctypes.byref(na))
+    return x, QP_CODES[code], it.value

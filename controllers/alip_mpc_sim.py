@@ -29,6 +29,7 @@ class ClosedLoopLog:
     u: list = field(default_factory=list)
     steps: dict = field(default_factory=dict)   # step index -> {"x": [x_c samples], "y": [y_c samples]}
     slack: list = field(default_factory=list)
+    inputs: list = field(default_factory=list)  # the MpcInput of every solve (benchmarks replay them)
 
 
 def run_closed_loop(robot: str, N_s: int, n_steps: int, terrain: Callable[[int, float], tuple],
@@ -71,8 +72,10 @@ def run_closed_loop(robot: str, N_s: int, n_steps: int, terrain: Callable[[int, 
             cur = terrain(k, t)
             vx, vy = command(t)
             x = np.array([y["x_c"], y["y_c"], y["L_x"], y["L_y"]])
-            r = mpc.solve(MpcInput(x=x, t_in_step=y["t_in_step"], stance=int(y["stance"]), v_x_des=vx,
-                                   v_y_des=vy, k_x=cur[0], k_y=cur[1], mu=cur[2], terrain=rows))
+            inp = MpcInput(x=x, t_in_step=y["t_in_step"], stance=int(y["stance"]), v_x_des=vx, v_y_des=vy,
+                           k_x=cur[0], k_y=cur[1], mu=cur[2], terrain=rows)
+            r = mpc.solve(inp)
+            log.inputs.append(inp)
             log.t.append(t)
             log.status.append(r.status)
             log.iterations.append(r.iterations)

@@ -298,11 +298,8 @@ T_ANNOUNCE = 10.1      # s, Fig. 3.5
 MU_LOW = 0.2
 
 
-def friction_drop(N_s: int, n_steps: int = 60, v_x: float = 0.7, slope_deg: float = -5.0) -> dict:
-    """Cassie walking forward at ``v_x`` down a ``slope_deg`` incline (mu = 1); at t = 10.1 s the controller
-    learns that mu drops to 0.2 from the step at the end of its horizon on (step index k_a + N_s, k_a the step
-    in progress at 10.1 s), which is also where the plant's ground changes."""
-    from controllers.alip_mpc_sim import bound_violations, run_closed_loop
+def _friction_drop_log(N_s: int, n_steps: int, v_x: float, slope_deg: float):
+    from controllers.alip_mpc_sim import run_closed_loop
     from models.alip import load_alip_params
 
     p = load_alip_params("cassie")
@@ -314,6 +311,21 @@ def friction_drop(N_s: int, n_steps: int = 60, v_x: float = 0.7, slope_deg: floa
 
     log = run_closed_loop("cassie", N_s, n_steps, terrain, lambda t: (v_x, 0.0), dt=0.01,
                           mpc_params={"impact_map": 1}, plant_impact=1)
+    return log, terrain, k_a
+
+
+def friction_drop_inputs(N_s: int, n_steps: int = 60) -> list:
+    """The MPC inputs of every solve of the friction-drop closed loop (replayed by the solve-time benchmark)."""
+    return _friction_drop_log(N_s, n_steps, 0.7, -5.0)[0].inputs
+
+
+def friction_drop(N_s: int, n_steps: int = 60, v_x: float = 0.7, slope_deg: float = -5.0) -> dict:
+    """Cassie walking forward at ``v_x`` down a ``slope_deg`` incline (mu = 1); at t = 10.1 s the controller
+    learns that mu drops to 0.2 from the step at the end of its horizon on (step index k_a + N_s, k_a the step
+    in progress at 10.1 s), which is also where the plant's ground changes."""
+    from controllers.alip_mpc_sim import bound_violations
+
+    log, terrain, k_a = _friction_drop_log(N_s, n_steps, v_x, slope_deg)
     v = bound_violations(log, "cassie", terrain, math.inf, steps=set(range(k_a + N_s, n_steps + 1)))
     first = min(log.steps[k_a + N_s]["x"])
     return {"worst_slip_violation_m": v["slip"], "at_step": v["slip_step"], "drop_step": k_a + N_s,
