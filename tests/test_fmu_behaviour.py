@@ -176,3 +176,29 @@ def test_alip_1step_flat_output_equals_the_closed_form_of_models_alip():
     # 1e-12 m: two algebraically equal closed forms (Cramer's rule vs the explicit formula)
     assert u["u_x"] == pytest.approx(ref[0], abs=1e-12) and u["u_y"] == pytest.approx(ref[1], abs=1e-12)
     assert u["status"] == 0 and u["iterations"] == 0
+
+
+def test_all_fmus_coexist_in_one_process_with_global_symbol_binding(tmp_path):
+    """Every FMU binary loaded RTLD_GLOBAL into one process still computes its own reference outputs."""
+    import ctypes
+    import zipfile
+
+    from fmus.toolchain.harness import compare_outputs
+
+    names = ["alip_model", "impact_map", "alip_1step"]
+    sessions, libs = {}, []
+    for n in names:
+        unz = tmp_path / n
+        with zipfile.ZipFile(build.ensure_built(n)) as z:
+            z.extractall(unz)
+        libs.append(ctypes.CDLL(str(unz / "binaries" / "linux64" / f"{n}.so"), mode=ctypes.RTLD_GLOBAL))
+        sessions[n] = FmpySession(build.ensure_built(n), build.load_declaration(n), unzipdir=str(unz))
+    try:
+        for n, s in sessions.items():
+            decl = build.load_declaration(n)
+            cases = decl.random_cases(np.random.default_rng(7), 20)
+            worst, where = compare_outputs([s.run_case(c) for c in cases], [decl.reference(c) for c in cases])
+            assert worst <= 1e-12, (n, where)  # the matches_reference tolerance
+    finally:
+        for s in sessions.values():
+            s.close()

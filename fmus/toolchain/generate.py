@@ -83,6 +83,7 @@ def model_description(decl: FMUDeclaration, source_files: list[str], guid: str |
           '    <Category name="logEvents" description="Impacts and other discrete events"/>',
           '    <Category name="logInfo" description="Other information"/>',
           "  </LogCategories>",
+          f'  <DefaultExperiment startTime="0.0" stepSize="{_num(decl.step_size)}"/>',
           "  <ModelVariables>"]
     for vr, v in enumerate(decl.variables):
         attrs = [f"name={quoteattr(v.name)}", f'valueReference="{vr}"',
