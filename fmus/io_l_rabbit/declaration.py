@@ -1,0 +1,171 @@
+"""io_l_rabbit.fmu: input-output linearising (IO-L) controller of RABBIT, thesis (A.8)-(A.11)."""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from fmus.toolchain import Case, FMUDeclaration, Integer, Real
+
+COORDS = ("x", "z", "pitch", "right_hip", "right_knee", "left_hip", "left_knee")   # models/rabbit_symbolic.py
+JOINTS = COORDS[3:]
+ROWS = ("st_hip", "st_knee", "sw_hip", "sw_knee")        # stance-relative output order of the gait
+DEGREE = 5
+DEFAULT_GAIT = "flat_v050"
+_README = Path(__file__).with_name("README.md")
+
+
+def casadi_functions():
+    import casadi as ca
+
+    from controllers.rabbit_iol import IOLController
+
+    ctrl = IOLController()
+    out = []
+    for leg in ("right", "left"):
+        f = ctrl.fun[leg]
+        ins = f.sx_in()
+        out.append(ca.Function(f"iol_{leg}", ins, f.call(ins), f.name_in(), f.name_out(), {"cse": True}))
+    return out
+
+
+@lru_cache(maxsize=1)
+def _library():
+    from models.hzd import load_library
+
+    return load_library()
+
+
+@lru_cache(maxsize=1)
+def _rabbit():
+    from models.rabbit_symbolic import RabbitModel
+
+    return RabbitModel.from_toml()
+
+
+def gait_parameters(gait) -> dict:
+    """FMU parameter values of a :class:`models.hzd.Gait` (``alpha_<row>_<k>``, ``theta_begin``, ``theta_end``)."""
+    if gait.degree != DEGREE:
+        raise ValueError(f"gait {gait.name!r} has degree {gait.degree}; io_l_rabbit takes degree {DEGREE}")
+    p = {f"alpha_{r}_{k}": float(gait.alpha[i, k]) for i, r in enumerate(ROWS) for k in range(DEGREE + 1)}
+    p.update(theta_begin=float(gait.theta_begin), theta_end=float(gait.theta_end))
+    return p
+
+
+def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
+    """States near a random gait of the library (random phase, perturbed configuration and velocity,
+    either stance, random stance-foot position), random gains and torque limit."""
+    from controllers.rabbit_iol import pd_gains
+    from controllers.rabbit_iol_reference import iol_reference
+
+    lib = _library()
+    names = sorted(lib)
+    rabbit = _rabbit()
+    cases = []
+    while len(cases) < n:
+        g = lib[names[int(rng.integers(len(names)))]]
+        params = gait_parameters(g)
+        params.update(settling_time=float(rng.uniform(0.08, 0.5)), damping=float(rng.uniform(0.7, 1.3)),
+                      tau_max=float(rng.choice([1e4, rng.uniform(20.0, 200.0)])))
+        steps = []
+        for _ in range(int(rng.integers(1, 4))):
+            leg = ("right", "left")[int(rng.integers(2))]
+            s = float(rng.uniform(0.0, 1.0))
+            q5 = g.configuration(s) + rng.normal(0.0, 0.01, 5)
+            dq5 = g.configuration_ds(s) * g.sdot_plus * rng.uniform(0.8, 1.2) + rng.normal(0.0, 0.1, 5)
+            if leg == "left":
+                q5, dq5 = q5[[0, 3, 4, 1, 2]], dq5[[0, 3, 4, 1, 2]]
+            q, dq = rabbit.pinned(leg).to_floating(q5, dq5, rng.uniform([-2.0, -0.3], [2.0, 0.5]))
+            dq[:2] += rng.normal(0.0, 0.01, 2)        # a little stance-foot velocity (the plant's drift)
+            r = iol_reference(rabbit, q, dq, leg, g.alpha, g.theta_begin, g.theta_end,
+                              *pd_gains(params["settling_time"], params["damping"]))
+            if r["lam"][1] < 20.0:                    # physically meaningful: the stance foot stays loaded
+                continue
+            # The torque is a small difference of large terms (gravity and inertial torques of ~300 N m), so it
+            # carries an absolute rounding error of ~1e-12 N m in any implementation (a 1e-16 relative change of
+            # q moves it by up to 5e-12 N m). The metric |fmu - ref| / max(1, |ref|) is absolute below 1 N m:
+            # keep to states whose torques (and horizontal force, same cancellation) are at least 3 N m (10 N) so
+            # that it measures the FMU, not the rounding.
+            if np.min(np.abs(r["u"])) < 3.0 or abs(r["lam"][0]) < 10.0:
+                continue
+            inp = {f"q_{c}": float(q[i]) for i, c in enumerate(COORDS)}
+            inp.update({f"qd_{c}": float(dq[i]) for i, c in enumerate(COORDS)})
+            inp["stance"] = 1 if leg == "left" else -1
+            steps.append(inp)
+        if steps:
+            cases.append(Case(params, steps, h=float(rng.uniform(1e-4, 5e-3))))
+    return cases
+
+
+def reference(case: Case) -> list[dict]:
+    from controllers.rabbit_iol import pd_gains
+    from controllers.rabbit_iol_reference import iol_reference
+
+    P = {v.name: v.start for v in FMU.variables if v.causality == "parameter"}
+    P.update(case.params)
+    alpha = np.array([[P[f"alpha_{r}_{k}"] for k in range(DEGREE + 1)] for r in ROWS])
+    Kp, Kd = pd_gains(P["settling_time"], P["damping"])
+    x = {v.name: v.start for v in FMU.variables if v.causality == "input"}
+    out = []
+    for inp in case.inputs:
+        x.update(inp)
+        q = np.array([x[f"q_{c}"] for c in COORDS])
+        dq = np.array([x[f"qd_{c}"] for c in COORDS])
+        leg = "left" if x["stance"] == 1 else "right"
+        r = iol_reference(_rabbit(), q, dq, leg, alpha, P["theta_begin"], P["theta_end"], Kp, Kd)
+        tau = np.clip(r["u"], -P["tau_max"], P["tau_max"])
+        row = {f"tau_{j}": float(tau[i]) for i, j in enumerate(JOINTS)}
+        row.update({f"y_{rw}": float(r["y"][i]) for i, rw in enumerate(ROWS)})
+        row.update(s=r["s"], lam_x=float(r["lam"][0]), lam_z=float(r["lam"][1]),
+                   saturated=int(np.sum(np.abs(r["u"]) > P["tau_max"])))
+        out.append(row)
+    return out
+
+
+def _default_gait_parameters() -> dict:
+    import json
+
+    data = json.loads((Path(__file__).resolve().parents[2] / "models" / "gaits" / f"{DEFAULT_GAIT}.json").read_text())
+    p = {f"alpha_{r}_{k}": float(data["alpha"][i][k]) for i, r in enumerate(ROWS) for k in range(DEGREE + 1)}
+    p.update(theta_begin=float(data["theta_begin"]), theta_end=float(data["theta_end"]))
+    return p
+
+
+_G = _default_gait_parameters()
+
+FMU = FMUDeclaration(
+    name="io_l_rabbit",
+    description="RABBIT input-output linearising controller (Gibson 2023, (A.8)-(A.11)), HZD gait as parameters",
+    doc=_README.read_text().split("\n", 2)[2],
+    variables=[
+        *[Real(f"alpha_{r}_{k}", "parameter", f"Bezier coefficient {k} of the {r.replace('_', ' ')} virtual "
+               f"constraint (A.6)", "rad", start=_G[f"alpha_{r}_{k}"]) for r in ROWS for k in range(DEGREE + 1)],
+        Real("theta_begin", "parameter", "stance-leg angle at s = 0 (A.7)", "rad", start=_G["theta_begin"]),
+        Real("theta_end", "parameter", "stance-leg angle at s = 1 (A.7)", "rad", start=_G["theta_end"]),
+        Real("settling_time", "parameter", "2 % settling time of the output dynamics (A.11)", "s", start=0.1,
+             min=1e-3, max=10.0),
+        Real("damping", "parameter", "damping ratio of the output dynamics (A.11)", "1", start=1.0, min=1e-2,
+             max=10.0),
+        Real("tau_max", "parameter", "torque saturation of every joint", "N.m", start=1e4, min=0.0),
+        *[Real(f"q_{c}", "input", f"generalised coordinate {c}", "m" if c in ("x", "z") else "rad",
+               start=s0) for c, s0 in zip(COORDS, (0.0, 0.75, 0.0, np.pi, 0.2, np.pi, 0.2))],
+        *[Real(f"qd_{c}", "input", f"generalised speed {c}", "m/s" if c in ("x", "z") else "rad/s", start=0.0)
+          for c in COORDS],
+        Integer("stance", "input", "stance leg: +1 left, -1 right", start=-1, min=-1, max=1, allowed=(-1, 1)),
+        *[Real(f"tau_{j}", "output", f"motor torque at {j}", "N.m") for j in JOINTS],
+        *[Real(f"y_{r}", "output", f"virtual-constraint error (A.5), {r.replace('_', ' ')}", "rad")
+          for r in ROWS],
+        Real("s", "output", "phase variable (A.7)", "1"),
+        Real("lam_x", "output", "predicted stance-foot force, x (A.12)", "N"),
+        Real("lam_z", "output", "predicted stance-foot force, z (A.12)", "N"),
+        Integer("saturated", "output", "number of joints at the torque limit"),
+    ],
+    casadi_functions=casadi_functions,
+    random_cases=random_cases,
+    reference=reference,
+    codegen_sources=("controllers/rabbit_iol.py", "models/hzd.py", "models/rabbit_symbolic.py",
+                     "models/robots/rabbit.toml", "fmus/io_l_rabbit/declaration.py"),
+    step_size=1e-3,
+    lifecycle_inputs={"q_right_hip": 3.3, "qd_left_knee": -0.5},
+)
