@@ -79,7 +79,9 @@ class AlipMpcReference:
             Msmp[..., k] = smp - smp0
         return pre0, Mpre, smp0, Msmp
 
-    def build(self, inp: MpcInput, soft: bool) -> tuple[QPData, dict]:
+    def build(self, inp: MpcInput, soft: bool, endpoints_only: bool = False) -> tuple[QPData, dict]:
+        """The QP of one solve. ``endpoints_only`` keeps only the post-impact and pre-impact samples of each
+        step (the C core's exact reduction; used to show that it leaves the solution unchanged)."""
         cfg, N = self.cfg, self.cfg.N_s
         terrain = validate_input(cfg, inp)
         x0 = alip.predict_end_of_step(cfg.p, inp.x, max(cfg.p.T_s - inp.t_in_step, 0.0))  # (3.13)
@@ -130,7 +132,7 @@ class AlipMpcReference:
             sx = alip.slip_bounds(mu, kx, cfg.p.z_H)
             sy = alip.slip_bounds(mu, ky, cfg.p.z_H)
             sl = (lambda k: nu + 5 * j + k) if soft else (lambda k: None)
-            for i in range(smp0.shape[1]):
+            for i in ((0, smp0.shape[1] - 1) if endpoints_only else range(smp0.shape[1])):
                 gx, gy = Msmp[j, i, 0], Msmp[j, i, 1]
                 cx, cy = smp0[j, i, 0], smp0[j, i, 1]
                 if soft:

@@ -135,3 +135,24 @@ def test_slip_bound_must_contain_zero():
         ref.solve(inp)
     with pytest.raises(alip_mpc_c.CoreError, match="mu > \\|k\\|"):
         alip_mpc_c.run(cfg, [inp])
+
+
+@pytest.mark.parametrize("robot,soft", [("cassie", False), ("digit", False), ("cassie", True)])
+def test_endpoint_samples_give_the_sampled_solution(robot, soft):
+    """The dt-sampled QP (3.14) (plus the post-impact sample) and its two-samples-per-step reduction have the same
+    solution: the reduction is exact, not an approximation."""
+    cfg = load_config(robot, N_s=4)
+    ref = AlipMpcReference(cfg)
+    rng = np.random.default_rng(5)
+    n_active = 0
+    for _ in range(15):
+        inp = _near_orbit(rng, cfg.p, 4, noise=3.0)
+        full, _ = ref.build(inp, soft=soft)
+        ends, _ = ref.build(inp, soft=soft, endpoints_only=True)
+        zf, okf, _, lam = ref.solve_qp(full)
+        ze, oke, _, _ = ref.solve_qp(ends)
+        assert okf == oke
+        if okf:
+            n_active += int(np.any(lam != 0))
+            np.testing.assert_allclose(ze, zf, rtol=0, atol=1e-9)
+    assert n_active >= 3   # the comparison must include solutions with active constraints

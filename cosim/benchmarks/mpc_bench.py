@@ -50,3 +50,43 @@ def cassie_ns4_solve():
 def cassie_ns8_solve():
     """One ALIP-MPC solve, Cassie (3.16), N_s = 8, all constraints (C core of alip_mpc.fmu)."""
     return _bench(8)
+
+
+def _daqp_bench(N_s: int) -> Samples:
+    """DAQP's own solve time (``info["solve_time"]``, measured inside its C code) on the same condensed problems
+    as the C core (two samples per step), with the same two-phase slack policy; baseline: our C core."""
+    import daqp
+
+    from controllers import alip_mpc_c
+    from controllers.alip_mpc import load_config
+    from controllers.alip_mpc_reference import AlipMpcReference
+
+    cfg = load_config("cassie", N_s=N_s, impact_map="4.12")
+    ref = AlipMpcReference(cfg)
+    inputs = _inputs(N_s)[::3]
+    vals = []
+    for inp in inputs:
+        total = 0.0
+        for soft in (False, True):
+            qp, _ = ref.build(inp, soft=soft, endpoints_only=True)
+            hi = np.where(np.isfinite(qp.hi), qp.hi, 1e30)
+            lo = np.where(np.isfinite(qp.lo), qp.lo, -1e30)
+            _, _, flag, info = daqp.solve(qp.H, qp.f, qp.A, hi, lo, np.zeros(len(hi), dtype=np.int32))
+            total += (info["setup_time"] + info["solve_time"]) * 1e6
+            if flag in (1, 2):
+                break
+        vals.append(total)
+    _, times = alip_mpc_c.run(cfg, inputs, repeats=1)
+    return Samples(vals, baseline="alip_mpc C core", baseline_values=times.ravel().tolist())
+
+
+@benchmark("mpc.daqp_cassie_ns4_solve", unit="us")
+def daqp_cassie_ns4_solve():
+    """DAQP (C, timed internally) on the condensed N_s = 4 problems of mpc.cassie_ns4_solve (solver choice)."""
+    return _daqp_bench(4)
+
+
+@benchmark("mpc.daqp_cassie_ns8_solve", unit="us")
+def daqp_cassie_ns8_solve():
+    """DAQP (C, timed internally) on the condensed N_s = 8 problems of mpc.cassie_ns8_solve (solver choice)."""
+    return _daqp_bench(8)

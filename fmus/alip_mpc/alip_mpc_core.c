@@ -381,13 +381,15 @@ static void build_cost(AlipMpcWork *w, int n)
 /* One row: coef . u [+ sc * lambda_col] <= rhs. The u part is sign * (position row `r` of a point). */
 typedef struct { const double *cst; double coef[2][NU_MAX]; } Point;
 
-static int add_row(AlipMpcWork *w, int n, int m, const double *coef_u, double sign, int scol, double rhs)
+static int add_row(AlipMpcWork *w, int n, int m, const double *coef_u, double sign, int scol, double rhs, int prefix)
 {
     double *row = &w->C[m * n];
     int nu = 2 * w->cfg.N_s;
     for (int q = 0; q < n; ++q) row[q] = q < nu ? sign * coef_u[q] : 0.0;
     if (scol >= 0) row[scol] = -1.0;
     w->b[m] = rhs;
+    w->row_prefix[m] = prefix;   /* rows of horizon step j involve only u_0 .. u_j */
+    w->row_extra[m] = scol;
     return m + 1;
 }
 
@@ -407,30 +409,30 @@ static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int 
                                     (q == 2 * j + 1 ? w->B[j][2 * r + 1] : 0.0);
                 pts[1].coef[r][q] = w->G[j + 1][r][q];
             }
-        int s0 = soft ? nu + ALIP_MPC_NSLACK * j : -1;
+        int s0 = soft ? nu + ALIP_MPC_NSLACK * j : -1, pre = 2 * j + 2;
         for (int p = 0; p < 2; ++p) {
             const double *k0 = pts[p].cst;
             if (soft) {
-                m = add_row(w, n, m, pts[p].coef[0], 1.0, s0 + 0, w->lb[j][0][1] - k0[0]);
-                m = add_row(w, n, m, pts[p].coef[0], -1.0, s0 + 0, -(w->lb[j][0][0] - k0[0]));
-                m = add_row(w, n, m, pts[p].coef[0], 1.0, s0 + 1, w->lb[j][1][1] - k0[0]);
-                m = add_row(w, n, m, pts[p].coef[0], -1.0, s0 + 1, -(w->lb[j][1][0] - k0[0]));
+                m = add_row(w, n, m, pts[p].coef[0], 1.0, s0 + 0, w->lb[j][0][1] - k0[0], pre);
+                m = add_row(w, n, m, pts[p].coef[0], -1.0, s0 + 0, -(w->lb[j][0][0] - k0[0]), pre);
+                m = add_row(w, n, m, pts[p].coef[0], 1.0, s0 + 1, w->lb[j][1][1] - k0[0], pre);
+                m = add_row(w, n, m, pts[p].coef[0], -1.0, s0 + 1, -(w->lb[j][1][0] - k0[0]), pre);
             } else {
                 double hi = fmin(w->lb[j][0][1], w->lb[j][1][1]), lo = fmax(w->lb[j][0][0], w->lb[j][1][0]);
-                m = add_row(w, n, m, pts[p].coef[0], 1.0, -1, hi - k0[0]);
-                m = add_row(w, n, m, pts[p].coef[0], -1.0, -1, -(lo - k0[0]));
+                m = add_row(w, n, m, pts[p].coef[0], 1.0, -1, hi - k0[0], pre);
+                m = add_row(w, n, m, pts[p].coef[0], -1.0, -1, -(lo - k0[0]), pre);
             }
-            m = add_row(w, n, m, pts[p].coef[1], 1.0, soft ? s0 + 2 : -1, w->lb[j][2][1] - k0[1]);
-            m = add_row(w, n, m, pts[p].coef[1], -1.0, soft ? s0 + 2 : -1, -(w->lb[j][2][0] - k0[1]));
+            m = add_row(w, n, m, pts[p].coef[1], 1.0, soft ? s0 + 2 : -1, w->lb[j][2][1] - k0[1], pre);
+            m = add_row(w, n, m, pts[p].coef[1], -1.0, soft ? s0 + 2 : -1, -(w->lb[j][2][0] - k0[1]), pre);
         }
         double ex[NU_MAX] = {0}, ey[NU_MAX] = {0};
         double side = -(double)in->stance * ((j % 2) ? -1.0 : 1.0);  /* (4.14): s_j = -sigma (-1)^j */
         ex[2 * j] = 1.0;
         ey[2 * j + 1] = side;
-        m = add_row(w, n, m, ex, 1.0, soft ? s0 + 3 : -1, c->u_x_max);
-        m = add_row(w, n, m, ex, -1.0, soft ? s0 + 3 : -1, -c->u_x_min);
-        m = add_row(w, n, m, ey, 1.0, soft ? s0 + 4 : -1, c->u_y_max);
-        m = add_row(w, n, m, ey, -1.0, soft ? s0 + 4 : -1, -c->u_y_min);
+        m = add_row(w, n, m, ex, 1.0, soft ? s0 + 3 : -1, c->u_x_max, pre);
+        m = add_row(w, n, m, ex, -1.0, soft ? s0 + 3 : -1, -c->u_x_min, pre);
+        m = add_row(w, n, m, ey, 1.0, soft ? s0 + 4 : -1, c->u_y_max, pre);
+        m = add_row(w, n, m, ey, -1.0, soft ? s0 + 4 : -1, -c->u_y_min, pre);
     }
     if (soft)                                                 /* slack limits; lambda >= 0 is implied */
         for (int j = 0; j < N; ++j)
@@ -438,6 +440,8 @@ static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int 
                 double *row = &w->C[m * n];
                 for (int q = 0; q < n; ++q) row[q] = 0.0;
                 row[nu + ALIP_MPC_NSLACK * j + k] = 1.0;
+                w->row_prefix[m] = 0;
+                w->row_extra[m] = nu + ALIP_MPC_NSLACK * j + k;
                 w->b[m++] = c->slack_max[k];
             }
     return m;
@@ -494,7 +498,8 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, int *it
     build_cost(w, n);
     int m = build_constraints(w, in, n, soft);
     int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
-    int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, w->z, c->warm_start ? warm : NULL,
+    AlipMpcQpStructure st = {soft ? ALIP_MPC_NSLACK * N : 0, w->row_prefix, w->row_extra};
+    int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, c->warm_start ? warm : NULL,
                                  c->warm_start ? *nw : 0, c->max_iter, w->active, &na, &it);
     *iters += it;
     if (code == ALIP_MPC_QP_OPTIMAL && max_violation(w, n, m, w->z) > 1e-9) code = ALIP_MPC_QP_NOT_PD;
@@ -539,7 +544,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         /* Fallback: unconstrained minimiser of the hard cost, clipped to the outer foot-placement box. */
         int na = 0, it = 0;
         build_cost(w, nu);
-        alip_mpc_qp_solve(&w->qp, nu, 0, w->H, w->h, w->C, w->b, w->z, NULL, 0, 0, w->active, &na, &it);
+        alip_mpc_qp_solve(&w->qp, nu, 0, w->H, w->h, w->C, w->b, NULL, w->z, NULL, 0, 0, w->active, &na, &it);
         for (int j = 0; j < N; ++j) {
             double side = -(double)in->stance * ((j % 2) ? -1.0 : 1.0);
             double ux = fmin(fmax(w->z[2 * j], c->u_x_min - c->slack_max[3]), c->u_x_max + c->slack_max[3]);

@@ -72,6 +72,7 @@ typedef struct {
     double lb[ALIP_MPC_NMAX][3][2];                       /* per step: bounds x_c hard/slip, y_c */
     double H[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX], h[ALIP_MPC_QP_NMAX];
     double C[ALIP_MPC_QP_MMAX * ALIP_MPC_QP_NMAX], b[ALIP_MPC_QP_MMAX];
+    int row_prefix[ALIP_MPC_QP_MMAX], row_extra[ALIP_MPC_QP_MMAX];  /* sparsity of C (AlipMpcQpStructure) */
     double z[ALIP_MPC_QP_NMAX];
     int active[ALIP_MPC_QP_NMAX];
     AlipMpcQpWork qp;

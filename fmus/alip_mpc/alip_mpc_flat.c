@@ -69,5 +69,5 @@ int alip_mpc_flat_qp(int n, int m, const double *H, const double *g, const doubl
                      int *iters, int *n_active)
 {
     int active[ALIP_MPC_QP_NMAX];
-    return alip_mpc_qp_solve(&qp_work, n, m, H, g, C, b, x, NULL, 0, 1000, active, n_active, iters);
+    return alip_mpc_qp_solve(&qp_work, n, m, H, g, C, b, NULL, x, NULL, 0, 1000, active, n_active, iters);
 }

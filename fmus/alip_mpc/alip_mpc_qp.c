@@ -18,29 +18,37 @@
 /* w->J[i][j] etc. with a fixed row stride NM */
 #define AT(M, i, j) ((M)[(i) * NM + (j)])
 
-static int cholesky(AlipMpcQpWork *w, int n, const double *H)
+/* H = L L^T and J = L^{-T}. The trailing nd variables have a diagonal, uncoupled block: their L and J are
+ * diagonal and the dense work is only on the leading (n - nd) block. */
+static int cholesky(AlipMpcQpWork *w, int n, int nd, const double *H)
 {
-    for (int j = 0; j < n; ++j) {
+    int nc = n - nd;
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) AT(w->L, i, j) = AT(w->J, i, j) = 0.0;
+    for (int j = 0; j < nc; ++j) {
         double s = H[j * n + j];
         for (int k = 0; k < j; ++k) s -= AT(w->L, j, k) * AT(w->L, j, k);
         if (!(s > 0.0)) return -1;
         double ljj = sqrt(s);
         AT(w->L, j, j) = ljj;
-        for (int i = j + 1; i < n; ++i) {
+        for (int i = j + 1; i < nc; ++i) {
             double t = H[i * n + j];
             for (int k = 0; k < j; ++k) t -= AT(w->L, i, k) * AT(w->L, j, k);
             AT(w->L, i, j) = t / ljj;
         }
     }
+    for (int j = nc; j < n; ++j) {
+        if (!(H[j * n + j] > 0.0)) return -1;
+        AT(w->L, j, j) = sqrt(H[j * n + j]);
+        AT(w->J, j, j) = 1.0 / AT(w->L, j, j);
+    }
     /* J = L^{-T}: column j of L^{-1} by forward substitution, stored transposed (J upper triangular). */
-    for (int j = 0; j < n; ++j) {
-        for (int i = 0; i < n; ++i) AT(w->J, j, i) = 0.0;
-        for (int i = j; i < n; ++i) {
+    for (int j = 0; j < nc; ++j)
+        for (int i = j; i < nc; ++i) {
             double t = (i == j) ? 1.0 : 0.0;
             for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(w->J, j, k);
             AT(w->J, j, i) = t / AT(w->L, i, i);
         }
-    }
     return 0;
 }
 
@@ -132,11 +140,13 @@ static void delete_constraint(AlipMpcQpWork *w, int n, int l)
     }
 }
 
-static double row_slack(const double *C, const double *b, int n, int i, const double *x)
+static double row_slack(const double *C, const double *b, int n, int i, const double *x, const AlipMpcQpStructure *st)
 {
     const double *Ci = &C[i * n];
     double s = b[i];
-    for (int k = 0; k < n; ++k) s -= Ci[k] * x[k];
+    int np = (st && st->row_prefix) ? st->row_prefix[i] : n;
+    for (int k = 0; k < np; ++k) s -= Ci[k] * x[k];
+    if (st && st->row_extra && st->row_extra[i] >= np) s -= Ci[st->row_extra[i]] * x[st->row_extra[i]];
     return s;
 }
 
@@ -157,8 +167,8 @@ static void r_solves(const AlipMpcQpWork *w, const double *rhs, double *v, doubl
 }
 
 int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const double *g, const double *C,
-                      const double *b, double *x, const int *warm, int n_warm, int max_iter, int *active,
-                      int *n_active, int *iters)
+                      const double *b, const AlipMpcQpStructure *st, double *x, const int *warm, int n_warm,
+                      int max_iter, int *active, int *n_active, int *iters)
 {
     unsigned char is_active[ALIP_MPC_QP_MMAX];
     double rhs[NM + 1], v[NM + 1], y[NM + 1];
@@ -166,7 +176,9 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
     *n_active = 0;
     *iters = 0;
     if (n < 1 || n > NM || m < 0 || m > ALIP_MPC_QP_MMAX) return ALIP_MPC_QP_NOT_PD;
-    if (cholesky(w, n, H) != 0) return ALIP_MPC_QP_NOT_PD;
+    int nd = st ? st->n_diag : 0;
+    if (nd < 0 || nd > n) return ALIP_MPC_QP_NOT_PD;
+    if (cholesky(w, n, nd, H) != 0) return ALIP_MPC_QP_NOT_PD;
     memset(is_active, 0, (size_t)m);
     w->iq = 0;
     w->R_norm = 1.0;
@@ -196,7 +208,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
         }
         for (;;) {
             if (w->iq == 0) break;
-            for (int k = 0; k < w->iq; ++k) rhs[k] = -row_slack(C, b, n, w->A[k], w->xu);
+            for (int k = 0; k < w->iq; ++k) rhs[k] = -row_slack(C, b, n, w->A[k], w->xu, st);
             r_solves(w, rhs, v, y);
             int worst = -1;
             double ymin = 0.0;
@@ -227,7 +239,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
         double smin = -QP_TOL;
         for (int i = 0; i < m; ++i) {
             if (is_active[i]) continue;
-            double s = row_slack(C, b, n, i, x);
+            double s = row_slack(C, b, n, i, x, st);
             if (s < smin) {
                 smin = s;
                 ip = i;
@@ -295,7 +307,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             }
             is_active[w->A[l]] = 0;                          /* partial step: drop the blocking constraint */
             delete_constraint(w, n, l);
-            ss = row_slack(C, b, n, ip, x);
+            ss = row_slack(C, b, n, ip, x, st);
         }
     }
 done:

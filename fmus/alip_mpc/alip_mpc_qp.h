@@ -35,11 +35,21 @@ typedef struct {
     double R_norm;
 } AlipMpcQpWork;
 
+/* Optional sparsity the solver exploits (NULL: dense). The trailing n_diag variables have a diagonal, uncoupled
+ * Hessian block (slacks); row i of C is zero outside its first row_prefix[i] columns and the column
+ * row_extra[i] (-1: none). */
+typedef struct {
+    int n_diag;
+    const int *row_prefix;
+    const int *row_extra;
+} AlipMpcQpStructure;
+
 /* Solve. C is m x n row-major. x (n) receives the solution. warm (n_warm indices, may be NULL) is the initial
  * working set. On return active[0..*n_active-1] holds the final active set (room for n entries), *iters the
  * number of constraints added or removed. Returns one of the ALIP_MPC_QP_* codes. */
-ALIP_MPC_HIDDEN int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const double *g, const double *C,
-                      const double *b, double *x, const int *warm, int n_warm, int max_iter, int *active,
-                      int *n_active, int *iters);
+ALIP_MPC_HIDDEN int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const double *g,
+                                      const double *C, const double *b, const AlipMpcQpStructure *st, double *x,
+                                      const int *warm, int n_warm, int max_iter, int *active, int *n_active,
+                                      int *iters);
 
 #endif /* ALIP_MPC_QP_H */
