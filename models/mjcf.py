@@ -525,7 +525,7 @@ def _vec(v) -> str:
 def to_mjcf(robot, *, loops: bool = True, armature: bool = True, damping: bool = True, springs: bool = True,
             frictionloss: bool = True, limits: bool = True, contacts: bool = True, actuators: bool = True,
             timestep: float = 0.0005, min_contact_radius: float = 1e-3, floor_friction: float = 1.0,
-            integrator: str = "implicitfast", eq_solref: tuple[float, float] = (0.005, 1.0)) -> str:
+            integrator: str = "implicitfast", eq_solref: tuple[float, float] = (0.001, 1.0)) -> str:
     """MJCF text of a robot file (or of a :class:`RobotData`).
 
     Parameters
@@ -550,8 +550,10 @@ def to_mjcf(robot, *, loops: bool = True, armature: bool = True, damping: bool =
     integrator : str
         MuJoCo integrator name.
     eq_solref : (float, float)
-        MuJoCo ``solref`` (time constant s, damping ratio) of the loop equalities; (0.005, 1) is Cassie's source
-        value. MuJoCo's loops are soft: they hold to about 1e-4 m under standing loads, not to solver precision.
+        MuJoCo ``solref`` (time constant s, damping ratio) of the loop equalities. MuJoCo's loops are soft: with
+        (0.001, 1) (Digit's source value; Cassie's source has 0.005, which lets its loops open by 2 mm under
+        standing loads) they hold to about 2e-4 m when standing, not to solver precision. The time constant must
+        be at least twice ``timestep``.
     """
     data = robot if isinstance(robot, RobotData) else load_robot_data(robot)
     if data.kind != "3d" or data.base_type != "free":

@@ -111,10 +111,13 @@ def test_robot_stands_one_second_in_mujoco_under_pd(robot):
     sim = standing_sim(robot)
     h0 = sim.base_height()
     sim.run(2000)  # 1 s at 0.5 ms
-    d = sim.data
-    # still up: base within 6 cm of its start height (springs settle by ~4 cm), tilted less than 0.2 rad (Digit's
-    # torso sways by up to 0.11 rad under this PD law), and the feet still loaded
-    assert abs(sim.base_height() - h0) < 0.06
+    d, m = sim.data, sim.model
+    # still up: base within 7 cm of its start height (the leaf springs settle by ~4 cm and bounce once), tilted
+    # less than 0.1 rad (measured at most 0.04 rad), and each foot still touching the floor
+    assert abs(sim.base_height() - h0) < 0.07
     w, x, y, z = d.qpos[3:7]
-    assert 2 * np.arcsin(np.hypot(x, y)) < 0.2
-    assert d.ncon >= 4
+    assert 2 * np.arcsin(np.hypot(x, y)) < 0.1
+    touching = {m.body(m.geom_bodyid[d.contact[k].geom2]).name for k in range(d.ncon)}
+    touching |= {m.body(m.geom_bodyid[d.contact[k].geom1]).name for k in range(d.ncon)}
+    feet = {c.body for c in sim.robot.contacts}
+    assert feet <= touching, f"feet {sorted(feet - touching)} are off the ground"
