@@ -280,6 +280,15 @@ message on the `logStatusError` category. Capabilities: variable communication s
 serialisation of the FMU state; no input interpolation, no directional derivatives, no Model Exchange.
 See fmus/README.md for how FMUs are declared and built.
 
+Every FMU below is checked by `cosim verify` and pytest (`cosim/verification/fmu_checks.py`):
+`fmu.<name>.validate` (fmpy validate: no problem), `.exports` (exactly the 44 FMI 2.0 functions in the dynamic
+symbol table), `.rebuild_from_sources` (a rebuild from `sources/` with fmpy's CMake project gives bit-identical
+outputs over 200 random runs), `.matches_reference` (1000 random runs equal the Python reference within 1e-12,
+`|fmu - ref| / max(1, |ref|)`), `.libcosim_equals_fmpy` (libcosim and fmpy agree within 1e-12), `.bad_input`
+(every NaN/inf/out-of-range/invalid value refused with a message, instance recoverable by fmi2Reset, run in a
+child process), `.lifecycle` (1000 instantiate/run/reset/state/terminate/free cycles under valgrind, no error or
+leak). `cosim bench -k fmu.` measures the per-step cost through fmpy against the same loop called from C.
+
 """
 
 
