@@ -349,7 +349,6 @@ def load_robot_data(robot) -> RobotData:
         names.append(bname)
 
     moving = [b for b in bodies[1:] if JOINT_NQ[b.joint_type] > 0]
-    joint_names = [b.joint for b in moving]
     expected = list(BASE_COORDINATES[base_type])
     for b in moving:
         expected += [b.joint] if JOINT_NQ[b.joint_type] == 1 else [f"{b.joint}:{c}" for c in ("qw", "qx", "qy", "qz")]
@@ -395,6 +394,11 @@ def load_robot_data(robot) -> RobotData:
         s = Spring(joint_of(tb, "joint"), tb.get("stiffness", "number", check=lambda v: v >= 0, expected="a number >= 0"),
                    tb.get("rest", "number", 0.0), tb.get("damping", "number", 0.0, lambda v: v >= 0, "a number >= 0"))
         tb.finish()
+        if s.joint in [x.joint for x in springs]:
+            raise tb.err("joint", "at most one spring per joint", s.joint)
+        if next(b for b in moving if b.joint == s.joint).damping and s.damping:
+            raise tb.err("damping", f"no spring damping on '{s.joint}', which has joint_damping (give the joint's "
+                         f"damping in one place)", s.damping)
         springs.append(s)
     loops = []
     for k, t in enumerate(_tables(doc, "loop", src)):
@@ -426,7 +430,6 @@ def load_robot_data(robot) -> RobotData:
     sources = doc.get("source", {})
     if not isinstance(sources, dict) or not all(isinstance(v, dict) for v in sources.values()):
         raise RobotDataError(f"{src}: key 'source': expected tables [source.<id>] (repo, path, commit, kind)")
-    del joint_names
     return RobotData(name, src, kind, gravity, base_body, base_type, expected, bodies, actuators, contacts, springs,
                      loops, reflected, rpos, rquat, {j: float(v) for j, v in rjoints.items()}, dict(sources))
 

@@ -127,6 +127,9 @@ BAD = [
     ("digit", 'body_b = "left-achilles-rod"', 'body_b = "left-achilles"',
      r"\[\[loop\]\] #1: key 'body_b': expected one of the bodies"),
     ("digit", "[options]", "[option]", r"unknown top-level key\(s\) \['option'\]"),
+    ("cassie", 'joint = "left-shin"\nstiffness = 1500.0\nrest = 0.0\ndamping = 0.1',
+     'joint = "left-hip-roll"\nstiffness = 1500.0\nrest = 0.0\ndamping = 0.1',
+     r"\[\[spring\]\] #1: key 'damping': expected no spring damping on 'left-hip-roll', which has joint_damping"),
 ]
 
 
