@@ -209,6 +209,7 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
         c.bilateral = tb.get("bilateral", "bool", False)
         c.enabled = tb.get("enabled", "bool", True)
         c.release_on_impact = tb.get("release_on_impact", "bool", False)
+        c.ignore_scuffing = tb.get("ignore_scuffing", "bool", False)
         tb.finish()
         contacts.append(c)
     spec.contacts = contacts

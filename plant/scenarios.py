@@ -103,3 +103,60 @@ def compass_gait_step(p: Plant, s, slope: float = 0.0525, t_max: float = 3.0):
     w_a, w_b = u[2], u[2] + u[3]
     alpha = 0.5 * (a_a - a_b)  # leg b is the new stance, ahead: smaller angle
     return np.array([alpha, w_b, w_a]), p.t
+
+
+# ----------------------------------------------------------------------------------------------- RABBIT
+
+def rabbit_random_states(n: int, seed: int = 0):
+    """``n`` random RABBIT states (q, dq) around walking postures (legs below the hip), for model comparisons."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        q = np.array([rng.uniform(-1, 1), rng.uniform(0.5, 1.0), rng.uniform(-0.5, 0.5),
+                      np.pi + rng.uniform(-0.8, 0.8), rng.uniform(-0.2, 1.2),
+                      np.pi + rng.uniform(-0.8, 0.8), rng.uniform(-0.2, 1.2)])
+        dq = rng.uniform(-2, 2, 7)
+        out.append((q, dq))
+    return out
+
+
+def rabbit_pre_impact_states(p: Plant, n: int, seed: int = 1, stance: str = "left_foot",
+                             swing: str = "right_foot"):
+    """``n`` random RABBIT states at a heel strike of forward walking: both feet on flat ground (z = 0), the
+    stance foot at rest, the swing foot ahead and moving down, the hip moving forward. Returns [(q, dq)]."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        d = rng.uniform(0.12, 0.4)            # half inter-leg angle
+        pitch = rng.uniform(-0.25, 0.25)
+        k_sw, k_st = rng.uniform(0.0, 0.5), rng.uniform(0.0, 0.3)
+        # Joint angles giving each leg an absolute thigh angle; the knee bends the tibia.
+        q = np.zeros(7)
+        q[2] = pitch
+        q[3], q[4] = np.pi - d - pitch - 0.5 * k_sw, k_sw       # right (swing) leg ahead
+        q[5], q[6] = np.pi + d - pitch - 0.5 * k_st, k_st       # left (stance) leg behind
+        if stance == "right_foot":
+            q[3:5], q[5:7] = q[5:7].copy(), q[3:5].copy()
+        # Place the hip so the stance foot is at the origin; then lower/raise the swing leg's knee is not
+        # needed: shift the configuration so both feet are at z = 0 by adjusting the swing knee numerically.
+        q[0:2] = 0.0
+        pst = p.contact_position(stance, q)
+        q[0] -= pst[0]
+        q[1] -= pst[2]
+        isw = 4 if swing == "right_foot" else 6
+        for _ in range(50):  # Newton on the swing knee: swing foot height = 0
+            z = p.contact_position(swing, q)[2]
+            dz = (p.contact_position(swing, q + np.eye(7)[isw] * 1e-7)[2] - z) / 1e-7
+            q[isw] -= z / dz
+            if abs(z) < 1e-14:
+                break
+        if abs(p.contact_position(swing, q)[2]) > 1e-12 or p.contact_position(swing, q)[0] <= 0 or q[1] < 0.4:
+            continue
+        dq = rng.uniform(-1.5, 1.5, 7)
+        Jst = p.contact_jacobian(stance, q)[[0, 2]]
+        dq[:2] = np.linalg.solve(Jst[:, :2], -Jst[:, 2:] @ dq[2:])  # stance foot at rest
+        v_sw = p.contact_jacobian(swing, q) @ dq
+        if v_sw[2] > -0.05 or dq[0] < 0.05:  # must strike the ground, walking forward (hip moving +x)
+            continue
+        out.append((q, dq))
+    return out

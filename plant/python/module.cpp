@@ -54,7 +54,8 @@ PYBIND11_MODULE(_plant, m) {
       .def_readwrite("name", &ContactSpec::name).def_readwrite("body", &ContactSpec::body)
       .def_readwrite("pos", &ContactSpec::pos).def_readwrite("restitution", &ContactSpec::restitution)
       .def_readwrite("bilateral", &ContactSpec::bilateral).def_readwrite("enabled", &ContactSpec::enabled)
-      .def_readwrite("release_on_impact", &ContactSpec::release_on_impact);
+      .def_readwrite("release_on_impact", &ContactSpec::release_on_impact)
+      .def_readwrite("ignore_scuffing", &ContactSpec::ignore_scuffing);
   py::class_<SpringSpec>(m, "SpringSpec")
       .def(py::init<>())
       .def_readwrite("joint", &SpringSpec::joint).def_readwrite("stiffness", &SpringSpec::stiffness)

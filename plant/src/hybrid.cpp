@@ -196,6 +196,7 @@ void HybridPlant::set_state(double t, const VectorXd& q, const VectorXd& u) {
     const double g = terrain_.gap(c.patch, model_.planar(), p);
     c.mode = Mode::Free;
     c.rising = false;
+    c.gap_ref = 0;
     c.armed = g >= -opt_.gap_tol;  // a point starting inside the terrain is ignored until it comes out
     if (model_.spec().contacts[i].bilateral && enabled_[i]) stick_at(int(i), Dynamics());
   }
@@ -232,6 +233,7 @@ void HybridPlant::set_armed(int i, bool a) {
   if (i < 0 || i >= num_contacts()) throw std::invalid_argument("set_armed: contact index out of range");
   cs_[i].armed = a;
   cs_[i].rising = false;
+  cs_[i].gap_ref = 0;
 }
 
 void HybridPlant::set_torques(const VectorXd& tau) {
@@ -276,6 +278,7 @@ void HybridPlant::stick_at(int i, const Dynamics&) {
   c.mode = Mode::Stick;
   c.armed = true;
   c.rising = false;
+  c.gap_ref = 0;
 }
 
 // ---------------------------------------------------------------------------------------------- dynamics
@@ -421,7 +424,15 @@ int HybridPlant::roots(double t, const double* x, double* g) {
         const double mu = terrain_.mu(d.patch[i]);
         switch (c.mode) {
           case Mode::Free:
-            ga = !c.armed ? -d.gap[i] : c.rising ? d.v_n[i] : d.gap[i];  // re-arm / apex / touchdown
+            ga = !c.armed ? -d.gap[i] : c.rising ? d.v_n[i] : d.gap[i] - c.gap_ref;  // re-arm / apex / touchdown
+            if (!c.armed && model_.spec().contacts[i].ignore_scuffing) {
+              // re-arm when it passes the stance point along the walking direction t1
+              for (int j = 0; j < num_contacts(); ++j)
+                if (cs_[j].mode == Mode::Stick) {
+                  ga = -d.t1[j].dot(d.pos.segment<3>(3 * i) - d.pos.segment<3>(3 * j));
+                  break;
+                }
+            }
             break;
           case Mode::Stick:
             ga = d.lambda_n[i] / weight_;                                  // lift-off
@@ -461,6 +472,7 @@ void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
       cs_[worst].mode = Mode::Free;
       cs_[worst].armed = true;
       cs_[worst].rising = true;
+      cs_[worst].gap_ref = d.gap[worst];
       log(t, "liftoff", worst, wv, "pulling contact force released");
       continue;
     }
@@ -704,15 +716,20 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching) {
         const double vnp = n.dot(vel.segment<3>(3 * i));
         cs_[i].mode = Mode::Free;
         // Released while moving into the terrain (assumption (iv)): disarm until it comes out again.
-        cs_[i].armed = vnp >= -opt_.vel_tol;
+        cs_[i].armed = vnp >= -opt_.vel_tol && !model_.spec().contacts[i].ignore_scuffing;
         cs_[i].rising = cs_[i].armed;
-        if (!cs_[i].armed) log(t, "disarm", i, vnp, "released point moves into the terrain; ignored until it leaves");
+        cs_[i].gap_ref = terrain_.gap(cs_[i].patch, model_.planar(), pos.segment<3>(3 * i));
+        if (!cs_[i].armed)
+          log(t, "disarm", i, vnp, model_.spec().contacts[i].ignore_scuffing
+                                       ? "released; terrain ignored until it passes the stance point"
+                                       : "released point moves into the terrain; ignored until it leaves");
         else log(t, "liftoff", i, vnp, "released by the impact");
       }
       if (std::find(touching.begin(), touching.end(), i) != touching.end()) {  // rebound
         cs_[i].mode = Mode::Free;
         cs_[i].armed = true;
         cs_[i].rising = true;
+        cs_[i].gap_ref = terrain_.gap(cs_[i].patch, model_.planar(), pos.segment<3>(3 * i));
       }
     }
   }
@@ -728,11 +745,17 @@ void HybridPlant::handle_roots(double t, const int* found) {
     ContactState& c = cs_[i];
     switch (c.mode) {
       case Mode::Free:
-        if (!c.armed) { c.armed = true; c.rising = true; log(t, "rearm", i, d.gap[i]); break; }
+        if (!c.armed) {
+          c.armed = true;
+          c.rising = !model_.spec().contacts[i].ignore_scuffing;
+          c.gap_ref = model_.spec().contacts[i].ignore_scuffing ? std::min(0.0, d.gap[i]) : 0.0;
+          log(t, "rearm", i, d.gap[i]);
+          break;
+        }
         if (c.rising) {  // apex: from here the gap guard
           c.rising = false;
           apex.push_back(i);
-          if (d.gap[i] <= 0) {
+          if (d.gap[i] - c.gap_ref <= 0) {
             // The flight is below the integrator's resolution (the apex is not above the surface): the end of a
             // chattering sequence. Sustained contact from here.
             stick_at(i, d);
@@ -749,7 +772,10 @@ void HybridPlant::handle_roots(double t, const int* found) {
         touching.push_back(i);
         break;
       case Mode::Stick:
-        if (ra) { c.mode = Mode::Free; c.armed = true; c.rising = true; log(t, "liftoff", i, d.lambda_n[i]); }
+        if (ra) {
+          c.mode = Mode::Free; c.armed = true; c.rising = true; c.gap_ref = d.gap[i];
+          log(t, "liftoff", i, d.lambda_n[i]);
+        }
         else {
           const Vector3d ft = d.lambda_t[i][0] * d.t1[i] + d.lambda_t[i][1] * d.t2[i];
           c.mode = Mode::Slip;
@@ -758,7 +784,10 @@ void HybridPlant::handle_roots(double t, const int* found) {
         }
         break;
       case Mode::Slip:
-        if (ra) { c.mode = Mode::Free; c.armed = true; c.rising = true; log(t, "liftoff", i, d.lambda_n[i]); }
+        if (ra) {
+          c.mode = Mode::Free; c.armed = true; c.rising = true; c.gap_ref = d.gap[i];
+          log(t, "liftoff", i, d.lambda_n[i]);
+        }
         else { stick_at(i, d); log(t, "slip_to_stick", i, d.v_t[i].norm()); }
         break;
     }

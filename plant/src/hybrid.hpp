@@ -72,6 +72,9 @@ struct ContactState {
   Vector3d anchor{0, 0, 0}; ///< stick: the point on the surface it is held at
   Vector3d slip_dir{1, 0, 0};  ///< slip: unit sliding direction (world, tangent)
   int patch = 0;            ///< terrain patch it touches
+  double gap_ref = 0;       ///< m: the gap it left the terrain at; the touchdown guard is gap - gap_ref
+                            ///< (hysteresis: the integrator's position error at the event does not hide the
+                            ///< next touchdown)
   std::deque<double> impact_times;  ///< for Zeno detection
 };
 

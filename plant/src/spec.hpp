@@ -34,6 +34,8 @@ struct ContactSpec {
   bool enabled = true;            ///< false: the point is ignored (no guard, no force)
   bool release_on_impact = false; ///< true: when another point impacts, this point is released without impulse
                                   ///< (assumption (iv) below (A.3)); false: unilateral LCP-style consistency
+  bool ignore_scuffing = false;   ///< true: once released, the point ignores the terrain until it has passed the
+                                  ///< stance point along the walking direction (the compass-gait convention)
 };
 
 /// Linear spring-damper on a 1-DoF joint coordinate: tau = -k (q - q0) - c qdot.
