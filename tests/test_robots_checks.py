@@ -56,3 +56,10 @@ def test_loop_gap_check_detects_a_mistyped_origin(tmp_path, monkeypatch):
     value, details = rc.cassie_loop_gap()
     assert value > TOL["robots.cassie.loop_closure_gap_at_reference_pose"]
     assert details["right-achilles-rod"] < 1e-6  # the other leg is untouched
+
+
+def test_dynamics_check_detects_a_misplaced_centre_of_mass(monkeypatch):
+    # the pelvis CoM 1 mm off in x changes the mass matrix (and gravity) well above 1e-12 relative
+    _faulty_generator(monkeypatch, lambda xml: xml.replace('<inertial pos="0.05066 ', '<inertial pos="0.05166 ', 1))
+    value, details = rc.cassie_mjcf_dynamics()
+    assert value > 1e-6 and details["gravity_rel"] > 1e-6

@@ -173,3 +173,94 @@ def digit_loop_gap():
     r1 = mjcf.loop_closure_residuals(mjcf.load_robot_data("digit"))
     r2 = mjcf.loop_closure_residuals(mjcf.load_robot_data("digit_no_rods"))
     return max(max(r1.values()), max(r2.values())), {"digit": r1, "digit_no_rods": r2}
+
+
+def _numpy_mass_matrix_and_gravity(data: mjcf.RobotData, base_pos, base_quat, joints, balls):
+    """Joint-space mass matrix M (nv x nv, kg m^2 / kg) and gravity force dV/dq (nv,) from the robot file alone,
+    in MuJoCo's velocity coordinates: free base (linear velocity in the world, angular velocity in the body
+    frame), hinges, ball joints (angular velocity in the child frame).
+
+    .. math::
+
+        M = \\sum_b m_b J_{v,b}^T J_{v,b} + J_{\\omega,b}^T R_b I_b R_b^T J_{\\omega,b}, \\qquad
+        \\partial V / \\partial q = \\sum_b m_b g\\, J_{v,b}^T e_z,
+
+    with the Jacobians of each body's CoM velocity and angular velocity built from the world motion axis of
+    every dof on the path to the root (rotation axis ``a`` through point ``o``: ``J_v = a x (c - o)``).
+    """
+    fk = mjcf.forward_kinematics(data, base_pos, base_quat, joints, balls)
+    dofs = []  # (owner body, "rot" | "trans", world axis (3,), world point (3,) or None)
+    for b in data.bodies:
+        R, p = fk[b.name]
+        if b.parent == "world":
+            dofs += [(b.name, "trans", np.eye(3)[k], None) for k in range(3)]
+            dofs += [(b.name, "rot", R[:, k], p) for k in range(3)]
+        elif b.joint_type == "revolute":
+            dofs.append((b.name, "rot", R @ b.axis, p))
+        elif b.joint_type == "prismatic":
+            dofs.append((b.name, "trans", R @ b.axis, None))
+        elif b.joint_type == "ball":
+            dofs += [(b.name, "rot", R[:, k], p) for k in range(3)]
+    parent = {b.name: b.parent for b in data.bodies}
+    n = len(dofs)
+    M, grav = np.zeros((n, n)), np.zeros(n)
+    for b in data.bodies:
+        path, x = set(), b.name
+        while x != "world":
+            path.add(x)
+            x = parent[x]
+        R, p = fk[b.name]
+        c = p + R @ b.com
+        Jv, Jw = np.zeros((3, n)), np.zeros((3, n))
+        for i, (owner, kind, a, o) in enumerate(dofs):
+            if owner in path:
+                if kind == "rot":
+                    Jw[:, i], Jv[:, i] = a, np.cross(a, c - o)
+                else:
+                    Jv[:, i] = a
+        M += b.mass * Jv.T @ Jv + Jw.T @ (R @ b.inertia_matrix() @ R.T) @ Jw
+        grav += b.mass * data.gravity * Jv[2]
+    return M, grav
+
+
+def _dynamics_error(robot: str, n_poses: int = 6, seed: int = 11):
+    """Relative max-norm differences of MuJoCo's mass matrix (mj_fullM, armature off) and gravity force
+    (qfrc_bias at zero velocity) from the numpy ones, over random poses."""
+    mujoco = _mujoco()
+    model, data = mjcf.load_mujoco(robot, loops=False, armature=False, contacts=False)
+    md = mujoco.MjData(model)
+    rng = np.random.default_rng(seed)
+    worst = {"mass_matrix_rel": 0.0, "gravity_rel": 0.0}
+    Mmj = np.zeros((model.nv, model.nv))
+    for _ in range(n_poses):
+        base_pos, base_quat, joints, balls = _random_pose(data, rng)
+        md.qpos[:] = _mujoco_qpos(model, data, base_pos, base_quat, joints, balls)
+        md.qvel[:] = 0.0
+        mujoco.mj_forward(model, md)
+        e, col = np.zeros(model.nv), np.zeros(model.nv)
+        for k in range(model.nv):  # column by column with mj_mulM (its signature is the same in MuJoCo 3 and 4)
+            e[:] = 0.0
+            e[k] = 1.0
+            mujoco.mj_mulM(model, md, col, e)
+            Mmj[:, k] = col
+        M, g = _numpy_mass_matrix_and_gravity(data, base_pos, base_quat, joints, balls)
+        worst["mass_matrix_rel"] = max(worst["mass_matrix_rel"], float(np.abs(Mmj - M).max() / np.abs(M).max()))
+        worst["gravity_rel"] = max(worst["gravity_rel"], float(np.abs(md.qfrc_bias - g).max() / np.abs(g).max()))
+    worst["poses"] = n_poses
+    return max(worst["mass_matrix_rel"], worst["gravity_rel"]), worst
+
+
+@check("robots.cassie.mjcf_mass_matrix_and_gravity_match_data", tolerance=1e-12, unit="rel")
+def cassie_mjcf_dynamics():
+    """The open-chain tree of cassie.toml (loops removed, armature zero): MuJoCo's joint-space mass matrix and
+    gravity force at 6 random poses against the same quantities assembled in numpy from the file's masses,
+    CoMs, inertias and frames (body Jacobians in MuJoCo's velocity coordinates). Relative to the largest entry."""
+    return _dynamics_error("cassie")
+
+
+@check("robots.digit.mjcf_mass_matrix_and_gravity_match_data", tolerance=1e-12, unit="rel")
+def digit_mjcf_dynamics():
+    """As robots.cassie.mjcf_mass_matrix_and_gravity_match_data, for digit.toml and digit_no_rods.toml."""
+    e1, d1 = _dynamics_error("digit")
+    e2, d2 = _dynamics_error("digit_no_rods")
+    return max(e1, e2), {"digit": d1, "digit_no_rods": d2}
