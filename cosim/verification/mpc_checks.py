@@ -276,22 +276,27 @@ def feasibility_command(T_s):
 
 @check("mpc.closed_loop_recursive_feasibility", tolerance=0, unit="solves")
 def closed_loop_recursive_feasibility():
-    """alip_mpc.fmu (Cassie, N_s = 4) driving alip_model.fmu (impact (4.12)) for 1000 steps over flat ground and
-    slopes up to 22 degrees (incline, decline, lateral, combined) with a velocity command that changes every 25
-    steps. Value: MPC solves that were infeasible (status 2); details: slack solves (status 1) and the worst
-    realised violation of the hard bounds."""
+    """alip_mpc.fmu driving alip_model.fmu (impact (4.12)) for 1000 steps over flat ground and slopes up to 22
+    degrees (incline, decline, lateral, combined) with a velocity command that changes every 25 steps: Cassie
+    (form (3.16), N_s = 4, 100 Hz) and Digit (form (4.6), (4.12), N_s = 4, 50 Hz). Value: MPC solves that were
+    infeasible (status 2); details: slack solves (status 1) and the worst realised violation of the bounds."""
     from controllers.alip_mpc_sim import bound_violations, run_closed_loop
     from models.alip import load_alip_params
 
-    p = load_alip_params("cassie")
     terrain, deg = feasibility_terrain()
-    log = run_closed_loop("cassie", 4, FEAS_STEPS, terrain, feasibility_command(p.T_s), dt=0.01,
-                          mpc_params={"impact_map": 1}, plant_impact=1)
-    st = np.bincount(np.asarray(log.status), minlength=3)
-    viol = bound_violations(log, "cassie", terrain, 0.0)
-    return int(st[2]), {"steps": FEAS_STEPS, "solves": int(st.sum()), "status_counts": st.tolist(),
-                        "max_iterations": int(max(log.iterations)), "worst_slip_violation_m": viol["slip"],
-                        "worst_mech_violation_m": viol["mech"], "terrain_segments_deg": deg}
+    value, details = 0, {"steps_per_robot": FEAS_STEPS, "terrain_segments_deg": deg}
+    for robot, dt, params in (("cassie", 0.01, {"impact_map": 1}), ("digit", 0.02, {})):
+        p = load_alip_params(robot)
+        log = run_closed_loop(robot, 4, FEAS_STEPS, terrain, feasibility_command(p.T_s), dt=dt,
+                              mpc_params=params, plant_impact=1)
+        st = np.bincount(np.asarray(log.status), minlength=3)
+        viol = bound_violations(log, robot, terrain, 0.0)
+        value += int(st[2])
+        details[robot] = {"solves": int(st.sum()), "status_counts": st.tolist(),
+                          "solves_with_active_constraints": int(np.count_nonzero(np.asarray(log.iterations))),
+                          "max_iterations": int(max(log.iterations)), "worst_slip_violation_m": viol["slip"],
+                          "worst_mech_violation_m": viol["mech"]}
+    return value, details
 
 
 T_ANNOUNCE = 10.1      # s, Fig. 3.5
