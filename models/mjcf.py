@@ -24,6 +24,8 @@ with ``gear = 1``, so ``ctrl`` is the joint-side torque (N m), bounded by ``torq
 is a sphere of its ``radius`` (at least ``min_contact_radius``) colliding only with the floor; ``point`` loops
 are ``connect`` equalities between two sites, ``distance`` loops a spatial tendon held at ``length`` by a
 ``tendon`` equality. The keyframe ``reference`` holds the file's ``[reference_pose]``.
+
+:func:`standing_pose` solves a consistent standing pose (loops closed, soles flat, CoM over the feet).
 """
 from __future__ import annotations
 
@@ -286,7 +288,8 @@ def load_robot_data(robot) -> RobotData:
         raise RobotDataError(f"{src}: missing table [base]")
     base = _Table(doc["base"], "[base]", src)
     base_body = base.get("body", "str")
-    base_type = base.get("type", "str", check=lambda v: v in BASE_COORDINATES, expected="one of 'planar', 'fixed', 'free'")
+    base_type = base.get("type", "str", check=lambda v: v in BASE_COORDINATES,
+                         expected="one of 'planar', 'fixed', 'free'")
     base.finish()
 
     bodies: list[Body] = []
@@ -391,8 +394,10 @@ def load_robot_data(robot) -> RobotData:
     springs = []
     for k, t in enumerate(_tables(doc, "spring", src)):
         tb = _Table(t, f"[[spring]] #{k + 1}", src)
-        s = Spring(joint_of(tb, "joint"), tb.get("stiffness", "number", check=lambda v: v >= 0, expected="a number >= 0"),
-                   tb.get("rest", "number", 0.0), tb.get("damping", "number", 0.0, lambda v: v >= 0, "a number >= 0"))
+        s = Spring(joint_of(tb, "joint"),
+                   tb.get("stiffness", "number", check=lambda v: v >= 0, expected="a number >= 0"),
+                   tb.get("rest", "number", 0.0),
+                   tb.get("damping", "number", 0.0, lambda v: v >= 0, "a number >= 0"))
         tb.finish()
         if s.joint in [x.joint for x in springs]:
             raise tb.err("joint", "at most one spring per joint", s.joint)
@@ -619,8 +624,9 @@ def to_mjcf(robot, *, loops: bool = True, armature: bool = True, damping: bool =
         for sname, p in sites.get(b.name, []):
             lines.append(f'{ind}  <site name={q(sname)} pos="{_vec(p)}" size="0.005"/>')
         for c in geoms.get(b.name, []):
-            lines.append(f'{ind}  <geom name={q(c.name)} type="sphere" size="{_num(max(c.radius, min_contact_radius))}" '
-                         f'pos="{_vec(c.pos)}" contype="1" conaffinity="0" condim="3"/>')
+            r = max(c.radius, min_contact_radius)
+            lines.append(f'{ind}  <geom name={q(c.name)} type="sphere" size="{_num(r)}" pos="{_vec(c.pos)}" '
+                         'contype="1" conaffinity="0" condim="3"/>')
         for ch in children.get(b.name, []):
             emit(ch, depth + 1)
         lines.append(f"{ind}</body>")
@@ -700,8 +706,8 @@ def load_mujoco(robot, **options):
 def _rotvec_quat(r) -> np.ndarray:
     r = np.asarray(r, dtype=float)
     th = float(np.linalg.norm(r))
-    if th < 1e-12:
-        return np.array([1.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2]]) / math.sqrt(1 + 0.25 * th * th)
+    if th < 1e-12:  # first order; exact to rounding at this size
+        return _unit(np.concatenate([[1.0], 0.5 * r]))
     return np.concatenate([[math.cos(th / 2)], math.sin(th / 2) * r / th])
 
 
@@ -721,6 +727,8 @@ def standing_pose(data: RobotData, fixed: dict[str, float], solve: list[str],
 
     Parameters
     ----------
+    data : RobotData
+        The robot (base at the world origin, identity orientation, while solving).
     fixed : dict
         Joint coordinates held at given values (rad); every other 1-DoF joint not in ``solve`` is 0.
     solve : list of str
@@ -733,6 +741,8 @@ def standing_pose(data: RobotData, fixed: dict[str, float], solve: list[str],
         Add the equation CoM x = mean x of the contact points (needs a free pitch joint in ``solve``).
     guess : dict, optional
         First guesses (rad) of joints in ``solve``, to pick the assembly branch of each closed chain.
+    tol : float
+        ``xtol``, ``ftol`` and ``gtol`` of the final (unbounded) least-squares polish.
 
     Returns
     -------
@@ -744,6 +754,7 @@ def standing_pose(data: RobotData, fixed: dict[str, float], solve: list[str],
 
     balls = [b.joint for b in data.joints if b.joint_type == "ball"]
     byname = {c.name: c for c in data.contacts}
+
     def first_guess(j):  # the reference value, or the middle of the joint range when that is outside it
         v, r = data.reference_joints.get(j, 0.0), data.body_of_joint(j).range
         return v if r is None or r[0] <= v <= r[1] else 0.5 * (r[0] + r[1])

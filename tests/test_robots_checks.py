@@ -26,8 +26,9 @@ def test_mass_check_detects_a_mass_lost_in_the_mjcf(monkeypatch):
 
 def test_kinematics_check_detects_a_flipped_joint_axis(monkeypatch):
     # a hinge axis written as -z instead of +z moves every body below it once the joint is away from 0
-    _faulty_generator(monkeypatch, lambda xml: xml.replace(
-        '<joint name="left-knee" type="hinge" axis="0.0 0.0 1.0"', '<joint name="left-knee" type="hinge" axis="0.0 0.0 -1.0"'))
+    good, bad = ('<joint name="left-knee" type="hinge" axis="0.0 0.0 1.0"',
+                 '<joint name="left-knee" type="hinge" axis="0.0 0.0 -1.0"')
+    _faulty_generator(monkeypatch, lambda xml: xml.replace(good, bad))
     value, _ = rc.cassie_mjcf_kinematics()
     assert value > 1e-2
 

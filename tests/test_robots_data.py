@@ -113,7 +113,8 @@ BAD = [
     ("cassie", "joint_range = [-0.2617993877991494, 0.39269908169872414]",
      "joint_range = [0.39269908169872414, -0.2617993877991494]",
      r"key 'joint_range': expected \[lower, upper\] with lower < upper"),
-    ("cassie", "torque_limit = 112.5", "torque_limt = 112.5", r"\[\[actuator\]\] #1: unknown key\(s\) \['torque_limt'\]"),
+    ("cassie", "torque_limit = 112.5", "torque_limt = 112.5",
+     r"\[\[actuator\]\] #1: unknown key\(s\) \['torque_limt'\]"),
     ("cassie", 'joint = "left-hip-roll"\ngear_ratio', 'joint = "left-achilles-rod"\ngear_ratio',
      r"\[\[actuator\]\] #1: key 'joint': expected one of the 1-DoF joints"),
     ("cassie", '"left-achilles-rod:qw", ', "", r"\[meta\] key 'coordinates': expected \["),
@@ -141,7 +142,8 @@ def test_bad_file_error_names_file_and_key(tmp_path, robot, old, new, message):
 
 
 def test_missing_file_lists_the_known_robots():
-    with pytest.raises(RobotDataError, match=r"cassy\.toml: cannot read the file .*; robots in .*: \[.*'cassie'.*'digit'"):
+    message = r"cassy\.toml: cannot read the file .*; robots in .*: \[.*'cassie'.*'digit'"
+    with pytest.raises(RobotDataError, match=message):
         load_robot_data("cassy")
 
 
