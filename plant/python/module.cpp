@@ -156,6 +156,7 @@ PYBIND11_MODULE(_plant, m) {
       .def_property_readonly("max_constraint_drift", &HybridPlant::max_constraint_drift)
       .def("reset_constraint_drift", &HybridPlant::reset_constraint_drift)
       .def_property_readonly("num_rhs_evals", &HybridPlant::num_rhs_evals)
+      .def("eval_rhs", &HybridPlant::eval_rhs, py::arg("n") = 1, py::call_guard<py::gil_scoped_release>())
       .def("dynamics", [](HybridPlant& p) { return dynamics_dict(p.dynamics(), p); })
       // White-box queries at a given (q, u): they change the model's kinematic state only, not the plant's.
       .def("mass_matrix", [](HybridPlant& p, const Eigen::VectorXd& q) {

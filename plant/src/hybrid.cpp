@@ -412,6 +412,14 @@ int HybridPlant::rhs(double t, const double* x, double* xdot) {
   }
 }
 
+VectorXd HybridPlant::eval_rhs(int n) {
+  VectorXd xdot(x_.size());
+  for (int k = 0; k < n; ++k)
+    if (rhs(t_, x_.data(), xdot.data()) != 0) throw std::runtime_error("rhs failed: " + cb_error_);
+  load(t_, x_.data());
+  return xdot;
+}
+
 int HybridPlant::roots(double t, const double* x, double* g) {
   try {
     load(t, x);

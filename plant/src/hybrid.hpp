@@ -156,6 +156,8 @@ class HybridPlant {
   double max_constraint_drift() const { return max_drift_; }  ///< m, since last reset
   void reset_constraint_drift() { max_drift_ = 0; }
   long num_rhs_evals() const { return nrhs_; }
+  /// Evaluates the right-hand side n times at the current state (benchmarking the dynamics); returns xdot.
+  VectorXd eval_rhs(int n);
 
   // CVODE callbacks (public for the C trampolines).
   int rhs(double t, const double* x, double* xdot);

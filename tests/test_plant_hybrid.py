@@ -1,0 +1,115 @@
+"""Properties of the hybrid plant beyond the registered checks: import from anywhere, events and modes,
+terrain features, pushes, simultaneous impacts, closed chains and springs."""
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("plant._plant")
+import plant  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = Path(__file__).parent / "data" / "plant"
+
+
+def test_module_imports_from_another_directory(tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    out = subprocess.run([sys.executable, "-c", "import plant, plant._plant; print(plant.Plant('rabbit').nq)"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "7"
+
+
+def test_rabbit_landing_logs_touchdown_impact_and_stance():
+    p = plant.Plant("rabbit")
+    p.set_state([0.0, 0.9, 0.0, math.pi - 0.2, 0.2, math.pi + 0.2, 0.2], np.zeros(7))
+    ev = p.advance(0.5)
+    kinds = [e.kind for e in ev]
+    assert "touchdown" in kinds and "impact" in kinds
+    assert p.impact_count >= 1
+    out = p.outputs()
+    assert out["stance_contact"] in ("right_foot", "left_foot")
+    # feet in contact carry the weight-ish normal forces, pointing up
+    f = sum(out["forces"].values())
+    assert f[2] > 0
+
+
+def test_friction_change_at_a_time_starts_slip_then():
+    a, t_change = 0.3, 0.4
+    terrain = {"kind": "slope", "k_x": math.tan(a), "mu": 0.8, "friction_change": [{"time": t_change, "mu": 0.1}]}
+    p = plant.Plant("block", terrain=terrain, rtol=1e-10, atol=1e-12)
+    p.set_state([0, 0, 0], [0, 0, 0])
+    assert p.modes()["bottom"] == "stick"
+    ev = p.advance(1.0)
+    fc = [e for e in ev if e.kind == "friction_change"]
+    sl = [e for e in ev if e.kind == "stick_to_slip"]
+    assert len(fc) == 1 and fc[0].t == pytest.approx(t_change, abs=1e-12)
+    assert sl and sl[0].t == pytest.approx(t_change, abs=1e-12)
+    assert p.modes()["bottom"] == "slip"
+
+
+def test_ball_lands_on_the_tread_of_stairs():
+    terrain = {"kind": "stairs", "rise": 0.1, "run": 0.3, "count": 3, "direction": "up", "start_x": 0.0}
+    spec = plant.load_robot("bouncing_ball")
+    spec.contacts[0].restitution = 0.0
+    p = plant.Plant(spec, terrain=terrain)
+    p.set_state([0.45, 1.0, 0.0], [0.0, 0.0, 0.0])  # above the second tread, height 0.2 m
+    p.advance(1.0)
+    assert p.modes()["bottom"] == "stick"
+    assert p.q[1] == pytest.approx(0.2, abs=1e-8)
+
+
+def test_push_changes_momentum_by_the_impulse():
+    p = plant.Plant("rabbit")
+    for c in p.contact_names:
+        p.set_contact_enabled(c, False)
+    p.set_state([0.0, 1.0, 0.0, math.pi, 0.0, math.pi, 0.0], np.zeros(7))
+    m = p.total_mass
+    p.push("torso", force=[50.0, 0.0, 0.0], point=[0.0, 0.0, 0.24])
+    p.advance(0.2)
+    assert p.com_velocity()[0] * m == pytest.approx(50.0 * 0.2, rel=1e-8)
+
+
+def test_simultaneous_impact_of_two_points_sticks_both():
+    # a bar-shaped body (rimless wheel hub with two spokes touching at once: pitch chosen symmetric)
+    p = plant.Plant("rimless_wheel", terrain={"kind": "flat", "mu": 5.0})
+    a = math.pi / 8
+    # spokes 0 and 1 at -a and +a... rotate so spokes 0 and 1 are symmetric about the vertical
+    q = np.array([0.0, math.cos(a) + 0.05, a])
+    p.set_state(q, np.zeros(3))
+    ev = p.advance(0.2, stop_on=["impact"])
+    imp = {e.contact for e in ev if e.kind == "impact"}
+    assert len(imp) == 2
+
+
+def _four_bar_state(p, crank):
+    q = np.array([crank, -1.0, 1.0])
+    for _ in range(50):  # Newton on (coupler, rocker) for the loop closure
+        pa = p.core.station_position(q, p.core.body_index("coupler"), np.array([0, 0, 1.0]))
+        pb = p.core.station_position(q, p.core.body_index("rocker"), np.array([0, 0, 0.8]))
+        r = (pa - pb)[[0, 2]]
+        J = np.zeros((2, 2))
+        for k, i in enumerate((1, 2)):
+            dq = np.zeros(3)
+            dq[i] = 1e-7
+            pa2 = p.core.station_position(q + dq, p.core.body_index("coupler"), np.array([0, 0, 1.0]))
+            pb2 = p.core.station_position(q + dq, p.core.body_index("rocker"), np.array([0, 0, 0.8]))
+            J[:, k] = ((pa2 - pb2)[[0, 2]] - r) / 1e-7
+        q[1:] -= np.linalg.solve(J, r)
+    return q
+
+
+def test_closed_chain_with_spring_conserves_energy_and_closure():
+    p = plant.Plant(DATA / "four_bar.toml", rtol=1e-11, atol=1e-11)
+    q = _four_bar_state(p, 0.6)
+    p.set_state(q, np.zeros(3))
+    E0 = p.energy()
+    p.reset_constraint_drift()
+    p.advance(2.0)
+    assert abs(p.energy() - E0) / abs(E0) < 1e-7  # rtol 1e-11 over 2 s
+    assert p.max_constraint_drift < 1e-8  # loop closure (m)
+    assert abs(p.q[0] - q[0]) > 1e-3  # it moved
