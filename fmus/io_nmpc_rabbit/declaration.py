@@ -1,0 +1,233 @@
+"""io_nmpc_rabbit.fmu: input-output NMPC of RABBIT (Gibson 2023, (A.12)-(A.18)), self-contained SQP solver."""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
+
+COORDS = ("x", "z", "pitch", "right_hip", "right_knee", "left_hip", "left_knee")
+JOINTS = COORDS[3:]
+ROWS = ("st_hip", "st_knee", "sw_hip", "sw_knee")
+STATE_NAMES = tuple(f"q_{c}" for c in COORDS) + tuple(f"qd_{c}" for c in COORDS)
+DEGREE = 5
+N_MAX = 20
+DEFAULT_GAIT = "flat_v050"
+WORK_DOUBLES = 40000        # >= sizeof(IonmpcWork) / 8 (checked at compile time in model.c)
+_README = Path(__file__).with_name("README.md")
+
+
+def casadi_functions():
+    import casadi as ca
+
+    from controllers.rabbit_ionmpc import stage_functions
+
+    fun = stage_functions()
+    out = []
+    for kind, short in (("stage", "stage"), ("term", "term"), ("dynamics", "dyn")):
+        for leg in ("right", "left"):
+            f = fun[kind][leg]
+            ins = f.sx_in()
+            out.append(ca.Function(f"{short}_{leg}", ins, f.call(ins), f.name_in(), f.name_out(), {"cse": True}))
+    return out
+
+
+@lru_cache(maxsize=1)
+def _library():
+    from models.hzd import load_library
+
+    return load_library()
+
+
+@lru_cache(maxsize=1)
+def _rabbit():
+    from models.rabbit_symbolic import RabbitModel
+
+    return RabbitModel.from_toml()
+
+
+@lru_cache(maxsize=1)
+def _functions():
+    from controllers.rabbit_ionmpc import stage_functions
+
+    return stage_functions(_rabbit())
+
+
+def gait_parameters(gait) -> dict:
+    """FMU parameter values of a :class:`models.hzd.Gait`."""
+    p = {f"alpha_{r}_{k}": float(gait.alpha[i, k]) for i, r in enumerate(ROWS) for k in range(DEGREE + 1)}
+    p.update(theta_begin=float(gait.theta_begin), theta_end=float(gait.theta_end))
+    return p
+
+
+def settings_of(P: dict):
+    """:class:`controllers.rabbit_ionmpc.NMPCSettings` and ``(gait vector, Kp, Kd)`` of FMU parameters."""
+    from controllers.rabbit_iol import pd_gains
+    from controllers.rabbit_ionmpc import NMPCSettings
+
+    st = NMPCSettings(N=int(P["N"]), dt=P["dt"], mu=P["mu"], u_max=P["u_max"], z_min=P["z_min"], s_lo=P["s_lo"],
+                      s_hi=P["s_hi"], swing_constraint=bool(P["swing_constraint"]), q_y=P["q_y"], q_dy=P["q_dy"],
+                      r=P["r"], w_term=P["w_term"], max_iter=int(P["max_iter"]), tol=P["tol"])
+    gp = np.array([P[f"alpha_{r}_{k}"] for k in range(DEGREE + 1) for r in ROWS] + [P["theta_begin"],
+                                                                                      P["theta_end"]])
+    Kp, Kd = pd_gains(P["settling_time"], P["damping"])
+    return st, gp, Kp, Kd
+
+
+def state_near_gait(rng, g, leg, noise_q=0.01, noise_dq=0.1, s_range=(0.0, 0.95)):
+    """A floating state near gait ``g`` at a random phase, for stance ``leg``."""
+    rabbit = _rabbit()
+    s = float(rng.uniform(*s_range))
+    q5 = g.configuration(s) + rng.normal(0.0, noise_q, 5)
+    dq5 = g.configuration_ds(s) * g.sdot_plus * rng.uniform(0.9, 1.1) + rng.normal(0.0, noise_dq, 5)
+    if leg == "left":
+        q5, dq5 = q5[[0, 3, 4, 1, 2]], dq5[[0, 3, 4, 1, 2]]
+    q, dq = rabbit.pinned(leg).to_floating(q5, dq5, rng.uniform([-1.0, -0.3], [1.0, 0.5]))
+    return np.concatenate([q, dq])
+
+
+def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
+    """Near-gait states, short horizons (the reference is the Python SQP), constraints sometimes active."""
+    lib = _library()
+    names = sorted(lib)
+    cases = []
+    while len(cases) < n:
+        g = lib[names[int(rng.integers(len(names)))]]
+        params = gait_parameters(g)
+        params.update(N=int(rng.integers(1, 5)), mu=float(rng.choice([10.0, rng.uniform(0.3, 0.9)])),
+                      u_max=float(rng.choice([1e4, rng.uniform(40.0, 150.0)])), q_y=float(rng.choice([0.0, 50.0])),
+                      q_dy=float(rng.choice([0.0, 1.0])), swing_constraint=int(rng.integers(2)),
+                      z_min=float(rng.uniform(0.02, 0.1)), settling_time=float(rng.uniform(0.1, 0.3)))
+        leg = ("right", "left")[int(rng.integers(2))]
+        steps = []
+        st, gp, Kp, Kd = settings_of({**{v.name: v.start for v in FMU.variables if v.causality == "parameter"},
+                                      **params})
+        for _ in range(int(rng.integers(1, 3))):
+            x = state_near_gait(rng, g, leg)
+            # As for io_l_rabbit: torques and forces are small differences of ~300 N m / N terms, with an
+            # absolute rounding error of ~1e-12; the metric is absolute below 1, so keep to loaded stance feet
+            # and torques (IO-L values) of at least 3 N m, |lam_x| >= 10 N.
+            o = _functions()["dynamics"][leg](x, np.zeros(4), gp, [Kp, Kd], [st.dt, st.mu, st.u_max, st.z_min])
+            tau0, lam0 = np.asarray(o[6]).ravel(), np.asarray(o[7]).ravel()
+            if lam0[1] < 20.0 or abs(lam0[0]) < 10.0 or np.min(np.abs(tau0)) < 3.0:
+                continue
+            inp = {nm: float(v) for nm, v in zip(STATE_NAMES, x)}
+            inp["stance"] = 1 if leg == "left" else -1
+            steps.append(inp)
+        if steps:
+            cases.append(Case(params, steps, h=5e-3))
+    return cases
+
+
+def reference(case: Case) -> list[dict]:
+    """The Python SQP (:class:`controllers.rabbit_ionmpc.IONMPC`) with the FMU's warm-start rule."""
+    from controllers.rabbit_ionmpc import IONMPC
+
+    P = {v.name: v.start for v in FMU.variables if v.causality == "parameter"}
+    P.update(case.params)
+    st, gp, Kp, Kd = settings_of(P)
+    solver = IONMPC(st, functions=_functions())
+    x = {v.name: v.start for v in FMU.variables if v.causality == "input"}
+    warm, warm_leg = None, None
+    out = []
+    for inp in case.inputs:
+        x.update(inp)
+        leg = "left" if x["stance"] == 1 else "right"
+        x0 = np.array([x[nm] for nm in STATE_NAMES])
+        k_td = int(x["preview_step"])
+        preview = (k_td, np.array([x[f"preview_w_{nm}"] for nm in STATE_NAMES])) if k_td > 0 else None
+        u0 = warm if (P["warm_start"] and warm_leg == leg) else None
+        r = solver.solve(x0, leg, gp, Kp, Kd, u_init=u0, preview=preview)
+        warm, warm_leg = (np.vstack([r["u"][1:], r["u"][-1:]]) if r["N"] > 0 else None), leg
+        o = _functions()["dynamics"][leg](x0, r["u"][0] if r["N"] > 0 else np.zeros(4), gp, [Kp, Kd],
+                                          [st.dt, st.mu, st.u_max, st.z_min])
+        lam = np.asarray(o[7]).ravel()
+        row = {f"tau_{j}": float(r["tau"][i]) for i, j in enumerate(JOINTS)}
+        row.update(status=int(r["status"]), horizon=int(r["N"]), lam_x=float(lam[0]), lam_z=float(lam[1]))
+        out.append(row)
+    return out
+
+
+def _default_gait_parameters() -> dict:
+    import json
+
+    data = json.loads((Path(__file__).resolve().parents[2] / "models" / "gaits" / f"{DEFAULT_GAIT}.json").read_text())
+    p = {f"alpha_{r}_{k}": float(data["alpha"][i][k]) for i, r in enumerate(ROWS) for k in range(DEGREE + 1)}
+    p.update(theta_begin=float(data["theta_begin"]), theta_end=float(data["theta_end"]))
+    return p
+
+
+_G = _default_gait_parameters()
+
+
+def _unit(name):
+    c = name.split("_", 1)[1]
+    if name.startswith("q_"):
+        return "m" if c in ("x", "z") else "rad"
+    return "m/s" if c in ("x", "z") else "rad/s"
+
+
+FMU = FMUDeclaration(
+    name="io_nmpc_rabbit",
+    description="RABBIT input-output NMPC (Gibson 2023, (A.12)-(A.18)): Gauss-Newton SQP, interior-point QP",
+    doc=_README.read_text().split("\n", 2)[2],
+    variables=[
+        *[Real(f"alpha_{r}_{k}", "parameter", f"Bezier coefficient {k} of the {r.replace('_', ' ')} virtual "
+               f"constraint (A.6)", "rad", start=_G[f"alpha_{r}_{k}"]) for r in ROWS for k in range(DEGREE + 1)],
+        Real("theta_begin", "parameter", "stance-leg angle at s = 0 (A.7)", "rad", start=_G["theta_begin"]),
+        Real("theta_end", "parameter", "stance-leg angle at s = 1 (A.7)", "rad", start=_G["theta_end"]),
+        Real("settling_time", "parameter", "2 % settling time of the output dynamics (A.11)", "s", start=0.1,
+             min=1e-3, max=10.0),
+        Real("damping", "parameter", "damping ratio (A.11), >= 1/sqrt(2) for the LQR terminal cost", "1",
+             start=1.0, min=0.7072, max=10.0),
+        Integer("N", "parameter", "prediction horizon (before shrinking)", start=10, min=1, max=N_MAX),
+        Real("dt", "parameter", "forward-Euler step of the prediction", "s", start=5e-3, min=1e-4, max=0.05),
+        Real("mu", "parameter", "friction coefficient of (A.17.1)", "1", start=10.0, min=1e-3),
+        Real("u_max", "parameter", "torque limit of (A.17.2)", "N.m", start=1e4, min=1e-3),
+        Integer("swing_constraint", "parameter", "1: enforce the swing-foot height (A.18)", start=0, min=0, max=1),
+        Real("z_min", "parameter", "swing-foot height bound of (A.18), above the stance foot", "m", start=0.08),
+        Real("s_lo", "parameter", "phase window start of (A.18)", "1", start=0.45, min=0.0, max=1.0),
+        Real("s_hi", "parameter", "phase window end of (A.18)", "1", start=0.6, min=0.0, max=1.0),
+        Real("q_y", "parameter", "weight on y in Q", "1", start=0.0, min=0.0),
+        Real("q_dy", "parameter", "weight on dy in Q", "1", start=0.0, min=0.0),
+        Real("r", "parameter", "weight R on u", "1", start=1e-2, min=1e-8),
+        Real("w_term", "parameter", "scale of the CARE terminal cost Q_term", "1", start=1.0, min=0.0),
+        Integer("max_iter", "parameter", "SQP iterations per update (1 = real-time iteration)", start=20, min=1,
+                max=200),
+        Real("tol", "parameter", "SQP stop: max |step| / (1 + max |u|)", "1", start=1e-10, min=0.0),
+        Integer("warm_start", "parameter", "1: start from the shifted previous solution", start=1, min=0, max=1),
+        *[Real(nm, "input", f"state {nm}", _unit(nm),
+               start=(0.0, 0.75, 0.0, np.pi, 0.2, np.pi, 0.2)[i] if i < 7 else 0.0)
+          for i, nm in enumerate(STATE_NAMES)],
+        Integer("stance", "input", "stance leg: +1 left, -1 right", start=-1, min=-1, max=1, allowed=(-1, 1)),
+        Integer("preview_step", "input", "node k_td of the disturbance preview (A.16); 0 = none", start=0,
+                min=0, max=N_MAX),
+        *[Real(f"preview_w_{nm}", "input", f"disturbance w of (A.16), component {nm}", _unit(nm), start=0.0)
+          for nm in STATE_NAMES],
+        *[Real(f"tau_{j}", "output", f"motor torque at {j}", "N.m") for j in JOINTS],
+        Integer("status", "output", "0 solved, 1 iteration limit, 2 QP failed and fell back to IO-L"),
+        Integer("iterations", "output", "SQP iterations of the last update"),
+        Integer("qp_iterations", "output", "interior-point iterations of the last update, summed"),
+        Integer("horizon", "output", "horizon after shrinking (A.5.2)"),
+        Real("s", "output", "phase variable (A.7)", "1"),
+        Real("lam_x", "output", "predicted stance-foot force at node 0, x", "N"),
+        Real("lam_z", "output", "predicted stance-foot force at node 0, z", "N"),
+    ],
+    state=[StateField(f"double[{WORK_DOUBLES}]", "work", "IonmpcWork (ionmpc_core.h): iterate, QP, solver"),
+           StateField(f"double[{4 * N_MAX}]", "u_warm", "committed warm start (4 x n_warm)"),
+           StateField(f"double[{4 * N_MAX}]", "u_pending", "warm start from the last solve, committed by doStep"),
+           StateField("int", "n_warm", "length of u_warm (nodes)"),
+           StateField("int", "n_pending", "length of u_pending (nodes)"),
+           StateField("int", "warm_stance", "stance of u_warm (+1 left, -1 right, 0 none)"),
+           StateField("int", "pending_stance", "stance of u_pending")],
+    casadi_functions=casadi_functions,
+    random_cases=random_cases,
+    reference=reference,
+    extra_sources=("ionmpc_core.c",),
+    codegen_sources=("controllers/rabbit_ionmpc.py", "controllers/rabbit_iol.py", "models/hzd.py",
+                     "models/rabbit_symbolic.py", "models/robots/rabbit.toml", "fmus/io_nmpc_rabbit/declaration.py"),
+    step_size=5e-3,
+    lifecycle_inputs={"q_right_hip": 3.3, "qd_x": 0.5},
+)
