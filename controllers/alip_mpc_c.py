@@ -17,7 +17,7 @@ from .alip_mpc import N_MAX, AlipMpcConfig, MpcInput, MpcResult, config_vector
 
 QP_DIR = Path(__file__).resolve().parents[1] / "fmus" / "alip_mpc"
 SOURCES = ("alip_mpc_qp.c", "alip_mpc_core.c", "alip_mpc_flat.c")
-IN_LEN, OUT_LEN = 35, 67
+IN_LEN, OUT_LEN = 35, 69
 _LIB = None
 
 
@@ -70,7 +70,9 @@ def pack_input(inp: MpcInput, N: int) -> np.ndarray:
 def unpack_output(v: np.ndarray, N: int) -> MpcResult:
     U = v[2:18].reshape(N_MAX, 2)[:N].copy()
     slacks = v[18:58].reshape(N_MAX, 5)[:N].copy()
-    return MpcResult(v[0:2].copy(), U, slacks, int(v[64]), float(v[63]), int(v[65]))
+    r = MpcResult(v[0:2].copy(), U, slacks, int(v[64]), float(v[63]), int(v[65]))
+    r.slack_columns, r.qp_solves = int(v[67]), int(v[68])   # diagnostics of the slack-subset strategy
+    return r
 
 
 def run(cfg: AlipMpcConfig, inputs: list[MpcInput], repeats: int = 1, warm_start: bool = True):

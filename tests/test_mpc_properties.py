@@ -69,19 +69,23 @@ def test_status0_solution_satisfies_the_bounds_on_a_dense_grid(robot):
     assert n_checked >= 8
 
 
-@pytest.mark.parametrize("robot,N", [("cassie", 4), ("digit", 4), ("cassie", 8)])
-def test_c_core_matches_the_reference(robot, N):
-    cfg = load_config(robot, N_s=N)
+@pytest.mark.parametrize("robot,N,policy", [("cassie", 4, 0), ("digit", 4, 0), ("cassie", 8, 0), ("digit", 4, 1)])
+def test_c_core_matches_the_reference(robot, N, policy):
+    """Sequences of solves (warm starts, slack subsets carried between calls) give the reference's answers."""
+    cfg = load_config(robot, N_s=N, slack_policy=policy)
     ref = AlipMpcReference(cfg)
     rng = np.random.default_rng(3)
-    inputs = [_near_orbit(rng, cfg.p, N, noise=1.5) for _ in range(25)]
+    inputs = [_near_orbit(rng, cfg.p, N, noise=3.0 if i % 3 == 0 else 1.0) for i in range(30)]
     res, _ = alip_mpc_c.run(cfg, inputs)
+    statuses = set()
     for inp, rc in zip(inputs, res):
         rr = ref.solve(inp)
+        statuses.add(rr.status)
         assert rc.status == rr.status
         # N_s = 8: the condensed Hessian's condition number is ~1e9, two correct solvers agree to ~1e-8 m
         assert np.max(np.abs(rc.U - rr.U)) <= 1e-7
         assert abs(rc.objective - rr.objective) <= 1e-8 * max(1.0, abs(rr.objective))
+    assert {0, 1} <= statuses       # both the hard and the slack path are exercised
 
 
 def test_warm_start_does_not_change_the_solution():

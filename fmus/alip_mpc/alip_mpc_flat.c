@@ -6,7 +6,7 @@
 #include "alip_mpc_core.h"
 
 #define IN_LEN 35
-#define OUT_LEN 67
+#define OUT_LEN 69
 
 static void unpack_in(const double *v, AlipMpcInput *in)
 {
@@ -23,6 +23,7 @@ static void pack_out(const AlipMpcOutput *o, double *v)
     memcpy(v + 18, o->slack, 40 * sizeof(double));
     memcpy(v + 58, o->slack_kind_max, 5 * sizeof(double));
     v[63] = o->objective; v[64] = o->status; v[65] = o->iterations; v[66] = o->qp_code;
+    v[67] = o->slack_columns; v[68] = o->qp_solves;
 }
 
 static AlipMpcWork work;   /* test harness only: one instance per loaded library */
