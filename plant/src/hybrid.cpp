@@ -78,6 +78,11 @@ int cv_rhs(realtype t, N_Vector y, N_Vector ydot, void* ud) {
 int cv_roots(realtype t, N_Vector y, realtype* g, void* ud) {
   return static_cast<HybridPlant*>(ud)->roots(t, N_VGetArrayPointer(y), g);
 }
+#if SUNDIALS_VERSION_MAJOR < 7
+void cv_err(int code, const char*, const char* function, char* msg, void* ud) {
+  static_cast<HybridPlant*>(ud)->cvode_message(code, function, msg);
+}
+#endif
 void cv_check(int flag, const char* what) {
   if (flag < 0) throw std::runtime_error(std::string("CVODE ") + what + " failed: " + CVodeGetReturnFlagName(flag));
 }
@@ -100,6 +105,10 @@ void HybridPlant::init_cvode() {
   if (!cv_->mem) throw std::runtime_error("CVodeCreate failed");
   cv_check(CVodeInit(cv_->mem, cv_rhs, t_, cv_->y), "CVodeInit");
   cv_check(CVodeSetUserData(cv_->mem, this), "CVodeSetUserData");
+#if SUNDIALS_VERSION_MAJOR < 7
+  // CVODE's messages go to the event log (warnings) or the exception text (errors), never to stderr.
+  cv_check(CVodeSetErrHandlerFn(cv_->mem, cv_err, this), "CVodeSetErrHandlerFn");
+#endif
   cv_check(CVodeSStolerances(cv_->mem, opt_.rtol, opt_.atol), "CVodeSStolerances");
   if (bdf) {
     cv_->A = SUNDenseMatrix(n, n, cv_->ctx);
@@ -303,7 +312,7 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
   d.lambda_n.assign(nc, 0.0);
   d.lambda_t.assign(nc, Eigen::Vector2d::Zero());
   d.force.assign(nc, Vector3d::Zero());
-  d.gap.assign(nc, 0.0); d.v_n.assign(nc, 0.0); d.a_n.assign(nc, 0.0);
+  d.gap.assign(nc, 0.0); d.v_n.assign(nc, 0.0); d.a_n.assign(nc, 0.0); d.delassus_n.assign(nc, 1.0);
   d.v_t.assign(nc, Vector3d::Zero());
   d.n.resize(nc); d.t1.resize(nc); d.t2.resize(nc); d.patch.assign(nc, 0);
   const int ntan = planar ? 1 : 2;
@@ -373,6 +382,7 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
     for (int r = 0; r < m; ++r) {
       const int i = owner[r].first, k = owner[r].second;
       if (i < 0) continue;
+      if (k == 0 && modes[i] == Mode::Slip) d.delassus_n[i] = Del(r, r);
       if (k == 0) d.lambda_n[i] = lam[r];
       else d.lambda_t[i][k - 1] = lam[r];
     }
@@ -412,6 +422,15 @@ int HybridPlant::rhs(double t, const double* x, double* xdot) {
   }
 }
 
+void HybridPlant::cvode_message(int code, const char* function, const char* msg) {
+  std::string m = std::string(function ? function : "CVODE") + ": " + (msg ? msg : "");
+  if (code < 0) {
+    cb_error_ = cb_error_.empty() ? m : cb_error_ + "; " + m;
+    return;
+  }
+  if (n_warnings_++ < 10) log(t_, "warning", -1, 0, m);
+}
+
 VectorXd HybridPlant::eval_rhs(int n) {
   VectorXd xdot(x_.size());
   for (int k = 0; k < n; ++k)
@@ -447,7 +466,8 @@ int HybridPlant::roots(double t, const double* x, double* g) {
             gb = (mu * d.lambda_n[i] - d.lambda_t[i].norm()) / weight_;    // friction ratio reaches mu
             break;
           case Mode::Slip:
-            ga = d.lambda_n[i] / weight_;                                  // lift-off
+            // lift-off, or the slipping contact losing consistency (Painleve: the normal Delassus term -> 0)
+            ga = std::min(d.lambda_n[i] / weight_, d.delassus_n[i] * model_.total_mass() - 1e-3);
             gb = d.v_t[i].dot(c.slip_dir);                                 // sliding speed reaches zero
             break;
         }
@@ -620,7 +640,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
           Pn[i] < wv) {  // (a Zeno point, e_eff < 0, is kept: its tiny residual speed is removed)
         worst = i; wv = Pn[i];
       }
-    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
+    if (worst >= 0 && isImp[worst] && e_eff[worst] > -2 && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
       // an approaching point whose sticking impulse would pull: try the slipping impact first
       const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
       im[worst] = Mode::Slip;
@@ -635,6 +655,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     wv = 0;
     for (int i = 0; i < nc; ++i) {
       if (!inS[i] || im[i] != Mode::Stick || model_.spec().contacts[i].bilateral) continue;
+      if (isImp[i] && e_eff[i] <= -2) continue;  // Painleve resolution: sticking impact forced
       const double ex = Pt[i].norm() - mu[i] * Pn[i];
       if (ex > tol && ex > wv) { worst = i; wv = ex; }
     }
@@ -670,7 +691,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   throw std::runtime_error("impact map: the contact set did not converge");
 }
 
-void HybridPlant::apply_impact(double t, const std::vector<int>& touching) {
+void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced) {
   const int nc = num_contacts();
   load(t, x_.data());
   const VectorXd q = model_.q(), u = model_.u();
@@ -698,6 +719,7 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching) {
       e[i] = -1;  // plastic, and kept in contact by the impact map
     }
   }
+  for (int i : forced) e[i] = -2;  // sticking impact without the cone check (Painleve resolution)
   ImpactResult R = impact_map(q, u, touching, modes(), e);
   ++impacts_;
   x_.tail(model_.nu()) = R.u_plus;
@@ -746,7 +768,7 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching) {
 void HybridPlant::handle_roots(double t, const int* found) {
   load(t, x_.data());
   Dynamics d = solve(t, modes());
-  std::vector<int> touching, apex;
+  std::vector<int> touching, apex, forced;
   for (int i = 0; i < num_contacts(); ++i) {
     const bool ra = found[2 * i] != 0, rb = found[2 * i + 1] != 0;
     if (!ra && !rb) continue;
@@ -792,6 +814,15 @@ void HybridPlant::handle_roots(double t, const int* found) {
         }
         break;
       case Mode::Slip:
+        if (ra && (d.delassus_n[i] * model_.total_mass() <= 2e-3 || d.lambda_n[i] < -1e3 * weight_)) {
+          // lambda_n went through a pole, not a zero: the slipping contact has become inconsistent (Painleve
+          // paradox, n.J D^-1 J^T (n - mu s) -> 0). Resolved by an impact (tangential impulse) at this point.
+          log(t, "painleve", i, d.lambda_n[i], "inconsistent slipping contact resolved by a sticking impact");
+          c.mode = Mode::Free;
+          touching.push_back(i);
+          forced.push_back(i);
+          break;
+        }
         if (ra) {
           c.mode = Mode::Free; c.armed = true; c.rising = true; c.gap_ref = d.gap[i];
           log(t, "liftoff", i, d.lambda_n[i]);
@@ -807,7 +838,7 @@ void HybridPlant::handle_roots(double t, const int* found) {
           std::find(touching.begin(), touching.end(), i) == touching.end() &&
           std::abs(d.gap[i]) <= opt_.gap_tol && d.v_n[i] < 0)
         touching.push_back(i);
-    apply_impact(t, touching);
+    apply_impact(t, touching, forced);
   }
   settle(t, apex);
 }
@@ -839,6 +870,7 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
   const int nr = 2 * num_contacts();
   std::vector<int> found(std::max(nr, 1));
   reinit_cvode();
+  n_warnings_ = 0;
   double last_t = t_;
   VectorXd last_x = x_;
   long steps = 0;

@@ -95,6 +95,7 @@ struct Dynamics {
   std::vector<Eigen::Vector2d> lambda_t;  ///< per contact tangential force in (t1, t2) (N)
   std::vector<Vector3d> force;        ///< per contact world force (N)
   std::vector<double> gap, v_n, a_n;  ///< per contact
+  std::vector<double> delassus_n;     ///< per slipping contact: n.J D^-1 J^T (n - mu s) (1/kg); <= 0: Painleve
   std::vector<Vector3d> v_t;          ///< per contact tangential velocity (world)
   std::vector<Vector3d> n, t1, t2;
   std::vector<int> patch;
@@ -160,6 +161,7 @@ class HybridPlant {
   VectorXd eval_rhs(int n);
 
   // CVODE callbacks (public for the C trampolines).
+  void cvode_message(int code, const char* function, const char* msg);
   int rhs(double t, const double* x, double* xdot);
   int roots(double t, const double* x, double* g);
 
@@ -168,7 +170,7 @@ class HybridPlant {
   Dynamics solve(double t, const std::vector<Mode>& modes);
   void settle(double t, const std::vector<int>& not_resting = {});
   void handle_roots(double t, const int* found);
-  void apply_impact(double t, const std::vector<int>& touching);
+  void apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced = {});
   void stick_at(int i, const Dynamics& d);
   void log(double t, const std::string& kind, int c, double v, const std::string& detail = "");
   void init_cvode();
@@ -196,6 +198,7 @@ class HybridPlant {
   long nrhs_ = 0;
   size_t next_fc_ = 0;             ///< next friction change
   std::string cb_error_;
+  int n_warnings_ = 0;             ///< CVODE warnings logged in this advance() (capped)
   struct Cvode;
   std::unique_ptr<Cvode> cv_;
   double weight_ = 1;              ///< m g (N), scale of force guards

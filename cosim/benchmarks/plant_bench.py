@@ -1,0 +1,80 @@
+"""Benchmarks of the hybrid plant: cost of one dynamics evaluation and the real-time factor of RABBIT.
+
+Not timed tests: ``cosim bench`` reports medians of repeats. The side-by-side anchor is Pinocchio's ABA on a
+7-DoF planar chain when ``pinocchio`` is importable (it is not a project dependency).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from cosim.benchmarks.registry import Samples, benchmark, time_call
+
+
+def _pinocchio_aba_samples(repeats: int, inner: int):
+    try:
+        import pinocchio as pin
+    except ImportError:
+        return None, None
+    model = pin.Model()
+    parent = 0
+    # planar floating base as three joints (x, z, pitch) then four revolute joints: a 7-DoF planar chain
+    for k, j in enumerate([pin.JointModelPX(), pin.JointModelPZ(), pin.JointModelRY(), pin.JointModelRY(),
+                           pin.JointModelRY(), pin.JointModelRY(), pin.JointModelRY()]):
+        parent = model.addJoint(parent, j, pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.4 if k > 2 else 0.0])), f"j{k}")
+        model.appendBodyToJoint(parent, pin.Inertia.FromBox(3.0, 0.05, 0.05, 0.4), pin.SE3.Identity())
+    data = model.createData()
+    q, v, tau = np.full(7, 0.3), np.full(7, 0.2), np.zeros(7)
+    return "pinocchio ABA, 7-DoF planar chain", time_call(lambda: [pin.aba(model, data, q, v, tau)
+                                                                  for _ in range(inner)],
+                                                          repeats, scale=1e6 / inner)
+
+
+@benchmark("plant.rabbit_dynamics_eval", unit="us")
+def rabbit_dynamics_eval():
+    """One evaluation of RABBIT's constrained dynamics in single support (M, h, contact Jacobians, KKT solve),
+    the CVODE right-hand side, in microseconds; median of 20 repeats of 2000 evaluations."""
+    import plant
+    p = plant.Plant("rabbit")
+    q = np.array([0.0, 0.0, 0.05, math.pi - 0.25, 0.3, math.pi + 0.25, 0.1])
+    q[:2] -= p.contact_position("left_foot", q)[[0, 2]]
+    p.set_state(q, np.zeros(7), modes={"left_foot": "stick"})
+    n = 2000
+    values = time_call(lambda: p.core.eval_rhs(n), repeats=20, scale=1e6 / n)
+    name, base = _pinocchio_aba_samples(20, n)
+    return Samples(values, baseline=name, baseline_values=base)
+
+
+def rabbit_walk(t_end: float = 2.0, dt: float = 1e-3):
+    """RABBIT dropped from 2 cm above the ground under a PD joint controller that alternates the legs every
+    0.35 s (a crude stepping pattern, not a stabilising gait: it may fall): torques held over dt steps."""
+    import plant
+    p = plant.Plant("rabbit")
+    q = np.array([0.0, 0.0, 0.0, math.pi - 0.2, 0.3, math.pi + 0.2, 0.3])
+    q[1] = -min(p.contact_position("left_foot", q)[2], p.contact_position("right_foot", q)[2]) + 0.02
+    p.set_state(q, np.zeros(7))
+    kp, kd = 300.0, 20.0
+    n = int(round(t_end / dt))
+    for k in range(n):
+        phase = int(k * dt / 0.35) % 2
+        target = np.array([math.pi - 0.25, 0.2, math.pi + 0.25, 0.6]) if phase else \
+            np.array([math.pi + 0.25, 0.6, math.pi - 0.25, 0.2])
+        qq, uu = p.q, p.u
+        tau = kp * (target - qq[3:]) - kd * uu[3:]
+        p.set_torques(np.clip(tau, -150.0, 150.0))
+        p.advance((k + 1) * dt)
+    return p
+
+
+@benchmark("plant.rabbit_realtime_factor", unit="sim s / wall s")
+def rabbit_realtime_factor():
+    """Simulated seconds per wall-clock second of RABBIT falling and stepping under a PD joint controller at
+    1 kHz (2 s simulated, impacts and contact switches included); median of 5 repeats."""
+    vals = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        p = rabbit_walk(2.0)
+        vals.append(p.t / (time.perf_counter() - t0))
+    return Samples(vals)
