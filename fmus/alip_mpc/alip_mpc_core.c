@@ -260,11 +260,11 @@ int alip_mpc_check_input(const AlipMpcWork *w, const AlipMpcInput *in, char *msg
 /* Problem construction                                                                                 */
 /* ---------------------------------------------------------------------------------------------------- */
 
-/* Prediction (3.13), impact matrices, desired states, cost of the foot placements (no slacks). */
-static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in, double *cost_const)
+/* Prediction (3.13), impact matrices, desired states (3.21), periodic footsteps, bounds of every step. */
+static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in)
 {
     const AlipMpcConfig *c = &w->cfg;
-    int N = c->N_s, nu = 2 * N;
+    int N = c->N_s;
     double T[16], mz = c->m * c->z_H;
     transition(w, fmax(c->T_s - in->t_in_step, 0.0), T);
     mv4(T, in->x, w->c[0]);                                  /* x_0 (3.13) */
@@ -325,8 +325,6 @@ static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in, double *cos
         w->lb[j][0][0] = c->x_com_min;
         w->lb[j][0][1] = c->x_com_max;
     }
-    (void)nu;
-    *cost_const = 0.0;
 }
 
 /* Hessian and gradient of the foot-placement part of (3.16)/(4.6) into H (n x n, leading nu block), h. */
@@ -455,7 +453,7 @@ static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int 
 static double objective(const AlipMpcWork *w, const double *z, int soft)
 {
     const AlipMpcConfig *c = &w->cfg;
-    int N = c->N_s, nu = 2 * N;
+    int N = c->N_s;
     double J = 0.0;
     for (int j = 1; j <= N; ++j) {
         const double *Wt = j < N ? c->Q : w->P;
@@ -481,7 +479,6 @@ static double objective(const AlipMpcWork *w, const double *z, int soft)
                 double l = q >= 0 ? z[q] : 0.0;
                 J += c->S[k] * l * l;
             }
-    (void)nu;
     return J;
 }
 
@@ -581,9 +578,8 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nu = 2 * N, iters = 0, code = ALIP_MPC_QP_INFEASIBLE, soft = 0;
     int ng = ALIP_MPC_NSLACK * N, solves = 0;
-    double cc;
     memset(out, 0, sizeof *out);
-    build_prediction(w, in, &cc);
+    build_prediction(w, in);
     for (int i = 0; i < ALIP_MPC_NMAX * ALIP_MPC_NSLACK; ++i) w->slack_col[i] = -1;
     w->n_slack_cols = 0;
     if (c->slack_policy == 0) {

@@ -71,7 +71,7 @@ typedef struct {
     double G[ALIP_MPC_NMAX + 1][4][2 * ALIP_MPC_NMAX];    /* d(pre-impact state)/d(u) */
     double B[ALIP_MPC_NMAX][8];                           /* impact matrices (4x2 row-major) */
     double xdes[ALIP_MPC_NMAX + 1][4], uper[ALIP_MPC_NMAX][2];
-    double lb[ALIP_MPC_NMAX][3][2];                       /* per step: bounds x_c hard/slip, y_c */
+    double lb[ALIP_MPC_NMAX][3][2];                       /* m, per step [mechanical x_c, slip x_c, slip y_c][lo, hi] */
     double H[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX], h[ALIP_MPC_QP_NMAX];
     double C[ALIP_MPC_QP_MMAX * ALIP_MPC_QP_NMAX], b[ALIP_MPC_QP_MMAX];
     int row_prefix[ALIP_MPC_QP_MMAX], row_extra[ALIP_MPC_QP_MMAX];  /* sparsity of C (AlipMpcQpStructure) */
