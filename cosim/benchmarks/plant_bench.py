@@ -47,22 +47,31 @@ def rabbit_dynamics_eval():
     return Samples(values, baseline=name, baseline_values=base)
 
 
-def rabbit_walk(t_end: float = 2.0, dt: float = 1e-3):
-    """RABBIT dropped from 2 cm above the ground under a PD joint controller that alternates the legs every
-    0.35 s (a crude stepping pattern, not a stabilising gait: it may fall): torques held over dt steps."""
+def rabbit_walk(t_end: float = 3.0, dt: float = 1e-3, mu: float = 1.0):
+    """RABBIT dropped from 2 cm onto flat ground under a PD joint controller (torques held over dt): it lands
+    (on its front foot), holds the posture for 0.5 s, then steps, lifting each foot in turn for 0.2 s (knee
+    flexion) and putting it back for 0.2 s. Not a balancing gait: after about 1.5 s it falls. Returns the plant."""
     import plant
-    p = plant.Plant("rabbit")
-    q = np.array([0.0, 0.0, 0.0, math.pi - 0.2, 0.3, math.pi + 0.2, 0.3])
+    p = plant.Plant("rabbit", terrain={"kind": "flat", "mu": mu})
+    stand = np.array([math.pi - 0.15, 0.3, math.pi + 0.25, 0.3])  # right hip, knee, left hip, knee
+    q = np.concatenate([[0.0, 0.0, 0.0], stand])
     q[1] = -min(p.contact_position("left_foot", q)[2], p.contact_position("right_foot", q)[2]) + 0.02
     p.set_state(q, np.zeros(7))
-    kp, kd = 300.0, 20.0
+    kp, kd = 400.0, 30.0
     n = int(round(t_end / dt))
     for k in range(n):
-        phase = int(k * dt / 0.35) % 2
-        target = np.array([math.pi - 0.25, 0.2, math.pi + 0.25, 0.6]) if phase else \
-            np.array([math.pi + 0.25, 0.6, math.pi - 0.25, 0.2])
+        t = k * dt
+        target = stand.copy()
+        if t > 0.5:
+            phase = int((t - 0.5) / 0.2) % 4  # 0: lift right, 1: down, 2: lift left, 3: down
+            if phase == 0:
+                target[0:2] += [-0.3, 0.6]
+            elif phase == 2:
+                target[2:4] += [-0.3, 0.6]
         qq, uu = p.q, p.u
+        # joint PD plus a torso term on the stance hips (keeps the pitch near 0)
         tau = kp * (target - qq[3:]) - kd * uu[3:]
+        tau[[0, 2]] += 200.0 * qq[2] + 20.0 * uu[2]
         p.set_torques(np.clip(tau, -150.0, 150.0))
         p.advance((k + 1) * dt)
     return p
@@ -70,11 +79,12 @@ def rabbit_walk(t_end: float = 2.0, dt: float = 1e-3):
 
 @benchmark("plant.rabbit_realtime_factor", unit="sim s / wall s")
 def rabbit_realtime_factor():
-    """Simulated seconds per wall-clock second of RABBIT falling and stepping under a PD joint controller at
-    1 kHz (2 s simulated, impacts and contact switches included); median of 5 repeats."""
+    """Simulated seconds per wall-clock second of RABBIT falling, landing and stepping in place under a PD joint
+    controller at 1 kHz (1.5 s simulated, impacts and contact switches included; the controller is not a
+    balancing gait and the robot starts to fall at the end); median of 5 repeats."""
     vals = []
     for _ in range(5):
         t0 = time.perf_counter()
-        p = rabbit_walk(2.0)
+        p = rabbit_walk(1.5)
         vals.append(p.t / (time.perf_counter() - t0))
     return Samples(vals)

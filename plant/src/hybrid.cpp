@@ -72,10 +72,10 @@ struct HybridPlant::Cvode {
 };
 
 namespace {
-int cv_rhs(realtype t, N_Vector y, N_Vector ydot, void* ud) {
+int cv_rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* ud) {
   return static_cast<HybridPlant*>(ud)->rhs(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot));
 }
-int cv_roots(realtype t, N_Vector y, realtype* g, void* ud) {
+int cv_roots(sunrealtype t, N_Vector y, sunrealtype* g, void* ud) {
   return static_cast<HybridPlant*>(ud)->roots(t, N_VGetArrayPointer(y), g);
 }
 #if SUNDIALS_VERSION_MAJOR < 7
@@ -880,7 +880,7 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
     if (next_fc_ < fc.size() && fc[next_fc_].time < t_stop) t_stop = fc[next_fc_].time;
     if (t_stop - t_ > eps) {
       cv_check(CVodeSetStopTime(cv_->mem, t_stop), "CVodeSetStopTime");
-      realtype tret = t_;
+      sunrealtype tret = t_;
       cb_error_.clear();
       const int flag = CVode(cv_->mem, t_stop, cv_->y, &tret, CV_ONE_STEP);
       if (flag < 0) {
