@@ -98,7 +98,7 @@ def reference(case: Case) -> list[dict]:
 
 
 def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
-    """Both robots and forms, both impact maps, horizons 1-3, per-step terrain (slopes up to 15 degrees, mu in
+    """Both robots and forms, both impact maps, horizons 1-2, per-step terrain (slopes up to 15 degrees, mu in
     [0.4, 1]), states around the commanded orbit. Short horizons keep the condensed Hessian's condition number
     below ~1e5, so that two correct solvers agree to the toolchain's 1e-12; the full horizons (4 and 8) are
     compared at the issue's tolerances in ``mpc.fmu_matches_reference``."""
@@ -109,7 +109,7 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
     for i in range(n):
         robot = int(rng.integers(0, 2))
         p = load_alip_params(ROBOTS[robot])
-        params = {"robot": robot, "N_s": int(rng.integers(1, 4)), "form": int(rng.integers(-1, 2)),
+        params = {"robot": robot, "N_s": int(rng.integers(1, 3)), "form": int(rng.integers(-1, 2)),
                   "impact_map": int(rng.integers(-1, 2)), "per_step_terrain": int(rng.integers(0, 2)),
                   "slack_policy": int(rng.integers(0, 2))}
         steps = []
