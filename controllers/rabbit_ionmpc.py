@@ -102,7 +102,7 @@ class NMPCSettings:
     r: float = 1e-2
     w_term: float = 1.0
     max_iter: int = 20
-    tol: float = 1e-10
+    tol: float = 1e-8
 
 
 def terminal_weight(Kp: float, Kd: float) -> np.ndarray:
@@ -186,7 +186,7 @@ def stage_functions(rabbit: RabbitModel | None = None) -> dict:
 # ------------------------------------------------------------------------------------------------------------
 # Dense QP: primal-dual interior point (Mehrotra predictor-corrector)
 # ------------------------------------------------------------------------------------------------------------
-def qp_interior_point(H, g, G, h, tol: float = 1e-12, max_iter: int = 60):
+def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
     r"""Solve :math:`\min \tfrac12 d^THd + g^Td` s.t. :math:`Gd \le h` (H positive definite).
 
     Primal-dual interior point with slacks ``t = h - G d > 0`` and multipliers ``z > 0``; each iteration solves
@@ -209,8 +209,11 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-12, max_iter: int = 60):
         W = z / t
         try:
             L = np.linalg.cholesky(H + G.T @ (W[:, None] * G))
-        except np.linalg.LinAlgError:          # diverging multipliers: (numerically) infeasible QP
-            return d, z, it, False
+        except np.linalg.LinAlgError:
+            # ill-conditioned near the solution (z/t spans ~1e30): accept an iterate that is already accurate,
+            # otherwise the multipliers diverge (numerically infeasible QP)
+            ok = max(np.max(np.abs(rd)), np.max(np.abs(rp))) < 1e-9 * scale and mu < 1e-9 * scale
+            return d, z, it, ok
 
         def solve(rc):
             rhs = -rd - G.T @ ((z * rp - rc) / t)
@@ -405,7 +408,7 @@ def ipopt_reference(fun: dict, settings: NMPCSettings, x0, leg: str, gp, Kp: flo
         g, lbg, ubg = [X[:, 0] - xin], [np.zeros(NX)], [np.zeros(NX)]
         Qd = ca.DM(np.r_[np.full(4, st.q_y), np.full(4, st.q_dy)])
         for k in range(N):
-            xn, c, eta, e, z, s, tau = dyn(X[:, k], U[:, k], gpp, gn, pp)
+            xn, c, eta, e, z, s, tau, _ = dyn(X[:, k], U[:, k], gpp, gn, pp)
             J += ca.dot(Qd * eta, eta) + st.r * ca.sumsqr(U[:, k]) + ca.sumsqr(e)
             defect = X[:, k + 1] - xn
             if preview is not None and k + 1 == preview[0]:
@@ -425,7 +428,7 @@ def ipopt_reference(fun: dict, settings: NMPCSettings, x0, leg: str, gp, Kp: flo
             ubg.append([np.inf])
         nlp = {"x": ca.vertcat(ca.vec(X), ca.vec(U)), "p": ca.vertcat(xin, gpp, gn, pp, ca.vec(Pm), w),
                "f": J, "g": ca.vertcat(*g)}
-        solver = ca.nlpsol("ionmpc_ipopt", "ipopt", nlp, {
+        solver = ca.nlpsol("ionmpc_ipopt", "ipopt", nlp, {"expand": True,
             "ipopt.tol": tol, "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": 500,
             "ipopt.acceptable_iter": 0, "ipopt.hessian_approximation": "exact"})
         _cache[key] = (solver, np.concatenate([np.concatenate([np.ravel(v) for v in lbg])]),

@@ -103,3 +103,128 @@ def gait_speed_and_touchdown():
         details[name] = {"L": float(p_sw[0]), "T": T, "speed_error": e_v, "touchdown_error": e_z}
         worst = max(worst, e_v, e_z)
     return worst, details
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# IO-NMPC (A.12)
+# ---------------------------------------------------------------------------------------------------------------
+NMPC_GAIT = "ascent_h100p0mm_v075"     # the Fig A.6 gait: 10 cm ascent at 0.75 m/s
+N_REFERENCE_STATES = 200
+
+
+def _iol_normal_force(d, x, leg, gp, Kp, Kd) -> float:
+    """Vertical stance force under IO-L at state x (N)."""
+    o = d._functions()["dynamics"][leg](x, np.zeros(4), gp, [Kp, Kd], [5e-3, 10.0, 1e4, 0.0])
+    return float(np.asarray(o[7]).ravel()[1])
+
+
+def _nmpc_session(params: dict, name: str):
+    from fmus.toolchain import harness
+    from fmus.io_nmpc_rabbit import declaration as d
+    from pathlib import Path
+
+    path = Path(d.__file__).resolve().parents[1] / "io_nmpc_rabbit.fmu"
+    if not path.exists():
+        raise RuntimeError(f"{path} is not built (cosim fmus build io_nmpc_rabbit)")
+    return harness.FmpySession(path, d.FMU, instance_name=name), d
+
+
+@check("ionmpc.fmu_matches_reference", tolerance=1e-5, unit="rel")
+def ionmpc_fmu_matches_reference():
+    """First torque of io_nmpc_rabbit.fmu (Gauss-Newton SQP, interior-point QP, generated C) against CasADi +
+    IPOPT (multiple shooting, exact Hessian, tol 1e-12) on the same NLP (A.12), at 200 states near the 10 cm /
+    0.75 m/s ascent gait (phases 0-0.6, so N = 10 is not shrunk), mu = 0.6 and u_max = 150 N m so that the
+    friction cone (A.17.1) and torque limit (A.17.2) are active at part of them.  Max |fmu - ipopt| /
+    max(1, |ipopt|) over the four torques."""
+    from fmus.toolchain import Case
+
+    from controllers.rabbit_ionmpc import ipopt_reference
+
+    rng = np.random.default_rng(2026)
+    params = None
+    sess, d = _nmpc_session({}, "ionmpc_vs_ipopt")
+    g = _library()[NMPC_GAIT]
+    params = d.gait_parameters(g) | {"N": 10, "mu": 0.6, "u_max": 150.0, "warm_start": 0, "max_iter": 50,
+                                     "tol": 1e-9}
+    P = {v.name: v.start for v in d.FMU.variables if v.causality == "parameter"} | params
+    st, gp, Kp, Kd = d.settings_of(P)
+    states, legs = [], []
+    while len(states) < N_REFERENCE_STATES:
+        leg = ("right", "left")[len(states) % 2]
+        x = d.state_near_gait(rng, g, leg, s_range=(0.0, 0.6))
+        if _iol_normal_force(d, x, leg, gp, Kp, Kd) < 50.0:     # physical states: the stance foot is loaded
+            continue
+        states.append(x)
+        legs.append(leg)
+    inputs = [{nm: float(v) for nm, v in zip(d.STATE_NAMES, x)} | {"stance": 1 if leg == "left" else -1}
+              for x, leg in zip(states, legs)]
+    try:
+        got = sess.run_case(Case(params, inputs, h=st.dt))
+    finally:
+        sess.close()
+    worst, n_active, n_status, ipopt_failed = 0.0, 0, 0, []
+    fun = d._functions()
+    from controllers.rabbit_ionmpc import IONMPC
+    flags_of = IONMPC(st, functions=fun)
+    for x, leg, out in zip(states, legs, got):
+        N = flags_of.horizon(x, leg, gp)
+        flags = flags_of.swing_flags(x, leg, gp, np.array([Kp, Kd]), N)
+        U, tau, stats = ipopt_reference(fun, st, x, leg, gp, Kp, Kd, N, flags)
+        if not stats["success"]:
+            ipopt_failed.append({"status": stats["return_status"], "fmu_status": int(out["status"])})
+            continue
+        fmu = np.array([out[f"tau_{j}"] for j in d.JOINTS])
+        worst = max(worst, float(np.max(np.abs(fmu - tau) / np.maximum(1.0, np.abs(tau)))))
+        n_status += int(out["status"] != 0)
+        # active constraints at the reference solution: any stage inequality within 1e-6 of its bound
+        xk = np.asarray(x, float)
+        for k in range(N):
+            o = fun["dynamics"][leg](xk, U[k], gp, [Kp, Kd], [st.dt, st.mu, st.u_max, st.z_min])
+            if np.max(np.asarray(o[1])) > -1e-6:
+                n_active += 1
+                break
+            xk = np.asarray(o[0]).ravel()
+    if len(ipopt_failed) > N_REFERENCE_STATES // 20:
+        raise RuntimeError(f"IPOPT failed at {len(ipopt_failed)} of {N_REFERENCE_STATES} states: {ipopt_failed}")
+    return worst, {"states": len(states), "compared": len(states) - len(ipopt_failed),
+                   "ipopt_failed": ipopt_failed, "with_active_constraints": n_active,
+                   "fmu_status_nonzero": n_status, "horizon": st.N, "gait": NMPC_GAIT}
+
+
+@check("ionmpc.unconstrained_matches_iol", tolerance=1e-6, unit="rel")
+def ionmpc_unconstrained_matches_iol():
+    """(A.13): with only the ||ydd - v_L||^2 term (Q = 0, Q_term = 0) and no active constraint the IO-NMPC
+    torque is the IO-L torque.  io_nmpc_rabbit.fmu (warm-started from the previous, different state, so the
+    SQP has to move) against io_l_rabbit.fmu's Python reference (numpy KKT), at 100 states near each of two
+    gaits, N = 10; max |nmpc - iol| / max(1, |iol|)."""
+    from fmus.toolchain import Case
+
+    from controllers.rabbit_iol_reference import iol_reference
+    from models.rabbit_symbolic import RabbitModel
+
+    rabbit = RabbitModel.from_toml()
+    rng = np.random.default_rng(13)
+    worst, n_iter = 0.0, []
+    for name in ("ascent_h100p0mm_v075", "descent_h075p0mm_v050"):
+        g = _library()[name]
+        sess, d = _nmpc_session({}, f"unconstrained_{name}")
+        params = d.gait_parameters(g) | {"N": 10, "q_y": 0.0, "q_dy": 0.0, "w_term": 0.0, "r": 0.5,
+                                         "mu": 1e3, "u_max": 1e5, "swing_constraint": 0, "warm_start": 1}
+        P = {v.name: v.start for v in d.FMU.variables if v.causality == "parameter"} | params
+        _, gp, Kp, Kd = d.settings_of(P)
+        states = []
+        while len(states) < 100:
+            x = d.state_near_gait(rng, g, "right", s_range=(0.0, 0.9))
+            if _iol_normal_force(d, x, "right", gp, Kp, Kd) >= 50.0:   # and the cone mu = 1e3 stays inactive
+                states.append(x)
+        inputs = [{nm: float(v) for nm, v in zip(d.STATE_NAMES, x)} | {"stance": -1} for x in states]
+        try:
+            got = sess.run_case(Case(params, inputs, h=5e-3))
+        finally:
+            sess.close()
+        for x, out in zip(states, got):
+            ref = iol_reference(rabbit, x[:7], x[7:], "right", g.alpha, g.theta_begin, g.theta_end, Kp, Kd)["u"]
+            fmu = np.array([out[f"tau_{j}"] for j in d.JOINTS])
+            worst = max(worst, float(np.max(np.abs(fmu - ref) / np.maximum(1.0, np.abs(ref)))))
+            n_iter.append(out["iterations"])
+    return worst, {"states": 200, "median_sqp_iterations": float(np.median(n_iter))}

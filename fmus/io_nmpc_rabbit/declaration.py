@@ -99,7 +99,10 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
         params.update(N=int(rng.integers(1, 5)), mu=float(rng.choice([10.0, rng.uniform(0.3, 0.9)])),
                       u_max=float(rng.choice([1e4, rng.uniform(40.0, 150.0)])), q_y=float(rng.choice([0.0, 50.0])),
                       q_dy=float(rng.choice([0.0, 1.0])), swing_constraint=int(rng.integers(2)),
-                      z_min=float(rng.uniform(0.02, 0.1)), settling_time=float(rng.uniform(0.1, 0.3)))
+                      z_min=float(rng.uniform(0.02, 0.1)), settling_time=float(rng.uniform(0.1, 0.3)),
+                      # a fixed number of SQP iterations (tol = 0): the C and Python solvers take the same path;
+                      # a stopping test at tol could stop them one iteration apart
+                      max_iter=int(rng.integers(1, 6)), tol=0.0)
         leg = ("right", "left")[int(rng.integers(2))]
         steps = []
         st, gp, Kp, Kd = settings_of({**{v.name: v.start for v in FMU.variables if v.causality == "parameter"},
@@ -116,8 +119,12 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
             inp = {nm: float(v) for nm, v in zip(STATE_NAMES, x)}
             inp["stance"] = 1 if leg == "left" else -1
             steps.append(inp)
-        if steps:
-            cases.append(Case(params, steps, h=5e-3))
+        if not steps:
+            continue
+        case = Case(params, steps, h=5e-3)
+        # the same conditioning filter on the NMPC solution itself (the metric is absolute below 1)
+        if all(min(abs(r[f"tau_{j}"]) for j in JOINTS) >= 3.0 and abs(r["lam_x"]) >= 10.0 for r in reference(case)):
+            cases.append(case)
     return cases
 
 
@@ -132,7 +139,11 @@ def reference(case: Case) -> list[dict]:
     x = {v.name: v.start for v in FMU.variables if v.causality == "input"}
     warm, warm_leg = None, None
     out = []
-    for inp in case.inputs:
+    # fmi2ExitInitializationMode computes the outputs once (with the initial inputs); the first fmi2DoStep
+    # commits that solve as the warm start, exactly like every later one.
+    seq = [(case.inputs[0], False)] if case.inputs else []
+    seq += [(inp, True) for inp in case.inputs]
+    for inp, record in seq:
         x.update(inp)
         leg = "left" if x["stance"] == 1 else "right"
         x0 = np.array([x[nm] for nm in STATE_NAMES])
@@ -141,6 +152,8 @@ def reference(case: Case) -> list[dict]:
         u0 = warm if (P["warm_start"] and warm_leg == leg) else None
         r = solver.solve(x0, leg, gp, Kp, Kd, u_init=u0, preview=preview)
         warm, warm_leg = (np.vstack([r["u"][1:], r["u"][-1:]]) if r["N"] > 0 else None), leg
+        if not record:
+            continue
         o = _functions()["dynamics"][leg](x0, r["u"][0] if r["N"] > 0 else np.zeros(4), gp, [Kp, Kd],
                                           [st.dt, st.mu, st.u_max, st.z_min])
         lam = np.asarray(o[7]).ravel()
@@ -196,7 +209,7 @@ FMU = FMUDeclaration(
         Real("w_term", "parameter", "scale of the CARE terminal cost Q_term", "1", start=1.0, min=0.0),
         Integer("max_iter", "parameter", "SQP iterations per update (1 = real-time iteration)", start=20, min=1,
                 max=200),
-        Real("tol", "parameter", "SQP stop: max |step| / (1 + max |u|)", "1", start=1e-10, min=0.0),
+        Real("tol", "parameter", "SQP stop: max |step| / (1 + max |u|)", "1", start=1e-8, min=0.0),
         Integer("warm_start", "parameter", "1: start from the shifted previous solution", start=1, min=0, max=1),
         *[Real(nm, "input", f"state {nm}", _unit(nm),
                start=(0.0, 0.75, 0.0, np.pi, 0.2, np.pi, 0.2)[i] if i < 7 else 0.0)

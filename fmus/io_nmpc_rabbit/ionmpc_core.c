@@ -129,7 +129,12 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterat
                 for (j = k; j < n; ++j) w->K[j + k * n] += Gi[j] * gk;
             }
         }
-        if (!chol(w->K, n)) { *iterations = it; return 0; }
+        if (!chol(w->K, n)) {
+            /* ill-conditioned near the solution (z/t spans ~1e30): accept an iterate that is already accurate,
+             * otherwise the multipliers diverge (numerically infeasible QP) */
+            *iterations = it;
+            return res < 1e-9 * scale && mu < 1e-9 * scale;
+        }
         for (i = 0; i < m; ++i) w->rc[i] = w->t[i] * w->z[i];          /* predictor */
         ip_direction(w, n, m);
         a_aff = max_step(w->t, w->dtt, m);
@@ -320,7 +325,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
             }
             for (i = 0; i < 4; ++i) { w->rk[i] = L11 * eta[i] + L21 * eta[4 + i]; w->rk[4 + i] = L22 * eta[4 + i]; }
             accumulate(w, 8, nv);
-            if (!ionmpc_qp(w, nv, m, 1e-12, 60, &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
+            if (!ionmpc_qp(w, nv, m, 1e-9, 60, &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
             res->qp_iterations += nqp;
             for (j = 0; j < nv; ++j) {
                 w->U[j] += w->d[j];
