@@ -1,5 +1,5 @@
 """Benchmarks of the co-simulation master: cost per communication step per FMU on the ALIP closed loop
-(alip_model.fmu + alip_1step.fmu, Jacobi, 2 ms step, 3000 steps), side by side with a bare fmpy call loop
+(alip_model.fmu + alip_1step.fmu, Jacobi, 1 ms step, 3000 steps), side by side with a bare fmpy call loop
 doing the same gets, sets and steps, and with libcosim running the same system."""
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from .registry import Samples, benchmark
 
 N_STEPS = 3000
-STEP = 2e-3
+STEP = 1e-3
 REPEATS = 7
 
 
@@ -84,13 +84,22 @@ def _bare_fmpy_samples(doc) -> list[float]:
 
 
 def _libcosim_samples(doc) -> list[float]:
+    """libcosim's stepping cost alone: the time of a 3N-step run minus that of an N-step run (the set-up,
+    FMU loading and initialisation cancel), over 2N steps per FMU."""
+    import copy
+
     from cosim.verification import cosim_checks
 
+    long = copy.deepcopy(doc)
+    long["scenario"]["stop_time"] = 3 * doc["scenario"]["stop_time"]
     out = []
     for _ in range(REPEATS):
         t0 = time.perf_counter()
         cosim_checks.run_libcosim(doc, observe=False)
-        out.append((time.perf_counter() - t0) / (N_STEPS * len(doc["components"])) * 1e6)
+        t1 = time.perf_counter()
+        cosim_checks.run_libcosim(long, observe=False)
+        t2 = time.perf_counter()
+        out.append(((t2 - t1) - (t1 - t0)) / (2 * N_STEPS * len(doc["components"])) * 1e6)
     return out
 
 
@@ -107,7 +116,7 @@ def master_overhead_per_fmu_step():
 
 @benchmark("cosim.libcosim_per_fmu_step", unit="us")
 def libcosim_per_fmu_step():
-    """libcosim (libcosimpy, fixed-step algorithm, C++ loop including its set-up) on the same system, per
-    communication step per FMU, against the bare fmpy loop."""
+    """libcosim (libcosimpy, fixed-step algorithm, its C++ loop; set-up cancelled by differencing two run
+    lengths) on the same system, per communication step per FMU, against the bare fmpy loop."""
     doc = _system()
     return Samples(_libcosim_samples(doc), baseline="bare fmpy loop", baseline_values=_bare_fmpy_samples(doc))
