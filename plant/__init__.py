@@ -98,6 +98,14 @@ class Plant:
         for c, m in (modes or {}).items():
             self.core.set_mode(self._contact(c), m)
 
+    def save(self) -> np.ndarray:
+        """The complete hybrid state (time, q, u, inputs, modes, anchors, arming, terrain friction) as a flat
+        float array; :meth:`restore` continues from it exactly (FMU state get/set, rollback)."""
+        return np.array(self.core.serialize())
+
+    def restore(self, snapshot) -> None:
+        self.core.deserialize(np.asarray(snapshot, float).tolist())
+
     def set_mode(self, contact, mode: str) -> None:
         self.core.set_mode(self._contact(contact), mode)
 

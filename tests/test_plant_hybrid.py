@@ -113,3 +113,19 @@ def test_closed_chain_with_spring_conserves_energy_and_closure():
     assert abs(p.energy() - E0) / abs(E0) < 1e-7  # rtol 1e-11 over 2 s
     assert p.max_constraint_drift < 1e-8  # loop closure (m)
     assert abs(p.q[0] - q[0]) > 1e-3  # it moved
+
+
+def test_save_restore_continues_bit_identically():
+    p = plant.Plant("rabbit")
+    p.set_state([0.0, 0.9, 0.05, math.pi - 0.25, 0.3, math.pi + 0.2, 0.2], np.zeros(7))
+    p.set_torques([5.0, -3.0, 2.0, 1.0])
+    p.advance(0.25)  # through the landing: modes and anchors are set
+    snap = p.save()
+    p.advance(0.6)
+    q1, u1, n1 = p.q, p.u, p.impact_count
+    p.restore(snap)
+    assert p.t == pytest.approx(0.25, abs=0)
+    p.advance(0.6)
+    assert np.array_equal(p.q, q1) and np.array_equal(p.u, u1) and p.impact_count == n1
+    with pytest.raises(ValueError, match=r"not a snapshot of this model"):
+        p.restore(snap[:-1])

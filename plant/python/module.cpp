@@ -157,6 +157,15 @@ PYBIND11_MODULE(_plant, m) {
       .def("reset_constraint_drift", &HybridPlant::reset_constraint_drift)
       .def_property_readonly("num_rhs_evals", &HybridPlant::num_rhs_evals)
       .def("eval_rhs", &HybridPlant::eval_rhs, py::arg("n") = 1, py::call_guard<py::gil_scoped_release>())
+      .def("guards", [](HybridPlant& p) {  // the CVODE root functions at the current state (2 per contact)
+        std::vector<double> g(2 * p.num_contacts());
+        Eigen::VectorXd x(p.model().nq() + p.model().nu());
+        x << p.q(), p.u();
+        if (!g.empty() && p.roots(p.time(), x.data(), g.data()) != 0) throw std::runtime_error("guard evaluation failed");
+        return g;
+      })
+      .def("serialize", &HybridPlant::serialize)
+      .def("deserialize", &HybridPlant::deserialize)
       .def("dynamics", [](HybridPlant& p) { return dynamics_dict(p.dynamics(), p); })
       // White-box queries at a given (q, u): they change the model's kinematic state only, not the plant's.
       .def("mass_matrix", [](HybridPlant& p, const Eigen::VectorXd& q) {

@@ -288,6 +288,7 @@ void HybridPlant::stick_at(int i, const Dynamics&) {
   c.armed = true;
   c.rising = false;
   c.gap_ref = 0;
+  c.jammed = false;
 }
 
 // ---------------------------------------------------------------------------------------------- dynamics
@@ -397,7 +398,12 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
       }
     }
   }
-  for (int i = 0; i < nc; ++i) d.a_n[i] = d.n[i].dot(d.J.middleRows(3 * i, 3) * d.udot + Jdotu.segment<3>(3 * i));
+  d.a_t.assign(nc, Vector3d::Zero());
+  for (int i = 0; i < nc; ++i) {
+    const Vector3d a = d.J.middleRows(3 * i, 3) * d.udot + Jdotu.segment<3>(3 * i);
+    d.a_n[i] = d.n[i].dot(a);
+    d.a_t[i] = a - d.n[i] * d.a_n[i];
+  }
   return d;
 }
 
@@ -464,10 +470,13 @@ int HybridPlant::roots(double t, const double* x, double* g) {
           case Mode::Stick:
             ga = d.lambda_n[i] / weight_;                                  // lift-off
             gb = (mu * d.lambda_n[i] - d.lambda_t[i].norm()) / weight_;    // friction ratio reaches mu
+            if (c.jammed) gb = -gb;                                        // jammed: back inside the cone
             break;
           case Mode::Slip:
             // lift-off, or the slipping contact losing consistency (Painleve: the normal Delassus term -> 0)
-            ga = std::min(d.lambda_n[i] / weight_, d.delassus_n[i] * model_.total_mass() - 1e-3);
+            // or the normal force running away (dynamic jam: lambda_n reaching 10 m g)
+            ga = std::min({d.lambda_n[i] / weight_, d.delassus_n[i] * model_.total_mass() - 1e-3,
+                           1.0 - d.lambda_n[i] / (10.0 * weight_)});
             gb = d.v_t[i].dot(c.slip_dir);                                 // sliding speed reaches zero
             break;
         }
@@ -506,17 +515,13 @@ void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
     }
     wv = 0;
     for (int i = 0; i < nc; ++i) {  // 2. sticking outside the cone -> slip
-      if (cs_[i].mode != Mode::Stick || model_.spec().contacts[i].bilateral) continue;
+      if (cs_[i].mode != Mode::Stick || model_.spec().contacts[i].bilateral || cs_[i].jammed) continue;
       const double ex = d.lambda_t[i].norm() - terrain_.mu(d.patch[i]) * d.lambda_n[i];
       if (ex > ftol && ex > wv) { worst = i; wv = ex; }
     }
     if (worst >= 0) {
-      const int i = worst;
-      const Vector3d ft = d.lambda_t[i][0] * d.t1[i] + d.lambda_t[i][1] * d.t2[i];
-      cs_[i].mode = Mode::Slip;
-      cs_[i].slip_dir = -ft.normalized();
-      log(t, "stick_to_slip", i, wv, "sticking force outside the friction cone");
-      continue;
+      if (start_slip(t, worst, d, "sticking force outside the friction cone")) continue;
+      return;  // held in stick (no consistent slip direction): logged
     }
     for (int i = 0; i < nc; ++i) {  // 3. touching, at rest along n and pressed in -> contact
       if (cs_[i].mode != Mode::Free || !enabled_[i] || !cs_[i].armed || cs_[i].rising) continue;
@@ -540,6 +545,30 @@ void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
     return;
   }
   log(t, "warning", -1, 0, "mode consistency did not converge; modes kept as they are");
+}
+
+bool HybridPlant::start_slip(double t, int i, const Dynamics& d, const char* why) {
+  const Vector3d ft = d.lambda_t[i][0] * d.t1[i] + d.lambda_t[i][1] * d.t2[i];
+  const Vector3d s0 = ft.norm() > 0 ? Vector3d(-ft.normalized()) : d.t1[i];
+  const double ratio = d.lambda_t[i].norm() / std::max(d.lambda_n[i], 1e-300);
+  for (double sign : {1.0, -1.0}) {
+    cs_[i].mode = Mode::Slip;
+    cs_[i].slip_dir = sign * s0;
+    load(t, x_.data());
+    Dynamics ds = solve(t, modes());
+    // consistent: the point accelerates along s (or already slides along it) and is still pressed
+    // and the slipping normal problem is well posed (positive Delassus term: no Painleve paradox)
+    if (ds.lambda_n[i] >= 0 && ds.delassus_n[i] * model_.total_mass() > 2e-3 &&
+        (ds.a_t[i].dot(cs_[i].slip_dir) >= 0 || ds.v_t[i].dot(cs_[i].slip_dir) > 0)) {
+      log(t, "stick_to_slip", i, ratio, sign > 0 ? why : std::string(why) + "; slips against -lambda_t");
+      return true;
+    }
+  }
+  stick_at(i, d);
+  cs_[i].jammed = true;
+  log(t, "jam", i, ratio, "no consistent slip direction at the friction limit (Painleve); held in stick until "
+                          "the friction ratio is inside the cone again");
+  return false;
 }
 
 // ---------------------------------------------------------------------------------------------- impacts
@@ -806,15 +835,16 @@ void HybridPlant::handle_roots(double t, const int* found) {
           c.mode = Mode::Free; c.armed = true; c.rising = true; c.gap_ref = d.gap[i];
           log(t, "liftoff", i, d.lambda_n[i]);
         }
-        else {
-          const Vector3d ft = d.lambda_t[i][0] * d.t1[i] + d.lambda_t[i][1] * d.t2[i];
-          c.mode = Mode::Slip;
-          c.slip_dir = ft.norm() > 0 ? Vector3d(-ft.normalized()) : d.t1[i];
-          log(t, "stick_to_slip", i, d.lambda_t[i].norm() / std::max(d.lambda_n[i], 1e-300));
+        else if (c.jammed) {
+          c.jammed = false;
+          log(t, "unjam", i, d.lambda_t[i].norm() / std::max(d.lambda_n[i], 1e-300), "back inside the friction cone");
+        } else {
+          start_slip(t, i, d, "friction ratio reached mu");
         }
         break;
       case Mode::Slip:
-        if (ra && (d.delassus_n[i] * model_.total_mass() <= 2e-3 || d.lambda_n[i] < -1e3 * weight_)) {
+        if (ra && (d.delassus_n[i] * model_.total_mass() <= 2e-3 || d.lambda_n[i] < -1e3 * weight_ ||
+                   d.lambda_n[i] > 5.0 * weight_)) {
           // lambda_n went through a pole, not a zero: the slipping contact has become inconsistent (Painleve
           // paradox, n.J D^-1 J^T (n - mu s) -> 0). Resolved by an impact (tangential impulse) at this point.
           log(t, "painleve", i, d.lambda_n[i], "inconsistent slipping contact resolved by a sticking impact");
@@ -857,6 +887,89 @@ void HybridPlant::measure_drift() {
     const Vector3d pb = model_.station_position(lbody_[2 * l + 1], lpos_[2 * l + 1]);
     max_drift_ = std::max(max_drift_, (pa - pb).norm());
   }
+}
+
+// ---------------------------------------------------------------------------------------------- snapshot
+namespace {
+constexpr double kSnapshotVersion = 1.0;
+constexpr int kMaxPushes = 8;
+}  // namespace
+
+std::vector<double> HybridPlant::serialize() const {
+  std::vector<double> d;
+  d.push_back(kSnapshotVersion);
+  d.push_back(double(x_.size()));
+  d.push_back(double(num_contacts()));
+  d.push_back(t_);
+  d.insert(d.end(), x_.data(), x_.data() + x_.size());
+  d.insert(d.end(), tau_.data(), tau_.data() + tau_.size());
+  if (ext_.size() > size_t(kMaxPushes)) throw std::runtime_error("serialize: more than 8 external forces");
+  d.push_back(double(ext_.size()));
+  for (int k = 0; k < kMaxPushes; ++k) {
+    const ExternalForce e = k < int(ext_.size()) ? ext_[k] : ExternalForce();
+    d.push_back(e.body);
+    for (int r = 0; r < 3; ++r) d.push_back(e.point[r]);
+    for (int r = 0; r < 3; ++r) d.push_back(e.force[r]);
+    for (int r = 0; r < 3; ++r) d.push_back(e.rate[r]);
+    d.push_back(e.t0);
+  }
+  for (int i = 0; i < num_contacts(); ++i) {
+    const ContactState& c = cs_[i];
+    d.push_back(double(int(c.mode)));
+    d.push_back(c.armed ? 1.0 : 0.0);
+    d.push_back(c.rising ? 1.0 : 0.0);
+    d.push_back(enabled_[i] ? 1.0 : 0.0);
+    for (int r = 0; r < 3; ++r) d.push_back(c.anchor[r]);
+    for (int r = 0; r < 3; ++r) d.push_back(c.slip_dir[r]);
+    d.push_back(c.patch);
+    d.push_back(c.gap_ref);
+    d.push_back(c.jammed ? 1.0 : 0.0);
+  }
+  for (const PatchSpec& p : terrain_.spec().patches) d.push_back(p.mu);
+  d.push_back(double(next_fc_));
+  d.push_back(double(impacts_));
+  d.push_back(max_drift_);
+  return d;
+}
+
+void HybridPlant::deserialize(const std::vector<double>& d) {
+  const size_t n = serialize().size();
+  if (d.size() != n || d[0] != kSnapshotVersion || d[1] != double(x_.size()) || d[2] != double(num_contacts()))
+    throw std::invalid_argument("deserialize: not a snapshot of this model (expected " + std::to_string(n) +
+                                " values, version 1)");
+  size_t k = 3;
+  t_ = d[k++];
+  for (int i = 0; i < x_.size(); ++i) x_[i] = d[k++];
+  for (int i = 0; i < tau_.size(); ++i) tau_[i] = d[k++];
+  const int ne = int(d[k++]);
+  ext_.clear();
+  for (int e = 0; e < kMaxPushes; ++e) {
+    ExternalForce f;
+    f.body = int(d[k++]);
+    for (int r = 0; r < 3; ++r) f.point[r] = d[k++];
+    for (int r = 0; r < 3; ++r) f.force[r] = d[k++];
+    for (int r = 0; r < 3; ++r) f.rate[r] = d[k++];
+    f.t0 = d[k++];
+    if (e < ne) ext_.push_back(f);
+  }
+  for (int i = 0; i < num_contacts(); ++i) {
+    ContactState& c = cs_[i];
+    c.mode = Mode(int(d[k++]));
+    c.armed = d[k++] != 0;
+    c.rising = d[k++] != 0;
+    enabled_[i] = d[k++] != 0;
+    for (int r = 0; r < 3; ++r) c.anchor[r] = d[k++];
+    for (int r = 0; r < 3; ++r) c.slip_dir[r] = d[k++];
+    c.patch = int(d[k++]);
+    c.gap_ref = d[k++];
+    c.jammed = d[k++] != 0;
+    c.impact_times.clear();
+  }
+  for (PatchSpec& p : terrain_.spec().patches) p.mu = d[k++];
+  next_fc_ = size_t(d[k++]);
+  impacts_ = long(d[k++]);
+  max_drift_ = d[k++];
+  load(t_, x_.data());
 }
 
 // ---------------------------------------------------------------------------------------------- advance

@@ -33,7 +33,7 @@ const char* mode_name(Mode m);
 struct Event {
   double t = 0;          ///< s
   std::string kind;      ///< touchdown | impact | release | liftoff | stick_to_slip | slip_to_stick | zeno |
-                         ///< rearm | disarm | friction_change | warning
+                         ///< rearm | disarm | friction_change | painleve | jam | unjam | contact | warning
   int contact = -1;      ///< contact index (-1: none)
   double value = 0;      ///< kind-dependent: impact: normal impulse (N s); touchdown: approach speed (m/s);
                          ///< friction_change: new mu
@@ -75,6 +75,7 @@ struct ContactState {
   double gap_ref = 0;       ///< m: the gap it left the terrain at; the touchdown guard is gap - gap_ref
                             ///< (hysteresis: the integrator's position error at the event does not hide the
                             ///< next touchdown)
+  bool jammed = false;      ///< stick held outside the cone: no consistent slip (Painleve); guard: back inside
   std::deque<double> impact_times;  ///< for Zeno detection
 };
 
@@ -97,6 +98,7 @@ struct Dynamics {
   std::vector<double> gap, v_n, a_n;  ///< per contact
   std::vector<double> delassus_n;     ///< per slipping contact: n.J D^-1 J^T (n - mu s) (1/kg); <= 0: Painleve
   std::vector<Vector3d> v_t;          ///< per contact tangential velocity (world)
+  std::vector<Vector3d> a_t;          ///< per contact tangential acceleration (world)
   std::vector<Vector3d> n, t1, t2;
   std::vector<int> patch;
   VectorXd pos, vel;                  ///< stacked contact positions/velocities (3 nc)
@@ -154,6 +156,12 @@ class HybridPlant {
   ImpactResult impact_map(const VectorXd& q, const VectorXd& u, const std::vector<int>& impacting,
                           const std::vector<Mode>& modes, const std::vector<double>& restitution);
 
+  /// The complete hybrid state as plain doubles (time, q, u, held torques and pushes, per-contact mode,
+  /// arming, anchor, slip direction, patch, gap_ref, terrain friction, counters): restore() of it continues
+  /// bit-identically. Layout: see serialize() in hybrid.cpp; the size depends only on the model.
+  std::vector<double> serialize() const;
+  void deserialize(const std::vector<double>& data);
+
   double max_constraint_drift() const { return max_drift_; }  ///< m, since last reset
   void reset_constraint_drift() { max_drift_ = 0; }
   long num_rhs_evals() const { return nrhs_; }
@@ -172,6 +180,10 @@ class HybridPlant {
   void handle_roots(double t, const int* found);
   void apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced = {});
   void stick_at(int i, const Dynamics& d);
+  /// Stick -> slip at point i: the slip direction s = -lambda_t/|lambda_t| if the resulting motion slides along
+  /// it (a_t . s >= 0), else -s if that is consistent, else the point stays stuck (logged). Returns true if
+  /// the point slips.
+  bool start_slip(double t, int i, const Dynamics& d, const char* why);
   void log(double t, const std::string& kind, int c, double v, const std::string& detail = "");
   void init_cvode();
   void reinit_cvode();
