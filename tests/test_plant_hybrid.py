@@ -129,3 +129,24 @@ def test_save_restore_continues_bit_identically():
     assert np.array_equal(p.q, q1) and np.array_equal(p.u, u1) and p.impact_count == n1
     with pytest.raises(ValueError, match=r"not a snapshot of this model"):
         p.restore(snap[:-1])
+
+
+@pytest.mark.parametrize("mu", [0.1, 0.5])
+def test_3d_block_on_a_compound_slope_slides_down_the_steepest_line(mu):
+    # free (quaternion) base, 3D contact frame (n, t1, t2): a = g (sin a - mu cos a) along the steepest descent
+    kx, ky = 0.2, -0.25
+    a = math.atan(math.hypot(kx, ky))
+    p = plant.Plant(DATA / "block3d.toml", terrain={"kind": "slope", "k_x": kx, "k_y": ky, "mu": mu},
+                    rtol=1e-12, atol=1e-12)
+    assert (p.nq, p.nu) == (7, 6)
+    p.set_state([1.0, 0, 0, 0, 0, 0, 0], np.zeros(6))
+    p.advance(1.0)
+    x = p.q[4:]
+    if mu < math.tan(a):
+        assert p.modes()["bottom"] == "slip"
+        assert 2 * np.linalg.norm(x) == pytest.approx(9.81 * (math.sin(a) - mu * math.cos(a)), abs=1e-10)
+        down = np.array([-kx, -ky]) / math.hypot(kx, ky)
+        assert x[:2] / np.linalg.norm(x[:2]) == pytest.approx(down, abs=1e-10)
+    else:
+        assert p.modes()["bottom"] == "stick"
+        assert np.linalg.norm(x) < 1e-12
