@@ -150,3 +150,18 @@ def test_3d_block_on_a_compound_slope_slides_down_the_steepest_line(mu):
     else:
         assert p.modes()["bottom"] == "stick"
         assert np.linalg.norm(x) < 1e-12
+
+
+def test_reflected_rotor_inertia_adds_i_r_n_squared_to_the_joint_diagonal():
+    q = np.array([0.1, 0.8, 0.1, math.pi - 0.2, 0.3, math.pi + 0.2, 0.1])
+    D0 = plant.Plant("rabbit").mass_matrix(q)
+    D1 = plant.Plant("rabbit", reflected_inertia=True).mass_matrix(q)
+    expected = np.zeros((7, 7))
+    expected[range(3, 7), range(3, 7)] = 0.000332 * 50.0 ** 2  # 0.83 kg m^2 per actuated joint
+    assert np.abs(D1 - D0 - expected).max() < 1e-14
+    try:
+        from models.rabbit_symbolic import RabbitModel
+    except ImportError:
+        return
+    Ds = RabbitModel.from_toml(reflected_rotor_inertia=True).mass_matrix(q)
+    assert np.abs(D1 - Ds).max() < 1e-12
