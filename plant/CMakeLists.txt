@@ -44,3 +44,11 @@ install(TARGETS _plant LIBRARY DESTINATION plant)
 # editable.mode = "inplace" runs no install step: put the module next to plant/__init__.py.
 set_target_properties(_plant PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
                                         LIBRARY_OUTPUT_DIRECTORY_RELEASE ${CMAKE_CURRENT_SOURCE_DIR})
+
+# C API (plant_c.h) as a shared library for C importers (FMU wrappers): only plant_* symbols are exported.
+add_library(plant_c SHARED src/plant_c.cpp)
+target_link_libraries(plant_c PRIVATE plant_core ${SUNDIALS_STATIC} m)
+target_link_options(plant_c PRIVATE -Wl,--exclude-libs,ALL)
+set_target_properties(plant_c PROPERTIES CXX_VISIBILITY_PRESET hidden LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                                         LIBRARY_OUTPUT_DIRECTORY_RELEASE ${CMAKE_CURRENT_SOURCE_DIR})
+install(TARGETS plant_c LIBRARY DESTINATION plant)

@@ -316,3 +316,46 @@ def terrain_spec(terrain=None) -> "_plant.TerrainSpec":
     spec.patches = patches
     spec.friction_changes = changes
     return spec
+
+
+def write_flat_spec(path, robot, terrain=None, **options) -> None:
+    """Write robot, terrain and options as the flat specification file read by the C API (plant/src/plant_c.h).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file.
+    robot : str, Path or RobotSpec
+        Robot description (see :func:`load_robot`).
+    terrain : None, dict, str or Path
+        Terrain (see :func:`terrain_spec`).
+    **options
+        Integrator/event options as for :class:`plant.Plant`.
+    """
+    spec = robot if isinstance(robot, _plant.RobotSpec) else load_robot(robot)
+    ter = terrain_spec(terrain)
+    r = repr
+    lines = [f"# flat plant specification generated from {spec.source}",
+             f"robot {spec.name} {spec.base_type} {r(spec.gravity)} {int(spec.reflected_inertia)}"]
+    for b in spec.bodies:
+        nums = [*b.joint_origin, *b.joint_axis, b.mass, *b.com, *b.inertia_diag, *b.inertia_offdiag]
+        lines.append(f"body {b.name} {b.parent} {b.joint or '-'} {b.joint_type} " + " ".join(r(float(x)) for x in nums))
+    for c in spec.contacts:
+        lines.append(f"contact {c.name} {c.body} " + " ".join(r(float(x)) for x in c.pos) +
+                     f" {r(c.restitution)} {int(c.bilateral)} {int(c.enabled)} {int(c.release_on_impact)}"
+                     f" {int(c.ignore_scuffing)}")
+    for s in spec.springs:
+        lines.append(f"spring {s.joint} {r(s.stiffness)} {r(s.rest)} {r(s.damping)}")
+    for lp in spec.loops:
+        lines.append(f"loop {lp.name} {lp.body_a} " + " ".join(r(float(x)) for x in lp.point_a) +
+                     f" {lp.body_b} " + " ".join(r(float(x)) for x in lp.point_b))
+    for a in spec.actuators:
+        lines.append(f"actuator {a.joint} {r(a.gear_ratio)} {r(a.rotor_inertia)}")
+    for p in ter.patches:
+        lines.append("patch " + " ".join(r(float(x)) for x in (p.x_min, p.x_max, p.y_min, p.y_max, p.z0, p.k_x,
+                                                                p.k_y, p.mu)))
+    for f in ter.friction_changes:
+        lines.append(f"friction_change {r(f.time)} {r(f.mu)} {f.patch}")
+    for k, v in options.items():
+        lines.append(f"option {k} {v if isinstance(v, str) else r(float(v))}")
+    Path(path).write_text("\n".join(lines) + "\n")

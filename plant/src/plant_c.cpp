@@ -1,0 +1,237 @@
+// C API of the hybrid plant (plant_c.h) and the reader of the flat specification file.
+//
+// Flat specification: one record per line, fields separated by whitespace, '#' starts a comment.
+//   robot    name base_type gravity reflected_inertia(0|1)
+//   body     name parent joint|- joint_type ox oy oz ax ay az mass cx cy cz ixx iyy izz ixy ixz iyz
+//   contact  name body px py pz restitution bilateral enabled release_on_impact ignore_scuffing
+//   spring   joint stiffness rest damping
+//   loop     name body_a ax ay az body_b bx by bz
+//   actuator joint gear_ratio rotor_inertia
+//   patch    x_min x_max y_min y_max z0 k_x k_y mu
+//   friction_change time mu patch
+//   option   name value          (method, rtol, atol, max_step, max_num_steps, baumgarte_omega, zeno_speed,
+//                                 zeno_count, zeno_window, gap_tol, vel_tol)
+#include "plant_c.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "hybrid.hpp"
+
+using namespace plant;
+
+struct PlantC {
+  std::unique_ptr<HybridPlant> p;
+  std::string error;
+};
+
+namespace {
+
+thread_local std::string g_create_error;
+
+struct Reader {
+  std::string path;
+  int line = 0;
+  std::istringstream in;
+  [[noreturn]] void fail(const std::string& what) const {
+    throw std::invalid_argument(path + ":" + std::to_string(line) + ": " + what);
+  }
+  std::string word(const char* field) {
+    std::string s;
+    if (!(in >> s)) fail(std::string("missing field '") + field + "'");
+    return s;
+  }
+  double num(const char* field) {
+    const std::string s = word(field);
+    char* end = nullptr;
+    const double v = std::strtod(s.c_str(), &end);
+    if (end == s.c_str() || *end != '\0' || !std::isfinite(v))
+      fail(std::string("field '") + field + "': expected a finite number, got '" + s + "'");
+    return v;
+  }
+  Vec3d vec(const char* field) { return Vec3d{num(field), num(field), num(field)}; }
+  bool flag(const char* field) { return num(field) != 0.0; }
+};
+
+void read_spec(const std::string& path, RobotSpec& robot, TerrainSpec& terrain, Options& opt) {
+  std::ifstream f(path);
+  if (!f) throw std::invalid_argument(path + ": cannot open the specification file");
+  Reader r;
+  r.path = path;
+  robot.source = path;
+  std::string text;
+  while (std::getline(f, text)) {
+    ++r.line;
+    const size_t hash = text.find('#');
+    if (hash != std::string::npos) text.resize(hash);
+    r.in.clear();
+    r.in.str(text);
+    std::string kind;
+    if (!(r.in >> kind)) continue;
+    if (kind == "robot") {
+      robot.name = r.word("name");
+      robot.base_type = r.word("base_type");
+      robot.gravity = r.num("gravity");
+      robot.reflected_inertia = r.flag("reflected_inertia");
+    } else if (kind == "body") {
+      BodySpec b;
+      b.name = r.word("name");
+      b.parent = r.word("parent");
+      b.joint = r.word("joint");
+      if (b.joint == "-") b.joint.clear();
+      b.joint_type = r.word("joint_type");
+      b.joint_origin = r.vec("joint_origin");
+      b.joint_axis = r.vec("joint_axis");
+      b.mass = r.num("mass");
+      b.com = r.vec("com");
+      b.inertia_diag = r.vec("inertia");
+      b.inertia_offdiag = r.vec("inertia_products");
+      robot.bodies.push_back(b);
+    } else if (kind == "contact") {
+      ContactSpec c;
+      c.name = r.word("name");
+      c.body = r.word("body");
+      c.pos = r.vec("pos");
+      c.restitution = r.num("restitution");
+      c.bilateral = r.flag("bilateral");
+      c.enabled = r.flag("enabled");
+      c.release_on_impact = r.flag("release_on_impact");
+      c.ignore_scuffing = r.flag("ignore_scuffing");
+      robot.contacts.push_back(c);
+    } else if (kind == "spring") {
+      SpringSpec s;
+      s.joint = r.word("joint");
+      s.stiffness = r.num("stiffness");
+      s.rest = r.num("rest");
+      s.damping = r.num("damping");
+      robot.springs.push_back(s);
+    } else if (kind == "loop") {
+      LoopSpec l;
+      l.name = r.word("name");
+      l.body_a = r.word("body_a");
+      l.point_a = r.vec("point_a");
+      l.body_b = r.word("body_b");
+      l.point_b = r.vec("point_b");
+      robot.loops.push_back(l);
+    } else if (kind == "actuator") {
+      ActuatorSpec a;
+      a.joint = r.word("joint");
+      a.gear_ratio = r.num("gear_ratio");
+      a.rotor_inertia = r.num("rotor_inertia");
+      robot.actuators.push_back(a);
+    } else if (kind == "patch") {
+      PatchSpec p;
+      p.x_min = r.num("x_min"); p.x_max = r.num("x_max");
+      p.y_min = r.num("y_min"); p.y_max = r.num("y_max");
+      p.z0 = r.num("z0"); p.k_x = r.num("k_x"); p.k_y = r.num("k_y"); p.mu = r.num("mu");
+      terrain.patches.push_back(p);
+    } else if (kind == "friction_change") {
+      FrictionChangeSpec fc;
+      fc.time = r.num("time");
+      fc.mu = r.num("mu");
+      fc.patch = int(r.num("patch"));
+      terrain.friction_changes.push_back(fc);
+    } else if (kind == "option") {
+      const std::string name = r.word("name");
+      if (name == "method") { opt.method = r.word("value"); continue; }
+      const double v = r.num("value");
+      if (name == "rtol") opt.rtol = v;
+      else if (name == "atol") opt.atol = v;
+      else if (name == "max_step") opt.max_step = v;
+      else if (name == "max_num_steps") opt.max_num_steps = long(v);
+      else if (name == "baumgarte_omega") opt.baumgarte_omega = v;
+      else if (name == "zeno_speed") opt.zeno_speed = v;
+      else if (name == "zeno_count") opt.zeno_count = int(v);
+      else if (name == "zeno_window") opt.zeno_window = v;
+      else if (name == "gap_tol") opt.gap_tol = v;
+      else if (name == "vel_tol") opt.vel_tol = v;
+      else r.fail("option '" + name + "' unknown");
+    } else {
+      r.fail("record '" + kind + "' unknown; valid: robot, body, contact, spring, loop, actuator, patch, "
+             "friction_change, option");
+    }
+    std::string extra;
+    if (r.in >> extra) r.fail("unexpected extra field '" + extra + "'");
+  }
+  if (robot.bodies.empty()) throw std::invalid_argument(path + ": no 'body' records");
+  if (terrain.patches.empty()) terrain.patches.push_back(PatchSpec());
+}
+
+template <class F>
+int guarded(PlantC* p, F&& f) {
+  try {
+    f();
+    return 0;
+  } catch (const std::exception& e) {
+    p->error = e.what();
+    return -1;
+  }
+}
+
+}  // namespace
+
+extern "C" {
+
+PlantC* plant_create(const char* spec_path) {
+  try {
+    RobotSpec robot;
+    TerrainSpec terrain;
+    Options opt;
+    read_spec(spec_path ? spec_path : "", robot, terrain, opt);
+    PlantC* p = new PlantC;
+    p->p.reset(new HybridPlant(robot, terrain, opt));
+    return p;
+  } catch (const std::exception& e) {
+    g_create_error = e.what();
+    return nullptr;
+  }
+}
+const char* plant_create_error(void) { return g_create_error.c_str(); }
+void plant_free(PlantC* p) { delete p; }
+const char* plant_last_error(const PlantC* p) { return p ? p->error.c_str() : "null plant"; }
+int plant_nq(const PlantC* p) { return p->p->model().nq(); }
+int plant_nu(const PlantC* p) { return p->p->model().nu(); }
+int plant_num_contacts(const PlantC* p) { return p->p->num_contacts(); }
+int plant_num_actuators(const PlantC* p) { return int(p->p->torques().size()); }
+int plant_set_configuration(PlantC* p, double t, const double* q, const double* u) {
+  return guarded(p, [&] {
+    p->p->set_state(t, Eigen::Map<const VectorXd>(q, plant_nq(p)), Eigen::Map<const VectorXd>(u, plant_nu(p)));
+  });
+}
+int plant_set_torques(PlantC* p, const double* tau) {
+  return guarded(p, [&] { p->p->set_torques(Eigen::Map<const VectorXd>(tau, plant_num_actuators(p))); });
+}
+int plant_advance(PlantC* p, double t_end) { return guarded(p, [&] { p->p->advance(t_end); }); }
+double plant_time(const PlantC* p) { return p->p->time(); }
+int plant_get_q(const PlantC* p, double* q) {
+  const VectorXd v = p->p->q();
+  std::copy(v.data(), v.data() + v.size(), q);
+  return 0;
+}
+int plant_get_u(const PlantC* p, double* u) {
+  const VectorXd v = p->p->u();
+  std::copy(v.data(), v.data() + v.size(), u);
+  return 0;
+}
+int plant_get_contact(PlantC* p, int i, int* mode, double* force3) {
+  return guarded(p, [&] {
+    if (i < 0 || i >= plant_num_contacts(p)) throw std::invalid_argument("contact index out of range");
+    const Dynamics d = p->p->dynamics();
+    *mode = int(p->p->contact_states()[i].mode);
+    for (int r = 0; r < 3; ++r) force3[r] = d.force[i][r];
+  });
+}
+long plant_impact_count(const PlantC* p) { return p->p->impact_count(); }
+int plant_state_size(const PlantC* p) { return int(p->p->serialize().size()); }
+int plant_get_state(const PlantC* p, double* data) {
+  const std::vector<double> s = p->p->serialize();
+  std::copy(s.begin(), s.end(), data);
+  return 0;
+}
+int plant_set_state(PlantC* p, const double* data) {
+  return guarded(p, [&] { p->p->deserialize(std::vector<double>(data, data + plant_state_size(p))); });
+}
+
+}  // extern "C"

@@ -1,0 +1,46 @@
+/* C API of the hybrid plant, for FMU wrappers and other C importers.
+ *
+ * A plant is created from a flat specification file written by plant.robot.write_flat_spec() (robot, terrain
+ * and options as whitespace-separated records, one per line; see plant_c.cpp). Every function returns 0 on
+ * success and -1 on error; plant_last_error() then gives the message. The complete hybrid state is a plain
+ * array of doubles (plant_state_size / plant_get_state / plant_set_state), so an FMU's state get/set is a copy.
+ */
+#ifndef PLANT_C_H
+#define PLANT_C_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct PlantC PlantC;
+
+#if defined(__GNUC__)
+#define PLANT_C_API __attribute__((visibility("default")))
+#else
+#define PLANT_C_API
+#endif
+
+PLANT_C_API PlantC *plant_create(const char *spec_path);           /* NULL on error: see plant_create_error */
+PLANT_C_API const char *plant_create_error(void);                  /* message of the last failed create     */
+PLANT_C_API void plant_free(PlantC *p);
+PLANT_C_API const char *plant_last_error(const PlantC *p);
+PLANT_C_API int plant_nq(const PlantC *p);
+PLANT_C_API int plant_nu(const PlantC *p);
+PLANT_C_API int plant_num_contacts(const PlantC *p);
+PLANT_C_API int plant_num_actuators(const PlantC *p);
+PLANT_C_API int plant_set_configuration(PlantC *p, double t, const double *q, const double *u);
+PLANT_C_API int plant_set_torques(PlantC *p, const double *tau);   /* non-finite -> -1, torques unchanged  */
+PLANT_C_API int plant_advance(PlantC *p, double t_end);            /* all events inside                      */
+PLANT_C_API double plant_time(const PlantC *p);
+PLANT_C_API int plant_get_q(const PlantC *p, double *q);
+PLANT_C_API int plant_get_u(const PlantC *p, double *u);
+PLANT_C_API int plant_get_contact(PlantC *p, int i, int *mode, double *force3);  /* mode 0 free 1 stick 2 slip */
+PLANT_C_API long plant_impact_count(const PlantC *p);
+PLANT_C_API int plant_state_size(const PlantC *p);
+PLANT_C_API int plant_get_state(const PlantC *p, double *data);
+PLANT_C_API int plant_set_state(PlantC *p, const double *data);
+
+#ifdef __cplusplus
+}
+#endif
+#endif
