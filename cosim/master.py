@@ -70,6 +70,29 @@ class RunResult:
             raise KeyError(f"{name!r} was not logged; logged: {', '.join(self.names)}") from None
 
 
+class _Rows:
+    """Logged rows in preallocated float64 blocks (a list of small arrays costs ~5x the memory)."""
+
+    def __init__(self, width: int, block: int = 8192):
+        self.width, self.block = width, block
+        self.blocks: list[np.ndarray] = []
+        self.n = 0  # rows in the last block
+
+    def append(self, t: float, values: np.ndarray) -> None:
+        if not self.blocks or self.n == self.block:
+            self.blocks.append(np.empty((self.block, self.width + 1)))
+            self.n = 0
+        row = self.blocks[-1][self.n]
+        row[0] = t
+        row[1:] = values
+        self.n += 1
+
+    def array(self) -> np.ndarray:
+        if not self.blocks:
+            return np.zeros((0, self.width + 1))
+        return np.concatenate(self.blocks[:-1] + [self.blocks[-1][:self.n]])
+
+
 class _Terrain:
     """The built-in terrain source: outputs (k_x, k_y, z_0, mu, z) of the patch under the probe point."""
 
@@ -144,7 +167,8 @@ class Master:
         SimulationError
             An FMU call failed; the partial results and ``metrics.json`` (with the reason) are written.
         KeyboardInterrupt
-            Re-raised after the partial results and ``metrics.json`` are written.
+            Re-raised after the partial results and ``metrics.json`` are written; its ``partial_result``
+            attribute holds the :class:`RunResult` so far.
         """
         sc, plan = self.scenario, self.plan
         st = sc.settings
@@ -161,8 +185,7 @@ class Master:
             self.writer = ResultsWriter(self.out, plan.log_names, sc.data["logging"]["flush_interval"])
             self.writer.write_resolved(sc.data, sc.overrides)
             self.writer.write_fmus(records)
-        rows_t: list[float] = []
-        rows_v: list[np.ndarray] = []
+        rows = _Rows(len(plan.log_names))
         wall0 = time.perf_counter()
         comps: dict[str, Component] = {}
         state = {"reason": None, "complete": False, "fell": False, "fell_time": None, "n": 0}
@@ -220,9 +243,8 @@ class Master:
             due_all = [(c, cplans[c.name], cplans[c.name].decimation) for c in order]
 
             def log_row(t):
-                v = y[log_idx].copy()
-                rows_t.append(t)
-                rows_v.append(v)
+                v = y[log_idx]
+                rows.append(t, v)
                 if self.writer is not None:
                     self.writer.row(t, v)
 
@@ -318,18 +340,18 @@ class Master:
                 state["complete"] = True  # a non-fall stop rule is a normal end
         except KeyboardInterrupt as exc:
             state["reason"] = f"interrupted ({getattr(exc, 'signame', 'SIGINT')}) at t = {self.t:.4f} s"
-            self._finish(state, wall0, rows_t, rows_v, records, comps, bar)
+            exc.partial_result = self._finish(state, wall0, rows, records, comps, bar)
             raise
         except FMUCallError as exc:
             state["reason"] = f"error at t = {self.t:.4f} s: {exc}"
-            self._finish(state, wall0, rows_t, rows_v, records, comps, bar)
+            self._finish(state, wall0, rows, records, comps, bar)
             where = f"; partial results in {self.out}" if self.out is not None else ""
             raise SimulationError(f"{sc.source}: the run failed at t = {self.t:.4f} s: {exc}{where}") from None
         except BaseException as exc:
             state["reason"] = f"error at t = {self.t:.4f} s: {type(exc).__name__}: {exc}"
-            self._finish(state, wall0, rows_t, rows_v, records, comps, bar)
+            self._finish(state, wall0, rows, records, comps, bar)
             raise
-        return self._finish(state, wall0, rows_t, rows_v, records, comps, bar)
+        return self._finish(state, wall0, rows, records, comps, bar)
 
     def _discard(self, c: Component, state: dict) -> bool:
         state["reason"] = f"{c.name} returned fmi2Discard at t = {self.t:.4f} s (the FMU asked to stop)"
@@ -355,7 +377,7 @@ class Master:
         c.set_value(what, value)
         return prev
 
-    def _finish(self, state, wall0, rows_t, rows_v, records, comps, bar) -> RunResult:
+    def _finish(self, state, wall0, rows: _Rows, records, comps, bar) -> RunResult:
         wall = time.perf_counter() - wall0
         if bar is not None:  # the final state is drawn once, by close()
             bar.n = round(self.t - self.scenario.settings["start_time"], 9)
@@ -385,8 +407,9 @@ class Master:
             "overrides": list(self.scenario.overrides),
         }
         names = list(self.plan.log_names)
-        values = np.array(rows_v).reshape(-1, len(names))
+        data = rows.array()
         if self.writer is not None:
             self.writer.write_metrics(metrics)
             self.writer.close()
-        return RunResult(names, np.array(rows_t), values, self.events, metrics, records, self.out, self.scenario)
+        return RunResult(names, data[:, 0].copy(), data[:, 1:], self.events, metrics, records, self.out,
+                         self.scenario)

@@ -17,14 +17,17 @@ from pathlib import Path
 import numpy as np
 
 
-def _alias(result, name):
+MAX_POINTS = 20000  #: longer series are plotted every k-th sample
+
+
+def _alias(result, name, stride=1):
     """The logged column of alias ``name`` (``signals.<name>`` for derived ones), or None."""
     sc = result.scenario
     if sc is None or name not in sc.data["signals"]:
         return None
     t = sc.data["signals"][name]
     col = t["signal"] if (t["gain"] == 1.0 and t["offset"] == 0.0) else f"signals.{name}"
-    return result[col] if col in result.names else None
+    return result[col][::stride] if col in result.names else None
 
 
 def _impact_times(result):
@@ -39,7 +42,8 @@ def write_plots(result, folder: Path) -> list[Path]:
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    t = result.time
+    stride = max(1, -(-len(result.time) // MAX_POINTS))
+    t = result.time[::stride]
     written: list[Path] = []
     title = result.scenario.name if result.scenario is not None else "run"
     impacts = _impact_times(result)
@@ -62,7 +66,7 @@ def write_plots(result, folder: Path) -> list[Path]:
             ax.annotate(f"{e['source']} = {e['value']}", (e["time"], 1.0), xycoords=("data", "axes fraction"),
                         fontsize=7, color="tab:purple", rotation=90, va="top", ha="right")
 
-    a = {n: _alias(result, n) for n in ("x_c", "y_c", "L_x", "L_y", "u_x", "u_y", "v_x", "v_y", "v_x_des",
+    a = {n: _alias(result, n, stride) for n in ("x_c", "y_c", "L_x", "L_y", "u_x", "u_y", "v_x", "v_y", "v_x_des",
                                          "v_y_des", "friction_ratio", "mu", "com_z", "com_x", "com_y",
                                          "p_st_x", "p_st_y", "stance")}
     if any(a[n] is not None for n in ("x_c", "y_c", "L_x", "L_y")):
@@ -125,7 +129,8 @@ def write_plots(result, folder: Path) -> list[Path]:
         ax.grid(alpha=0.3)
         save(fig, "velocity.png")
 
-    mu = a["mu"] if a["mu"] is not None else (result["terrain.mu"] if "terrain.mu" in result.names else None)
+    mu = a["mu"] if a["mu"] is not None else (result["terrain.mu"][::stride] if "terrain.mu" in result.names
+                                               else None)
     if a["friction_ratio"] is not None:
         fig, ax = plt.subplots(figsize=(8, 3.8))
         ax.plot(t, a["friction_ratio"], lw=0.9, label="|f_t| / f_n")
@@ -160,7 +165,7 @@ def write_plots(result, folder: Path) -> list[Path]:
     for prefix, fname, ylabel in ((("tau_", "torque"), "torques.png", "torque (N m)"),
                                   (("q_",), "joints.png", "joint angle (rad)")):
         names = [n for n in (sc.data["signals"] if sc is not None else {}) if n.startswith(prefix)]
-        cols = [(n, _alias(result, n)) for n in names]
+        cols = [(n, _alias(result, n, stride)) for n in names]
         cols = [(n, c) for n, c in cols if c is not None]
         if cols:
             fig, ax = plt.subplots(figsize=(8, 4))

@@ -54,6 +54,14 @@ def run(args) -> int:
     old = signal.signal(signal.SIGTERM, _raise)
     try:
         result = master.run()
+    except KeyboardInterrupt as exc:
+        partial = getattr(exc, "partial_result", None)
+        if partial is not None and not args.no_plots and len(partial.time) > 1:
+            from cosim.plots import write_plots
+            write_plots(partial, out / "plots")  # the plots of the partial run, too
+        print(f"partial results: {out} ({partial.metrics['stop_reason'] if partial else 'interrupted'})",
+              file=sys.stderr)
+        raise
     finally:
         signal.signal(signal.SIGTERM, old)
     if not args.no_plots:
