@@ -208,9 +208,9 @@ def swap_controller():
 @check("cosim.interrupt_keeps_results", tolerance=0, unit="failures")
 def interrupt_keeps_results():
     """SIGINT to a real ``cosim run`` subprocess in the middle of a long run: the number of failed
-    expectations among: exit status 130, a readable time series with rows and increasing time that ends
-    before the stop time, a metrics.json with complete = false and a stop reason naming SIGINT whose t_end
-    matches the last row, a readable events log with the impacts so far."""
+    expectations among: exit status 130, no traceback, a readable time series with rows and increasing time,
+    a metrics.json with complete = false, a stop reason naming SIGINT and a t_end (the last completed step)
+    within one logging interval after the last row, impacts counted, a readable events log with them."""
     from cosim.results import read_events, read_metrics, read_timeseries
 
     failures, details = [], {}
@@ -250,8 +250,10 @@ def interrupt_keeps_results():
             details["stop_reason"] = m["stop_reason"]
             if m["complete"] is not False or "SIGINT" not in str(m["stop_reason"]):
                 failures.append("metrics.json does not say the run was interrupted by SIGINT")
-            if data.shape[0] and not (abs(m["t_end"] - data[-1, 0]) < 1e-9 and m["t_end"] < 100000):
-                failures.append("metrics t_end does not match the last logged row")
+            # t_end is the last completed base step; rows are logged every 0.01 s, so the last row is at most
+            # one logging interval before it
+            if data.shape[0] and not (-1e-9 <= m["t_end"] - data[-1, 0] < 0.01 - 1e-9 and m["t_end"] < 100000):
+                failures.append("metrics t_end is not within one logging interval after the last logged row")
             if m["impacts"] < 1:
                 failures.append("no impacts counted before the interrupt")
         ev = read_events(out)
