@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from .registry import Samples, benchmark
 
 N_STEPS = 3000

@@ -50,7 +50,8 @@ def jacobi_system(stop_time: float = 3.0, step: float = 0.01) -> dict:
                        "parameters": {"m": 31.8852, "z_H": 0.8, "T_s": 0.3, "W": 0.27, "v_x_des": 0.4,
                                       "k_y": 0.05}},
     }
-    conns = [{"from": f"alip.{v}", "to": f"controller.{v}"} for v in ("x_c", "y_c", "L_x", "L_y", "t_in_step", "stance")]
+    conns = [{"from": f"alip.{v}", "to": f"controller.{v}"}
+             for v in ("x_c", "y_c", "L_x", "L_y", "t_in_step", "stance")]
     conns += [{"from": "controller.u_x", "to": "alip.u_x"}, {"from": "controller.u_y", "to": "alip.u_y"}]
     return {"scenario": {"name": "jacobi_check", "stop_time": stop_time, "step": step, "algorithm": "jacobi"},
             "components": comps, "connections": conns, "logging": {"interval": step, "variables": ["*"]}}
@@ -343,8 +344,8 @@ def sweep_resume():
 @check("cosim.sweep_dask", tolerance=0, unit="-")
 def sweep_dask():
     """The same 6-run sweep on the local process pool and on a local Dask cluster (2 in-process workers,
-    TCP on 127.0.0.1, reached by its scheduler address): the largest difference between the two summaries (timing columns left out; inf when
-    their rows or columns differ)."""
+    TCP on 127.0.0.1, reached by its scheduler address): the largest difference between the two summaries
+    (timing columns left out; inf when their rows or columns differ)."""
     from distributed import LocalCluster
 
     from cosim.sweep import compare_summaries, run_sweep
