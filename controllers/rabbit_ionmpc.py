@@ -24,8 +24,9 @@ Choices where the thesis leaves freedom (documented in ``docs/rabbit_control.md`
 * :math:`Q_{term}` solves the CARE of the output dynamics :math:`\ddot y = w` with
   :math:`Q_\eta = \mathrm{diag}(K_p^2, K_d^2 - 2K_p)\otimes I_4`, ``R = I``: the weights for which the LQR gain
   *is* the PD pair of (A.11).  It is scaled by ``w_term``.
-* Shrinking horizon: ``N_eff = min(N, floor((1 - s_0) / (sdot_0 dt)))`` (time to the impact at the current phase
-  rate); ``N_eff = 0`` returns IO-L.
+* Shrinking horizon: ``N_eff = min(N, max(1, floor((1 - s_0) / (sdot_0 dt))))`` (time to the impact at the
+  current phase rate; at least one node, so the constraints on node 0 hold up to the impact); a non-positive
+  phase rate (``N_eff = 0``) returns IO-L.
 * The (A.18) flags ``s_k in [0.45, 0.6]`` are fixed before the solve from the IO-L prediction (``u = 0``),
   so the NLP is smooth and the same for every solver.
 
@@ -207,6 +208,8 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
         if max(np.max(np.abs(rd)), np.max(np.abs(rp))) < tol * scale and mu < tol * scale:
             return d, z, it - 1, True
         W = z / t
+        if not np.all(np.isfinite(W)):         # slacks underflowed: (numerically) infeasible QP
+            return d, z, it, False
         try:
             L = np.linalg.cholesky(H + G.T @ (W[:, None] * G))
         except np.linalg.LinAlgError:
@@ -217,6 +220,8 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
 
         def solve(rc):
             rhs = -rd - G.T @ ((z * rp - rc) / t)
+            if not np.all(np.isfinite(rhs)):
+                raise FloatingPointError
             dd = scipy.linalg.cho_solve((L, True), rhs)
             dt_ = -rp - G @ dd
             dz = (-rc - z * dt_) / t
@@ -226,11 +231,15 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
             neg = dv < 0
             return min(1.0, np.min(-v[neg] / dv[neg])) if np.any(neg) else 1.0
 
-        dd, dt_, dz = solve(t * z)
-        a_aff = min(max_step(t, dt_), max_step(z, dz))
-        mu_aff = (t + a_aff * dt_) @ (z + a_aff * dz) / m
-        sigma = (mu_aff / mu) ** 3
-        dd, dt_, dz = solve(t * z + dt_ * dz - sigma * mu)
+        try:
+            with np.errstate(all="ignore"):
+                dd, dt_, dz = solve(t * z)
+                a_aff = min(max_step(t, dt_), max_step(z, dz))
+                mu_aff = (t + a_aff * dt_) @ (z + a_aff * dz) / m
+                sigma = (mu_aff / mu) ** 3
+                dd, dt_, dz = solve(t * z + dt_ * dz - sigma * mu)
+        except FloatingPointError:              # (numerically) infeasible QP
+            return d, z, it, False
         a = min(1.0, 0.99 * min(max_step(t, dt_), max_step(z, dz)))
         d, t, z = d + a * dd, t + a * dt_, z + a * dz
     return d, z, max_iter, False
@@ -261,7 +270,7 @@ class IONMPC:
         _, _, s, sdot = (np.asarray(v, float).ravel() for v in self.fun["term"][leg](x0, gp))
         if not sdot[0] > 0:
             return 0
-        return int(max(0, min(st.N, math.floor((1.0 - s[0]) / (sdot[0] * st.dt)))))
+        return int(min(st.N, max(1, math.floor((1.0 - s[0]) / (sdot[0] * st.dt)))))
 
     def _prm(self):
         st = self.settings

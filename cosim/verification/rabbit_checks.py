@@ -228,3 +228,114 @@ def ionmpc_unconstrained_matches_iol():
             worst = max(worst, float(np.max(np.abs(fmu - ref) / np.maximum(1.0, np.abs(ref)))))
             n_iter.append(out["iterations"])
     return worst, {"states": 200, "median_sqp_iterations": float(np.median(n_iter))}
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# R9 / R10 on the symbolic model (the bundled scenarios need plant_rabbit.fmu): the FMUs drive the symbolic plant
+# ---------------------------------------------------------------------------------------------------------------
+class _FmuController:
+    """A controller FMU (io_l_rabbit or io_nmpc_rabbit) as a sampled torque law ``(x, stance) -> tau``."""
+
+    def __init__(self, name: str, params: dict, period: float):
+        from pathlib import Path
+
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        path = Path(__file__).resolve().parents[2] / "fmus" / f"{name}.fmu"
+        if not path.exists():
+            raise RuntimeError(f"{path} is not built (cosim fmus build {name})")
+        md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.types = {v.name: v.type for v in md.modelVariables}
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=name,
+                             instanceName=f"{name}_symbolic_plant")
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for k, v in params.items():
+            if self.types[k] == "Integer":
+                self.fmu.setInteger([self.vr[k]], [int(v)])
+            else:
+                self.fmu.setReal([self.vr[k]], [float(v)])
+        self.fmu.exitInitializationMode()
+        self.names = [f"q_{c}" for c in ("x", "z", "pitch", "right_hip", "right_knee", "left_hip", "left_knee")]
+        self.names += [n.replace("q_", "qd_", 1) for n in self.names]
+        self.out = [self.vr[f"tau_{j}"] for j in ("right_hip", "right_knee", "left_hip", "left_knee")]
+        self.t, self.h = 0.0, period
+        self.n = 0
+
+    def __call__(self, x, stance):
+        self.fmu.setReal([self.vr[n] for n in self.names], list(map(float, x)))
+        self.fmu.setInteger([self.vr["stance"]], [1 if stance == "left" else -1])
+        self.fmu.doStep(self.n * self.h, self.h)
+        self.n += 1
+        info = {}
+        if "status" in self.vr:
+            info["status"] = self.fmu.getInteger([self.vr["status"]])[0]
+        return np.array(self.fmu.getReal(self.out)), info
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+def _walk(name, params, gait, n_steps, period, x0=None):
+    from controllers.rabbit_sim import simulate_sampled
+
+    ctrl = _FmuController(name, params, period)
+    try:
+        return simulate_sampled(gait, ctrl, n_steps, period, x0=x0)
+    finally:
+        ctrl.close()
+
+
+@check("ionmpc.r9_friction_ratio_symbolic_plant", tolerance=0.9 + 1e-6, unit="-")
+def ionmpc_r9_friction_ratio():
+    """R9 (Fig A.6) on the symbolic plant: 10 cm ascent at 0.75 m/s from a perturbed start (hip +0.05 rad,
+    velocities +15 %), 3 steps, mu = 0.9, torque limit 150 N m.  Value: worst |lam_x / lam_z| at the stance foot
+    at the samples of io_nmpc_rabbit.fmu (N = 10, dt = 5 ms, real-time iteration); details: the same for
+    io_l_rabbit.fmu at 1 kHz with the same torque limit (the thesis: IO-L violates the cone)."""
+    from models.rabbit_symbolic import RabbitModel
+
+    g = _library()[NMPC_GAIT]
+    q5, dq5 = g.post_impact_state()
+    x0 = RabbitModel.from_toml().pinned("right").to_floating(q5 + np.r_[0, 0, 0, 0.05, 0], 1.15 * dq5)
+    from fmus.io_nmpc_rabbit import declaration as d
+
+    gpar = d.gait_parameters(g)
+    o_iol = _walk("io_l_rabbit", gpar | {"tau_max": 150.0}, g, 3, 1e-3, x0)
+    o_mpc = _walk("io_nmpc_rabbit", gpar | {"N": 10, "mu": 0.9, "u_max": 150.0, "max_iter": 1}, g, 3, 5e-3, x0)
+    if o_iol["completed"] < 3 or o_mpc["completed"] < 3:
+        raise RuntimeError(f"fell: IO-L {o_iol['completed']} steps, IO-NMPC {o_mpc['completed']} steps of 3")
+    status = np.bincount([i["status"] for i in o_mpc["info"]], minlength=3).tolist()
+    return float(o_mpc["friction_ratio"].max()), {
+        "iol_worst_friction_ratio": float(o_iol["friction_ratio"].max()),
+        "nmpc_worst_friction_ratio": float(o_mpc["friction_ratio"].max()),
+        "nmpc_status_counts_0_1_2": status, "nmpc_max_abs_torque": float(np.abs(o_mpc["tau"]).max())}
+
+
+@check("ionmpc.r10_swing_height_symbolic_plant", tolerance=2e-3, unit="m")
+def ionmpc_r10_swing_height():
+    """R10 (Fig A.7) on the symbolic plant, flat 0.5 m/s gait, 2 steps: swing foot at least z_min = 0.22 m above
+    the stance foot for s in [0.45, 0.6] (A.18) (the gait itself reaches 0.205 m there).  Value: the largest
+    shortfall max(0, z_min - z_sw) at the samples of io_nmpc_rabbit.fmu (N = 20, dt = 5 ms, RTI); the tolerance
+    allows the forward-Euler prediction error of (A.12).  Details: the shortfall under io_l_rabbit.fmu."""
+    g = _library()["flat_v050"]
+    from fmus.io_nmpc_rabbit import declaration as d
+
+    gpar = d.gait_parameters(g)
+    z_min = 0.22
+    o_iol = _walk("io_l_rabbit", gpar, g, 2, 5e-3)
+    o_mpc = _walk("io_nmpc_rabbit", gpar | {"N": 20, "swing_constraint": 1, "z_min": z_min, "max_iter": 1}, g,
+                  2, 5e-3)
+
+    def shortfall(o):
+        w = (o["s"] >= 0.45) & (o["s"] <= 0.6)
+        return float(max(0.0, z_min - o["swing_height"][w].min()))
+
+    if o_mpc["completed"] < 2:
+        raise RuntimeError(f"IO-NMPC fell after {o_mpc['completed']} steps")
+    return shortfall(o_mpc), {"iol_shortfall": shortfall(o_iol), "nmpc_min_height": z_min - shortfall(o_mpc),
+                              "nmpc_status_counts_0_1_2":
+                                  np.bincount([i["status"] for i in o_mpc["info"]], minlength=3).tolist()}

@@ -81,13 +81,15 @@ static void ip_direction(IonmpcWork *w, int n, int m) {
     for (i = 0; i < m; ++i) {
         const double c = (w->z[i] * w->rp[i] - w->rc[i]) / w->t[i];
         const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        for (j = 0; j < n; ++j) w->dd[j] -= Gi[j] * c;
+        const int len = w->rowlen[i];
+        for (j = 0; j < len; ++j) w->dd[j] -= Gi[j] * c;
     }
     chol_solve(w->K, n, w->dd);
     for (i = 0; i < m; ++i) {
         const double *Gi = w->G + (size_t)i * IONMPC_NV;
+        const int len = w->rowlen[i];
         double gd = 0.0;
-        for (j = 0; j < n; ++j) gd += Gi[j] * w->dd[j];
+        for (j = 0; j < len; ++j) gd += Gi[j] * w->dd[j];
         w->dtt[i] = -w->rp[i] - gd;
         w->dz[i] = (-w->rc[i] - w->z[i] * w->dtt[i]) / w->t[i];
     }
@@ -95,11 +97,18 @@ static void ip_direction(IonmpcWork *w, int n, int m) {
 
 int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterations) {
     int i, j, k, it;
-    double scale = 0.0;
+    double scale = 0.0, hmax = 0.0;
     for (j = 0; j < n; ++j) { w->d[j] = 0.0; if (fabs(w->g[j]) > scale) scale = fabs(w->g[j]); }
     for (i = 0; i < m; ++i) if (fabs(w->h[i]) > scale) scale = fabs(w->h[i]);
     scale += 1.0;
     for (i = 0; i < m; ++i) { w->t[i] = w->h[i] > 1.0 ? w->h[i] : 1.0; w->z[i] = 1.0; }
+    for (j = 0; j < n; ++j) if (w->H[j + j * IONMPC_NV] > hmax) hmax = w->H[j + j * IONMPC_NV];
+    for (i = 0; i < m; ++i) {                         /* squared row norms of G */
+        const double *Gi = w->G + (size_t)i * IONMPC_NV;
+        double v = 0.0;
+        for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * Gi[j];
+        w->tmpm[i] = v;
+    }
     for (it = 1; it <= max_iter; ++it) {
         double res = 0.0, mu = 0.0, a_aff, mu_aff = 0.0, sigma, a;
         for (j = 0; j < n; ++j) {                     /* rd = H d + g + G' z */
@@ -109,8 +118,9 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterat
         }
         for (i = 0; i < m; ++i) {
             const double *Gi = w->G + (size_t)i * IONMPC_NV;
+            const int len = w->rowlen[i];
             double gd = 0.0;
-            for (j = 0; j < n; ++j) { w->rd[j] += Gi[j] * w->z[i]; gd += Gi[j] * w->d[j]; }
+            for (j = 0; j < len; ++j) { w->rd[j] += Gi[j] * w->z[i]; gd += Gi[j] * w->d[j]; }
             w->rp[i] = gd + w->t[i] - w->h[i];
             mu += w->t[i] * w->z[i];
         }
@@ -123,10 +133,13 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterat
         for (i = 0; i < m; ++i) {
             const double *Gi = w->G + (size_t)i * IONMPC_NV;
             const double wi = w->z[i] / w->t[i];
-            for (k = 0; k < n; ++k) {
+            const int len = w->rowlen[i];
+            /* a row whose weight is below the rounding of K (inactive, z/t -> 0) changes nothing: skip it */
+            if (wi * w->tmpm[i] < 1e-18 * hmax) continue;
+            for (k = 0; k < len; ++k) {
                 const double gk = wi * Gi[k];
-                if (gk == 0.0) continue;
-                for (j = k; j < n; ++j) w->K[j + k * n] += Gi[j] * gk;
+                double *Kk = w->K + (size_t)k * n;
+                for (j = k; j < len; ++j) Kk[j] += Gi[j] * gk;
             }
         }
         if (!chol(w->K, n)) {
@@ -154,7 +167,8 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterat
     return 0;
 }
 
-/* H += J' J, g += J' r for a block J (rows x ncol, column-major with leading dimension rows). */
+/* H += J' J (lower triangle, mirrored before the QP), g += J' r for a block J (rows x ncol, column-major,
+ * leading dimension rows). */
 static void accumulate(IonmpcWork *w, int rows, int ncol) {
     int i, j, k;
     for (k = 0; k < ncol; ++k) {
@@ -162,7 +176,7 @@ static void accumulate(IonmpcWork *w, int rows, int ncol) {
         double gv = 0.0;
         for (i = 0; i < rows; ++i) gv += Jk[i] * w->rk[i];
         w->g[k] += gv;
-        for (j = 0; j < ncol; ++j) {
+        for (j = k; j < ncol; ++j) {
             const double *Jj = w->Jk + (size_t)j * rows;
             double v = 0.0;
             for (i = 0; i < rows; ++i) v += Jj[i] * Jk[i];
@@ -188,7 +202,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
     N = 0;
     if (sdot > 0.0) {
         double n_left = floor((1.0 - s) / (sdot * c->dt));
-        N = n_left < 0.0 ? 0 : (n_left > c->N ? c->N : (int)n_left);
+        N = n_left < 1.0 ? 1 : (n_left > c->N ? c->N : (int)n_left);
     }
     res->horizon = N;
     nv = NU * N;
@@ -266,6 +280,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                         }
                         Gi[j] = v;
                     }
+                    w->rowlen[m] = ncol;
                     w->h[m] = -cc[i];
                 }
                 if (w->flags[k] && k > 0) {            /* (A.18): -Zx Sx d <= z - z_min */
@@ -275,6 +290,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                         if (j < ncol) for (l = 0; l < NX; ++l) v += Zx[l] * w->Sx[(size_t)NX * j + l];
                         Gi[j] = -v;
                     }
+                    w->rowlen[m] = ncol;
                     w->h[m++] = zsw - c->z_min;
                 }
                 /* x_{k+1} = xn (+ w at the preview node, (A.16)); Sx <- A Sx + B E_k */
@@ -310,6 +326,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                     for (l = 0; l < NX; ++l) v += Zx[l] * w->Sx[(size_t)NX * j + l];
                     Gi[j] = -v;
                 }
+                w->rowlen[m] = nv;
                 w->h[m++] = zsw - c->z_min;
             }
             /* terminal residual kron(L, I4)' eta: rows a_i = L11 y_i + L21 dy_i, b_i = L22 dy_i */
@@ -325,6 +342,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
             }
             for (i = 0; i < 4; ++i) { w->rk[i] = L11 * eta[i] + L21 * eta[4 + i]; w->rk[4 + i] = L22 * eta[4 + i]; }
             accumulate(w, 8, nv);
+            for (k = 0; k < nv; ++k) for (j = k + 1; j < nv; ++j) w->H[k + j * IONMPC_NV] = w->H[j + k * IONMPC_NV];
             if (!ionmpc_qp(w, nv, m, 1e-9, 60, &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
             res->qp_iterations += nqp;
             for (j = 0; j < nv; ++j) {

@@ -41,6 +41,7 @@ typedef struct {
     double dd[IONMPC_NV], dtt[IONMPC_MMAX], dz[IONMPC_MMAX], rc[IONMPC_MMAX], K[IONMPC_NV * IONMPC_NV];
     double tmp[IONMPC_NV], tmpm[IONMPC_MMAX];
     int flags[IONMPC_NMAX + 1];
+    int rowlen[IONMPC_MMAX];        /* nonzero prefix of each row of G (causality) */
 } IonmpcWork;
 
 /* preview_k: node of (A.16) (0 = none), w: its disturbance (14). u_warm: warm start (4 x n_warm) or NULL. */

@@ -1,0 +1,117 @@
+"""Benchmarks of the RABBIT controllers: IO-NMPC (A.12) solve per control update, FMU vs CasADi + IPOPT."""
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from .registry import Samples, benchmark
+
+GAIT = "ascent_h100p0mm_v075"      # Fig A.6: 10 cm ascent, 0.75 m/s
+DT = 5e-3                          # s, control period (the NMPC's Euler step)
+N_IPOPT = 10                       # IPOPT solves per benchmark (about 0.1-0.2 s each)
+
+
+@lru_cache(maxsize=1)
+def _trajectory():
+    """States every 5 ms of one perturbed IO-L step on the symbolic model (realistic warm starts)."""
+    from controllers.rabbit_iol import simulate_stairs
+    from models.hzd import load_gait
+    from models.rabbit_symbolic import RabbitModel
+
+    g = load_gait(GAIT)
+    q5, dq5 = g.post_impact_state()
+    q, dq = RabbitModel.from_toml().pinned("right").to_floating(q5, 1.05 * dq5)
+    out = simulate_stairs(g, 1, x0=(q, dq), rtol=1e-8, sample_dt=DT)
+    return g, [np.concatenate([s["q"], s["dq"]]) for s in out["samples"] if s["s"] < 0.9]
+
+
+def _fmu_update_times(N: int, max_iter: int):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from pathlib import Path
+
+    from fmus.io_nmpc_rabbit import declaration as d
+
+    path = Path(d.__file__).resolve().parents[1] / "io_nmpc_rabbit.fmu"
+    g, states = _trajectory()
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="io_nmpc_rabbit",
+                    instanceName=f"bench{N}_{max_iter}")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    P = d.gait_parameters(g)
+    fmu.setReal([vr[k] for k in P], list(P.values()))
+    fmu.setInteger([vr["N"], vr["max_iter"]], [N, max_iter])
+    fmu.setReal([vr["mu"], vr["u_max"], vr["dt"]], [0.9, 150.0, DT])
+    fmu.setReal([vr[n] for n in d.STATE_NAMES], list(states[0]))
+    fmu.exitInitializationMode()
+    times, t = [], 0.0
+    svr = [vr[n] for n in d.STATE_NAMES]
+    out_vr = [vr[f"tau_{j}"] for j in d.JOINTS]
+    for x in states:
+        fmu.setReal(svr, list(x))
+        t0 = time.perf_counter()
+        fmu.doStep(t, DT)                   # commits the warm start
+        fmu.getReal(out_vr)                 # the solve (outputs are computed on demand)
+        times.append((time.perf_counter() - t0) * 1e6)
+        t += DT
+    fmu.terminate()
+    fmu.freeInstance()
+    return times, states, g
+
+
+def _ipopt_times(N: int, states, g):
+    from controllers.rabbit_iol import gait_parameters
+    from controllers.rabbit_ionmpc import IONMPC, NMPCSettings, ipopt_reference
+    from fmus.io_nmpc_rabbit import declaration as d
+
+    st = NMPCSettings(N=N, dt=DT, mu=0.9, u_max=150.0)
+    fun = d._functions()
+    gp = gait_parameters(g)
+    helper = IONMPC(st, functions=fun)
+    picks = states[:: max(1, len(states) // N_IPOPT)][:N_IPOPT]
+    out = []
+    for x in picks:
+        n_eff = helper.horizon(x, "right", gp)
+        flags = helper.swing_flags(x, "right", gp, np.array([1600.0, 80.0]), n_eff)
+        ipopt_reference(fun, st, x, "right", gp, 1600.0, 80.0, n_eff, flags)     # build / warm the cache
+        t0 = time.perf_counter()
+        ipopt_reference(fun, st, x, "right", gp, 1600.0, 80.0, n_eff, flags)
+        out.append((time.perf_counter() - t0) * 1e6)
+    return out
+
+
+def _bench(N: int, max_iter: int):
+    times, states, g = _fmu_update_times(N, max_iter)
+    return Samples(times, baseline="CasADi+IPOPT (multiple shooting, converged)",
+                   baseline_values=_ipopt_times(N, states, g))
+
+
+@benchmark("ionmpc.rabbit_n10_solve", unit="us")
+def rabbit_n10_solve():
+    """One control update of io_nmpc_rabbit.fmu through fmpy, N = 10, dt = 5 ms, real-time iteration (one
+    Gauss-Newton SQP step, warm-started), mu = 0.9, u_max = 150 N m, along a perturbed 10 cm ascent step;
+    baseline: CasADi + IPOPT on the same problem."""
+    return _bench(10, 1)
+
+
+@benchmark("ionmpc.rabbit_n20_solve", unit="us")
+def rabbit_n20_solve():
+    """As ionmpc.rabbit_n10_solve with N = 20."""
+    return _bench(20, 1)
+
+
+@benchmark("ionmpc.rabbit_n10_solve_converged", unit="us")
+def rabbit_n10_solve_converged():
+    """As ionmpc.rabbit_n10_solve, SQP iterated to convergence (tol 1e-8, at most 20 iterations)."""
+    return _bench(10, 20)
+
+
+@benchmark("ionmpc.rabbit_n20_solve_converged", unit="us")
+def rabbit_n20_solve_converged():
+    """As ionmpc.rabbit_n20_solve, SQP iterated to convergence."""
+    return _bench(20, 20)
