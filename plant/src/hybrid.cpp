@@ -72,6 +72,7 @@ struct HybridPlant::Cvode {
 };
 
 namespace {
+constexpr double kHysteresis = 1e-13;  ///< m, touchdown guard offset (see roots())
 int cv_rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* ud) {
   return static_cast<HybridPlant*>(ud)->rhs(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot));
 }
@@ -457,7 +458,11 @@ int HybridPlant::roots(double t, const double* x, double* g) {
         const double mu = terrain_.mu(d.patch[i]);
         switch (c.mode) {
           case Mode::Free:
-            ga = !c.armed ? -d.gap[i] : c.rising ? d.v_n[i] : d.gap[i] - c.gap_ref;  // re-arm / apex / touchdown
+            // touchdown: gap below the level it left at, with a hysteresis kHysteresis so that the guard never
+            // starts at exactly zero (CVODE would take the sign of its first move as reference and miss a
+            // point that sinks at once); apex (while rising): v_n; disarmed: -gap (re-arm when it comes out)
+            ga = !c.armed ? -d.gap[i] : d.gap[i] - c.gap_ref + kHysteresis;
+            gb = (c.armed && c.rising) ? d.v_n[i] : 1.0;
             if (!c.armed && model_.spec().contacts[i].ignore_scuffing) {
               // re-arm when it passes the stance point along the walking direction t1
               for (int j = 0; j < num_contacts(); ++j)
@@ -663,12 +668,24 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     double scale = 1e-300;
     for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
     const double tol = 1e-10 * scale;
+    // Pulling impulses: release the most negative point that is not impacting; an impacting (approaching)
+    // point is never released (it would sink): it tries a slipping impact, then a frictionless one.
     int worst = -1; double wv = 0;
     for (int i = 0; i < nc; ++i)
-      if (inS[i] && !model_.spec().contacts[i].bilateral && !(isImp[i] && e_eff[i] < 0) && Pn[i] < -tol &&
-          Pn[i] < wv) {  // (a Zeno point, e_eff < 0, is kept: its tiny residual speed is removed)
+      if (inS[i] && !isImp[i] && !model_.spec().contacts[i].bilateral && Pn[i] < -tol && Pn[i] < wv) {
         worst = i; wv = Pn[i];
       }
+    if (worst < 0)
+      for (int i = 0; i < nc; ++i)
+        if (inS[i] && isImp[i] && !(e_eff[i] < 0) && Pn[i] < -tol && Pn[i] < wv) {  // (Zeno points are kept)
+          worst = i; wv = Pn[i];
+        }
+    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Slip && sdir[worst].norm() > 0) {
+      sdir[worst].setZero();  // frictionless impact: the impulse is along n only, P_n > 0
+      continue;
+    }
+    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Slip) worst = -1;  // frictionless and still pulling:
+                                                                            // keep this solution (not expected)
     if (worst >= 0 && isImp[worst] && e_eff[worst] > -2 && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
       // an approaching point whose sticking impulse would pull: try the slipping impact first
       const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
@@ -811,10 +828,10 @@ void HybridPlant::handle_roots(double t, const int* found) {
           log(t, "rearm", i, d.gap[i]);
           break;
         }
-        if (c.rising) {  // apex: from here the gap guard
+        if (rb && !ra && c.rising) {  // apex
           c.rising = false;
           apex.push_back(i);
-          if (d.gap[i] - c.gap_ref <= 0) {
+          if (d.gap[i] - c.gap_ref <= kHysteresis) {
             // The flight is below the integrator's resolution (the apex is not above the surface): the end of a
             // chattering sequence. Sustained contact from here.
             stick_at(i, d);
