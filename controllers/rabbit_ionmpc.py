@@ -187,6 +187,40 @@ def stage_functions(rabbit: RabbitModel | None = None) -> dict:
 # ------------------------------------------------------------------------------------------------------------
 # Dense QP: primal-dual interior point (Mehrotra predictor-corrector)
 # ------------------------------------------------------------------------------------------------------------
+def _polish(H, g, G, h, d, z, t, scale):
+    r"""Equality-constrained re-solve on the interior point's active set :math:`A = \{i: z_i > t_i\}`.
+
+    .. math::
+
+        S z_A = -G_A H^{-1} g - h_A, \quad S = G_A H^{-1} G_A^T, \qquad d = -H^{-1}(g + G_A^T z_A)
+
+    accepted when :math:`z_A \ge 0` and :math:`G d \le h + 10^{-9}\,\mathrm{scale}`; it makes the solution
+    exact to the conditioning of the KKT system instead of the interior point's stopping tolerance.
+    """
+    act = np.flatnonzero(z > t)
+    Lh = np.linalg.cholesky(H)
+    Hg = scipy.linalg.cho_solve((Lh, True), g)
+    if act.size == 0:
+        dp, zp = -Hg, np.zeros_like(z)
+    else:
+        GA = G[act]
+        HGt = scipy.linalg.cho_solve((Lh, True), GA.T)
+        S = GA @ HGt
+        try:
+            Ls = np.linalg.cholesky(S)
+        except np.linalg.LinAlgError:            # dependent active rows: keep the interior-point solution
+            return d, z
+        zA = scipy.linalg.cho_solve((Ls, True), -GA @ Hg - h[act])
+        if zA.min() < 0.0:
+            return d, z
+        dp = -Hg - HGt @ zA
+        zp = np.zeros_like(z)
+        zp[act] = zA
+    if (G @ dp - h).max() > 1e-9 * scale:
+        return d, z
+    return dp, zp
+
+
 def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
     r"""Solve :math:`\min \tfrac12 d^THd + g^Td` s.t. :math:`Gd \le h` (H positive definite).
 
@@ -206,6 +240,7 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
         mu = t @ z / m
         scale = 1.0 + max(np.max(np.abs(g)), np.max(np.abs(h)))
         if max(np.max(np.abs(rd)), np.max(np.abs(rp))) < tol * scale and mu < tol * scale:
+            d, z = _polish(H, g, G, h, d, z, t, scale)
             return d, z, it - 1, True
         W = z / t
         if not np.all(np.isfinite(W)):         # slacks underflowed: (numerically) infeasible QP
@@ -216,6 +251,8 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
             # ill-conditioned near the solution (z/t spans ~1e30): accept an iterate that is already accurate,
             # otherwise the multipliers diverge (numerically infeasible QP)
             ok = max(np.max(np.abs(rd)), np.max(np.abs(rp))) < 1e-9 * scale and mu < 1e-9 * scale
+            if ok:
+                d, z = _polish(H, g, G, h, d, z, t, scale)
             return d, z, it, ok
 
         def solve(rc):

@@ -15,7 +15,7 @@ STATE_NAMES = tuple(f"q_{c}" for c in COORDS) + tuple(f"qd_{c}" for c in COORDS)
 DEGREE = 5
 N_MAX = 20
 DEFAULT_GAIT = "flat_v050"
-WORK_DOUBLES = 40000        # >= sizeof(IonmpcWork) / 8 (checked at compile time in model.c)
+WORK_DOUBLES = 60000        # >= sizeof(IonmpcWork) / 8 (checked at compile time in model.c)
 _README = Path(__file__).with_name("README.md")
 
 

@@ -95,6 +95,57 @@ static void ip_direction(IonmpcWork *w, int n, int m) {
     }
 }
 
+/* Equality-constrained re-solve on the active set A = {i: z_i > t_i} (controllers/rabbit_ionmpc.py: _polish):
+ * S z_A = -G_A H^-1 g - h_A, S = G_A H^-1 G_A', d = -H^-1 (g + G_A' z_A); kept if z_A >= 0 and G d <= h + 1e-9
+ * scale. It makes the QP solution exact to the conditioning of the KKT system. */
+static void polish(IonmpcWork *w, int n, int m, double scale) {
+    int i, j, k, na = 0;
+    for (i = 0; i < m; ++i) if (w->z[i] > w->t[i]) w->act[na++] = i;
+    if (na > n) return;
+    for (j = 0; j < n; ++j) for (k = 0; k < n; ++k) w->Lh[j + k * n] = w->H[j + k * IONMPC_NV];
+    if (!chol(w->Lh, n)) return;
+    for (j = 0; j < n; ++j) w->tmp[j] = w->g[j];
+    chol_solve(w->Lh, n, w->tmp);                                  /* H^-1 g */
+    for (k = 0; k < na; ++k) {                                     /* HGt(:, k) = H^-1 G_A(k, :)' */
+        const double *Gi = w->G + (size_t)w->act[k] * IONMPC_NV;
+        double *c = w->HGt + (size_t)k * n;
+        for (j = 0; j < n; ++j) c[j] = j < w->rowlen[w->act[k]] ? Gi[j] : 0.0;
+        chol_solve(w->Lh, n, c);
+    }
+    for (i = 0; i < na; ++i) {                                     /* S (na x na) in K, and its rhs */
+        const double *Gi = w->G + (size_t)w->act[i] * IONMPC_NV;
+        const int len = w->rowlen[w->act[i]];
+        double r = -w->h[w->act[i]];
+        for (j = 0; j < len; ++j) r -= Gi[j] * w->tmp[j];
+        w->zA[i] = r;
+        for (k = 0; k <= i; ++k) {
+            const double *c = w->HGt + (size_t)k * n;
+            double v = 0.0;
+            for (j = 0; j < len; ++j) v += Gi[j] * c[j];
+            w->K[i + k * na] = v;
+        }
+    }
+    if (na > 0) {
+        if (!chol(w->K, na)) return;
+        chol_solve(w->K, na, w->zA);
+        for (i = 0; i < na; ++i) if (w->zA[i] < 0.0) return;
+    }
+    for (j = 0; j < n; ++j) {
+        double v = -w->tmp[j];
+        for (k = 0; k < na; ++k) v -= w->HGt[j + (size_t)k * n] * w->zA[k];
+        w->dp[j] = v;
+    }
+    for (i = 0; i < m; ++i) {
+        const double *Gi = w->G + (size_t)i * IONMPC_NV;
+        double v = -w->h[i];
+        for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * w->dp[j];
+        if (v > 1e-9 * scale) return;
+    }
+    memcpy(w->d, w->dp, sizeof(double) * n);
+    for (i = 0; i < m; ++i) w->z[i] = 0.0;
+    for (k = 0; k < na; ++k) w->z[w->act[k]] = w->zA[k];
+}
+
 int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterations) {
     int i, j, k, it;
     double scale = 0.0, hmax = 0.0;
@@ -127,7 +178,7 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterat
         mu /= m;
         for (j = 0; j < n; ++j) if (fabs(w->rd[j]) > res) res = fabs(w->rd[j]);
         for (i = 0; i < m; ++i) if (fabs(w->rp[i]) > res) res = fabs(w->rp[i]);
-        if (res < tol * scale && mu < tol * scale) { *iterations = it - 1; return 1; }
+        if (res < tol * scale && mu < tol * scale) { polish(w, n, m, scale); *iterations = it - 1; return 1; }
         /* K = H + G' diag(z/t) G (lower triangle used) */
         for (j = 0; j < n; ++j) for (k = 0; k < n; ++k) w->K[j + k * n] = w->H[j + k * IONMPC_NV];
         for (i = 0; i < m; ++i) {
@@ -146,7 +197,8 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterat
             /* ill-conditioned near the solution (z/t spans ~1e30): accept an iterate that is already accurate,
              * otherwise the multipliers diverge (numerically infeasible QP) */
             *iterations = it;
-            return res < 1e-9 * scale && mu < 1e-9 * scale;
+            if (res < 1e-9 * scale && mu < 1e-9 * scale) { polish(w, n, m, scale); return 1; }
+            return 0;
         }
         for (i = 0; i < m; ++i) w->rc[i] = w->t[i] * w->z[i];          /* predictor */
         ip_direction(w, n, m);

@@ -42,6 +42,8 @@ typedef struct {
     double tmp[IONMPC_NV], tmpm[IONMPC_MMAX];
     int flags[IONMPC_NMAX + 1];
     int rowlen[IONMPC_MMAX];        /* nonzero prefix of each row of G (causality) */
+    double Lh[IONMPC_NV * IONMPC_NV], HGt[IONMPC_NV * IONMPC_NV], zA[IONMPC_NV], dp[IONMPC_NV];  /* polish */
+    int act[IONMPC_MMAX];
 } IonmpcWork;
 
 /* preview_k: node of (A.16) (0 = none), w: its disturbance (14). u_warm: warm start (4 x n_warm) or NULL. */
