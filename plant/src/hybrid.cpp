@@ -672,7 +672,8 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     // point is never released (it would sink): it tries a slipping impact, then a frictionless one.
     int worst = -1; double wv = 0;
     for (int i = 0; i < nc; ++i)
-      if (inS[i] && !isImp[i] && !model_.spec().contacts[i].bilateral && Pn[i] < -tol && Pn[i] < wv) {
+      if (inS[i] && !isImp[i] && !model_.spec().contacts[i].bilateral && !(e_eff[i] < 0) && Pn[i] < -tol &&
+          Pn[i] < wv) {
         worst = i; wv = Pn[i];
       }
     if (worst < 0)
@@ -742,6 +743,7 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const
   load(t, x_.data());
   const VectorXd q = model_.q(), u = model_.u();
   std::vector<double> e(nc, 0.0);
+  bool zeno = false;
   MatrixXd J; VectorXd Jdotu, pos, vel;
   model_.stations(cbody_, cpos_, J, Jdotu, pos, vel);
   for (int i : touching) {
@@ -757,14 +759,21 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const
     c.impact_times.push_back(t);
     while (!c.impact_times.empty() && c.impact_times.front() < t - opt_.zeno_window) c.impact_times.pop_front();
     e[i] = model_.spec().contacts[i].restitution;
-    if (e[i] > 0 && (-vn < opt_.zeno_speed || int(c.impact_times.size()) >= opt_.zeno_count)) {
+    const bool slow = -vn < opt_.zeno_speed && e[i] > 0;
+    if (slow || int(c.impact_times.size()) >= opt_.zeno_count) {
       std::ostringstream s;
       s << "chattering contact: impact speed " << -vn << " m/s, " << c.impact_times.size()
         << " impacts in the window; sustained contact from here";
       log(t, "zeno", i, -vn, s.str());
       e[i] = -1;  // plastic, and kept in contact by the impact map
+      zeno = true;
     }
   }
+  // A chattering sequence (possibly rocking between several points): the points already in contact are
+  // kept too, so the sequence ends in sustained multi-point contact instead of alternating releases.
+  if (zeno)
+    for (int i = 0; i < nc; ++i)
+      if (cs_[i].mode != Mode::Free) e[i] = -1;
   for (int i : forced) e[i] = -2;  // sticking impact without the cone check (Painleve resolution)
   ImpactResult R = impact_map(q, u, touching, modes(), e);
   ++impacts_;
