@@ -252,8 +252,8 @@ def interrupt_keeps_results():
             if m["complete"] is not False or "SIGINT" not in str(m["stop_reason"]):
                 failures.append("metrics.json does not say the run was interrupted by SIGINT")
             # t_end is the last completed base step; rows are logged every 0.01 s, so the last row is at most
-            # one logging interval before it
-            if data.shape[0] and not (-1e-9 <= m["t_end"] - data[-1, 0] < 0.01 - 1e-9 and m["t_end"] < 100000):
+            # one logging interval before it (exactly one when the signal came between a step and its row)
+            if data.shape[0] and not (-1e-9 <= m["t_end"] - data[-1, 0] <= 0.01 + 1e-9 and m["t_end"] < 100000):
                 failures.append("metrics t_end is not within one logging interval after the last logged row")
             if m["impacts"] < 1:
                 failures.append("no impacts counted before the interrupt")
