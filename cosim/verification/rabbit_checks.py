@@ -280,14 +280,29 @@ class _FmuController:
         self.fmu.freeInstance()
 
 
-def _walk(name, params, gait, n_steps, period, x0=None):
+def _walk_here(name, params, gait_name, n_steps, period, x0=None):
     from controllers.rabbit_sim import simulate_sampled
+    from models.hzd import load_gait
 
     ctrl = _FmuController(name, params, period)
     try:
-        return simulate_sampled(gait, ctrl, n_steps, period, x0=x0)
+        out = simulate_sampled(load_gait(gait_name), ctrl, n_steps, period, x0=x0)
     finally:
         ctrl.close()
+    out.pop("x0", None)
+    return out
+
+
+def _walk(name, params, gait, n_steps, period, x0=None):
+    """Closed loop of a controller FMU and the symbolic plant, in a fresh process.
+
+    The FMU binary is loaded in a child process so that it never shares a loaded library (same soname) with
+    FMUs that other checks load, rebuild or unload in this process."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as ex:
+        return ex.submit(_walk_here, name, params, gait.name, n_steps, period, x0).result()
 
 
 @check("ionmpc.r9_friction_ratio_symbolic_plant", tolerance=0.9 + 1e-6, unit="-")
