@@ -301,9 +301,6 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
   const int nu = model_.nu(), nc = num_contacts();
   const bool planar = model_.planar();
   Dynamics d;
-  const MatrixXd M = model_.mass_matrix();
-  Eigen::LLT<MatrixXd> llt(M);
-  if (llt.info() != Eigen::Success) throw std::runtime_error("mass matrix is not positive definite");
   VectorXd rhs = model_.actuation(tau_) + model_.spring_force() - model_.bias();
   for (const ExternalForce& e : ext_) {
     const Vector3d F = e.force + e.rate * (t - e.t0);
@@ -369,14 +366,18 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
     }
   }
   const int m = int(Arows.size());
-  VectorXd u0 = llt.solve(rhs);
+  MatrixXd Bm(nu, 1 + m);  // [rhs, F^T]: one pass of D^-1 for the free accelerations and the force columns
+  Bm.col(0) = rhs;
+  for (int r = 0; r < m; ++r) Bm.col(1 + r) = Frows[r].transpose();
+  const MatrixXd X = model_.solve_mass(Bm);
+  VectorXd u0 = X.col(0);
   if (m == 0) {
     d.udot = u0;
   } else {
-    MatrixXd A(m, nu), F(m, nu);
+    MatrixXd A(m, nu);
     VectorXd bb(m);
-    for (int r = 0; r < m; ++r) { A.row(r) = Arows[r]; F.row(r) = Frows[r]; bb[r] = b[r]; }
-    MatrixXd MinvFt = llt.solve(F.transpose());
+    for (int r = 0; r < m; ++r) { A.row(r) = Arows[r]; bb[r] = b[r]; }
+    MatrixXd MinvFt = X.rightCols(m);
     MatrixXd Del = A * MinvFt;
     // Complete orthogonal decomposition: minimum-norm multipliers when rows are redundant.
     VectorXd lam = Del.completeOrthogonalDecomposition().solve(bb - A * u0);

@@ -171,6 +171,22 @@ MatrixXd Model::mass_matrix() const {
   return D;
 }
 
+MatrixXd Model::solve_mass(const MatrixXd& B) const {
+  MatrixXd X(nu_, B.cols());
+  if (rotor_diag_.isZero(0.0)) {
+    SimTK::Vector v(nu_), out;
+    for (int c = 0; c < B.cols(); ++c) {
+      for (int i = 0; i < nu_; ++i) v[umap_[i]] = B(i, c);
+      sb_->matter.multiplyByMInv(sb_->state, v, out);
+      for (int i = 0; i < nu_; ++i) X(i, c) = out[umap_[i]];
+    }
+    return X;
+  }
+  Eigen::LLT<MatrixXd> llt(mass_matrix());
+  if (llt.info() != Eigen::Success) throw std::runtime_error("mass matrix is not positive definite");
+  return llt.solve(B);
+}
+
 VectorXd Model::bias() const {
   const SimbodyParts& S = *sb_;
   SimTK::Vector_<SimTK::SpatialVec> F(S.matter.getNumBodies());

@@ -43,6 +43,9 @@ class Model {
   const VectorXd& u() const { return u_; }
 
   MatrixXd mass_matrix() const;  ///< D(q) (nu x nu), including reflected rotor inertia when enabled
+  /// D(q)^-1 B for a block B (nu x k): Simbody's O(n) articulated-body operator per column when there is no
+  /// reflected rotor inertia, else a Cholesky factorisation of D.
+  MatrixXd solve_mass(const MatrixXd& B) const;
   VectorXd bias() const;         ///< C(q,u) u + G(q) (nu), without springs
   VectorXd spring_force() const; ///< joint spring-damper generalised force (nu)
   VectorXd qdot(const VectorXd& u) const;  ///< qdot = N(q) u
