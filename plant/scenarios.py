@@ -41,14 +41,12 @@ def rimless_wheel_run(steps: int = 40, omega0: float = 1.5, slope: float = 0.08,
     terrain = {"kind": "slope", "k_x": -math.tan(slope), "mu": 10.0}
     p = Plant("rimless_wheel", terrain=terrain, **options)
     a = math.pi / 8
-    # Stance spoke 0 at the origin, making angle (slope - a) with the vertical, i.e. just after an impact.
+    # Stance spoke 0 at the origin, at angle (slope - a) from the vertical: the state just after an impact.
+    # Spoke 0 points along the hub's -z, so pitch phi puts the hub at (-sin phi, cos phi) from the foot (l = 1).
     phi = slope - a
-    hub = np.array([-math.sin(phi), math.cos(phi)])  # hub position relative to the foot, l = 1
-    # spoke 0 points along -z of the hub body: pitch = phi rotates it to (-sin phi, -cos phi) from the hub
+    hub = np.array([-math.sin(phi), math.cos(phi)])
     q = np.array([hub[0], hub[1], phi])
-    # rolling downhill (+x) = pitch decreasing? spoke direction (-sin p, -cos p); hub moves +x when the body
-    # rotates clockwise about +y seen from +y... a positive pitch rate moves points above the origin along +x.
-    # The hub is above the foot, so hub velocity = w x r with w = pitch_rate * y: v_x = r_z * pitch_rate.
+    # Rolling about the foot with rate w about +y: v_hub = w y x r = (r_z w, -r_x w); w > 0 rolls downhill (+x).
     u = np.array([hub[1] * omega0, -hub[0] * omega0, omega0])
     p.set_state(q, u, modes={"spoke0": "stick"})
     rates, feet = [], [p.contact_position("spoke0")]
@@ -137,8 +135,7 @@ def rabbit_pre_impact_states(p: Plant, n: int, seed: int = 1, stance: str = "lef
         q[5], q[6] = np.pi + d - pitch - 0.5 * k_st, k_st       # left (stance) leg behind
         if stance == "right_foot":
             q[3:5], q[5:7] = q[5:7].copy(), q[3:5].copy()
-        # Place the hip so the stance foot is at the origin; then lower/raise the swing leg's knee is not
-        # needed: shift the configuration so both feet are at z = 0 by adjusting the swing knee numerically.
+        # Place the hip so the stance foot is at the origin, then bend the swing knee until its foot is at z = 0.
         q[0:2] = 0.0
         pst = p.contact_position(stance, q)
         q[0] -= pst[0]

@@ -282,7 +282,9 @@ def compass_gait():
         except RuntimeError:  # no heel strike from this trial point (it fell): push Newton back
             return np.full(3, 1e3)
 
-    s = fsolve(f, [0.27, 1.09, 0.38], xtol=1e-12)  # initial guess near the long-period cycle
+    # Newton needs a start in the narrow basin of the long-period cycle (plain map iteration from generic
+    # states falls); the period and fixed point below come from the simulation.
+    s = fsolve(f, [0.27, 1.09, 0.38], xtol=1e-12)
     s1, T = compass_gait_step(p, s)
     h = 1e-6
     Jac = np.column_stack([(compass_gait_step(p, s + h * e)[0] - compass_gait_step(p, s - h * e)[0]) / (2 * h)
