@@ -92,3 +92,17 @@ def test_c_api_spec_errors_name_line_and_field(tmp_path):
     f.write_text("robot r planar 9.81 0\nbody b world - revolute 0 0 0 0 1 0 heavy 0 0 0 1 1 1 0 0 0\n")
     assert not lib.plant_create(str(f).encode())
     assert "bad.spec:2: field 'mass': expected a finite number, got 'heavy'" in lib.plant_create_error().decode()
+
+
+@pytest.mark.parametrize("lib", ["_plant", "libplant_c"])
+def test_sundials_symbols_are_not_exported(lib):
+    # SUNDIALS is linked statically with hidden symbols, so another CVODE in the process (fmpy's, or the
+    # SUNDIALS-named symbols of Debian's libSimTKmath) cannot bind to ours or ours to theirs.
+    import shutil
+    import subprocess
+    if shutil.which("nm") is None:
+        pytest.skip("nm not available")
+    path = next(Path(plant.__file__).parent.glob(f"{lib}*.so"))
+    out = subprocess.run(["nm", "-D", "--defined-only", str(path)], capture_output=True, text=True, check=True)
+    bad = [ln for ln in out.stdout.splitlines() if any(k in ln for k in (" CVode", " N_V", " SUN"))]
+    assert bad == []
