@@ -239,16 +239,17 @@ def energy_passive_drift():
 @check("plant.constraint.drift", tolerance=1e-9, unit="m")
 def constraint_drift():
     """Max distance of the stance point from its anchor over 5 s of passive pinned stance at rtol = atol =
-    1e-10 with Baumgarte stabilisation (omega = 20 rad/s), sampled at every CVODE step. Details: the same at
-    the default tolerances (1e-8 / 1e-9) and without stabilisation."""
+    1e-11 with Baumgarte stabilisation (omega = 20 rad/s), sampled at every CVODE step. Details: the same at
+    rtol 1e-10, at the default tolerances (1e-8 / 1e-9), and without stabilisation."""
     out = {}
-    for name, opts in (("rtol1e-10", dict(rtol=1e-10, atol=1e-10)), ("default_tolerances", {}),
+    for name, opts in (("rtol1e-11", dict(rtol=1e-11, atol=1e-11)), ("rtol1e-10", dict(rtol=1e-10, atol=1e-10)),
+                       ("default_tolerances", {}),
                        ("rtol1e-10_no_baumgarte", dict(rtol=1e-10, atol=1e-10, baumgarte_omega=0.0))):
         p = _pinned_rabbit(**opts)
         p.reset_constraint_drift()
         p.advance(5.0)
         out[name] = p.max_constraint_drift
-    return out["rtol1e-10"], out
+    return out["rtol1e-11"], out
 
 
 # ------------------------------------------------------------------------------------------- analytic benchmarks
