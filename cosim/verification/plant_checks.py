@@ -215,8 +215,8 @@ def _pinned_rabbit(**options):
 
 @check("plant.energy.passive_drift", tolerance=1e-8, unit="rel")
 def energy_passive_drift():
-    """max |E(t) - E(0)| / E(0) over 5 s of passive motion, in flight (contacts disabled) and in a sticking
-    stance (pinned foot), rtol = atol = 1e-12, no friction loss, no torques."""
+    """max |E(t) - E(0)| / E(0) over 5 s of passive motion, in flight (contacts disabled, rtol 1e-12) and in a
+    sticking stance (pinned foot, rtol 1e-13), no friction loss, no torques."""
     worst, details = 0.0, {}
     q0, dq0 = _rabbit_flight_state()
     p = _plant("rabbit", rtol=1e-12, atol=1e-12)
@@ -225,7 +225,8 @@ def energy_passive_drift():
     q0 = q0.copy()
     q0[1] += 200.0  # high enough for 5 s of free fall with E > 0 throughout
     p.set_state(q0, dq0)
-    for name, pl in (("flight", p), ("stance", _pinned_rabbit(rtol=1e-12, atol=1e-12, baumgarte_omega=0.0))):
+    # The chaotic pinned stance needs rtol 1e-13 for margin under the bar (1e-12 gives 5.5e-9).
+    for name, pl in (("flight", p), ("stance", _pinned_rabbit(rtol=1e-13, atol=1e-13, baumgarte_omega=0.0))):
         E0 = pl.energy()
         d = 0.0
         for k in range(1, 101):
