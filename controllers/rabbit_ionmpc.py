@@ -234,6 +234,8 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
         return np.linalg.solve(H, -g), np.zeros(0), 0, True
     t = np.maximum(h - G @ d, 1.0)
     z = np.ones(m)
+    gn2 = np.sum(G * G, axis=1)
+    hmax = float(np.max(np.diag(H)))
     for it in range(1, max_iter + 1):
         rd = H @ d + g + G.T @ z
         rp = G @ d + t - h
@@ -245,8 +247,11 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
         W = z / t
         if not np.all(np.isfinite(W)):         # slacks underflowed: (numerically) infeasible QP
             return d, z, it, False
+        # inactive rows (z/t -> 0) below 1e-10 of H's diagonal are left out of the Newton matrix only (the
+        # residuals stay exact; the polish makes the result exact); as in ionmpc_core.c
+        Wk = np.where(W * gn2 < 1e-10 * hmax, 0.0, W)
         try:
-            L = np.linalg.cholesky(H + G.T @ (W[:, None] * G))
+            L = np.linalg.cholesky(H + G.T @ (Wk[:, None] * G))
         except np.linalg.LinAlgError:
             # ill-conditioned near the solution (z/t spans ~1e30): accept an iterate that is already accurate,
             # otherwise the multipliers diverge (numerically infeasible QP)

@@ -181,16 +181,33 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterat
         if (res < tol * scale && mu < tol * scale) { polish(w, n, m, scale); *iterations = it - 1; return 1; }
         /* K = H + G' diag(z/t) G (lower triangle used) */
         for (j = 0; j < n; ++j) for (k = 0; k < n; ++k) w->K[j + k * n] = w->H[j + k * IONMPC_NV];
-        for (i = 0; i < m; ++i) {
-            const double *Gi = w->G + (size_t)i * IONMPC_NV;
-            const double wi = w->z[i] / w->t[i];
+        /* rows come in runs of equal length (one run per node): add each run as one block G_r' W_r G_r, so
+         * that K is swept once per node instead of once per row */
+        for (i = 0; i < m;) {
             const int len = w->rowlen[i];
-            /* a row whose weight is below the rounding of K (inactive, z/t -> 0) changes nothing: skip it */
-            if (wi * w->tmpm[i] < 1e-18 * hmax) continue;
+            int r0 = i, nr, q;
+            double wr[16];
+            const double *Gr[16];
+            while (i < m && w->rowlen[i] == len && i - r0 < 16) ++i;
+            nr = 0;
+            for (q = r0; q < i; ++q) {
+                const double wi = w->z[q] / w->t[q];
+                /* an (inactive, z/t -> 0) row whose weight is below 1e-10 of K's diagonal is left out of the
+                 * Newton matrix only (the residuals stay exact; the final polish makes the result exact) */
+                if (wi * w->tmpm[q] < 1e-10 * hmax) continue;
+                wr[nr] = wi;
+                Gr[nr++] = w->G + (size_t)q * IONMPC_NV;
+            }
+            if (nr == 0) continue;
             for (k = 0; k < len; ++k) {
-                const double gk = wi * Gi[k];
                 double *Kk = w->K + (size_t)k * n;
-                for (j = k; j < len; ++j) Kk[j] += Gi[j] * gk;
+                double gk[16];
+                for (q = 0; q < nr; ++q) gk[q] = wr[q] * Gr[q][k];
+                for (j = k; j < len; ++j) {
+                    double v = 0.0;
+                    for (q = 0; q < nr; ++q) v += Gr[q][j] * gk[q];
+                    Kk[j] += v;
+                }
             }
         }
         if (!chol(w->K, n)) {
@@ -319,7 +336,15 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                 }
                 for (i = 0; i < 8; ++i) w->rk[i] = sq[i] * eta[i];
                 for (i = 0; i < 4; ++i) { w->rk[8 + i] = sr * w->U[NU * k + i]; w->rk[12 + i] = e[i]; }
-                accumulate(w, 16, ncol);
+                if (c->q_y == 0.0 && c->q_dy == 0.0) {
+                    /* Q = 0: the first 8 residual rows are identically zero; keep rows 8..15 only */
+                    for (j = 0; j < ncol; ++j) memmove(w->Jk + (size_t)8 * j, w->Jk + (size_t)16 * j + 8,
+                                                       8 * sizeof(double));
+                    memmove(w->rk, w->rk + 8, 8 * sizeof(double));
+                    accumulate(w, 8, ncol);
+                } else {
+                    accumulate(w, 16, ncol);
+                }
                 /* inequality rows: Cx Sx + Cu E_k <= -c */
                 for (i = 0; i < IONMPC_NCS; ++i, ++m) {
                     double *Gi = w->G + (size_t)m * IONMPC_NV;
