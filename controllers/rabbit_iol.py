@@ -66,7 +66,17 @@ def pd_gains(settling_time: float, damping: float = 1.0) -> tuple[float, float]:
 
 
 def gait_parameters(gait: Gait) -> np.ndarray:
-    """``[vec(alpha) (column-major), theta_begin, theta_end]``, length :data:`N_GAIT`."""
+    """``[vec(alpha) (column-major), theta_begin, theta_end]``, length :data:`N_GAIT`.
+
+    Parameters
+    ----------
+    gait : Gait
+        A gait of Bezier degree :data:`DEGREE`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (26,)
+    """
     if gait.degree != DEGREE:
         raise ValueError(f"gait {gait.name!r} has Bezier degree {gait.degree}; the controllers use {DEGREE}")
     return np.concatenate([gait.alpha.ravel(order="F"), [gait.theta_begin, gait.theta_end]])
@@ -224,6 +234,14 @@ def pinned_poincare(gait: Gait, Kp: float = 1600.0, Kd: float = 80.0, eps: float
 
     The section is ``s = 0``; it is parametrised by the 9 coordinates obtained by dropping the pitch (which
     follows from (A.7) at ``s = 0``).  Central differences with step ``eps``.
+
+    Parameters
+    ----------
+    gait : Gait
+    Kp, Kd : float
+        PD gains of (A.11), 1/s^2 and 1/s.
+    eps : float
+        Finite-difference step on the section coordinates.
 
     Returns
     -------

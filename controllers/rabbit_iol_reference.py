@@ -31,14 +31,45 @@ def _kkt(rabbit: RabbitModel, q, dq, stance: str):
 
 
 def stance_accelerations(rabbit: RabbitModel, q, dq, u, stance: str):
-    """``(ddq, lam)`` of (A.1)-(A.2) from the KKT system (numpy)."""
+    """``(ddq, lam)`` of (A.1)-(A.2) from the KKT system (numpy).
+
+    Parameters
+    ----------
+    rabbit : RabbitModel
+    q, dq : array_like, shape (7,)
+        Floating state.
+    u : array_like, shape (4,)
+        Joint torques, N m.
+    stance : {"right", "left"}
+
+    Returns
+    -------
+    ddq : numpy.ndarray, shape (7,)
+    lam : numpy.ndarray, shape (2,)
+        Stance force, N.
+    """
     K, r0 = _kkt(rabbit, q, dq, stance)
     sol = np.linalg.solve(K, r0 + np.concatenate([rabbit.B @ np.asarray(u, float), np.zeros(2)]))
     return sol[:7], sol[7:]
 
 
 def affine_stance_dynamics(rabbit: RabbitModel, q, dq, stance: str):
-    """``ddq = a + b u``, ``lam = la + lb u``: the drift and the input matrices, from one KKT factorisation."""
+    """``ddq = a + b u``, ``lam = la + lb u``: the drift and the input matrices, from one KKT factorisation.
+
+    Parameters
+    ----------
+    rabbit : RabbitModel
+    q, dq : array_like, shape (7,)
+        Floating state.
+    stance : {"right", "left"}
+
+    Returns
+    -------
+    a : numpy.ndarray, shape (7,)
+    b : numpy.ndarray, shape (7, 4)
+    la : numpy.ndarray, shape (2,)
+    lb : numpy.ndarray, shape (2, 4)
+    """
     K, r0 = _kkt(rabbit, q, dq, stance)
     rhs = np.column_stack([r0, np.vstack([rabbit.B, np.zeros((2, 4))])])
     sol = np.linalg.solve(K, rhs)

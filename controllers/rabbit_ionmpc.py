@@ -117,6 +117,15 @@ def terminal_weight(Kp: float, Kd: float) -> np.ndarray:
     The solution is closed-form, :math:`P = \begin{bmatrix}K_pK_d & K_p\\ K_p & K_d\end{bmatrix}` (the (1,1),
     (1,2) and (2,2) entries of the CARE give :math:`p_{12} = K_p`, :math:`p_{22} = K_d`, :math:`p_{11} =
     p_{12}p_{22}`); ``tests/test_rabbit_ionmpc.py`` checks it against scipy's CARE solver.
+
+    Parameters
+    ----------
+    Kp, Kd : float
+        PD gains of (A.11); ``Kd^2 >= 2 Kp``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (8, 8)
     """
     q2 = Kd * Kd - 2 * Kp
     if q2 < 0:
@@ -127,6 +136,10 @@ def terminal_weight(Kp: float, Kd: float) -> np.ndarray:
 
 def stage_functions(rabbit: RabbitModel | None = None) -> dict:
     """CasADi Functions of one stage (and the terminal node) for each stance leg.
+
+    Parameters
+    ----------
+    rabbit : RabbitModel, optional
 
     Returns
     -------
@@ -226,7 +239,24 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
 
     Primal-dual interior point with slacks ``t = h - G d > 0`` and multipliers ``z > 0``; each iteration solves
     :math:`(H + G^T T^{-1} Z G)\Delta d = \dots` by Cholesky (Mehrotra predictor-corrector, step to 0.99 of the
-    boundary).  Returns ``(d, z, iterations, converged)``.
+    boundary), then :func:`_polish` on the active set.
+
+    Parameters
+    ----------
+    H : numpy.ndarray, shape (n, n)
+    g : numpy.ndarray, shape (n,)
+    G : numpy.ndarray, shape (m, n)
+    h : numpy.ndarray, shape (m,)
+    tol : float
+        Stop when residuals and mean complementarity are below ``tol (1 + max(|g|, |h|))``.
+    max_iter : int
+
+    Returns
+    -------
+    d, z : numpy.ndarray
+        Primal solution and multipliers.
+    iterations : int
+    converged : bool
     """
     n, m = H.shape[0], G.shape[0]
     d = np.zeros(n)
@@ -307,7 +337,21 @@ class IONMPC:
         self.u_warm = None
 
     def horizon(self, x0, leg, gp) -> int:
-        """Shrinking horizon (A.5.2): steps left to the impact at the current phase rate."""
+        """Shrinking horizon (A.5.2): steps left to the impact at the current phase rate.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (14,)
+        leg : {"right", "left"}
+            Stance leg.
+        gp : array_like, shape (26,)
+            Gait parameter vector.
+
+        Returns
+        -------
+        int
+            ``min(N, max(1, floor((1 - s0) / (sdot0 dt))))``, or 0 if the phase rate is not positive.
+        """
         st = self.settings
         _, _, s, sdot = (np.asarray(v, float).ravel() for v in self.fun["term"][leg](x0, gp))
         if not sdot[0] > 0:
@@ -319,7 +363,23 @@ class IONMPC:
         return np.array([st.dt, st.mu, st.u_max, st.z_min])
 
     def swing_flags(self, x0, leg, gp, gains, N) -> np.ndarray:
-        """(A.18) flags of the nodes k = 1..N from the IO-L prediction (u = 0)."""
+        """(A.18) flags of the nodes k = 1..N from the IO-L prediction (u = 0).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (14,)
+        leg : {"right", "left"}
+        gp : array_like, shape (26,)
+            Gait parameter vector.
+        gains : array_like, shape (2,)
+            ``[Kp, Kd]``.
+        N : int
+            Horizon.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (N + 1,)
+        """
         st = self.settings
         flags = np.zeros(N + 1, dtype=bool)
         if not st.swing_constraint:
@@ -441,7 +501,35 @@ class IONMPC:
 def ipopt_reference(fun: dict, settings: NMPCSettings, x0, leg: str, gp, Kp: float, Kd: float, N: int,
                     flags, preview=None, tol: float = 1e-12, _cache: dict = {}):
     """Solve (A.12) with IPOPT (multiple shooting: states and controls are variables, Euler defects are
-    equality constraints); returns ``(U (N, 4), tau_0 (4,), stats)``.  Cached per (leg, N, flags, settings)."""
+    equality constraints).  The solver is cached per (leg, N, flags, weights).
+
+    Parameters
+    ----------
+    fun : dict
+        Output of :func:`stage_functions`.
+    settings : NMPCSettings
+    x0 : array_like, shape (14,)
+    leg : {"right", "left"}
+    gp : array_like, shape (26,)
+        Gait parameter vector.
+    Kp, Kd : float
+    N : int
+        Horizon (after shrinking).
+    flags : array_like of bool, shape (N + 1,)
+        (A.18) nodes.
+    preview : tuple (k_td, w), optional
+        (A.16).
+    tol : float
+        IPOPT tolerance.
+
+    Returns
+    -------
+    U : numpy.ndarray, shape (N, 4)
+    tau0 : numpy.ndarray, shape (4,)
+        First torque, N m.
+    stats : dict
+        IPOPT statistics.
+    """
     st = settings
     key = (leg, N, tuple(bool(f) for f in flags), st.q_y, st.q_dy, st.r, st.w_term, preview is not None)
     prm = np.array([st.dt, st.mu, st.u_max, st.z_min])

@@ -112,14 +112,26 @@ def bezier(alpha, s):
 
 
 def bezier_ds(alpha, s):
-    r""":math:`\partial h^d / \partial s = M \sum_{k<M} (\alpha_{k+1}-\alpha_k) b_{k,M-1}(s)`, rad."""
+    r""":math:`\partial h^d / \partial s = M \sum_{k<M} (\alpha_{k+1}-\alpha_k) b_{k,M-1}(s)`, rad.
+
+    Parameters
+    ----------
+    alpha : array_like or casadi.SX, shape (n, M+1)
+    s : float or casadi.SX
+    """
     M = alpha.shape[1] - 1
     b = _bernstein(M - 1, s)
     return sum(M * (alpha[:, k + 1] - alpha[:, k]) * b[k] for k in range(M))
 
 
 def bezier_dds(alpha, s):
-    r""":math:`\partial^2 h^d / \partial s^2 = M(M-1)\sum_{k<M-1} (\alpha_{k+2}-2\alpha_{k+1}+\alpha_k) b_{k,M-2}(s)`."""
+    r""":math:`\partial^2 h^d / \partial s^2 = M(M-1)\sum_{k<M-1} (\alpha_{k+2}-2\alpha_{k+1}+\alpha_k) b_{k,M-2}(s)`.
+
+    Parameters
+    ----------
+    alpha : array_like or casadi.SX, shape (n, M+1)
+    s : float or casadi.SX
+    """
     M = alpha.shape[1] - 1
     b = _bernstein(M - 2, s)
     return sum(M * (M - 1) * (alpha[:, k + 2] - 2 * alpha[:, k + 1] + alpha[:, k]) * b[k] for k in range(M - 1))
@@ -224,17 +236,40 @@ class Gait:
         return self.alpha.shape[1] - 1
 
     def phase(self, q5) -> float:
-        """Phase (A.7) of a pinned configuration, stance-relative order."""
+        """Phase (A.7) of a pinned configuration.
+
+        Parameters
+        ----------
+        q5 : array_like, shape (5,)
+            ``[pitch, st_hip, st_knee, sw_hip, sw_knee]``, rad.
+        """
         return float((PHASE_ROW @ np.asarray(q5) - self.theta_begin) / (self.theta_end - self.theta_begin))
 
     def configuration(self, s: float) -> np.ndarray:
-        r"""Pinned configuration :math:`\Phi(s)` on the zero-dynamics surface, ``[pitch, st_hip, st_knee, sw_hip, sw_knee]``."""
+        r"""Pinned configuration :math:`\Phi(s)` on the zero-dynamics surface.
+
+        Parameters
+        ----------
+        s : float
+            Phase.
+
+        Returns
+        -------
+        numpy.ndarray, shape (5,)
+            ``[pitch, st_hip, st_knee, sw_hip, sw_knee]``, rad.
+        """
         hd = bezier(self.alpha, s)
         th = self.theta_begin + s * (self.theta_end - self.theta_begin)
         return np.concatenate([[th - hd[0] - 0.5 * hd[1]], hd])
 
     def configuration_ds(self, s: float) -> np.ndarray:
-        r""":math:`\Phi'(s)`."""
+        r""":math:`\Phi'(s) = d\Phi/ds`.
+
+        Parameters
+        ----------
+        s : float
+            Phase.
+        """
         d = bezier_ds(self.alpha, s)
         return np.concatenate([[(self.theta_end - self.theta_begin) - d[0] - 0.5 * d[1]], d])
 
@@ -243,6 +278,7 @@ class Gait:
         return self.configuration(0.0), self.configuration_ds(0.0) * self.sdot_plus
 
     def to_json(self) -> dict:
+        """The stored form (JSON-compatible dict) of the gait."""
         return {
             "name": self.name, "stair_height": self.stair_height, "speed": self.speed,
             "joint_order": ["stance_hip", "stance_knee", "swing_hip", "swing_knee"],
@@ -266,6 +302,13 @@ class Gait:
                    dict(data.get("spec", {})))
 
     def save(self, folder: Path = GAIT_DIR) -> Path:
+        """Write ``<folder>/<name>.json``.
+
+        Parameters
+        ----------
+        folder : pathlib.Path
+            Default ``models/gaits``.
+        """
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{self.name}.json"
         path.write_text(json.dumps(self.to_json(), indent=1) + "\n")
@@ -273,7 +316,13 @@ class Gait:
 
 
 def load_gait(name_or_path) -> Gait:
-    """Load one gait by name (``models/gaits/<name>.json``) or path."""
+    """Load one gait.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A name of ``models/gaits/<name>.json`` or a path to a gait file.
+    """
     p = Path(name_or_path)
     if not p.suffix:
         p = GAIT_DIR / f"{name_or_path}.json"
@@ -356,11 +405,23 @@ class ZeroDynamics:
         return float(max(np.max(np.abs(y)), np.max(np.abs(ydot))))
 
     def flow(self, xi0: float) -> float:
-        """xi(1) from xi(0) (the linear ODE in s)."""
+        """xi(1) from xi(0) (the linear ODE in s).
+
+        Parameters
+        ----------
+        xi0 : float
+            ``sdot^2`` at ``s = 0``, 1/s^2.
+        """
         return float(self._int(x0=xi0)["xf"])
 
     def poincare(self, xi_plus: float) -> float:
-        r"""Restricted Poincare map on :math:`\xi^+ = (\dot s^+)^2`: :math:`\delta^2\,\xi(1)`."""
+        r"""Restricted Poincare map on :math:`\xi^+ = (\dot s^+)^2`: :math:`\delta^2\,\xi(1)`.
+
+        Parameters
+        ----------
+        xi_plus : float
+            Post-impact ``sdot^2``, 1/s^2.
+        """
         return self.delta() ** 2 * self.flow(xi_plus)
 
     def fixed_point(self) -> tuple[float, float]:
@@ -543,7 +604,15 @@ class GaitOptimizer:
 
     # ---- initial guess from inverse kinematics ----------------------------------------------------------------
     def initial_guess(self, step_length: float | None = None, pitch: float = 0.05) -> np.ndarray:
-        """Least-squares Bezier fit of a hand-made walking motion (leg IK), then the p vector."""
+        """Least-squares Bezier fit of a hand-made walking motion (leg inverse kinematics), as a decision vector.
+
+        Parameters
+        ----------
+        step_length : float, optional
+            m (default 0.38 at 0.5 m/s, 0.42 at 0.75 m/s).
+        pitch : float
+            Torso pitch of the guess, rad.
+        """
         sp, M = self.spec, self.M
         h = sp.stair_height
         L = step_length or (0.38 if sp.speed < 0.6 else 0.42)
@@ -570,6 +639,7 @@ class GaitOptimizer:
         return p0
 
     def bounds(self):
+        """Box bounds ``(lb, ub)`` of the decision vector (hip and knee coefficients, end pitch, xi+)."""
         M = self.M
         lb, ub = [], []
         for _ in range(M - 1):
@@ -581,7 +651,23 @@ class GaitOptimizer:
 
     # ---- solve ---------------------------------------------------------------------------------------------
     def solve(self, p0=None, maxeval: int = 3000, tol: float = 1e-10, verbose: bool = False):
-        """SLSQP (NLopt) from ``p0``; returns ``(p, result_code, seconds, evaluations)``."""
+        """SLSQP (NLopt) from ``p0``.
+
+        Parameters
+        ----------
+        p0 : array_like, optional
+            Initial decision vector (default :meth:`initial_guess`).
+        maxeval : int
+            Evaluation limit.
+        tol : float
+            Relative x and f tolerances.
+        verbose : bool
+            Print progress every 50 evaluations.
+
+        Returns
+        -------
+        (p, result_code, seconds, evaluations)
+        """
         import nlopt
 
         p0 = self.initial_guess() if p0 is None else np.asarray(p0, dtype=float)
@@ -633,13 +719,31 @@ class GaitOptimizer:
         return np.asarray(p), int(code), time.perf_counter() - t0, count[0]
 
     def violation(self, p) -> tuple[float, float]:
-        """(max |equality|, max inequality) at ``p``."""
+        """``(max |equality|, max inequality)`` of the NLP.
+
+        Parameters
+        ----------
+        p : array_like
+            Decision vector.
+        """
         ge = np.asarray(self.eq_fun(p)[0]).ravel()
         gi = np.asarray(self.in_fun(p)[0]).ravel()
         return float(np.max(np.abs(ge))), float(gi.max())
 
     def to_gait(self, p, code: int = 0, seconds: float = 0.0, evaluations: int = 0) -> Gait:
-        """Gait from the decision vector; the fixed point is then recomputed accurately (cvodes)."""
+        """Gait from the decision vector; the fixed point is then recomputed accurately (cvodes).
+
+        Parameters
+        ----------
+        p : array_like
+            Decision vector.
+        code : int
+            NLopt result code (recorded).
+        seconds : float
+            Optimisation time (recorded).
+        evaluations : int
+            Objective evaluations (recorded).
+        """
         sp = self.spec
         alpha, th_b, th_e, delta, T, L, eig, cost, U, lam, xi, F, sw = self.info_fun(p)
         gait = Gait(sp.name, sp.stair_height, sp.speed, np.asarray(alpha), float(th_b), float(th_e),
@@ -700,7 +804,13 @@ def optimize_gait(spec: GaitSpec, rabbit: RabbitModel | None = None, step_length
 
 
 def main(argv=None) -> int:
-    """Regenerate the gait library: ``python -m models.hzd [name ...]`` (all 14 gaits when no name is given)."""
+    """Regenerate the gait library: ``python -m models.hzd [name ...]`` (all 14 gaits when no name is given).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``).
+    """
     import argparse
 
     ap = argparse.ArgumentParser(description=main.__doc__)
