@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import itertools
 import shutil
 import tempfile
+import weakref
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +42,22 @@ class FMUCallError(RuntimeError):
         tail = f"; the FMU logged: {' | '.join(messages[-3:])}" if messages else ""
         super().__init__(f"{instance}: {function} returned status {status} ({label}){tail}")
         self.instance, self.function, self.status = instance, function, status
+
+
+# fmpy's native logger proxy (it formats the variadic arguments) keeps ONE Python logger for the whole process,
+# so every Component registers the same dispatcher and tells itself apart by its componentEnvironment id.
+_LIVE: dict[int, "weakref.ref[Component]"] = {}
+_NEXT_ID = itertools.count(1)
+
+
+def _dispatch(env, instance, status, category, message) -> None:
+    ref = _LIVE.get(int(env or 0))
+    comp = ref() if ref is not None else None
+    if comp is not None:
+        comp._logger(instance, status, category, message)
+
+
+_DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
 
 
 def sha256(path: Path) -> str:
@@ -115,8 +133,11 @@ class Component:
         self.unzipdir = extract(str(info.path), unzipdir=self._tmp)
         self.fmu = FMU2Slave(guid=info.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=info.model_identifier, instanceName=name)
+        self._env_id = next(_NEXT_ID)
+        _LIVE[self._env_id] = weakref.ref(self)
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self._callbacks.logger = _DISPATCH
+        self._callbacks.componentEnvironment = self._env_id
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
@@ -129,10 +150,10 @@ class Component:
         self._f_set = {"Real": f["fmi2SetReal"], "Integer": f["fmi2SetInteger"], "Boolean": f["fmi2SetBoolean"]}
         self._f_step = f["fmi2DoStep"]
         self._instantiated = False
-        self.terminated = False
+        self.failed = False
 
     # -- logging --------------------------------------------------------------------------------------
-    def _logger(self, env, instance, status, category, message):
+    def _logger(self, instance, status, category, message):
         text = (message or b"").decode("utf-8", "replace")
         cat = (category or b"").decode("utf-8", "replace")
         self.messages.append(f"[{STATUS[status] if 0 <= status < 6 else status}] {text}")
@@ -143,6 +164,8 @@ class Component:
 
     def _check(self, function: str, status: int) -> int:
         if status > 1:
+            if status >= 3:
+                self.failed = True  # no fmi2Terminate in the error state, only fmi2FreeInstance
             raise FMUCallError(self.name, function, status, self.messages)
         return status
 
@@ -258,10 +281,12 @@ class Component:
         try:
             if self._instantiated:
                 try:
-                    self.fmu._functions["fmi2Terminate"](self._comp)
+                    if not self.failed:
+                        self.fmu._functions["fmi2Terminate"](self._comp)
                 finally:
                     self.fmu._functions["fmi2FreeInstance"](self._comp)
                 self._instantiated = False
+            _LIVE.pop(self._env_id, None)
             self.fmu.freeLibrary()
         except Exception:  # closing must not mask the error that made us close
             pass

@@ -306,7 +306,8 @@ class Master:
                     if new != prev:
                         w[2] = new
                         trig = e["on"]
-                        if trig == "change" or (trig == "rise" and new > prev) or (trig == "nonzero" and new != 0):
+                        if (trig == "change" or (trig == "rise" and new > prev) or (trig == "nonzero" and new != 0)
+                                or (trig == "equals" and new == e["value"])):
                             self._event(e["kind"], e["signal"], new, f"{e['signal']}: {prev:g} -> {new:g}")
                             if e["kind"] == "impact" and new - prev > 1:
                                 for _ in range(int(new - prev) - 1):

@@ -82,7 +82,8 @@ def write_plots(result, folder: Path) -> list[Path]:
         axs[1].set_xlabel("time (s)")
         for ax in axs:
             mark_impacts(ax)
-            ax.legend(loc="upper right")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(loc="upper right")
             ax.grid(alpha=0.3)
         save(fig, "alip_states.png")
 

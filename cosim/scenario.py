@@ -23,7 +23,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 SCENARIO_DIR = PACKAGE_DIR / "scenarios"
 ALGORITHMS = ("gauss-seidel", "jacobi")
 EVENT_KINDS = ("impact", "mode", "slip", "status", "step", "contact")
-EVENT_TRIGGERS = ("change", "rise", "nonzero")
+EVENT_TRIGGERS = ("change", "rise", "nonzero", "equals")
 TERRAIN_OUTPUTS = ("k_x", "k_y", "z_0", "mu", "z")
 #: relative tolerance used for every comparison of communication points and step ratios
 TIME_RTOL = 1e-9
@@ -135,7 +135,9 @@ SCHEMA_EVENT = {
     "signal": ("signal", True, REQUIRED, "watched 'component.output' or alias"),
     "kind": ("choice:" + "|".join(EVENT_KINDS), True, REQUIRED, "event kind, used by the metrics"),
     "on": ("choice:" + "|".join(EVENT_TRIGGERS), False, "change", "when to log: any change, an increase, "
-                                                                  "or a change to a non-zero value"),
+                                                                  "a change to a non-zero value, or a change "
+                                                                  "to 'value'"),
+    "value": ("float", False, None, "the value of on = 'equals' (e.g. a contact mode code)"),
 }
 SCHEMA_METRICS = {
     "settle_time": ("nonneg_float", False, 0.0, "time excluded from the velocity tracking error (s)"),
@@ -487,6 +489,8 @@ def validate(raw: dict, source: Path) -> dict:
     doc["events"] = chk.array_of_tables("events", raw.get("events"), SCHEMA_EVENT)
     for i, e in enumerate(doc["events"]):
         _check_signal_syntax(chk, f"events[{i}].signal", e["signal"], doc["signals"])
+        if (e["on"] == "equals") != (e["value"] is not None):
+            chk.fail(f"events[{i}].value", "expected 'value' exactly when on = 'equals'")
     doc["metrics"] = chk.table("metrics", raw.get("metrics", {}), SCHEMA_METRICS)
     return doc
 

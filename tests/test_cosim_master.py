@@ -163,6 +163,12 @@ def test_python_api_shorthand_overrides():
 
 @pytest.mark.parametrize("path", sorted((ROOT / "cosim" / "scenarios").glob("*.toml")), ids=lambda p: p.stem)
 def test_every_bundled_scenario_runs_without_falling(path):
+    import tomllib
+
+    with open(path, "rb") as fh:
+        missing = [c["fmu"] for c in tomllib.load(fh)["components"].values() if not (FMUS / c["fmu"]).is_file()]
+    if missing:
+        pytest.skip(f"FMUs not built: {missing}")
     r = cosim.run(path, out=False, stop_time=1.5)
     assert r.metrics["complete"] and not r.metrics["fell"], r.metrics["stop_reason"]
     assert r.time[-1] == pytest.approx(1.5)
@@ -175,3 +181,24 @@ def test_every_bundled_sweep_loads(path):
 
     sw = load_sweep(path)
     assert len(sw.runs) >= 2 and len({r.run_id for r in sw.runs}) == len(sw.runs)
+
+
+@pytest.mark.skipif(not (FMUS / "plant_rabbit.fmu").is_file() or not (FMUS / "joint_pd.fmu").is_file(),
+                    reason="plant_rabbit.fmu / joint_pd.fmu not built")
+def test_rabbit_drop_lands_and_logs_its_contact_events(tmp_path):
+    r = cosim.run("rabbit_drop", out=tmp_path / "run", stop_time=1.0)
+    touchdown = min(e["time"] for e in r.events if e["kind"] == "impact")
+    # free fall from rest until the first touchdown: the CoM drops g t^2 / 2 (rtol 1e-3: the plant's
+    # integration and its initial contact projection, not the master, set the last digits)
+    com_z = r["plant.com_z"]
+    before = (r.time > 0.02) & (r.time < touchdown - 0.01)
+    assert before.sum() > 10
+    drop = com_z[0] - com_z[before]
+    assert np.allclose(drop, 0.5 * 9.81 * r.time[before] ** 2, rtol=1e-3)
+    # touchdown, impacts, contact mode changes in the event log; the robot stays up
+    assert r.metrics["impacts"] >= 2
+    assert {e["source"] for e in r.events if e["kind"] == "mode"} >= {"mode_right_foot", "mode_left_foot"}
+    assert not r.metrics["fell"] and com_z[-1] > 0.6
+    assert r.metrics["worst_friction_ratio"] is not None
+    for name in ("torques.png", "friction.png", "com_height.png", "joints.png"):
+        assert (tmp_path / "run" / "plots" / name).is_file()
