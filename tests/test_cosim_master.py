@@ -104,6 +104,15 @@ def test_watched_signals_are_logged_as_events_of_their_kind():
     assert r.metrics["mode_changes"] == 1
 
 
+def test_an_equals_watch_logs_only_changes_to_its_value():
+    doc = chain(schedule=[{"time": 0.05, "set": "a.x_c", "value": 1.0}, {"time": 0.1, "set": "a.x_c", "value": 2.0},
+                          {"time": 0.15, "set": "a.x_c", "value": 1.0}],
+                events=[{"signal": "a.x_c_plus", "kind": "slip", "on": "equals", "value": 1.0}])
+    r = cosim.run(doc, out=False)
+    assert [round(e["time"], 9) for e in r.events if e["kind"] == "slip"] == [0.06, 0.16]
+    assert r.metrics["slip_events"] == 2
+
+
 def test_gain_and_offset_are_applied_to_real_connections():
     doc = chain()
     doc["connections"][0].update(gain=-2.0, offset=0.25)
