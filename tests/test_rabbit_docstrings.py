@@ -7,10 +7,11 @@ import pytest
 import controllers.rabbit_iol as iol
 import controllers.rabbit_iol_reference as iol_ref
 import controllers.rabbit_ionmpc as ionmpc
+import controllers.rabbit_scenarios as scenarios
 import controllers.rabbit_sim as sim
 import models.hzd as hzd
 
-MODULES = (hzd, iol, iol_ref, ionmpc, sim)
+MODULES = (hzd, iol, iol_ref, ionmpc, scenarios, sim)
 
 
 def _public_callables():
