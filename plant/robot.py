@@ -96,6 +96,36 @@ def _nonneg(v):
     return v >= 0
 
 
+def _unit_quat(v):
+    return (len(v) == 4 and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                                for c in v) and abs(math.sqrt(sum(c * c for c in v)) - 1.0) <= 1e-5)
+
+
+def _reference_pose(doc: dict, src: str) -> dict:
+    t = doc.get("reference_pose", {})
+    if not isinstance(t, dict):
+        raise RobotFileError(f"{src}: key 'reference_pose': expected a table [reference_pose]")
+    tb = _Table(t, "[reference_pose]", src)
+    pos = tb.get("base_position", "vec3", [0.0, 0.0, 0.0])
+    quat = tb.get("base_quat_wxyz", "list", [1.0, 0.0, 0.0, 0.0], _unit_quat,
+                  "a unit quaternion [w, x, y, z] (norm within 1e-5 of 1)")
+    joints = t.get("joints", {})
+    tb.used.add("joints")
+    tb.finish()
+    if not isinstance(joints, dict) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in joints.values()):
+        raise RobotFileError(f"{src}: [reference_pose] key 'joints': expected a table of joint name = angle (rad)")
+    nrm = math.sqrt(sum(c * c for c in quat))
+    return {"base_position": [float(c) for c in pos], "base_quat_wxyz": [float(c) / nrm for c in quat],
+            "joints": {k: float(v) for k, v in joints.items()}}
+
+
+def reference_pose(path) -> dict:
+    """The file's ``[reference_pose]`` (base_position, base_quat_wxyz, joints by name; defaults 0 / identity)."""
+    doc, src = _read(path)
+    return _reference_pose(doc, src)
+
+
 def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec":
     """Read a robot description (``models/robots/<name>.toml`` or a path) into a ``RobotSpec``.
 
@@ -110,7 +140,7 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
     doc, src = _read(path)
     spec = _plant.RobotSpec()
     spec.source = src
-    known = {"meta", "base", "body", "actuator", "contact", "spring", "loop", "options"}
+    known = {"meta", "base", "body", "actuator", "contact", "spring", "loop", "options", "reference_pose", "source"}
     extra = sorted(set(doc) - known)
     if extra:
         raise RobotFileError(f"{src}: unknown top-level key(s) {extra}; valid: {sorted(known)}")
@@ -129,6 +159,10 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
     spec.base_type = base.get("type", "str", check=lambda v: v in ("planar", "fixed", "free"),
                               expected="one of 'planar', 'fixed', 'free'")
     base.finish()
+    ref = _reference_pose(doc, src)  # checked here; read by reference_pose()
+    sources = doc.get("source", {})
+    if not isinstance(sources, dict) or not all(isinstance(v, dict) for v in sources.values()):
+        raise RobotFileError(f"{src}: key 'source': expected tables [source.<id>] (provenance, ignored)")
     if kind == "planar" and spec.base_type == "free":
         raise RobotFileError(f"{src}: [base] key 'type': a planar robot cannot have a 'free' base")
     bodies = []
@@ -150,11 +184,31 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
             raise RobotFileError(f"{src}: [base] key 'body': expected the first body '{b.name}', got '{base_body}'")
         if not is_base:
             b.joint = tb.get("joint", "str")
-            b.joint_type = tb.get("joint_type", "str", "revolute", lambda v: v in ("revolute", "prismatic", "fixed"),
-                                  "one of 'revolute', 'prismatic', 'fixed'")
+            b.joint_type = tb.get("joint_type", "str", "revolute",
+                                  lambda v: v in ("revolute", "prismatic", "ball", "fixed"),
+                                  "one of 'revolute', 'prismatic', 'ball', 'fixed'")
+            if b.joint_type == "ball" and kind == "planar":
+                raise tb._err("joint_type", "not 'ball' in a planar robot", b.joint_type)
             b.joint_origin = tb.get("joint_origin", "vec3", [0.0, 0.0, 0.0])
+            quat = tb.get("joint_quat_wxyz", "list", [1.0, 0.0, 0.0, 0.0], _unit_quat,
+                          "a unit quaternion [w, x, y, z] (norm within 1e-5 of 1)")
+            nrm = math.sqrt(sum(c * c for c in quat))
+            b.joint_quat = [float(c) / nrm for c in quat]
             b.joint_axis = tb.get("joint_axis", "vec3", [0.0, 1.0, 0.0],
-                                  lambda v: math.hypot(*v) > 0, "a non-zero 3-vector")
+                                  lambda v: math.hypot(*v) > 0, "a non-zero 3-vector (child frame)")
+            one_dof = b.joint_type in ("revolute", "prismatic")
+            rng = tb.get("joint_range", "list", None,
+                         lambda v: (len(v) == 2 and all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                        and math.isfinite(c) for c in v) and v[0] <= v[1]),
+                         "[lower, upper] with lower <= upper")
+            if rng is not None:
+                if not one_dof:
+                    raise tb._err("joint_range", "no range on a ball or fixed joint", rng)
+                b.has_range, b.range_lo, b.range_hi = True, float(rng[0]), float(rng[1])
+            b.damping = tb.get("joint_damping", "number", 0.0, _nonneg, "a number >= 0 (N m s/rad)")
+            b.frictionloss = tb.get("joint_frictionloss", "number", 0.0, _nonneg, "a number >= 0 (N m)")
+            if b.joint_type == "fixed" and (b.damping or b.frictionloss):
+                raise tb._err("joint_damping", "no damping or friction on a fixed joint", b.damping or b.frictionloss)
         b.mass = tb.get("mass", "number", check=_nonneg, expected="a number >= 0 (kg)")
         b.com = tb.get("com", "vec3", [0.0, 0.0, 0.0])
         iyy = tb.get("inertia_yy", "number", None, _nonneg, "a number >= 0 (kg m^2)")
@@ -174,18 +228,27 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
         names.append(b.name)
     spec.bodies = bodies
     joints = [b.joint for b in bodies[1:]]
+    one_dof_joints = [b.joint for b in bodies[1:] if b.joint_type in ("revolute", "prismatic")]
+    bad = sorted(set(ref["joints"]) - set(one_dof_joints))
+    if bad:
+        raise RobotFileError(f"{src}: [reference_pose.joints]: unknown 1-DoF joint(s) {bad}; valid: {one_dof_joints}")
     if coords is not None:
         base_names = {"planar": ["x", "z", "pitch"], "fixed": [],
                       "free": ["qw", "qx", "qy", "qz", "x", "y", "z"]}[spec.base_type]
-        expected = base_names + [b.joint for b in bodies[1:] if b.joint_type != "fixed"]
+        expected = list(base_names)
+        for b in bodies[1:]:
+            if b.joint_type == "ball":
+                expected += [f"{b.joint}:{c}" for c in ("qw", "qx", "qy", "qz")]
+            elif b.joint_type != "fixed":
+                expected.append(b.joint)
         if list(coords) != expected:
             raise RobotFileError(f"{src}: [meta] key 'coordinates': expected {expected} (base, then joints in body "
                                  f"order), got {coords}")
 
     def joint_check(tb, key):
         j = tb.get(key, "str")
-        if j not in joints:
-            raise tb._err(key, f"one of the joints {joints}", j)
+        if j not in one_dof_joints:
+            raise tb._err(key, f"one of the joints {one_dof_joints} (1-DoF joints only)", j)
         return j
 
     acts = []
@@ -195,6 +258,8 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
         a.joint = joint_check(tb, "joint")
         a.gear_ratio = tb.get("gear_ratio", "number", 1.0, _positive, "a number > 0")
         a.rotor_inertia = tb.get("rotor_inertia", "number", 0.0, _nonneg, "a number >= 0 (kg m^2)")
+        a.torque_limit = tb.get("torque_limit", "number", 0.0, _positive, "a number > 0 (N m, joint side)")
+        a.speed_limit = tb.get("speed_limit", "number", 0.0, _positive, "a number > 0 (rad/s, joint side)")
         tb.finish()
         acts.append(a)
     spec.actuators = acts
@@ -205,6 +270,7 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
         c.name = tb.get("name", "str")
         c.body = tb.get("body", "str", check=lambda v: v in names[1:], expected=f"one of the bodies {names[1:]}")
         c.pos = tb.get("pos", "vec3", [0.0, 0.0, 0.0])
+        c.radius = tb.get("radius", "number", 0.0, _nonneg, "a number >= 0 (m)")
         c.restitution = tb.get("restitution", "number", 0.0, lambda v: 0 <= v <= 1, "a number in [0, 1]")
         c.bilateral = tb.get("bilateral", "bool", False)
         c.enabled = tb.get("enabled", "bool", True)
@@ -222,6 +288,9 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
         s.rest = tb.get("rest", "number", 0.0)
         s.damping = tb.get("damping", "number", 0.0, _nonneg, "a number >= 0")
         tb.finish()
+        if next(b for b in bodies[1:] if b.joint == s.joint).damping:
+            raise tb._err("joint", "a joint without joint_damping (a spring joint's damping is its [[spring]] "
+                                   "damping, never both)", s.joint)
         springs.append(s)
     spec.springs = springs
     loops = []
@@ -233,6 +302,11 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
             setattr(lp, f"body_{side}", tb.get(f"body_{side}", "str", check=lambda v: v in names[1:],
                                                expected=f"one of the bodies {names[1:]}"))
             setattr(lp, f"point_{side}", tb.get(f"point_{side}", "vec3", [0.0, 0.0, 0.0]))
+        lp.kind = tb.get("kind", "str", "point", lambda v: v in ("point", "distance"), "'point' or 'distance'")
+        length = tb.get("length", "number", None, _positive, "a number > 0 (m)")
+        if (length is None) == (lp.kind == "distance"):
+            raise tb._err("length", "a length for (and only for) kind = 'distance'", length)
+        lp.length = length or 0.0
         tb.finish()
         loops.append(lp)
     spec.loops = loops
@@ -333,6 +407,14 @@ def write_flat_spec(path, robot, terrain=None, **options) -> None:
         Integrator/event options as for :class:`plant.Plant`.
     """
     spec = robot if isinstance(robot, _plant.RobotSpec) else load_robot(robot)
+    three_d = [b.name for b in spec.bodies if b.joint_type == "ball" or list(b.joint_quat) != [1.0, 0.0, 0.0, 0.0]
+               or b.damping or b.has_range or b.frictionloss]
+    three_d += [c.name for c in spec.contacts if c.radius] + [lp.name for lp in spec.loops if lp.kind != "point"]
+    three_d += [a.joint for a in spec.actuators if a.torque_limit]
+    if three_d:
+        raise RobotFileError(f"{spec.source}: the flat specification (C API) does not carry joint quaternions, ball "
+                             f"joints, joint damping/ranges/friction, contact radii, distance loops or torque "
+                             f"limits yet; used by {three_d[:5]}")
     ter = terrain_spec(terrain)
     r = repr
     lines = [f"# flat plant specification generated from {spec.source}",

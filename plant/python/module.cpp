@@ -48,14 +48,18 @@ PYBIND11_MODULE(_plant, m) {
       .def_readwrite("joint_origin", &BodySpec::joint_origin).def_readwrite("joint_axis", &BodySpec::joint_axis)
       .def_readwrite("mass", &BodySpec::mass).def_readwrite("com", &BodySpec::com)
       .def_readwrite("inertia_diag", &BodySpec::inertia_diag)
-      .def_readwrite("inertia_offdiag", &BodySpec::inertia_offdiag);
+      .def_readwrite("inertia_offdiag", &BodySpec::inertia_offdiag)
+      .def_readwrite("joint_quat", &BodySpec::joint_quat).def_readwrite("has_range", &BodySpec::has_range)
+      .def_readwrite("range_lo", &BodySpec::range_lo).def_readwrite("range_hi", &BodySpec::range_hi)
+      .def_readwrite("damping", &BodySpec::damping).def_readwrite("frictionloss", &BodySpec::frictionloss);
   py::class_<ContactSpec>(m, "ContactSpec")
       .def(py::init<>())
       .def_readwrite("name", &ContactSpec::name).def_readwrite("body", &ContactSpec::body)
       .def_readwrite("pos", &ContactSpec::pos).def_readwrite("restitution", &ContactSpec::restitution)
       .def_readwrite("bilateral", &ContactSpec::bilateral).def_readwrite("enabled", &ContactSpec::enabled)
       .def_readwrite("release_on_impact", &ContactSpec::release_on_impact)
-      .def_readwrite("ignore_scuffing", &ContactSpec::ignore_scuffing);
+      .def_readwrite("ignore_scuffing", &ContactSpec::ignore_scuffing)
+      .def_readwrite("radius", &ContactSpec::radius);
   py::class_<SpringSpec>(m, "SpringSpec")
       .def(py::init<>())
       .def_readwrite("joint", &SpringSpec::joint).def_readwrite("stiffness", &SpringSpec::stiffness)
@@ -64,11 +68,14 @@ PYBIND11_MODULE(_plant, m) {
       .def(py::init<>())
       .def_readwrite("name", &LoopSpec::name).def_readwrite("body_a", &LoopSpec::body_a)
       .def_readwrite("body_b", &LoopSpec::body_b).def_readwrite("point_a", &LoopSpec::point_a)
-      .def_readwrite("point_b", &LoopSpec::point_b);
+      .def_readwrite("point_b", &LoopSpec::point_b).def_readwrite("kind", &LoopSpec::kind)
+      .def_readwrite("length", &LoopSpec::length);
   py::class_<ActuatorSpec>(m, "ActuatorSpec")
       .def(py::init<>())
       .def_readwrite("joint", &ActuatorSpec::joint).def_readwrite("gear_ratio", &ActuatorSpec::gear_ratio)
-      .def_readwrite("rotor_inertia", &ActuatorSpec::rotor_inertia);
+      .def_readwrite("rotor_inertia", &ActuatorSpec::rotor_inertia)
+      .def_readwrite("torque_limit", &ActuatorSpec::torque_limit)
+      .def_readwrite("speed_limit", &ActuatorSpec::speed_limit);
   py::class_<RobotSpec>(m, "RobotSpec")
       .def(py::init<>())
       .def_readwrite("name", &RobotSpec::name).def_readwrite("source", &RobotSpec::source)
@@ -198,6 +205,24 @@ PYBIND11_MODULE(_plant, m) {
         d["com"] = Eigen::Vector3d(md.com());
         d["com_velocity"] = Eigen::Vector3d(md.com_velocity());
         return d;
+      })
+      .def("body_frames", [](HybridPlant& p, const Eigen::VectorXd& q, const Eigen::VectorXd& u) {
+        // Per body: (R_GB, origin, omega, origin velocity), world frame.
+        Model& md = p.model();
+        md.set_state(q, u);
+        py::list out;
+        for (int b = 0; b < int(md.spec().bodies.size()); ++b) {
+          const Eigen::Matrix<double, 6, 1> V = md.body_velocity(b);
+          out.append(py::make_tuple(Eigen::Matrix3d(md.body_rotation(b)), Eigen::Vector3d(md.body_origin(b)),
+                                    Eigen::Vector3d(V.head<3>()), Eigen::Vector3d(V.tail<3>())));
+        }
+        return out;
+      })
+      .def("body_accelerations", [](HybridPlant& p, const Eigen::VectorXd& q, const Eigen::VectorXd& u,
+                                    const Eigen::VectorXd& udot) {
+        // (alpha, acceleration of the origin) per body, world frame (rows), for udot at (q, u).
+        p.model().set_state(q, u);
+        return p.model().body_accelerations(udot);
       })
       .def("angular_momentum", [](HybridPlant& p, const Eigen::VectorXd& q, const Eigen::VectorXd& u,
                                   const Eigen::Vector3d& about) {

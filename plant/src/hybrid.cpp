@@ -142,6 +142,9 @@ HybridPlant::HybridPlant(const RobotSpec& robot, const TerrainSpec& terrain, con
   for (const ContactSpec& c : s.contacts) {
     cbody_.push_back(model_.body_index(c.body, "contact '" + c.name + "' body"));
     cpos_.emplace_back(c.pos[0], c.pos[1], c.pos[2]);
+    if (!(c.radius >= 0) || !std::isfinite(c.radius))
+      throw std::invalid_argument(s.source + ": contact '" + c.name + "': radius must be >= 0");
+    crad_.push_back(c.radius);
     enabled_.push_back(c.enabled);
     if (!(c.restitution >= 0 && c.restitution <= 1))
       throw std::invalid_argument(s.source + ": contact '" + c.name + "': restitution must be in [0, 1]");
@@ -151,6 +154,16 @@ HybridPlant::HybridPlant(const RobotSpec& robot, const TerrainSpec& terrain, con
     lpos_.emplace_back(l.point_a[0], l.point_a[1], l.point_a[2]);
     lbody_.push_back(model_.body_index(l.body_b, "loop body_b"));
     lpos_.emplace_back(l.point_b[0], l.point_b[1], l.point_b[2]);
+    if (l.kind == "point") {
+      llen_.push_back(-1.0);
+    } else if (l.kind == "distance") {
+      if (!(l.length > 0) || !std::isfinite(l.length))
+        throw std::invalid_argument(s.source + ": loop '" + l.name + "': a distance loop needs a length > 0");
+      llen_.push_back(l.length);
+    } else {
+      throw std::invalid_argument(s.source + ": loop '" + l.name + "': kind '" + l.kind +
+                                  "' unknown; valid: point, distance");
+    }
   }
   cs_.resize(s.contacts.size());
   weight_ = std::max(model_.total_mass() * s.gravity, 1e-12);
@@ -203,7 +216,7 @@ void HybridPlant::set_state(double t, const VectorXd& q, const VectorXd& u) {
     c.impact_times.clear();
     const Vector3d p = model_.station_position(cbody_[i], cpos_[i]);
     c.patch = terrain_.patch_at(p[0], p[1]);
-    const double g = terrain_.gap(c.patch, model_.planar(), p);
+    const double g = (terrain_.gap(c.patch, model_.planar(), p) - crad_[i]);
     c.mode = Mode::Free;
     c.rising = false;
     c.gap_ref = 0;
@@ -284,7 +297,7 @@ void HybridPlant::stick_at(int i, const Dynamics&) {
   c.patch = terrain_.patch_at(p[0], p[1]);
   Vector3d n, t1, t2;
   terrain_.frame(c.patch, model_.planar(), n, t1, t2);
-  c.anchor = p - n * terrain_.gap(c.patch, model_.planar(), p);  // foot of the point on the surface
+  c.anchor = p - n * (terrain_.gap(c.patch, model_.planar(), p) - crad_[i]);  // foot of the point on the surface
   c.mode = Mode::Stick;
   c.armed = true;
   c.rising = false;
@@ -327,7 +340,7 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
     int patch = (m == Mode::Stick) ? cs_[i].patch : terrain_.patch_at(p[0], p[1]);
     d.patch[i] = patch;
     terrain_.frame(patch, planar, d.n[i], d.t1[i], d.t2[i]);
-    d.gap[i] = terrain_.gap(patch, planar, p);
+    d.gap[i] = (terrain_.gap(patch, planar, p) - crad_[i]);
     d.v_n[i] = d.n[i].dot(v);
     d.v_t[i] = v - d.n[i] * d.v_n[i];
     if (!enabled_[i] || m == Mode::Free) continue;
@@ -355,9 +368,25 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
     MatrixXd JL; VectorXd bL, pL, vL;
     model_.stations(lbody_, lpos_, JL, bL, pL, vL);
     for (size_t l = 0; l < lbody_.size() / 2; ++l) {
+      const int a0 = int(6 * l), b0 = a0 + 3;
+      if (llen_[l] > 0) {
+        // Distance loop (massless rod): phi = |d| - L, d = p_a - p_b, e = d / |d|. Row e^T (J_a - J_b);
+        // phi_dd = e . (a_a - a_b) + (|v|^2 - (e . v)^2) / |d| with v = v_a - v_b.
+        const Vector3d dv = pL.segment<3>(a0) - pL.segment<3>(b0), vv = vL.segment<3>(a0) - vL.segment<3>(b0);
+        const double dn = dv.norm();
+        if (!(dn > 0)) throw std::runtime_error("distance loop: the two points coincide");
+        const Vector3d e = dv / dn;
+        const double ev = e.dot(vv);
+        Eigen::RowVectorXd r = e.transpose() * (JL.middleRows(a0, 3) - JL.middleRows(b0, 3));
+        Arows.push_back(r); Frows.push_back(r);
+        b.push_back(-e.dot(bL.segment<3>(a0) - bL.segment<3>(b0)) - (vv.squaredNorm() - ev * ev) / dn -
+                    2 * w * ev - w * w * (dn - llen_[l]));
+        owner.emplace_back(-1, 0);
+        continue;
+      }
       for (int k = 0; k < 3; ++k) {
         if (planar && k == 1) continue;  // y rows vanish identically for planar models
-        const int ra = int(6 * l) + k, rb = int(6 * l) + 3 + k;
+        const int ra = a0 + k, rb = b0 + k;
         Eigen::RowVectorXd r = JL.row(ra) - JL.row(rb);
         Arows.push_back(r); Frows.push_back(r);
         b.push_back(-(bL[ra] - bL[rb]) - 2 * w * (vL[ra] - vL[rb]) - w * w * (pL[ra] - pL[rb]));
@@ -601,7 +630,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     const Vector3d p = pos.segment<3>(3 * i);
     int patch = (pre[i] == Mode::Stick) ? cs_[i].patch : terrain_.patch_at(p[0], p[1]);
     terrain_.frame(patch, planar, n[i], t1[i], t2[i]);
-    gap[i] = terrain_.gap(patch, planar, p);
+    gap[i] = (terrain_.gap(patch, planar, p) - crad_[i]);
     mu[i] = terrain_.mu(patch);
     vn[i] = n[i].dot(vel.segment<3>(3 * i));
   }
@@ -804,7 +833,7 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const
         // Released while moving into the terrain (assumption (iv)): disarm until it comes out again.
         cs_[i].armed = vnp >= -opt_.vel_tol && !model_.spec().contacts[i].ignore_scuffing;
         cs_[i].rising = cs_[i].armed;
-        cs_[i].gap_ref = terrain_.gap(cs_[i].patch, model_.planar(), pos.segment<3>(3 * i));
+        cs_[i].gap_ref = (terrain_.gap(cs_[i].patch, model_.planar(), pos.segment<3>(3 * i)) - crad_[i]);
         if (!cs_[i].armed)
           log(t, "disarm", i, vnp, model_.spec().contacts[i].ignore_scuffing
                                        ? "released; terrain ignored until it passes the stance point"
@@ -815,7 +844,7 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const
         cs_[i].mode = Mode::Free;
         cs_[i].armed = true;
         cs_[i].rising = true;
-        cs_[i].gap_ref = terrain_.gap(cs_[i].patch, model_.planar(), pos.segment<3>(3 * i));
+        cs_[i].gap_ref = (terrain_.gap(cs_[i].patch, model_.planar(), pos.segment<3>(3 * i)) - crad_[i]);
       }
     }
   }
@@ -906,13 +935,13 @@ void HybridPlant::measure_drift() {
     const Vector3d p = model_.station_position(cbody_[i], cpos_[i]);
     double dr = 0;
     if (cs_[i].mode == Mode::Stick) dr = (p - cs_[i].anchor).norm();
-    else dr = std::abs(terrain_.gap(terrain_.patch_at(p[0], p[1]), model_.planar(), p));
+    else dr = std::abs((terrain_.gap(terrain_.patch_at(p[0], p[1]), model_.planar(), p) - crad_[i]));
     max_drift_ = std::max(max_drift_, dr);
   }
   for (size_t l = 0; l < lbody_.size() / 2; ++l) {
     const Vector3d pa = model_.station_position(lbody_[2 * l], lpos_[2 * l]);
     const Vector3d pb = model_.station_position(lbody_[2 * l + 1], lpos_[2 * l + 1]);
-    max_drift_ = std::max(max_drift_, (pa - pb).norm());
+    max_drift_ = std::max(max_drift_, llen_[l] > 0 ? std::abs((pa - pb).norm() - llen_[l]) : (pa - pb).norm());
   }
 }
 

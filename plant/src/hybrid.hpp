@@ -197,6 +197,8 @@ class HybridPlant {
   std::vector<int> cbody_;
   std::vector<Vector3d> cpos_;
   std::vector<int> lbody_;         ///< loop stations: 2 per loop (a, b)
+  std::vector<double> crad_;       ///< per contact: sphere radius (gap of the centre minus the radius)
+  std::vector<double> llen_;       ///< per loop: rod length (kind "distance"), or -1 (kind "point")
   std::vector<Vector3d> lpos_;
   std::vector<bool> enabled_;
   double t_ = 0;

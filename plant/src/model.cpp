@@ -3,6 +3,7 @@
 
 #include <Simbody.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -34,6 +35,7 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
   SimbodyParts& S = *sb_;
   S.mobods.resize(spec_.bodies.size());
   joint_coord_.assign(spec_.bodies.size(), -1);
+  joint_speed_.assign(spec_.bodies.size(), -1);
   for (size_t i = 0; i < spec_.bodies.size(); ++i) {
     const BodySpec& b = spec_.bodies[i];
     if (!(b.mass >= 0) || !std::isfinite(b.mass)) fail(spec_, "body '" + b.name + "': mass must be >= 0");
@@ -68,21 +70,30 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
     SimTK::Vec3 axis = v3(b.joint_axis);
     if (!(axis.norm() > 0)) fail(spec_, "body '" + b.name + "': joint axis must be non-zero");
     SimTK::UnitVec3 a(axis);
+    const auto& qj = b.joint_quat;
+    const double qn = std::sqrt(qj[0] * qj[0] + qj[1] * qj[1] + qj[2] * qj[2] + qj[3] * qj[3]);
+    if (!(qn > 0.5 && qn < 2.0)) fail(spec_, "body '" + b.name + "': joint_quat must be a unit quaternion");
+    // Child frame orientation in the parent frame at q = 0 (v_parent = R0 v_child); Quaternion normalises.
+    const SimTK::Rotation R0(SimTK::Quaternion(qj[0] / qn, qj[1] / qn, qj[2] / qn, qj[3] / qn));
+    const SimTK::Vec3 o = v3(b.joint_origin);
     if (b.joint_type == "revolute") {
-      // Pin rotates about the common z axis of F and M: align z with the joint axis in both frames so
-      // the child frame equals the parent frame (shifted to joint_origin) at q = 0.
-      SimTK::Rotation R(a, SimTK::ZAxis);
-      S.mobods[i] = SimTK::MobilizedBody::Pin(S.mobods[p], SimTK::Transform(R, v3(b.joint_origin)), info,
-                                              SimTK::Transform(R));
+      // Pin rotates M about the common z axis of F and M. With M's z along the axis (child frame, R_BM = Ra)
+      // and X_PF = (R0 Ra, origin):  R_PB(q) = R0 Ra Rz(q) Ra^T = R0 Rot(axis, q), the file's convention.
+      SimTK::Rotation Ra(a, SimTK::ZAxis);
+      S.mobods[i] = SimTK::MobilizedBody::Pin(S.mobods[p], SimTK::Transform(R0 * Ra, o), info,
+                                              SimTK::Transform(Ra));
     } else if (b.joint_type == "prismatic") {
-      SimTK::Rotation R(a, SimTK::XAxis);  // Slider translates along the common x axis
-      S.mobods[i] = SimTK::MobilizedBody::Slider(S.mobods[p], SimTK::Transform(R, v3(b.joint_origin)), info,
-                                                 SimTK::Transform(R));
+      SimTK::Rotation Ra(a, SimTK::XAxis);  // Slider translates along the common x axis
+      S.mobods[i] = SimTK::MobilizedBody::Slider(S.mobods[p], SimTK::Transform(R0 * Ra, o), info,
+                                                 SimTK::Transform(Ra));
+    } else if (b.joint_type == "ball") {
+      // Quaternion q (w, x, y, z) = orientation of the child relative to its q = 0 pose R0: R_PB = R0 R(q).
+      S.mobods[i] = SimTK::MobilizedBody::Ball(S.mobods[p], SimTK::Transform(R0, o), info, SimTK::Transform());
     } else if (b.joint_type == "fixed") {
-      S.mobods[i] = SimTK::MobilizedBody::Weld(S.mobods[p], SimTK::Transform(v3(b.joint_origin)), info,
-                                               SimTK::Transform());
+      S.mobods[i] = SimTK::MobilizedBody::Weld(S.mobods[p], SimTK::Transform(R0, o), info, SimTK::Transform());
     } else {
-      fail(spec_, "body '" + b.name + "': joint type '" + b.joint_type + "' unknown; valid: revolute, prismatic, fixed");
+      fail(spec_, "body '" + b.name + "': joint type '" + b.joint_type +
+                      "' unknown; valid: revolute, prismatic, ball, fixed");
     }
   }
   S.system.realizeTopology();
@@ -106,16 +117,25 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
       for (const char* n : {"qw", "qx", "qy", "qz", "x", "y", "z"}) qnames_.push_back(n);
       for (const char* n : {"wx", "wy", "wz", "vx", "vy", "vz"}) unames_.push_back(n);
     } else {
+      const std::string& j = spec_.bodies[i].joint;
       if (nqi == 1) {
         joint_coord_[i] = int(qmap_.size());
+        joint_speed_[i] = int(umap_.size());
         qmap_.push_back(q0); umap_.push_back(u0);
-        qnames_.push_back(spec_.bodies[i].joint); unames_.push_back(spec_.bodies[i].joint);
+        qnames_.push_back(j); unames_.push_back(j);
+      } else if (nqi == 4 && nui == 3) {  // ball: quaternion (w, x, y, z), angular velocity (Simbody: in F)
+        ball_u_.push_back(int(umap_.size()));
+        ball_body_.push_back(int(i));
+        for (int k = 0; k < 4; ++k) qmap_.push_back(q0 + k);
+        for (int k = 0; k < 3; ++k) umap_.push_back(u0 + k);
+        for (const char* n : {":qw", ":qx", ":qy", ":qz"}) qnames_.push_back(j + n);
+        for (const char* n : {":wx", ":wy", ":wz"}) unames_.push_back(j + n);
       }
     }
   }
   rotor_diag_ = VectorXd::Zero(nu_);
   for (const ActuatorSpec& a : spec_.actuators) {
-    int c = joint_coordinate(a.joint);
+    int c = joint_speed(a.joint);
     if (c < 0) fail(spec_, "actuator on '" + a.joint + "': not a 1-DoF joint of the robot");
     if (spec_.reflected_inertia) rotor_diag_[c] += a.rotor_inertia * a.gear_ratio * a.gear_ratio;
   }
@@ -126,9 +146,21 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
     body_index(l.body_a, "loop '" + l.name + "' body_a");
     body_index(l.body_b, "loop '" + l.name + "' body_b");
   }
+  for (size_t i = 1; i < spec_.bodies.size(); ++i) {
+    const BodySpec& b = spec_.bodies[i];
+    if (!(b.damping >= 0) || !std::isfinite(b.damping)) fail(spec_, "body '" + b.name + "': damping must be >= 0");
+    if (b.has_range && !(b.range_lo <= b.range_hi)) fail(spec_, "body '" + b.name + "': joint_range lower > upper");
+  }
+  for (const ActuatorSpec& a : spec_.actuators)
+    if (!(a.torque_limit >= 0)) fail(spec_, "actuator on '" + a.joint + "': torque_limit must be >= 0");
   q_ = VectorXd::Zero(nq_);
   u_ = VectorXd::Zero(nu_);
-  if (spec_.base_type == "free") q_[0] = 1.0;
+  for (size_t i = 0; i < spec_.bodies.size(); ++i)  // identity quaternions (free base, ball joints)
+    if (S.mobods[i].getNumQ(S.state) == 4 || (i == 0 && spec_.base_type == "free")) {
+      const int q0 = int(S.mobods[i].getFirstQIndex(S.state));
+      for (int k = 0; k < nq_; ++k)
+        if (qmap_[k] == q0) q_[k] = 1.0;
+    }
   set_state(q_, u_);
 }
 
@@ -145,6 +177,12 @@ int Model::body_index(const std::string& name, const std::string& what) const {
 int Model::joint_coordinate(const std::string& joint) const {
   for (size_t i = 0; i < spec_.bodies.size(); ++i)
     if (spec_.bodies[i].joint == joint && i > 0) return joint_coord_[i];
+  return -1;
+}
+
+int Model::joint_speed(const std::string& joint) const {
+  for (size_t i = 0; i < spec_.bodies.size(); ++i)
+    if (spec_.bodies[i].joint == joint && i > 0) return joint_speed_[i];
   return -1;
 }
 
@@ -209,14 +247,25 @@ VectorXd Model::bias() const {
 VectorXd Model::spring_force() const {
   VectorXd f = VectorXd::Zero(nu_);
   for (const SpringSpec& s : spec_.springs) {
-    int c = joint_coordinate(s.joint);
-    f[c] += -s.stiffness * (q_[c] - s.rest) - s.damping * u_[c];
+    const int c = joint_coordinate(s.joint), v = joint_speed(s.joint);
+    f[v] += -s.stiffness * (q_[c] - s.rest) - s.damping * u_[v];
+  }
+  // Viscous joint damping: -c qdot on a 1-DoF joint, -c omega on a ball joint (its speeds are the relative
+  // angular velocity, so -c u is the damping torque in the same frame).
+  for (size_t i = 1; i < spec_.bodies.size(); ++i) {
+    const double c = spec_.bodies[i].damping;
+    if (c == 0) continue;
+    if (joint_speed_[i] >= 0) f[joint_speed_[i]] -= c * u_[joint_speed_[i]];
+  }
+  for (size_t k = 0; k < ball_u_.size(); ++k) {
+    const double c = spec_.bodies[ball_body_[k]].damping;
+    f.segment<3>(ball_u_[k]) -= c * u_.segment<3>(ball_u_[k]);
   }
   return f;
 }
 
 VectorXd Model::qdot(const VectorXd& u) const {
-  if (spec_.base_type != "free") return u;  // planar base and 1-DoF joints: qdot = u
+  if (nq_ == nu_) return u;  // planar/fixed base and 1-DoF joints only: qdot = u
   SimTK::Vector us(nu_), qd;
   for (int i = 0; i < nu_; ++i) us[umap_[i]] = u[i];
   sb_->matter.multiplyByN(sb_->state, false, us, qd);
@@ -230,7 +279,11 @@ VectorXd Model::actuation(const VectorXd& tau) const {
     throw std::invalid_argument("torques: expected " + std::to_string(spec_.actuators.size()) + " values, got " +
                                 std::to_string(tau.size()));
   VectorXd f = VectorXd::Zero(nu_);
-  for (size_t k = 0; k < spec_.actuators.size(); ++k) f[joint_coordinate(spec_.actuators[k].joint)] += tau[k];
+  for (size_t k = 0; k < spec_.actuators.size(); ++k) {
+    const double lim = spec_.actuators[k].torque_limit;  // joint-side saturation (0 = none)
+    const double t = lim > 0 ? std::clamp(tau[k], -lim, lim) : tau[k];
+    f[joint_speed(spec_.actuators[k].joint)] += t;
+  }
   return f;
 }
 
@@ -329,6 +382,35 @@ Vector3d Model::angular_momentum(const Vector3d& about) const {
     L += e3((c - s3(about)) % (b.mass * vc) + spin);
   }
   return L;
+}
+
+Eigen::Matrix3d Model::body_rotation(int b) const {
+  const SimTK::Mat33& R = sb_->mobods[b].getBodyRotation(sb_->state).asMat33();
+  Eigen::Matrix3d out;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out(r, c) = R(r, c);
+  return out;
+}
+
+Eigen::Matrix<double, 6, 1> Model::body_velocity(int b) const {
+  const SimTK::SpatialVec& V = sb_->mobods[b].getBodyVelocity(sb_->state);
+  Eigen::Matrix<double, 6, 1> out;
+  out << e3(V[0]), e3(V[1]);
+  return out;
+}
+
+MatrixXd Model::body_accelerations(const VectorXd& udot) const {
+  if (udot.size() != nu_) throw std::invalid_argument("udot: expected " + std::to_string(nu_) + " values");
+  SimTK::Vector ud(nu_);
+  for (int i = 0; i < nu_; ++i) ud[umap_[i]] = udot[i];
+  SimTK::Vector_<SimTK::SpatialVec> A;
+  sb_->matter.calcBodyAccelerationFromUDot(sb_->state, ud, A);
+  MatrixXd out(spec_.bodies.size(), 6);
+  for (size_t i = 0; i < spec_.bodies.size(); ++i) {
+    const SimTK::SpatialVec& a = A[sb_->mobods[i].getMobilizedBodyIndex()];
+    out.row(i) << a[0][0], a[0][1], a[0][2], a[1][0], a[1][1], a[1][2];
+  }
+  return out;
 }
 
 Vector3d Model::body_origin(int b) const { return e3(sb_->mobods[b].getBodyOriginLocation(sb_->state)); }

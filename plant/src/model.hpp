@@ -34,7 +34,8 @@ class Model {
   const std::vector<std::string>& coordinate_names() const { return qnames_; }
   const std::vector<std::string>& speed_names() const { return unames_; }
   int body_index(const std::string& name, const std::string& what) const;  ///< throws naming `what`
-  int joint_coordinate(const std::string& joint) const;  ///< index in q (= in u) of a 1-DoF joint, or -1
+  int joint_coordinate(const std::string& joint) const;  ///< index in q of a 1-DoF joint, or -1
+  int joint_speed(const std::string& joint) const;       ///< index in u of a 1-DoF joint, or -1
   double total_mass() const { return total_mass_; }
 
   /// Sets (q, u) and realises Simbody through the Velocity stage. Sizes nq, nu.
@@ -66,6 +67,11 @@ class Model {
   Vector3d com_velocity() const;
   Vector3d angular_momentum(const Vector3d& about) const;  ///< sum over bodies, about a world point
   Vector3d body_origin(int b) const;
+  Eigen::Matrix3d body_rotation(int b) const;           ///< R_GB (v_world = R v_body)
+  Eigen::Matrix<double, 6, 1> body_velocity(int b) const;  ///< (omega, velocity of the origin), world frame
+  /// Spatial accelerations (alpha, acceleration of the origin) of every body, world frame, for a given udot
+  /// at the current (q, u); one row per spec body.
+  MatrixXd body_accelerations(const VectorXd& udot) const;
   double body_pitch(int b) const;  ///< rotation of body b about +y (planar models)
 
  private:
@@ -75,6 +81,8 @@ class Model {
   std::vector<int> qmap_, umap_;  ///< user index -> Simbody index
   std::vector<std::string> qnames_, unames_;
   std::vector<int> joint_coord_;  ///< per body: user coordinate index of its 1-DoF joint, or -1
+  std::vector<int> joint_speed_;  ///< per body: user speed index of its 1-DoF joint, or -1
+  std::vector<int> ball_u_, ball_body_;  ///< per ball joint: first user speed index, spec body index
   VectorXd rotor_diag_;           ///< reflected inertia per speed (nu)
   VectorXd q_, u_;
   double total_mass_ = 0;

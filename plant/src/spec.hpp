@@ -15,9 +15,14 @@ struct BodySpec {
   std::string name;
   std::string parent;             ///< parent body name, "world" for the base body
   std::string joint;              ///< joint name (coordinate name for 1-DoF joints); empty for the base
-  std::string joint_type = "revolute";  ///< "revolute" | "prismatic" | "fixed" (base: see RobotSpec::base_type)
-  Vec3d joint_origin{0, 0, 0};    ///< joint position in the parent frame (m)
-  Vec3d joint_axis{0, 1, 0};      ///< joint axis in the parent frame (unit vector; default +y)
+  std::string joint_type = "revolute";  ///< "revolute" | "prismatic" | "ball" | "fixed" (base: RobotSpec::base_type)
+  Vec3d joint_origin{0, 0, 0};    ///< child frame origin in the parent frame (m)
+  std::array<double, 4> joint_quat{1, 0, 0, 0};  ///< child frame orientation in the parent frame at q = 0 (w, x, y, z)
+  Vec3d joint_axis{0, 1, 0};      ///< joint axis in the CHILD frame (= parent frame when joint_quat is identity)
+  bool has_range = false;         ///< joint_range given (1-DoF joints)
+  double range_lo = 0, range_hi = 0;  ///< hard limits (rad or m); recorded, see docs/plant.md (3D robots)
+  double damping = 0;             ///< viscous joint damping tau = -c qdot (ball: -c omega), N m s/rad
+  double frictionloss = 0;        ///< dry joint friction (N m); recorded, not modelled (docs/plant.md)
   double mass = 0;                ///< kg
   Vec3d com{0, 0, 0};             ///< centre of mass in the body frame (m)
   Vec3d inertia_diag{0, 0, 0};    ///< central inertia, diagonal, body axes (kg m^2)
@@ -28,7 +33,8 @@ struct BodySpec {
 struct ContactSpec {
   std::string name;
   std::string body;
-  Vec3d pos{0, 0, 0};             ///< point in the body frame (m)
+  Vec3d pos{0, 0, 0};             ///< point in the body frame (m); the centre of the contact sphere
+  double radius = 0;              ///< contact sphere radius (m): gap = distance of pos to the terrain - radius
   double restitution = 0.0;       ///< normal restitution coefficient e (0 = plastic, thesis (A.3))
   bool bilateral = false;         ///< true: never lifts off, never slips (a pin to the terrain)
   bool enabled = true;            ///< false: the point is ignored (no guard, no force)
@@ -46,11 +52,14 @@ struct SpringSpec {
   double damping = 0;    ///< N m s / rad
 };
 
-/// A closed kinematic chain: point a on body_a coincides with point b on body_b (ball joint).
+/// A closed kinematic chain: kind "point": point a on body_a coincides with point b on body_b (ball joint,
+/// 3 equations); kind "distance": the two points stay `length` apart (a massless rod, 1 equation).
 struct LoopSpec {
   std::string name;
   std::string body_a, body_b;
   Vec3d point_a{0, 0, 0}, point_b{0, 0, 0};
+  std::string kind = "point";
+  double length = 0;  ///< m, kind "distance" only
 };
 
 /// Actuator on a 1-DoF joint; rotor inertia is reflected through the gear ratio (I_r N^2 added to M).
@@ -58,6 +67,8 @@ struct ActuatorSpec {
   std::string joint;
   double gear_ratio = 1;
   double rotor_inertia = 0;  ///< kg m^2 (motor side)
+  double torque_limit = 0;   ///< N m, joint side, symmetric saturation of the input (0 = none)
+  double speed_limit = 0;    ///< rad/s, joint side (informational, 0 = none)
 };
 
 struct RobotSpec {

@@ -1,0 +1,134 @@
+"""The 3D plant (Cassie, Digit): loader keys, frame conventions, ball joints, saturation, armature, radius,
+distance loops. The MuJoCo cross-checks are the verification checks plant.*.dynamics_vs_mujoco etc."""
+import math
+
+import numpy as np
+import pytest
+
+plant = pytest.importorskip("plant")
+from models import mjcf  # noqa: E402
+from plant import robot  # noqa: E402
+
+SIZES = {"cassie": (35, 32, 4), "digit": (61, 54, 6), "digit_no_rods": (31, 30, 2)}
+
+
+@pytest.mark.parametrize("name", sorted(SIZES))
+def test_robot_files_load_with_their_coordinates(name):
+    p = plant.Plant(name)
+    nq, nu, nloops = SIZES[name]
+    assert (p.nq, p.core.nu, len(p.spec.loops)) == (nq, nu, nloops)
+    data = mjcf.load_robot_data(name)
+    assert list(p.core.coordinate_names) == list(data.coordinates)
+    assert p.total_mass == pytest.approx(data.total_mass, abs=1e-12)
+
+
+def _toy(tmp_path, body_extra="", extra=""):
+    f = tmp_path / "toy.toml"
+    f.write_text('[meta]\nname = "toy"\nkind = "3d"\n[base]\nbody = "a"\ntype = "fixed"\n'
+                 '[[body]]\nname = "a"\nparent = "world"\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\n'
+                 '[[body]]\nname = "b"\nparent = "a"\njoint = "j"\njoint_origin = [0.1, 0.2, 0.3]\n'
+                 'mass = 2.0\ncom = [0.1, 0.0, 0.0]\ninertia = [0.01, 0.02, 0.03]\n' + body_extra + extra)
+    return f
+
+
+def test_joint_quaternion_and_child_frame_axis(tmp_path):
+    quat = np.array([0.9, 0.1, -0.3, 0.2])
+    quat /= np.linalg.norm(quat)
+    axis = np.array([0.3, -0.5, 0.8])
+    axis /= np.linalg.norm(axis)
+    f = _toy(tmp_path, f"joint_quat_wxyz = {[float(x) for x in quat]}\njoint_axis = {[float(x) for x in axis]}\n")
+    p = plant.Plant(f)
+    q = 0.7
+    R, o, _, _ = p.core.body_frames(np.array([q]), np.zeros(1))[1]
+    expected = mjcf.quat_to_matrix(quat) @ mjcf.axis_angle_matrix(axis, q)
+    assert np.abs(R - expected).max() < 1e-14
+    assert np.abs(o - [0.1, 0.2, 0.3]).max() < 1e-15
+    # the child-frame axis is the rotation axis: a point on it through the joint origin does not move
+    w = p.core.body_frames(np.array([q]), np.ones(1))[1][2]
+    assert np.abs(w - R @ axis).max() < 1e-14
+
+
+def test_rabbit_convention_unchanged_without_quaternion(tmp_path):
+    f = _toy(tmp_path, "joint_axis = [0.0, 1.0, 0.0]\n")
+    R = plant.Plant(f).core.body_frames(np.array([0.4]), np.zeros(1))[1][0]
+    assert np.abs(R - mjcf.axis_angle_matrix(np.array([0.0, 1.0, 0.0]), 0.4)).max() < 1e-15
+
+
+def test_ball_joint_quaternion_coordinates_and_damping(tmp_path):
+    f = _toy(tmp_path, 'joint_type = "ball"\njoint_damping = 0.5\njoint_quat_wxyz = [0.0, 1.0, 0.0, 0.0]\n')
+    p = plant.Plant(f)
+    assert list(p.core.coordinate_names) == ["j:qw", "j:qx", "j:qy", "j:qz"]
+    assert list(p.core.speed_names) == ["j:wx", "j:wy", "j:wz"]
+    qb = np.array([math.cos(0.3), 0.0, 0.0, math.sin(0.3)])
+    R = p.core.body_frames(qb, np.zeros(3))[1][0]
+    assert np.abs(R - mjcf.quat_to_matrix([0.0, 1.0, 0.0, 0.0]) @ mjcf.quat_to_matrix(qb)).max() < 1e-14
+    # damping -c omega: with gravity balanced out (a fixed base, no external torque) the damping power is -c |w|^2
+    p.set_state(qb, np.array([0.2, -0.1, 0.4]))
+    f_damp = p.core.dynamics()["udot"]
+    M = p.core.mass_matrix(qb)
+    h = p.core.bias(qb, np.array([0.2, -0.1, 0.4]))
+    tau = M @ f_damp + h  # generalised force other than gravity/bias = damping
+    assert np.abs(tau - (-0.5 * np.array([0.2, -0.1, 0.4]))).max() < 1e-12
+
+
+def test_loader_rejects_bad_new_keys(tmp_path):
+    with pytest.raises(plant.RobotFileError, match="joint_quat_wxyz.*unit quaternion"):
+        plant.load_robot(_toy(tmp_path, "joint_quat_wxyz = [1.0, 0.1, 0.0, 0.0]\n"))
+    with pytest.raises(plant.RobotFileError, match="joint_range.*no range on a ball"):
+        plant.load_robot(_toy(tmp_path, 'joint_type = "ball"\njoint_range = [-1.0, 1.0]\n'))
+    with pytest.raises(plant.RobotFileError, match="joint_range.*lower <= upper"):
+        plant.load_robot(_toy(tmp_path, "joint_range = [1.0, -1.0]\n"))
+    with pytest.raises(plant.RobotFileError, match="never both"):
+        plant.load_robot(_toy(tmp_path, "joint_damping = 1.0\n", '[[spring]]\njoint = "j"\nstiffness = 1.0\n'))
+    loop = '[[loop]]\nname = "l"\nbody_a = "b"\nbody_b = "b"\npoint_b = [0.0, 0.0, 1.0]\n'
+    with pytest.raises(plant.RobotFileError, match=r"length.*\(and only for\) kind = 'distance'"):
+        plant.load_robot(_toy(tmp_path, "", loop + "length = 1.0\n"))
+    with pytest.raises(plant.RobotFileError, match=r"length.*\(and only for\) kind = 'distance'"):
+        plant.load_robot(_toy(tmp_path, "", loop + 'kind = "distance"\n'))
+    with pytest.raises(plant.RobotFileError, match="torque_limit"):
+        plant.load_robot(_toy(tmp_path, "", '[[actuator]]\njoint = "j"\ntorque_limit = -1.0\n'))
+    with pytest.raises(plant.RobotFileError, match="flat specification"):
+        robot.write_flat_spec(tmp_path / "x.spec", _toy(tmp_path, "joint_damping = 1.0\n"))
+
+
+def test_torque_limit_saturates_the_input(tmp_path):
+    f = _toy(tmp_path, "joint_axis = [0.0, 0.0, 1.0]\n", '[[actuator]]\njoint = "j"\ntorque_limit = 3.0\n')
+    p = plant.Plant(f)
+    p.set_state(np.zeros(1), np.zeros(1))
+    acc = {}
+    for t in (3.0, 50.0, -50.0):
+        p.set_torques([t])
+        acc[t] = p.core.dynamics()["udot"][0]
+    assert acc[50.0] == acc[3.0] != 0 and acc[-50.0] == -acc[3.0]
+
+
+def test_reflected_inertia_is_the_armature_on_the_diagonal():
+    spec = robot.load_robot("cassie")
+    p1, p0 = plant.Plant("cassie", reflected_inertia=True), plant.Plant("cassie", reflected_inertia=False)
+    rng = np.random.default_rng(1)
+    q = np.asarray(p1.core.q) + rng.normal(scale=0.2, size=p1.nq)
+    D = p1.core.mass_matrix(q) - p0.core.mass_matrix(q)
+    arm = np.zeros(p1.core.nu)
+    for a in spec.actuators:
+        arm[list(p1.core.speed_names).index(a.joint)] = a.rotor_inertia * a.gear_ratio ** 2
+    assert np.abs(D - np.diag(arm)).max() < 1e-15
+    assert arm.max() == pytest.approx(0.09344, rel=1e-12)  # the MJCF armature of the knee
+
+
+def test_contact_radius_offsets_the_gap():
+    p = plant.Plant("cassie")
+    q = np.asarray(p.core.q)
+    d = p.core.dynamics()
+    for k, c in enumerate(p.spec.contacts):
+        z = p.core.station_position(q, p.core.body_index(c.body), np.array(c.pos))[2]
+        assert d["gap"][k] == pytest.approx(z - 0.02, abs=1e-14)
+
+
+def test_distance_loop_holds_its_length():
+    from cosim.verification.plant_3d_checks import _loop_errors, _pd_motion, _settled
+    p, q0, gap0 = _settled("digit_no_rods", rtol=1e-10, atol=1e-12)
+    assert gap0 < 1e-6
+    p.reset_constraint_drift()
+    _pd_motion(p, q0, 0.3, 0.01)
+    assert p.max_constraint_drift < 1e-9
+    assert max(_loop_errors(p, np.asarray(p.core.q))) < 1e-9
