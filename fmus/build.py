@@ -34,6 +34,14 @@ DOCS_FILE = ROOT / "docs" / "fmus.md"
 PLATFORM = "linux64"
 
 CC = os.environ.get("CC", "cc")
+CXX = os.environ.get("CXX", "c++")
+# C++ sources (plant FMUs): -UNDEBUG because Debian's Simbody 3.7 is built without NDEBUG (class layouts
+# differ), -O3 as the Python plant module (CMake Release), no FMA contraction as the C sources.
+CXX_FLAGS = ["-std=c++17", "-O3", "-fPIC", "-fvisibility=hidden", "-fvisibility-inlines-hidden",
+             "-ffp-contract=off", "-UNDEBUG"]
+# Only fmi2* leaves a C++ FMU's binary, whatever visibility attributes the sources carry.
+EXPORTS_MAP = "exports.map"
+EXPORTS_MAP_TEXT = "{\n  global: fmi2*;\n  local: *;\n};\n"
 BASE_FLAGS = ["-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off"]
 STRICT_FLAGS = ["-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 # CasADi's generated code triggers unused-parameter style warnings; it is generated, so it is not linted.
@@ -77,11 +85,12 @@ def load_declaration(name: str):
     return decl
 
 
-def _compiler_version() -> str:
+def _compiler_version(compiler: str | None = None) -> str:
+    compiler = compiler or CC
     try:
-        return subprocess.run([CC, "--version"], capture_output=True, text=True, check=True).stdout
+        return subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True).stdout
     except (OSError, subprocess.CalledProcessError) as exc:
-        raise BuildError(f"C compiler {CC!r} not usable: {exc}") from None
+        raise BuildError(f"compiler {compiler!r} not usable: {exc}") from None
 
 
 def _hash_files(h, paths) -> None:
@@ -100,7 +109,17 @@ def input_stamp(name: str) -> str:
     _hash_files(h, FMI2_DIR.rglob("*"))
     _hash_files(h, TOOLCHAIN_DIR.rglob("*.py"))
     _hash_files(h, [Path(__file__)])
-    for dep in load_declaration(name).codegen_sources:
+    decl = load_declaration(name)
+    _hash_files(h, [ROOT / f for f in (*decl.cxx_sources, *decl.cxx_headers) if "/" in f])
+    for lib in decl.static_libs:
+        h.update(lib.encode())
+        if Path(lib).is_file():
+            h.update(hashlib.sha256(Path(lib).read_bytes()).digest())
+    h.update(" ".join((*decl.include_dirs, *decl.link_libs)).encode())
+    if decl.cxx_sources:
+        h.update(_compiler_version(CXX).encode())
+        h.update(" ".join(CXX_FLAGS).encode())
+    for dep in decl.codegen_sources:
         dep_path = ROOT / dep
         if not dep_path.exists():
             raise BuildError(f"{name}: codegen source {dep!r} (declaration codegen_sources) does not exist")
@@ -164,29 +183,69 @@ def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
         shutil.copy2(model_dir / c, src / c)
     for extra in sorted(model_dir.glob("*.h")):
         shutil.copy2(extra, src / extra.name)
+    cxx = []
+    for f in decl.cxx_sources:  # FMU-folder names or repository-relative paths; shipped flat in sources/
+        path = (ROOT / f) if "/" in f else (model_dir / f)
+        if not path.is_file():
+            raise BuildError(f"{name}: C++ source {f!r} named by the declaration is missing ({path})")
+        shutil.copy2(path, src / path.name)
+        cxx.append(path.name)
+    for f in decl.cxx_headers:
+        if not (ROOT / f).is_file():
+            raise BuildError(f"{name}: header {f!r} named by the declaration is missing")
+        shutil.copy2(ROOT / f, src / Path(f).name)
     sources = sorted(GENERIC_SOURCES + [decl.model_c, *decl.extra_sources, "fmu_variables.c"]
-                     + [g for g in generated if g.endswith(".c")])
-    headers = sorted({p.name for p in src.glob("*.h")} | {"fmu_config.h"})
+                     + [g for g in generated if g.endswith(".c")] + cxx)
+    headers = sorted({p.name for p in src.glob("*.h")} | {p.name for p in src.glob("*.hpp")} | {"fmu_config.h"})
     xml = generate.model_description(decl, sources)
     guid = generate.guid_of(xml)
     (src / "fmu_config.h").write_text(generate.config_header(decl, guid))
     (src / "fmu_variables.c").write_text(generate.variables_c(decl))
-    (src / "README.txt").write_text(
-        f"Sources of {name}.fmu ({generate.GENERATED_NOTE.format(name=name)})\n"
-        f"Rebuild with any C99 compiler, e.g.:\n"
-        f"  cc -std=c99 -O2 -shared -fPIC -fvisibility=hidden -o {name}.so {' '.join(sources)} -lm\n"
-        f"and place the result in binaries/<platform>/{name}.so.\n")
-
-    # 3. compile and link
-    objects = []
+    extra_files = []
+    if cxx:
+        (src / EXPORTS_MAP).write_text(EXPORTS_MAP_TEXT)
+        extra_files += [EXPORTS_MAP, "build.sh"]
+    # 3. compile and link (the same commands are written to sources/build.sh for C++ FMUs)
+    objects, commands = [], []
+    incs = [a for d in decl.include_dirs for a in ("-isystem", d)]
     for c in sources:
-        o = obj / (Path(c).stem + ".o")
-        flags = GENERATED_FLAGS if c in generated else STRICT_FLAGS
-        _run([CC, *BASE_FLAGS, *flags, "-I", str(src), "-c", str(src / c), "-o", str(o)], f"{name}: compiling {c}")
+        o = obj / (c + ".o")  # model.c and model.cpp may both exist
+        if c in cxx:
+            cmd = [CXX, *CXX_FLAGS, "-I", str(src), *incs, "-c", str(src / c), "-o", str(o)]
+        else:
+            flags = GENERATED_FLAGS if c in generated else STRICT_FLAGS
+            cmd = [CC, *BASE_FLAGS, *flags, "-I", str(src), "-c", str(src / c), "-o", str(o)]
+        _run(cmd, f"{name}: compiling {c}")
+        commands.append(cmd)
         objects.append(str(o))
     so = work / "binaries" / PLATFORM / f"{name}.so"
     so.parent.mkdir(parents=True)
-    _run([CC, "-shared", "-fPIC", "-Wl,--no-undefined", "-o", str(so), *objects, "-lm"], f"{name}: linking")
+    if cxx:
+        link = [CXX, "-shared", "-fPIC", "-Wl,--no-undefined", "-o", str(so), *objects, *decl.static_libs,
+                "-Wl,--exclude-libs,ALL", f"-Wl,--version-script={src / EXPORTS_MAP}", *decl.link_libs, "-lm"]
+    else:
+        link = [CC, "-shared", "-fPIC", "-Wl,--no-undefined", "-o", str(so), *objects, "-lm"]
+    _run(link, f"{name}: linking")
+    commands.append(link)
+    if cxx:
+        (src / "build.sh").write_text(_build_script(name, commands, src, obj, so))
+        (src / "README.txt").write_text(
+            f"Sources of {name}.fmu ({generate.GENERATED_NOTE.format(name=name)})\n"
+            f"C and C++17 sources; rebuild with `sh build.sh [OUTPUT.so]` (needs cc, c++ and the system\n"
+            f"libraries it names: {' '.join(decl.link_libs)} and the static {' '.join(Path(a).name for a in decl.static_libs)})\n"
+            f"and place the result in binaries/<platform>/{name}.so.\n")
+    else:
+        (src / "README.txt").write_text(
+            f"Sources of {name}.fmu ({generate.GENERATED_NOTE.format(name=name)})\n"
+            f"Rebuild with any C99 compiler, e.g.:\n"
+            f"  cc -std=c99 -O2 -shared -fPIC -fvisibility=hidden -o {name}.so {' '.join(sources)} -lm\n"
+            f"and place the result in binaries/<platform>/{name}.so.\n")
+    resources = {}
+    if decl.resources is not None:
+        res = work / "resources"
+        res.mkdir()
+        decl.resources(res)
+        resources = {p.name: p.read_bytes() for p in sorted(res.iterdir()) if p.is_file()}
 
     # 4. pack (fixed timestamps: the zip depends only on its contents)
     tmp = out.with_suffix(".fmu.tmp")
@@ -198,8 +257,10 @@ def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
             z.writestr(info, data)
         add("modelDescription.xml", xml.encode())
         add(f"binaries/{PLATFORM}/{name}.so", so.read_bytes())
-        for f in sorted(sources + headers + ["README.txt"]):
+        for f in sorted(sources + headers + extra_files + ["README.txt"]):
             add(f"sources/{f}", (src / f).read_bytes())
+        for f, data in resources.items():
+            add(f"resources/{f}", data)
         readme = model_dir / "README.md"
         if readme.is_file():
             add("documentation/README.md", readme.read_bytes())
@@ -207,6 +268,30 @@ def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
     (work / "modelDescription.xml").write_text(xml)
     stamp_file.write_text(stamp)
     return out
+
+
+def _build_script(name: str, commands: list[list[str]], src: Path, obj: Path, so: Path) -> str:
+    """``sources/build.sh``: the build's own compile and link commands, relative to the sources folder."""
+    import shlex
+
+    def rel(a: str) -> str:
+        if a == str(src):
+            return "."
+        if a == str(so):
+            return '"$OUT"'
+        if a.startswith(str(obj) + "/"):
+            return '"$OBJ/' + a[len(str(obj)) + 1:] + '"'
+        return shlex.quote(a.replace(str(src) + "/", ""))
+
+    lines = ["#!/bin/sh", f"# Rebuild binaries/linux64/{name}.so from these sources: sh build.sh [OUTPUT.so]",
+             "# (the commands of fmus/build.py; CC/CXX override the compilers)", "set -eu",
+             'cd "$(dirname "$0")"', f'OUT="${{1:-{name}.so}}"', 'case "$OUT" in /*) ;; *) OUT="$PWD/$OUT";; esac',
+             'OBJ="$(mktemp -d)"', "trap 'rm -rf \"$OBJ\"' EXIT"]
+    for cmd in commands:
+        words = [rel(a) for a in cmd]
+        tool = '"${CXX:-c++}"' if cmd[0] == CXX else '"${CC:-cc}"'
+        lines.append(" ".join([tool] + words[1:]))
+    return "\n".join(lines) + "\n"
 
 
 def write_docs(names: list[str] | None = None) -> bool:

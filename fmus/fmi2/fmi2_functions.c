@@ -170,7 +170,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     ModelInstance *inst;
+#ifndef FMU_MODEL_HOOKS
     (void)fmuResourceLocation;
+#endif
     (void)visible;
     if (!functions || !functions->logger) return NULL;
     if (!instanceName || !instanceName[0]) {
@@ -203,12 +205,21 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->snap.state = FMU_INSTANTIATED;
     fmu_set_start_values(&inst->snap.v);
     inst->snap.dirty = 1;
+#ifdef FMU_MODEL_HOOKS
+    if (model_instantiate(inst, fmuResourceLocation) > fmi2Warning) {
+        fmi2FreeInstance(inst); /* model_free, then the instance */
+        return NULL;
+    }
+#endif
     return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
     ModelInstance *inst = INST(c);
     if (!inst) return;
+#ifdef FMU_MODEL_HOOKS
+    model_free(inst);
+#endif
     free(inst->instance_name);
     free(inst);
 }

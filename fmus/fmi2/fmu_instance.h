@@ -70,6 +70,7 @@ typedef struct ModelInstance {
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
     int logging_on;
+    void *model_data;           /* FMU_MODEL_HOOKS only: heap data of the model file, not part of the FMU state */
     InstanceSnapshot snap;
 } ModelInstance;
 
@@ -98,5 +99,13 @@ FMU_HIDDEN fmi2Status model_calculate_outputs(ModelInstance *inst);
 
 /* Advance from t (s) by h (s, >= 0). The layer sets inst->snap.time = t + h afterwards on success. */
 FMU_HIDDEN fmi2Status model_do_step(ModelInstance *inst, double t, double h);
+
+#ifdef FMU_MODEL_HOOKS
+/* Optional (declaration model_hooks=True): called by fmi2Instantiate after the instance is set up, with the
+ * fmuResourceLocation URI (may be NULL); an error fails the instantiation. model_free is called by
+ * fmi2FreeInstance. inst->model_data belongs to the model file and is not copied by fmi2GetFMUstate. */
+FMU_HIDDEN fmi2Status model_instantiate(ModelInstance *inst, const char *resource_location);
+FMU_HIDDEN void model_free(ModelInstance *inst);
+#endif
 
 #endif /* FMU_INSTANCE_H */

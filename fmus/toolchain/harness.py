@@ -178,6 +178,18 @@ def bitwise_differences(a: list[list[dict]], b: list[list[dict]]) -> int:
 
 # ---- libcosim -----------------------------------------------------------------------------------------
 
+def _libcosim_execution(start_ns: int, step_ns: int):
+    """A libcosim execution starting at ``start_ns`` (``cosim_execution_create(start, step)`` of libcosimc)."""
+    from ctypes import POINTER, c_int64
+
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy._internal import libcosimc, wrap_function
+
+    create = wrap_function(lib=libcosimc(), funcname="cosim_execution_create", argtypes=[c_int64, c_int64],
+                           restype=POINTER(CosimExecution))
+    return CosimExecution(CosimExecution._CosimExecution__create_key, create(start_ns, step_ns))
+
+
 def run_case_libcosim(fmu_path, decl: FMUDeclaration, case: Case) -> list[dict]:
     """Run ``case`` through libcosim (libcosimpy): initial values, then per-step overrides of the inputs.
 
@@ -196,7 +208,10 @@ def run_case_libcosim(fmu_path, decl: FMUDeclaration, case: Case) -> list[dict]:
     vr = {v.name: i for i, v in enumerate(decl.variables)}
     types = {v.name: v.type for v in decl.variables}
     outputs = [v.name for v in decl.variables if v.causality == "output"]
-    ex = CosimExecution.from_step_size(step_size=h_ns)
+    if case.start_time == 0.0:
+        ex = CosimExecution.from_step_size(step_size=h_ns)
+    else:  # libcosimpy's constructors start at t = 0; time-dependent FMUs (plant friction changes) need the start
+        ex = _libcosim_execution(round(case.start_time * 1e9), h_ns)
     slave = CosimLocalSlave(fmu_path=str(fmu_path), instance_name="inst")
     idx = ex.add_local_slave(local_slave=slave)
     man = CosimManipulator.create_override()
@@ -271,7 +286,17 @@ def rebuild_from_sources(fmu_path, workdir) -> Path:
         shutil.rmtree(unz)
     with zipfile.ZipFile(fmu_path) as z:
         z.extractall(unz)
+    so = next((unz / "binaries").rglob("*.so"))
     shutil.rmtree(unz / "binaries")
+    script = unz / "sources" / "build.sh"
+    if script.is_file():
+        # C++ FMUs ship their own build description (fmpy's CMake project builds C only, links no libraries)
+        so.parent.mkdir(parents=True)
+        r = subprocess.run(["sh", str(script), str(so)], capture_output=True, text=True)
+        (Path(workdir) / "rebuild.log").write_text(r.stdout + r.stderr)
+        if r.returncode:
+            raise RuntimeError(f"sources/build.sh failed (exit {r.returncode}):\n{r.stderr[-2000:]}")
+        return unz
     build_dir = Path(workdir).resolve() / "cmake-build"
     build_dir.mkdir(exist_ok=True)
     log = Path(workdir) / "rebuild.log"
@@ -318,6 +343,11 @@ def driver_args(decl: FMUDeclaration, so_path, guid: str, mode: str, n_outer: in
     return args
 
 
+def _driver_env(unzipdir) -> dict:
+    """Environment of the C driver: FMU_RESOURCE_LOCATION = the unpacked FMU's resources/ as a file URI."""
+    return {**os.environ, "FMU_RESOURCE_LOCATION": (Path(unzipdir).resolve() / "resources").as_uri()}
+
+
 def unpack(fmu_path, dest) -> tuple[Path, str]:
     """Unzip an FMU into ``dest``; return (binary path, GUID)."""
     from fmpy import read_model_description
@@ -332,15 +362,16 @@ def lifecycle_under_valgrind(fmu_path, decl: FMUDeclaration, n_outer: int = 1000
     """Run instantiate/run/reset/run/get-set-state/terminate/free ``n_outer`` times under valgrind memcheck.
 
     Returns (problems, details): problems = valgrind errors (invalid accesses, uninitialised use, definite
-    and indirect leaks) + a non-zero driver exit.
+    and indirect leaks) + a non-zero driver exit. At most ``decl.lifecycle_cycles`` cycles are run.
     """
+    n_outer = min(n_outer, decl.lifecycle_cycles)
     with tempfile.TemporaryDirectory() as d:
         so, guid = unpack(fmu_path, d)
         xml = Path(d) / "valgrind.xml"
         cmd = ["valgrind", "--tool=memcheck", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect",
                "--show-leak-kinds=definite,indirect", "--error-exitcode=99", f"--xml=yes", f"--xml-file={xml}",
                *driver_args(decl, so, guid, "lifecycle", n_outer, n_steps)]
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=_driver_env(d))
         text = xml.read_text() if xml.is_file() else ""
     errors = re.findall(r"<kind>([A-Za-z_]+)</kind>", text)
     leaked = re.findall(r"<leakedbytes>(\d+)</leakedbytes>", text)
@@ -356,7 +387,7 @@ def c_step_cost(fmu_path, decl: FMUDeclaration, repeats: int, n_steps: int) -> l
     with tempfile.TemporaryDirectory() as d:
         so, guid = unpack(fmu_path, d)
         r = subprocess.run(driver_args(decl, so, guid, "bench", repeats, n_steps), capture_output=True,
-                           text=True, check=True)
+                           text=True, check=True, env=_driver_env(d))
     return [float(x) for x in re.findall(r"^sample_us ([0-9.eE+-]+)$", r.stdout, flags=re.M)]
 
 

@@ -130,6 +130,26 @@ class FMUDeclaration:
         Repository-relative files or folders the CasADi formulation imports; a change there rebuilds the FMU.
     step_size : float
         Nominal communication step for benchmarks and the lifecycle driver (s).
+    cxx_sources : tuple of str
+        C++17 sources compiled into the FMU (``-std=c++17 -UNDEBUG``, hidden visibility) and shipped in
+        ``sources/``: names in the FMU folder or repository-relative paths (e.g. ``plant/src/hybrid.cpp``).
+    cxx_headers : tuple of str
+        Repository-relative headers the C/C++ sources include, shipped in ``sources/`` (headers in the FMU
+        folder are always shipped).
+    include_dirs : tuple of str
+        System include directories (e.g. ``/usr/include/simbody``), named in the shipped build description.
+    link_libs : tuple of str
+        Shared system libraries the binary needs at run time, as linker arguments (``-lSimTKsimbody``).
+    static_libs : tuple of str
+        Static archives linked into the binary with their symbols hidden (``-Wl,--exclude-libs,ALL``).
+    resources : callable (Path) -> None, optional
+        Writes the FMU's ``resources/`` files into the given folder at build time.
+    model_hooks : bool
+        The model file also implements ``model_instantiate`` / ``model_free`` (heap data outside the plain
+        FMU state, e.g. a C++ object, and the resource location).
+    lifecycle_cycles : int
+        Instantiate/run/free cycles of ``fmu.<name>.lifecycle`` under valgrind (1000; fewer for FMUs whose
+        instantiation is expensive under valgrind).
     """
 
     name: str
@@ -145,6 +165,14 @@ class FMUDeclaration:
     lifecycle_inputs: dict = field(default_factory=dict)
     extra_sources: tuple = ()
     codegen_sources: tuple = ("controllers", "models")
+    cxx_sources: tuple = ()
+    cxx_headers: tuple = ()
+    include_dirs: tuple = ()
+    link_libs: tuple = ()
+    static_libs: tuple = ()
+    resources: Callable | None = None
+    model_hooks: bool = False
+    lifecycle_cycles: int = 1000
     directory: str = ""   # filled by the loader: fmus/<name>
 
     def __post_init__(self):

@@ -99,6 +99,8 @@ int main(int argc, char **argv) {
     Api a;
     void *lib;
     const char *guid, *mode;
+    /* fmuResourceLocation: the importer's unpacked resources/ folder (plant FMUs read their robot there) */
+    const char *resources = getenv("FMU_RESOURCE_LOCATION") ? getenv("FMU_RESOURCE_LOCATION") : "file:///tmp";
     int n_outer, n_steps, i;
     double h;
     if (argc < 7) {
@@ -157,7 +159,7 @@ int main(int argc, char **argv) {
             fmi2FMUstate state = NULL, state2 = NULL;
             size_t size = 0;
             fmi2Byte *buf;
-            fmi2Component c = a.instantiate("lifecycle", fmi2CoSimulation, guid, "file:///tmp", &callbacks,
+            fmi2Component c = a.instantiate("lifecycle", fmi2CoSimulation, guid, resources, &callbacks,
                                             fmi2False, fmi2False);
             if (!c) {
                 fprintf(stderr, "fmu_driver: fmi2Instantiate failed at iteration %d\n", i);
@@ -183,7 +185,7 @@ int main(int argc, char **argv) {
         printf("lifecycle: %d iterations of %d steps OK\n", n_outer, n_steps);
     } else if (strcmp(mode, "bench") == 0) {
         fmi2Real out[MAX_VALUES];
-        fmi2Component c = a.instantiate("bench", fmi2CoSimulation, guid, "file:///tmp", &callbacks, fmi2False,
+        fmi2Component c = a.instantiate("bench", fmi2CoSimulation, guid, resources, &callbacks, fmi2False,
                                         fmi2False);
         if (!c) return 2;
         for (i = 0; i < n_outer; i++) {
