@@ -17,6 +17,8 @@ from models.rabbit_symbolic import COORDINATES, RabbitModel
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
 JOINTS = COORDINATES[3:]
+R10_Z_MIN = 0.22             # m, swing-foot bound of the R10 scenarios (A.18)
+R10_WINDOW = (0.45, 0.6)     # phase window of the bound
 CONTROLLERS = {
     "iol": {"fmu": "io_l_rabbit.fmu", "step": 0.001, "extra": {}},
     "ionmpc": {"fmu": "io_nmpc_rabbit.fmu", "step": 0.005, "extra": {"N": 10, "dt": 0.005, "max_iter": 1}},
@@ -131,6 +133,8 @@ def scenario_text(gait: Gait, controller: str, rabbit: RabbitModel | None = None
         "[[events]]",
         'signal = "stance"',
         'kind = "step"',
+        *[line for foot in ("right_foot", "left_foot") for line in (
+            "[[events]]", f'signal = "plant.mode_{foot}"', 'kind = "slip"', 'on = "equals"', "value = 2")],
         "",
         "[logging]",
         f"interval = {logging_interval}",
@@ -165,6 +169,16 @@ def main(argv=None) -> int:
         p = out / f"rabbit_stairs_r9_friction_{c}.toml"
         p.write_text(scenario_text(g, c, rabbit, n_steps=3, plant_extra={"mu": 0.9},
                                    controller_extra=limits[c], perturb=True, title="R9",
+                                   logging_interval=0.001))
+        print(p)
+    # R10 (Fig A.7): flat ground at 0.5 m/s; IO-NMPC with the (A.18) swing-foot bound z_min = 0.22 m for
+    # s in [0.45, 0.6] (the gait's own swing foot is at 0.205 m there, so the bound binds), N = 20
+    g = lib["flat_v050"]
+    swing = {"iol": {}, "ionmpc": {"N": 20, "swing_constraint": 1, "z_min": R10_Z_MIN,
+                                   "s_lo": R10_WINDOW[0], "s_hi": R10_WINDOW[1]}}
+    for c in CONTROLLERS:
+        p = out / f"rabbit_flat_r10_swing_{c}.toml"
+        p.write_text(scenario_text(g, c, rabbit, n_steps=3, controller_extra=swing[c], title="R10",
                                    logging_interval=0.001))
         print(p)
     return 0
