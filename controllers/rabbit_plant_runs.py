@@ -19,7 +19,7 @@ import numpy as np
 from cosim.master import RunResult
 from models.rabbit_symbolic import COORDINATES, RabbitModel
 
-__all__ = ["coordinates", "run_scenario", "run_scenarios", "swing_height", "phase", "slip_samples", "impact_times",
+__all__ = ["coordinates", "load_run", "run_scenario", "run_scenarios", "swing_height", "phase", "slip_samples", "impact_times",
            "completed_steps"]
 
 FEET = ("right_foot", "left_foot")
@@ -43,6 +43,20 @@ def run_scenarios(jobs, workers: int = 1) -> list[RunResult]:
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
         futures = [ex.submit(_run_here, sc, sets, out) for sc, sets, out in jobs]
         return [f.result() for f in futures]
+
+
+def load_run(folder) -> RunResult | None:
+    """The run written by ``cosim run ... --out folder`` (None if the folder holds no complete run)."""
+    from pathlib import Path
+
+    from cosim.results import read_events, read_metrics, read_timeseries
+
+    folder = Path(folder)
+    metrics = read_metrics(folder)
+    if metrics is None or not metrics.get("complete"):
+        return None
+    header, data = read_timeseries(folder)
+    return RunResult(header[1:], data[:, 0], data[:, 1:], read_events(folder), metrics, {}, folder)
 
 
 def run_scenario(scenario, sets: dict | None = None, out=None) -> RunResult:

@@ -2,10 +2,11 @@
 # Set-up command 1: install what is needed, then run the main job into results/main/:
 #   1. the flagship co-simulation: RABBIT climbing 5 cm stairs for 10 steps, io_nmpc_rabbit.fmu (IO-NMPC, A.12)
 #      against plant_rabbit.fmu (Simbody + CVODE hybrid plant), with its plots;
-#   2. the same climb with IO-L (A.10), and the R9 pair (10 cm ascent, mu = 0.9, torque limit);
+#   2. the same climb with IO-L (A.10), the R9 pair (10 cm ascent, mu = 0.9, torque limit) and the R10 pair
+#      (swing-foot bound (A.18) on flat ground);
 #   3. ALIP-MPC against the reduced ALIP plant with a friction drop announced at t = 10.1 s (thesis Fig 3.5),
 #      and the horizon sweep N_s = 2 vs 8;
-#   4. the Appendix A figures and the stick-figure animation of the climb;
+#   4. the Appendix A figures and the stick-figure animation of the climb, from these plant runs;
 #   5. the verification report (every check, measured value vs tolerance).
 # The exit status is non-zero if any step fails; every step still runs.
 set -uo pipefail
@@ -20,11 +21,12 @@ status=0
 step() { echo; echo "== $*"; "$@" || { echo "main: step failed: $*" >&2; status=1; }; }
 
 for s in rabbit_stairs_ascent_h050p0mm_v050_ionmpc rabbit_stairs_ascent_h050p0mm_v050_iol \
-         rabbit_stairs_r9_friction_ionmpc rabbit_stairs_r9_friction_iol alip_mpc_friction_drop; do
+         rabbit_stairs_r9_friction_ionmpc rabbit_stairs_r9_friction_iol \
+         rabbit_flat_r10_swing_ionmpc rabbit_flat_r10_swing_iol alip_mpc_friction_drop; do
   step "$COSIM" run "$s" --out "$OUT/$s"
 done
 step "$COSIM" sweep cosim/scenarios/sweeps/alip_mpc_horizon.toml --out "$OUT/alip_mpc_horizon"
-step "$ROOT/.venv/bin/python" -m controllers.rabbit_plots --out "$OUT/appendix_a"
+step "$ROOT/.venv/bin/python" -m controllers.rabbit_plots --out "$OUT/appendix_a" --results "$OUT"
 step "$COSIM" verify --json "$OUT/verify.json"
 echo
 echo "main: results in $OUT/ (each run: timeseries.csv, events.csv, metrics.json, plots/)"
