@@ -27,6 +27,11 @@ Choices where the thesis leaves freedom (documented in ``docs/rabbit_control.md`
 * Shrinking horizon: ``N_eff = min(N, max(1, floor((1 - s_0) / (sdot_0 dt))))`` (time to the impact at the
   current phase rate; at least one node, so the constraints on node 0 hold up to the impact); a non-positive
   phase rate (``N_eff = 0``) returns IO-L.
+* (A.17.1) is imposed twice per node: on :math:`\lambda(x_k, \tau_k)` and on :math:`\lambda(x_{k+1}, \tau_k)`, the force
+  at the end of the zero-order hold of :math:`\tau_k` (the FMU holds its torque until the next sample).  Near
+  touchdown the stance force changes within a few ms; with the cone at the nodes only, the plant's demand between
+  samples reached 1.37 (1 kHz) to 1.87 (5 ms) on the R9 run, with both ends imposed 0.905 at ``dt`` = 1 ms.  The
+  hold-end rows assume the FMU's communication step equals ``dt``.
 * The (A.18) flags ``s_k in [0.45, 0.6]`` are fixed before the solve from the IO-L prediction (``u = 0``),
   so the NLP is smooth and the same for every solver.
 
@@ -52,8 +57,9 @@ __all__ = ["NMPCSettings", "stage_functions", "IONMPC", "qp_interior_point", "ip
 
 NX = 2 * NQ
 """State dimension (q, dq)."""
-NC_STAGE = 10
-"""Inequalities per stage: friction 2 (A.17.1), torque 8 (A.17.2); plus 1 swing-height row (A.18) when flagged."""
+NC_STAGE = 12
+"""Inequalities per stage: friction 2 (A.17.1) at t_k, torque 8 (A.17.2), friction 2 at the end of the hold
+(the predicted x_{k+1} under tau_k); plus 1 swing-height row (A.18) when flagged."""
 N_PRM = 4
 """Stage parameter vector: [dt, mu, u_max, z_min]."""
 
@@ -178,7 +184,12 @@ def stage_functions(rabbit: RabbitModel | None = None) -> dict:
         ydd = Lf2 + ca.mtimes(LgLf, tau)                          # (A.9)
         e = ydd - vL                                              # ||ydd - vL||^2 term of (A.12)
         xn = x + dt * ca.vertcat(dq, ddq)                         # forward Euler
-        cons = ca.vertcat(lam[0] - mu * lam[1], -lam[0] - mu * lam[1], tau - umax, -tau - umax)
+        # (A.17.1) also at the end of the hold: the FMU holds tau_k (zero-order hold) until the next sample, while
+        # the stance force keeps changing with the state; lam_end is the force at the predicted x_{k+1} under the
+        # same tau_k (exact timing when the FMU's communication step equals dt)
+        _, lam_end = rabbit.stance_dynamics_fun[leg](xn[:NQ], xn[NQ:], tau)
+        cons = ca.vertcat(lam[0] - mu * lam[1], -lam[0] - mu * lam[1], tau - umax, -tau - umax,
+                          lam_end[0] - mu * lam_end[1], -lam_end[0] - mu * lam_end[1])
         eta = ca.vertcat(y, dy)
         z = rabbit.foot_position_fun[swing](q)[1] - rabbit.foot_position_fun[leg](q)[1]
         ins = [x, u, gp, gains, prm]

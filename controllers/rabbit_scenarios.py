@@ -17,6 +17,7 @@ from models.rabbit_symbolic import COORDINATES, RabbitModel
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
 JOINTS = COORDINATES[3:]
+R9_DT = 0.001                # s, IO-NMPC prediction step and communication step of the R9 scenario
 R10_Z_MIN = 0.22             # m, swing-foot bound of the R10 scenarios (A.18)
 R10_WINDOW = (0.45, 0.6)     # phase window of the bound
 CONTROLLERS = {
@@ -31,7 +32,8 @@ def _fmt(v) -> str:
 
 def scenario_text(gait: Gait, controller: str, rabbit: RabbitModel | None = None, n_steps: int = 10,
                   plant_extra: dict | None = None, controller_extra: dict | None = None,
-                  perturb: bool = False, title: str = "R8", logging_interval: float = 0.005) -> str:
+                  perturb: bool = False, title: str = "R8", logging_interval: float = 0.005,
+                  controller_step: float | None = None) -> str:
     """The TOML text of the R8 scenario of ``gait`` with ``controller``.
 
     Parameters
@@ -49,6 +51,8 @@ def scenario_text(gait: Gait, controller: str, rabbit: RabbitModel | None = None
         Result id in the header comment.
     logging_interval : float
         s.
+    controller_step : float, optional
+        Communication step of the controller FMU, s (default: 1 ms for IO-L, 5 ms for IO-NMPC).
 
     Returns
     -------
@@ -98,7 +102,7 @@ def scenario_text(gait: Gait, controller: str, rabbit: RabbitModel | None = None
         "[components.controller]",
         f'fmu = "{c["fmu"]}"',
         'role = "controller"',
-        f"step = {c['step']}",
+        f"step = {controller_step or c['step']}",
         "parameters = { " + ", ".join(f"{k} = {_fmt(v)}" for k, v in ctrl.items()) + " }",
         "",
     ]
@@ -162,14 +166,16 @@ def main(argv=None) -> int:
             p = out / f"rabbit_stairs_{name}_{c}.toml"
             p.write_text(scenario_text(g, c, rabbit))
             print(p)
-    # R9 (Fig A.6): 10 cm ascent at 0.75 m/s from a perturbed start on ground with mu = 0.9, 150 N m limit
+    # R9 (Fig A.6): 10 cm ascent at 0.75 m/s from a perturbed start on ground with mu = 0.9, 150 N m limit;
+    # IO-NMPC at 1 kHz with dt = 1 ms: the friction demand peaks within the last few ms before each touchdown,
+    # where the (A.17.1) rows at 5 ms nodes miss it (see docs/rabbit_control.md)
     g = lib["ascent_h100p0mm_v075"]
-    limits = {"iol": {"tau_max": 150.0}, "ionmpc": {"mu": 0.9, "u_max": 150.0}}
+    limits = {"iol": {"tau_max": 150.0}, "ionmpc": {"mu": 0.9, "u_max": 150.0, "dt": R9_DT}}
     for c in CONTROLLERS:
         p = out / f"rabbit_stairs_r9_friction_{c}.toml"
         p.write_text(scenario_text(g, c, rabbit, n_steps=3, plant_extra={"mu": 0.9},
                                    controller_extra=limits[c], perturb=True, title="R9",
-                                   logging_interval=0.001))
+                                   logging_interval=0.001, controller_step=R9_DT if c == "ionmpc" else None))
         print(p)
     # R10 (Fig A.7): flat ground at 0.5 m/s; IO-NMPC with the (A.18) swing-foot bound z_min = 0.22 m for
     # s in [0.45, 0.6] (the gait's own swing foot is at 0.205 m there, so the bound binds), N = 20

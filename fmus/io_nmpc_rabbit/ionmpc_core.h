@@ -7,7 +7,7 @@
 #define IONMPC_NU 4                  /* output-acceleration correction u_k of (A.12) */
 #define IONMPC_NMAX 20               /* largest horizon */
 #define IONMPC_NV (IONMPC_NU * IONMPC_NMAX)
-#define IONMPC_NCS 10                /* per stage: friction 2 (A.17.1), torque 8 (A.17.2) */
+#define IONMPC_NCS 12                /* per stage: friction 2 (A.17.1), torque 8 (A.17.2), friction 2 at the hold's end */
 #define IONMPC_MMAX (IONMPC_NCS * IONMPC_NMAX + IONMPC_NMAX + 1)   /* + swing-height rows (A.18) */
 #define IONMPC_NGAIT 26
 
