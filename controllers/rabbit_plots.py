@@ -91,7 +91,7 @@ def make_figures(out: Path, results: Path | None = None) -> list[Path]:
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(8, 4))
-    for name, lab in zip(R9, ("IO-L (1 kHz)", "IO-NMPC (N = 10, 5 ms)")):
+    for name, lab in zip(R9, ("IO-L (1 kHz)", "IO-NMPC (N = 10, dt = 1 ms, 1 kHz)")):
         d, b = runs[f"{name}_demand"], runs[name]
         fr = d["plant.friction_ratio"]
         ax.plot(d.time, fr, label=f"{lab}: max {fr.max():.2f}; slipping samples at mu = 0.9: {slip_samples(b)}")
