@@ -13,7 +13,7 @@ from .registry import check
 R8_STEPS = 10
 
 
-@check("rabbit.r8_plant_walks_ten_steps", tolerance=0, unit="runs")
+@check("rabbit.r8_plant_walks_ten_steps", tolerance=0, unit="runs", slow=True)
 def r8_plant_walks_ten_steps():
     """R8: each of the 14 gaits with IO-L (1 kHz) and with IO-NMPC (N = 10, 5 ms, real-time iteration) walks
     10 steps on ``plant_rabbit.fmu`` on its stairs.  Value: runs (of 28) that fell (torso pitch beyond 1 rad),

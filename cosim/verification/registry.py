@@ -28,6 +28,8 @@ class Check:
         ``"<="`` (value <= tolerance, the default: errors, residuals, drifts) or ``">="`` (value >= tolerance).
     func : callable
         Returns the measured value (float), or ``(value, details_dict)``.
+    slow : bool
+        A long run (minutes): its pytest test carries the ``slow`` marker (CI runs it; ``-m "not slow"`` skips).
     """
 
     name: str
@@ -36,6 +38,7 @@ class Check:
     compare: str
     func: Callable[[], object]
     doc: str = ""
+    slow: bool = False
 
 
 @dataclass
@@ -60,7 +63,7 @@ class CheckResult:
         return out
 
 
-def check(name: str, tolerance: float, unit: str = "-", compare: str = "<="):
+def check(name: str, tolerance: float, unit: str = "-", compare: str = "<=", slow: bool = False):
     """Decorator registering ``func`` as the verification check ``name``."""
     if compare not in ("<=", ">="):
         raise ValueError(f"check {name!r}: compare must be '<=' or '>=', got {compare!r}")
@@ -69,7 +72,7 @@ def check(name: str, tolerance: float, unit: str = "-", compare: str = "<="):
         if name in _CHECKS:
             raise ValueError(f"check {name!r} is registered twice ({func.__module__} and "
                              f"{_CHECKS[name].func.__module__})")
-        _CHECKS[name] = Check(name, float(tolerance), unit, compare, func, (func.__doc__ or "").strip())
+        _CHECKS[name] = Check(name, float(tolerance), unit, compare, func, (func.__doc__ or "").strip(), slow)
         return func
 
     return register
