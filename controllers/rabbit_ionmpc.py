@@ -27,11 +27,12 @@ Choices where the thesis leaves freedom (documented in ``docs/rabbit_control.md`
 * Shrinking horizon: ``N_eff = min(N, max(1, floor((1 - s_0) / (sdot_0 dt))))`` (time to the impact at the
   current phase rate; at least one node, so the constraints on node 0 hold up to the impact); a non-positive
   phase rate (``N_eff = 0``) returns IO-L.
-* (A.17.1) is imposed twice per node: on :math:`\lambda(x_k, \tau_k)` and on :math:`\lambda(x_{k+1}, \tau_k)`, the force
-  at the end of the zero-order hold of :math:`\tau_k` (the FMU holds its torque until the next sample).  Near
-  touchdown the stance force changes within a few ms; with the cone at the nodes only, the plant's demand between
-  samples reached 1.37 (1 kHz) to 1.87 (5 ms) on the R9 run, with both ends imposed 0.905 at ``dt`` = 1 ms.  The
-  hold-end rows assume the FMU's communication step equals ``dt``.
+* (A.17.1) is imposed twice per node: on :math:`\lambda(x_k, \tau_k)` and on :math:`\lambda(x^e_k, \tau_k)`, the
+  force at the end of the zero-order hold of :math:`\tau_k` (the FMU holds its torque until the next sample),
+  :math:`x^e_k = x_k + \tfrac{\Delta T}{2}[f(x_k, \tau_k) + f(x_{k+1}, \tau_k)]` (Heun; the dynamics stay
+  forward Euler).  Near touchdown the stance force changes within a few ms; with the cone at the nodes only, the
+  plant's demand between samples reached 1.37 (1 kHz) to 1.87 (5 ms) on the R9 run; with the hold end imposed
+  (Euler) 0.905, (Heun) 0.90005 at ``dt`` = 1 ms.  The hold-end rows assume the FMU's communication step is ``dt``.
 * The (A.18) flags ``s_k in [0.45, 0.6]`` are fixed before the solve from the IO-L prediction (``u = 0``),
   so the NLP is smooth and the same for every solver.
 
@@ -185,9 +186,11 @@ def stage_functions(rabbit: RabbitModel | None = None) -> dict:
         e = ydd - vL                                              # ||ydd - vL||^2 term of (A.12)
         xn = x + dt * ca.vertcat(dq, ddq)                         # forward Euler
         # (A.17.1) also at the end of the hold: the FMU holds tau_k (zero-order hold) until the next sample, while
-        # the stance force keeps changing with the state; lam_end is the force at the predicted x_{k+1} under the
-        # same tau_k (exact timing when the FMU's communication step equals dt)
-        _, lam_end = rabbit.stance_dynamics_fun[leg](xn[:NQ], xn[NQ:], tau)
+        # the stance force keeps changing with the state; lam_end is the force at the end of the hold under the
+        # same tau_k, the state predicted by Heun's rule (exact timing when the FMU's communication step is dt)
+        ddq_e, _ = rabbit.stance_dynamics_fun[leg](xn[:NQ], xn[NQ:], tau)
+        x_end = x + 0.5 * dt * (ca.vertcat(dq, ddq) + ca.vertcat(xn[NQ:], ddq_e))   # Heun: second order in dt
+        _, lam_end = rabbit.stance_dynamics_fun[leg](x_end[:NQ], x_end[NQ:], tau)
         cons = ca.vertcat(lam[0] - mu * lam[1], -lam[0] - mu * lam[1], tau - umax, -tau - umax,
                           lam_end[0] - mu * lam_end[1], -lam_end[0] - mu * lam_end[1])
         eta = ca.vertcat(y, dy)

@@ -70,14 +70,15 @@ def r10_swing_height_plant():
         "iol_min_height_m": low["iol"], "issue_bound_0p08_met": min(low.values()) >= 0.08}
 
 
-@check("ionmpc.r9_friction_ratio_plant", tolerance=0.91, unit="-")
+@check("ionmpc.r9_friction_ratio_plant", tolerance=0.9 + 1e-3, unit="-")
 def r9_friction_ratio_plant():
     """R9 (Fig A.6) on ``plant_rabbit.fmu``: 10 cm ascent at 0.75 m/s from a perturbed start (swing hip
     +0.05 rad, velocities +15 %), 3 steps, 150 N m torque limit, controllers told mu = 0.9.  The plant's friction
     is raised to mu = 5 so that the friction ratio the stance foot demands is measured instead of a slip.
     Value: the worst |F_t / F_n| at the stance foot over the 1 ms samples under io_nmpc_rabbit.fmu (N = 10,
-    dt = 1 ms, 1 kHz, real-time iteration); the 0.01 above mu is the prediction error of (A.12): the cone is
-    imposed on forward-Euler predictions (measured excess 0.005 at dt = 1 ms, 0.015 at dt = 2 ms).  Details: the
+    dt = 1 ms, 1 kHz, real-time iteration); the 1e-3 above mu allows the prediction error: the cone is imposed at
+    x_k and at the end of the torque hold, predicted with Heun's rule (measured excess 4.8e-5 at dt = 1 ms,
+    2.8e-4 at dt = 2 ms; with a forward-Euler hold end 0.005 and 0.015).  Details: the
     same under io_l_rabbit.fmu (1 kHz, torques clipped at 150 N m), and the slipping samples of both bundled
     runs on mu = 0.9 ground."""
     from controllers.rabbit_plant_runs import run_scenarios, slip_samples
