@@ -407,37 +407,32 @@ def write_flat_spec(path, robot, terrain=None, **options) -> None:
         Integrator/event options as for :class:`plant.Plant`.
     """
     spec = robot if isinstance(robot, _plant.RobotSpec) else load_robot(robot)
-    three_d = [b.name for b in spec.bodies if b.joint_type == "ball" or list(b.joint_quat) != [1.0, 0.0, 0.0, 0.0]
-               or b.damping or b.has_range or b.frictionloss]
-    three_d += [c.name for c in spec.contacts if c.radius] + [lp.name for lp in spec.loops if lp.kind != "point"]
-    three_d += [a.joint for a in spec.actuators if a.torque_limit]
-    if three_d:
-        raise RobotFileError(f"{spec.source}: the flat specification (C API) does not carry joint quaternions, ball "
-                             f"joints, joint damping/ranges/friction, contact radii, distance loops or torque "
-                             f"limits yet; used by {three_d[:5]}")
     ter = terrain_spec(terrain)
-    r = repr
+
+    def nums(*xs) -> str:  # repr: the shortest decimal that reads back as the same double
+        return " ".join(repr(float(x)) for x in xs)
+
     lines = [f"# flat plant specification generated from {spec.source}",
-             f"robot {spec.name} {spec.base_type} {r(spec.gravity)} {int(spec.reflected_inertia)}"]
+             f"robot {spec.name} {spec.base_type} {nums(spec.gravity)} {int(spec.reflected_inertia)}"]
     for b in spec.bodies:
-        nums = [*b.joint_origin, *b.joint_axis, b.mass, *b.com, *b.inertia_diag, *b.inertia_offdiag]
-        lines.append(f"body {b.name} {b.parent} {b.joint or '-'} {b.joint_type} " + " ".join(r(float(x)) for x in nums))
+        lines.append(f"body {b.name} {b.parent} {b.joint or '-'} {b.joint_type} "
+                     + nums(*b.joint_origin, *b.joint_quat, *b.joint_axis) + f" {int(b.has_range)} "
+                     + nums(b.range_lo, b.range_hi, b.damping, b.frictionloss, b.mass, *b.com, *b.inertia_diag,
+                            *b.inertia_offdiag))
     for c in spec.contacts:
-        lines.append(f"contact {c.name} {c.body} " + " ".join(r(float(x)) for x in c.pos) +
-                     f" {r(c.restitution)} {int(c.bilateral)} {int(c.enabled)} {int(c.release_on_impact)}"
-                     f" {int(c.ignore_scuffing)}")
+        lines.append(f"contact {c.name} {c.body} {nums(*c.pos, c.radius, c.restitution)} {int(c.bilateral)} "
+                     f"{int(c.enabled)} {int(c.release_on_impact)} {int(c.ignore_scuffing)}")
     for s in spec.springs:
-        lines.append(f"spring {s.joint} {r(s.stiffness)} {r(s.rest)} {r(s.damping)}")
+        lines.append(f"spring {s.joint} {nums(s.stiffness, s.rest, s.damping)}")
     for lp in spec.loops:
-        lines.append(f"loop {lp.name} {lp.body_a} " + " ".join(r(float(x)) for x in lp.point_a) +
-                     f" {lp.body_b} " + " ".join(r(float(x)) for x in lp.point_b))
+        lines.append(f"loop {lp.name} {lp.kind} {lp.body_a} {nums(*lp.point_a)} {lp.body_b} "
+                     f"{nums(*lp.point_b, lp.length)}")
     for a in spec.actuators:
-        lines.append(f"actuator {a.joint} {r(a.gear_ratio)} {r(a.rotor_inertia)}")
+        lines.append(f"actuator {a.joint} {nums(a.gear_ratio, a.rotor_inertia, a.torque_limit, a.speed_limit)}")
     for p in ter.patches:
-        lines.append("patch " + " ".join(r(float(x)) for x in (p.x_min, p.x_max, p.y_min, p.y_max, p.z0, p.k_x,
-                                                                p.k_y, p.mu)))
+        lines.append("patch " + nums(p.x_min, p.x_max, p.y_min, p.y_max, p.z0, p.k_x, p.k_y, p.mu))
     for f in ter.friction_changes:
-        lines.append(f"friction_change {r(f.time)} {r(f.mu)} {f.patch}")
+        lines.append(f"friction_change {nums(f.time, f.mu)} {f.patch}")
     for k, v in options.items():
-        lines.append(f"option {k} {v if isinstance(v, str) else r(float(v))}")
+        lines.append(f"option {k} {v if isinstance(v, str) else nums(v)}")
     Path(path).write_text("\n".join(lines) + "\n")

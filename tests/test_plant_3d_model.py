@@ -87,8 +87,6 @@ def test_loader_rejects_bad_new_keys(tmp_path):
         plant.load_robot(_toy(tmp_path, "", loop + 'kind = "distance"\n'))
     with pytest.raises(plant.RobotFileError, match="torque_limit"):
         plant.load_robot(_toy(tmp_path, "", '[[actuator]]\njoint = "j"\ntorque_limit = -1.0\n'))
-    with pytest.raises(plant.RobotFileError, match="flat specification"):
-        robot.write_flat_spec(tmp_path / "x.spec", _toy(tmp_path, "joint_damping = 1.0\n"))
 
 
 def test_torque_limit_saturates_the_input(tmp_path):

@@ -1,12 +1,15 @@
 // C API of the hybrid plant (plant_c.h) and the reader of the flat specification file.
 //
 // Flat specification: one record per line, fields separated by whitespace, '#' starts a comment.
+// Every field of the spec.hpp structs is carried, so the C API builds exactly the model of the Python module.
 //   robot    name base_type gravity reflected_inertia(0|1)
-//   body     name parent joint|- joint_type ox oy oz ax ay az mass cx cy cz ixx iyy izz ixy ixz iyz
-//   contact  name body px py pz restitution bilateral enabled release_on_impact ignore_scuffing
+//   body     name parent joint|- joint_type ox oy oz qw qx qy qz ax ay az has_range(0|1) range_lo range_hi
+//            damping frictionloss mass cx cy cz ixx iyy izz ixy ixz iyz
+//            (joint_origin, joint_quat (w x y z), joint_axis in the child frame, as BodySpec)
+//   contact  name body px py pz radius restitution bilateral enabled release_on_impact ignore_scuffing
 //   spring   joint stiffness rest damping
-//   loop     name body_a ax ay az body_b bx by bz
-//   actuator joint gear_ratio rotor_inertia
+//   loop     name kind(point|distance) body_a ax ay az body_b bx by bz length
+//   actuator joint gear_ratio rotor_inertia torque_limit speed_limit
 //   patch    x_min x_max y_min y_max z0 k_x k_y mu
 //   friction_change time mu patch
 //   option   name value          (method, rtol, atol, max_step, max_num_steps, baumgarte_omega, zeno_speed,
@@ -83,7 +86,13 @@ void read_spec(const std::string& path, RobotSpec& robot, TerrainSpec& terrain, 
       if (b.joint == "-") b.joint.clear();
       b.joint_type = r.word("joint_type");
       b.joint_origin = r.vec("joint_origin");
+      b.joint_quat = {r.num("joint_quat"), r.num("joint_quat"), r.num("joint_quat"), r.num("joint_quat")};
       b.joint_axis = r.vec("joint_axis");
+      b.has_range = r.flag("has_range");
+      b.range_lo = r.num("range_lo");
+      b.range_hi = r.num("range_hi");
+      b.damping = r.num("damping");
+      b.frictionloss = r.num("frictionloss");
       b.mass = r.num("mass");
       b.com = r.vec("com");
       b.inertia_diag = r.vec("inertia");
@@ -94,6 +103,7 @@ void read_spec(const std::string& path, RobotSpec& robot, TerrainSpec& terrain, 
       c.name = r.word("name");
       c.body = r.word("body");
       c.pos = r.vec("pos");
+      c.radius = r.num("radius");
       c.restitution = r.num("restitution");
       c.bilateral = r.flag("bilateral");
       c.enabled = r.flag("enabled");
@@ -110,16 +120,20 @@ void read_spec(const std::string& path, RobotSpec& robot, TerrainSpec& terrain, 
     } else if (kind == "loop") {
       LoopSpec l;
       l.name = r.word("name");
+      l.kind = r.word("kind");
       l.body_a = r.word("body_a");
       l.point_a = r.vec("point_a");
       l.body_b = r.word("body_b");
       l.point_b = r.vec("point_b");
+      l.length = r.num("length");
       robot.loops.push_back(l);
     } else if (kind == "actuator") {
       ActuatorSpec a;
       a.joint = r.word("joint");
       a.gear_ratio = r.num("gear_ratio");
       a.rotor_inertia = r.num("rotor_inertia");
+      a.torque_limit = r.num("torque_limit");
+      a.speed_limit = r.num("speed_limit");
       robot.actuators.push_back(a);
     } else if (kind == "patch") {
       PatchSpec p;
@@ -221,6 +235,36 @@ int plant_get_contact(PlantC* p, int i, int* mode, double* force3) {
     const Dynamics d = p->p->dynamics();
     *mode = int(p->p->contact_states()[i].mode);
     for (int r = 0; r < 3; ++r) force3[r] = d.force[i][r];
+  });
+}
+const char* plant_coordinate_name(const PlantC* p, int i) {
+  const auto& v = p->p->model().coordinate_names();
+  return i >= 0 && i < int(v.size()) ? v[i].c_str() : nullptr;
+}
+const char* plant_speed_name(const PlantC* p, int i) {
+  const auto& v = p->p->model().speed_names();
+  return i >= 0 && i < int(v.size()) ? v[i].c_str() : nullptr;
+}
+const char* plant_actuator_joint(const PlantC* p, int i) {
+  const auto& v = p->p->model().spec().actuators;
+  return i >= 0 && i < int(v.size()) ? v[i].joint.c_str() : nullptr;
+}
+const char* plant_contact_name(const PlantC* p, int i) {
+  const auto& v = p->p->model().spec().contacts;
+  return i >= 0 && i < int(v.size()) ? v[i].name.c_str() : nullptr;
+}
+int plant_mass_matrix(PlantC* p, double* D) {
+  return guarded(p, [&] {
+    Model& m = p->p->model();
+    m.set_state(p->p->q(), p->p->u());
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(D, m.nu(), m.nu()) =
+        m.mass_matrix();
+  });
+}
+int plant_get_udot(PlantC* p, double* udot) {
+  return guarded(p, [&] {
+    const VectorXd a = p->p->dynamics().udot;
+    std::copy(a.data(), a.data() + a.size(), udot);
   });
 }
 long plant_impact_count(const PlantC* p) { return p->p->impact_count(); }

@@ -35,6 +35,15 @@ PLANT_C_API double plant_time(const PlantC *p);
 PLANT_C_API int plant_get_q(const PlantC *p, double *q);
 PLANT_C_API int plant_get_u(const PlantC *p, double *u);
 PLANT_C_API int plant_get_contact(PlantC *p, int i, int *mode, double *force3);  /* mode 0 free 1 stick 2 slip */
+/* Names (NULL when i is out of range): coordinate i of q, speed i of u, the joint of actuator i, contact i. */
+PLANT_C_API const char *plant_coordinate_name(const PlantC *p, int i);
+PLANT_C_API const char *plant_speed_name(const PlantC *p, int i);
+PLANT_C_API const char *plant_actuator_joint(const PlantC *p, int i);
+PLANT_C_API const char *plant_contact_name(const PlantC *p, int i);
+/* At the current state: the mass matrix D(q) (nu x nu, row-major; with reflected rotor inertia when enabled)
+ * and the constrained accelerations udot (nu) under the current modes, torques and pushes. */
+PLANT_C_API int plant_mass_matrix(PlantC *p, double *D);
+PLANT_C_API int plant_get_udot(PlantC *p, double *udot);
 PLANT_C_API long plant_impact_count(const PlantC *p);
 PLANT_C_API int plant_state_size(const PlantC *p);
 PLANT_C_API int plant_get_state(const PlantC *p, double *data);
