@@ -126,6 +126,25 @@ def reference_pose(path) -> dict:
     return _reference_pose(doc, src)
 
 
+def reference_configuration(path, coordinate_names) -> list[float]:
+    """The file's ``[reference_pose]`` as a configuration q in the plant's coordinate order ``coordinate_names``
+    (base quaternion and position, 1-DoF joints by name or 0, ball joints at identity)."""
+    ref = reference_pose(path)
+    q = []
+    for n in coordinate_names:
+        if n in ("qw", "qx", "qy", "qz"):
+            q.append(ref["base_quat_wxyz"]["wxyz".index(n[1])])
+        elif n in ("x", "y", "z"):
+            q.append(ref["base_position"]["xyz".index(n)])
+        elif n.endswith(":qw"):
+            q.append(1.0)
+        elif ":q" in n:
+            q.append(0.0)
+        else:
+            q.append(ref["joints"].get(n, 0.0))
+    return q
+
+
 def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec":
     """Read a robot description (``models/robots/<name>.toml`` or a path) into a ``RobotSpec``.
 

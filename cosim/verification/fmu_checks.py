@@ -10,6 +10,7 @@ Per FMU (generated in a loop, so a new declaration gets them all):
 - ``fmu.<name>.matches_reference``: ``max |fmu - ref| / max(1, |ref|)`` over 1000 random runs against the
   Python reference (``models.alip``) named by the declaration;
 - ``fmu.<name>.libcosim_equals_fmpy``: the same measure between libcosim (libcosimpy) and fmpy over 20 runs;
+  (fewer runs for an FMU whose declaration sets ``check_cases``, e.g. the 3D plants);
 - ``fmu.<name>.bad_input``: invalid values not refused with fmi2Error/fmi2Discard plus a logged message, or
   not recoverable by fmi2Reset (run in a child process: a crash counts as a problem);
 - ``fmu.<name>.lifecycle``: valgrind memcheck errors (incl. definite/indirect leaks) over 1000
@@ -68,7 +69,8 @@ def _rebuild(name):
         from fmus.toolchain import harness
 
         decl, path = _load(name)
-        cases = decl.random_cases(np.random.default_rng(SEED + 1), N_REBUILD)
+        cases = decl.random_cases(np.random.default_rng(SEED + 1), decl.check_cases.get("rebuild_from_sources",
+                                                                                        N_REBUILD))
         with tempfile.TemporaryDirectory() as d:
             unz = harness.rebuild_from_sources(path, d)
             a = harness.FmpySession(path, decl, instance_name="shipped")
@@ -92,7 +94,7 @@ def _matches_reference(name):
         from fmus.toolchain import harness
 
         decl, path = _load(name)
-        cases = decl.random_cases(np.random.default_rng(SEED), N_REFERENCE)
+        cases = decl.random_cases(np.random.default_rng(SEED), decl.check_cases.get("matches_reference", N_REFERENCE))
         s = harness.FmpySession(path, decl, instance_name="reference")
         try:
             got = [s.run_case(c) for c in cases]
@@ -110,7 +112,8 @@ def _libcosim(name):
         from fmus.toolchain import harness
 
         decl, path = _load(name)
-        cases = decl.random_cases(np.random.default_rng(SEED + 2), N_LIBCOSIM)
+        cases = decl.random_cases(np.random.default_rng(SEED + 2), decl.check_cases.get("libcosim_equals_fmpy",
+                                                                                        N_LIBCOSIM))
         for c in cases:  # libcosim's clock counts nanoseconds: use whole-millisecond steps
             c.h = max(1e-3, round(c.h, 3))
         lc = [harness.run_case_libcosim(path, decl, c) for c in cases]

@@ -199,20 +199,7 @@ def digit_dynamics_vs_mujoco():
 def _reference_state(p, name: str):
     """(q, u = 0) of the file's [reference_pose] in plant coordinates."""
     _, _, robot = _plant()
-    ref = robot.reference_pose(name)
-    q = []
-    for n in p.core.coordinate_names:
-        if n in ("qw", "qx", "qy", "qz"):
-            q.append(ref["base_quat_wxyz"]["wxyz".index(n[1])])
-        elif n in ("x", "y", "z"):
-            q.append(ref["base_position"]["xyz".index(n)])
-        elif n.endswith(":qw"):
-            q.append(1.0)
-        elif ":q" in n:
-            q.append(0.0)
-        else:
-            q.append(ref["joints"].get(n, 0.0))
-    return np.array(q), np.zeros(p.core.nu)
+    return np.array(robot.reference_configuration(name, p.core.coordinate_names)), np.zeros(p.core.nu)
 
 
 def _air_plant(name: str, **options):

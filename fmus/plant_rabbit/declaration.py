@@ -9,103 +9,25 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
+from fmus.plant_common import plant_fmu
+from fmus.toolchain import Case, FMUDeclaration, Integer, Real
 
 COORDS = ("x", "z", "pitch", "right_hip", "right_knee", "left_hip", "left_knee")
 JOINTS = COORDS[3:]
 CONTACTS = ("right_foot", "left_foot")
 # RABBIT dropped from 5 cm above its swing-down posture: both legs touch down within 0.2 s.
 Q0 = (0.0, 0.85, 0.05, math.pi - 0.25, 0.3, math.pi + 0.2, 0.2)
-SIMBODY_LIBS = ("-lSimTKsimbody", "-lSimTKmath", "-lSimTKcommon")
-SUNDIALS_LIBS = tuple(f"/usr/lib/x86_64-linux-gnu/libsundials_{lib}.a" for lib in (
-    "cvode", "nvecserial", "sunlinsoldense", "sunmatrixdense", "sunnonlinsolfixedpoint", "sunnonlinsolnewton",
-    "generic"))
 STATE_MAX = 256  # doubles of the plant's hybrid state the FMU state holds (RABBIT: 141)
 
 
-def _casadi_functions():
-    return []  # numerical code is the C++ plant core, not generated
-
-
-def write_resources(dest) -> None:
-    from plant.robot import write_flat_spec
-
-    write_flat_spec(f"{dest}/rabbit.spec", "rabbit", {"kind": "flat", "mu": 1.0})
-
-
-def terrain_dict(p: dict) -> dict:
+def terrain_dict(p: dict) -> tuple[dict, dict]:
     """The ``plant.Plant`` terrain of the FMU parameters ``p`` (defaults from the declaration)."""
-    v = {x.name: x.start for x in FMU.variables if x.causality == "parameter"}
-    v.update(p)
-    kind = int(v["terrain_kind"])
-    t = {"kind": ("flat", "slope", "stairs")[kind], "mu": float(v["mu"])}
-    if kind == 1:
-        t["k_x"] = float(v["k_x"])
-    elif kind == 2:
-        t.update(rise=float(v["rise"]), run=float(v["run"]), count=int(v["count"]),
-                 direction="up" if int(v["direction"]) > 0 else "down", start_x=float(v["start_x"]))
-    if float(v["friction_change_time"]) >= 0:
-        t["friction_change"] = [{"time": float(v["friction_change_time"]), "mu": float(v["friction_change_mu"])}]
-    return t, v
-
-
-def python_outputs(p, held, k_x: float) -> tuple[dict, str]:
-    """The FMU's outputs computed from a ``plant.Plant`` (independently of the FMU's C++ glue), and the stance
-    contact name to hold (``held``: the previous one, None at initialisation)."""
-    out = {f"q_{c}": float(x) for c, x in zip(COORDS, p.q)}
-    out.update({f"qd_{c}": float(x) for c, x in zip(COORDS, p.u)})
-    com, vc = p.com(), p.com_velocity()
-    out.update(com_x=com[0], com_z=com[2], com_vx=vc[0], com_vz=vc[2])
-    modes = p.modes()
-    forces = p.contact_forces()
-    code = {"free": 0, "stick": 1, "slip": 2}
-    stance = next((c for c in CONTACTS if modes[c] != "free"), None)
-    if held is None or modes[held] == "free":  # held while in contact and through flight
-        if stance is not None:
-            held = stance
-        elif held is None:
-            z = {c: p.contact_position(c)[2] for c in CONTACTS}
-            held = min(CONTACTS, key=lambda c: z[c])  # first on ties
-    out["stance"] = -1 if held == "right_foot" else 1
-    out["n_contacts"] = sum(modes[c] != "free" for c in CONTACTS)
-    ps = p.contact_position(held)
-    out.update(p_st_x=ps[0], p_st_z=ps[2], L_y=p.angular_momentum(ps)[1])
-    ratio = 0.0
-    for c in CONTACTS:
-        # contact frame of plant/src (Terrain::frame): n = (-k_x, 0, 1)/|.|, t1 = (1, 0, k_x)/|.| (stairs: k_x 0)
-        n = np.array([-k_x, 0.0, 1.0]) / math.sqrt(1 + k_x * k_x)
-        t1 = np.array([1.0, 0.0, k_x]) / math.sqrt(1 + k_x * k_x)
-        fn, ft = float(forces[c] @ n), float(forces[c] @ t1)
-        out[f"mode_{c}"] = code[modes[c]]
-        out[f"F_n_{c}"], out[f"F_t_{c}"] = fn, ft
-        if modes[c] != "free" and fn > 0:
-            ratio = max(ratio, abs(ft) / fn)
-    out["friction_ratio"] = ratio
-    out["impact_count"] = p.impact_count
-    return out, held
+    return plant_fmu.terrain_dict(FMU, p)
 
 
 def reference(case: Case) -> list[dict]:
     """``plant.Plant`` (Python module over the same core) driven as the FMU is: state, torques, push, advance."""
-    import plant
-
-    terrain, v = terrain_dict(case.params)
-    p = plant.Plant("rabbit", terrain=terrain, rtol=float(v["rtol"]), atol=float(v["atol"]))
-    inputs = {x.name: x.start for x in FMU.variables if x.causality == "input"}
-    p.set_state([v[f"q0_{c}"] for c in COORDS], [v[f"qd0_{c}"] for c in COORDS], t=case.start_time)
-    k_x = float(v["k_x"]) if int(v["terrain_kind"]) == 1 else 0.0
-    out = []
-    _, held = python_outputs(p, None, k_x)  # the FMU's outputs at initialisation choose the first stance
-    for k, inp in enumerate(case.inputs):
-        inputs.update(inp)
-        p.set_torques([inputs[f"tau_{j}"] for j in JOINTS])
-        p.push("torso", [inputs["F_push_x"], 0.0, inputs["F_push_z"]])
-        p.advance(case.start_time + k * case.h + case.h)
-        row, held = python_outputs(p, held, k_x)
-        out.append(row)
-    return out
+    return plant_fmu.reference(FMU, "rabbit", case)
 
 
 def pd_torques(q, u, kp=200.0, kd=10.0, q_ref=Q0[3:]):
@@ -195,20 +117,7 @@ FMU = FMUDeclaration(
     description="Hybrid RABBIT plant (Simbody + SUNDIALS CVODE, C++), every event inside each step",
     doc=DOC,
     variables=[
-        Integer("terrain_kind", "parameter", "terrain: 0 flat, 1 slope z = k_x x, 2 stairs", start=0,
-                min=0, max=2, allowed=(0, 1, 2)),
-        Real("k_x", "parameter", "slope dz/dx (terrain_kind 1)", "1", start=0.0, min=-1.0, max=1.0),
-        Real("rise", "parameter", "stair rise (terrain_kind 2)", "m", start=0.05, min=1e-6, max=1.0),
-        Real("run", "parameter", "stair tread depth (terrain_kind 2)", "m", start=0.3, min=1e-3, max=100.0),
-        Integer("count", "parameter", "number of stairs (terrain_kind 2)", start=5, min=1, max=1000),
-        Integer("direction", "parameter", "stairs +1 up, -1 down", start=1, min=-1, max=1, allowed=(-1, 1)),
-        Real("start_x", "parameter", "x of the first riser (terrain_kind 2)", "m", start=0.5),
-        Real("mu", "parameter", "friction coefficient", "1", start=1.0, min=0.0, max=100.0),
-        Real("friction_change_time", "parameter", "time of a friction change (negative: none)", "s", start=-1.0),
-        Real("friction_change_mu", "parameter", "friction coefficient after the change", "1", start=1.0,
-             min=0.0, max=100.0),
-        Real("rtol", "parameter", "CVODE relative tolerance", "1", start=1e-8, min=1e-14, max=1e-2),
-        Real("atol", "parameter", "CVODE absolute tolerance", "1", start=1e-9, min=1e-16, max=1.0),
+        *plant_fmu.terrain_parameters(k_y=False),
         *[Real(f"q0_{c}", "parameter", f"initial {c}", "m" if c in ("x", "z") else "rad", start=Q0[i])
           for i, c in enumerate(COORDS)],
         *[Real(f"qd0_{c}", "parameter", f"initial rate of {c}", "m/s" if c in ("x", "z") else "rad/s", start=0.0)
@@ -235,18 +144,7 @@ FMU = FMUDeclaration(
         Real("friction_ratio", "output", "max |F_t|/F_n over points in contact (0 if none)", "1"),
         Integer("impact_count", "output", "impacts since initialisation"),
     ],
-    state=[StateField(f"double[{STATE_MAX}]", "plant_state", "the plant's complete hybrid state (plant_get_state)"),
-           StateField("int", "n_state", "number of valid values in plant_state"),
-           StateField("int", "stance_contact", "index of the held stance contact point (-1: not chosen yet)"),
-           StateField("double", "key_id", "instance that saved plant_state"),
-           StateField("double", "key_count", "its save counter (plant object holds this state if equal)")],
-    casadi_functions=_casadi_functions, random_cases=random_cases, reference=reference,
-    extra_sources=(),
-    cxx_sources=("plant_glue.cpp", "plant/src/plant_c.cpp", "plant/src/hybrid.cpp", "plant/src/model.cpp"),
-    cxx_headers=("plant/src/plant_c.h", "plant/src/hybrid.hpp", "plant/src/model.hpp", "plant/src/spec.hpp"),
-    include_dirs=("/usr/include/simbody", "/usr/include/eigen3"),
-    link_libs=SIMBODY_LIBS, static_libs=SUNDIALS_LIBS,
-    resources=write_resources, model_hooks=True,
-    codegen_sources=("plant/src", "plant/robot.py", "models/robots/rabbit.toml"),
+    state=plant_fmu.state_fields(STATE_MAX), random_cases=random_cases, reference=reference,
+    **plant_fmu.build_settings("rabbit"),
     step_size=1e-3, lifecycle_cycles=20,
 )

@@ -173,6 +173,7 @@ class FMUDeclaration:
     resources: Callable | None = None
     model_hooks: bool = False
     lifecycle_cycles: int = 1000
+    check_cases: dict = field(default_factory=dict)
     directory: str = ""   # filled by the loader: fmus/<name>
 
     def __post_init__(self):

@@ -1,4 +1,4 @@
-// plant_rabbit.fmu glue (see plant_glue.h). Compiled with -std=c++17 -UNDEBUG (Debian's Simbody 3.7 layout).
+// The plant FMUs' glue (see plant_glue.h), shared by every plant_<robot>.fmu. Compiled with -std=c++17 -UNDEBUG (Debian's Simbody 3.7 layout).
 //
 // PlantC is the plant C API's opaque handle; its definition below is token-for-token the one in plant_c.cpp
 // (C++'s one-definition rule allows identical definitions in several translation units), so this file can
@@ -42,14 +42,14 @@ void copy_error(const std::string& msg, char* err, int err_size) {
 // The same patches as plant.robot.terrain_spec for kinds flat, slope and stairs (height 0).
 std::string terrain_records(const PgTerrain& t) {
   std::string s;
-  auto patch = [&](double x_min, double x_max, double z0, double k_x) {
+  auto patch = [&](double x_min, double x_max, double z0, double k_x, double k_y = 0.0) {
     s += "patch " + num(x_min) + " " + num(x_max) + " " + num(-1e300) + " " + num(1e300) + " " + num(z0) + " " +
-         num(k_x) + " 0 " + num(t.mu) + "\n";
+         num(k_x) + " " + num(k_y) + " " + num(t.mu) + "\n";
   };
   if (t.kind == 0) {
     patch(-1e300, 1e300, 0.0, 0.0);
   } else if (t.kind == 1) {
-    patch(-1e300, 1e300, 0.0, t.k_x);
+    patch(-1e300, 1e300, 0.0, t.k_x, t.k_y);
   } else {
     const double sgn = t.direction >= 0 ? 1.0 : -1.0;
     patch(-1e300, t.start_x, 0.0, 0.0);
@@ -84,7 +84,7 @@ PlantC* pg_create(const char* robot_spec, const PgTerrain* tr, char* err, int er
   }
   spec += terrain_records(*tr);
   // The C API reads a file: hand it an anonymous in-memory one (nothing is written to disk).
-  const int fd = memfd_create("plant_rabbit_spec", MFD_CLOEXEC);
+  const int fd = memfd_create("plant_fmu_spec", MFD_CLOEXEC);
   if (fd < 0) {
     copy_error("memfd_create failed", err, err_size);
     return nullptr;
@@ -106,11 +106,9 @@ PlantC* pg_create(const char* robot_spec, const PgTerrain* tr, char* err, int er
   return p;
 }
 
-int pg_push(PlantC* p, double fx, double fz) {
+int pg_push(PlantC* p, double fx, double fy, double fz) {
   try {
-    HybridPlant& h = *p->p;
-    h.set_external_force(h.model().body_index("torso", "push"), Vector3d(0, 0, 0), Vector3d(fx, 0, fz),
-                         Vector3d(0, 0, 0));
+    p->p->set_external_force(0, Vector3d(0, 0, 0), Vector3d(fx, fy, fz), Vector3d(0, 0, 0));
     return 0;
   } catch (const std::exception& e) {
     p->error = e.what();
@@ -118,18 +116,25 @@ int pg_push(PlantC* p, double fx, double fz) {
   }
 }
 
+int pg_contact_side(const PlantC* p, int i) {
+  const std::string& n = p->p->model().spec().contacts.at(size_t(i)).name;
+  if (n.rfind("right", 0) == 0) return -1;
+  if (n.rfind("left", 0) == 0) return 1;
+  return 0;
+}
+
 int pg_outputs(PlantC* p, int held, PgOutputs* out) {
   try {
     HybridPlant& h = *p->p;
     Model& md = h.model();
     const int nc = h.num_contacts();
-    if (nc > PG_MAX_CONTACTS) throw std::invalid_argument("more contact points than the FMU declares");
+    if (nc > PG_MAX_CONTACTS) throw std::invalid_argument("more contact points than the FMU glue handles");
     const Dynamics d = h.dynamics();
     const VectorXd q = h.q(), u = h.u();
     md.set_state(q, u);
     const Vector3d c = md.com(), cv = md.com_velocity();
     for (int r = 0; r < 3; ++r) { out->com[r] = c[r]; out->com_vel[r] = cv[r]; }
-    int first = -1;
+    int first = 0;  // foot of the first point not free (0: flight)
     out->n_contacts = 0;
     out->friction_ratio = 0;
     for (int i = 0; i < nc; ++i) {
@@ -137,33 +142,57 @@ int pg_outputs(PlantC* p, int held, PgOutputs* out) {
       out->mode[i] = int(m);
       const Vector3d fi(d.force[i][0], d.force[i][1], d.force[i][2]);
       out->f_n[i] = fi.dot(d.n[i]);
-      out->f_t[i] = fi.dot(d.t1[i]);
+      out->f_t1[i] = fi.dot(d.t1[i]);
+      out->f_t2[i] = fi.dot(d.t2[i]);
       if (m != Mode::Free) {
         out->n_contacts += 1;
-        if (first < 0) first = i;
-        if (out->f_n[i] > 0) out->friction_ratio = std::max(out->friction_ratio, std::abs(out->f_t[i]) / out->f_n[i]);
+        if (first == 0) first = pg_contact_side(p, i);
+        if (out->f_n[i] > 0)
+          out->friction_ratio = std::max(out->friction_ratio, std::hypot(out->f_t1[i], out->f_t2[i]) / out->f_n[i]);
       }
     }
+    // ground points c_i - r_i n_i (the sphere's touch point; the point itself for radius 0)
     md.set_state(q, VectorXd::Zero(md.nu()));
     std::vector<Vector3d> pos(nc);
     for (int i = 0; i < nc; ++i) {
       const ContactSpec& cs = md.spec().contacts[i];
-      pos[i] = md.station_position(md.body_index(cs.body, "contact"), Vector3d(cs.pos[0], cs.pos[1], cs.pos[2]));
+      pos[i] = md.station_position(md.body_index(cs.body, "contact"), Vector3d(cs.pos[0], cs.pos[1], cs.pos[2])) -
+               cs.radius * d.n[i];
     }
+    auto foot_in_contact = [&](int side) {
+      for (int i = 0; i < nc; ++i)
+        if (pg_contact_side(p, i) == side && out->mode[i] != int(Mode::Free)) return true;
+      return false;
+    };
     int st = held;
-    if (st < 0 || st >= nc || out->mode[st] == int(Mode::Free)) {
-      if (first >= 0) {
+    if (st == 0 || !foot_in_contact(st)) {
+      if (first != 0) {
         st = first;
-      } else if (st < 0 || st >= nc) {
-        st = 0;
-        for (int i = 1; i < nc; ++i)
-          if (pos[i][2] < pos[st][2]) st = i;
+      } else if (st == 0) {
+        int low = -1;
+        for (int i = 0; i < nc; ++i)
+          if (pg_contact_side(p, i) != 0 && (low < 0 || pos[i][2] < pos[low][2])) low = i;
+        if (low < 0) throw std::invalid_argument("no contact point named left... or right... (no feet)");
+        st = pg_contact_side(p, low);
       }
     }
     out->stance = st;
+    const bool touching = foot_in_contact(st);
+    Vector3d sum(0, 0, 0);
+    int n = 0;
+    for (int i = 0; i < nc; ++i) {
+      if (pg_contact_side(p, i) != st || (touching && out->mode[i] == int(Mode::Free))) continue;
+      sum += pos[i];
+      n += 1;
+    }
+    const Vector3d ps = sum / double(n);
     md.set_state(q, u);
-    const Vector3d L = md.angular_momentum(pos[st]);
-    for (int r = 0; r < 3; ++r) { out->p_st[r] = pos[st][r]; out->L_st[r] = L[r]; }
+    const Vector3d L = md.angular_momentum(ps);
+    for (int r = 0; r < 3; ++r) {
+      out->p_st[r] = ps[r];
+      out->com_rel[r] = c[r] - ps[r];
+      out->L_st[r] = L[r];
+    }
     return 0;
   } catch (const std::exception& e) {
     p->error = e.what();

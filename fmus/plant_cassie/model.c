@@ -1,0 +1,5 @@
+/* plant_cassie.fmu: the hybrid Cassie plant. Every model function is the plant FMUs' shared model file
+ * (fmus/plant_common/plant_model.cpp), which binds the declared variables by name; this file names the robot. */
+#include "fmu_instance.h"
+
+FMU_HIDDEN const char plant_fmu_spec_file[] = "cassie.spec";
