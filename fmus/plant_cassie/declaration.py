@@ -14,4 +14,4 @@ STATE_MAX = 320  # doubles of the plant's hybrid state the FMU state holds (Cass
 FMU = declaration_3d(
     "cassie", "Cassie", "Hybrid Cassie plant (Simbody + SUNDIALS CVODE, C++), every event inside each step",
     STATE_MAX, check_cases={"matches_reference": 30, "rebuild_from_sources": 6, "libcosim_equals_fmpy": 6},
-    lifecycle_cycles=3)
+    lifecycle_cycles=1)

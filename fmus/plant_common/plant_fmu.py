@@ -362,9 +362,9 @@ actuators and contact points, with `-` and `:` of those names written `_`.
   stays alive (`fmi2Reset` or `fmi2SetFMUstate` recovers).
 - **FMU state:** `fmi2Get/SetFMUstate` and serialisation hold the plant's complete hybrid state ({n_state}
   doubles, `plant_get_state`); a restored state continues bit-identically.
-- **Checks:** the generic `fmu.plant_{robot}.*` checks with fewer random runs than the C FMUs (each run builds
-  and integrates the 3D closed-chain plant; a few ms of contact cost about a second on the CI machine):
-  {cases}; `lifecycle`: {cycles} cycles under valgrind.
+- **Checks:** the generic `fmu.plant_{robot}.*` checks with fewer random runs than the C FMUs (a run of 3-4
+  steps of 2-4 ms with touchdowns costs about 0.1 s (Cassie) to 0.35 s (Digit) per importer on the 2-core CI
+  machine): {cases}; `lifecycle`: {cycles} instantiate/run/reset/state/free cycle under valgrind (about 20 s).
 """
 
 

@@ -1,4 +1,5 @@
-// The plant FMUs' glue (see plant_glue.h), shared by every plant_<robot>.fmu. Compiled with -std=c++17 -UNDEBUG (Debian's Simbody 3.7 layout).
+// The plant FMUs' glue (see plant_glue.h), shared by every plant_<robot>.fmu. Compiled with -std=c++17 -UNDEBUG
+// (Debian's Simbody 3.7 layout).
 //
 // PlantC is the plant C API's opaque handle; its definition below is token-for-token the one in plant_c.cpp
 // (C++'s one-definition rule allows identical definitions in several translation units), so this file can

@@ -132,7 +132,8 @@ fmi2Status bind_plant(ModelInstance* inst) {
     b.qd0.push_back(need("qd0_" + n));
     b.qd.push_back(find_var("qd_" + n));
   }
-  for (int i = 0; i < plant_num_actuators(p); ++i) b.tau.push_back(need("tau_" + sanitised(plant_actuator_joint(p, i))));
+  for (int i = 0; i < plant_num_actuators(p); ++i)
+    b.tau.push_back(need("tau_" + sanitised(plant_actuator_joint(p, i))));
   for (int i = 0; i < plant_num_contacts(p); ++i) {
     const std::string n = sanitised(plant_contact_name(p, i));
     b.mode.push_back(find_var("mode_" + n));
@@ -160,7 +161,8 @@ fmi2Status bind_plant(ModelInstance* inst) {
     b.mode.clear(); b.f_n.clear(); b.f_t.clear(); b.f_t1.clear(); b.f_t2.clear();
     return fmi2Error;
   }
-  if (plant_state_size(p) > int(sizeof S(inst)->plant_state / sizeof(double)) || plant_num_contacts(p) > PG_MAX_CONTACTS) {
+  if (plant_state_size(p) > int(sizeof S(inst)->plant_state / sizeof(double)) ||
+      plant_num_contacts(p) > PG_MAX_CONTACTS) {
     fmu_log(inst, fmi2Error, "logStatusError", "%s: plant state size %d / %d contacts exceed the FMU's %d / %d",
             pf->spec_path.c_str(), plant_state_size(p), plant_num_contacts(p),
             int(sizeof S(inst)->plant_state / sizeof(double)), PG_MAX_CONTACTS);

@@ -282,7 +282,8 @@ in `sources/`. The controller and reduced-model FMUs are C only (rebuild with an
 `cc -std=c99 -shared -fPIC -O2 sources/*.c -lm`) and need nothing but libc/libm at run time. Only the `fmi2*`
 functions are exported.
 
-**Plant FMUs (`plant_rabbit`) are C++ and are not self-contained in the same sense:** they compile the plant
+**Plant FMUs (`plant_rabbit`, `plant_cassie`, `plant_digit`) are C++ and are not self-contained in the same
+sense:** they compile the plant
 core (`plant/src`, C++17) into the binary, link SUNDIALS statically with hidden symbols, and link Debian 12's
 **Simbody 3.7 shared libraries** (`libSimTKsimbody.so.3.7`, `libSimTKmath.so.3.7`, `libSimTKcommon.so.3.7`;
 Debian package `libsimbody3.7`, which pulls in LAPACK/BLAS) and the GNU C++ runtime. These must be installed on
@@ -302,7 +303,8 @@ symbol table), `.rebuild_from_sources` (a rebuild from `sources/` with fmpy's CM
 `|fmu - ref| / max(1, |ref|)`), `.libcosim_equals_fmpy` (libcosim and fmpy agree within 1e-12), `.bad_input`
 (every NaN/inf/out-of-range/invalid value refused with a message, instance recoverable by fmi2Reset, run in a
 child process), `.lifecycle` (1000 instantiate/run/reset/state/terminate/free cycles under valgrind, no error or
-leak; fewer where the declaration says so: `plant_rabbit` 20). `cosim bench -k fmu.` measures the per-step cost through fmpy against the same loop called from C.
+leak; fewer where the declaration says so: `plant_rabbit` 20, `plant_cassie` and `plant_digit` 1). The 3D plant
+FMUs run fewer random runs (declaration `check_cases`, listed in their sections). `cosim bench -k fmu.` measures the per-step cost through fmpy against the same loop called from C.
 
 """
 

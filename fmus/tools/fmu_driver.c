@@ -19,7 +19,7 @@
 
 #include "fmi2FunctionTypes.h"
 
-#define MAX_VALUES 64
+#define MAX_VALUES 512 /* values or outputs per kind (the 3D plant FMUs have 100-170 outputs) */
 
 typedef struct {
     fmi2InstantiateTYPE *instantiate;
