@@ -350,12 +350,12 @@ actuators and contact points, with `-` and `:` of those names written `_`.
   contact — the mid-point of the foot when it is flat on the ground, the toe or the heel alone when the foot
   rolls — and in flight the mean of all the stance foot's points. The mean is used, not the centre of pressure:
   it depends on the state and the modes only (not on the torques of the step), it is fixed while the foot's
-  contact set is (sticking points do not move), and it is the pivot the ALIP model (thesis (3.1)-(3.3)) assumes;
-  the centre of pressure moves with every torque change and is undefined in flight. `L_x, L_y, L_z` is the
-  angular momentum of the whole robot about `p_st` and `com_rel_x, com_rel_y, com_rel_z = com - p_st`, both
-  in **world-aligned axes** with origin `p_st` (x forward, y left, z up; not the slope frame: on a slope a
-  controller rotates them itself). When the contact set of the stance foot changes, `p_st` jumps and `L` with it
-  (`L' = L + (p_st - p_st') x m v_com`).
+  contact set is (sticking points do not move), and it is the pivot the ALIP model assumes (thesis (3.6):
+  `com_rel` is (x_c, y_c, z_c), `L` is L^x, L^y, L^z); the centre of pressure moves with every torque change
+  and is undefined in flight. `L_x, L_y, L_z` is the angular momentum of the whole robot about `p_st` and
+  `com_rel_x, com_rel_y, com_rel_z = com - p_st`, both in **world-aligned axes** with origin `p_st` (x forward,
+  y left, z up; not the slope frame: on a slope a controller rotates them itself). When the contact set of the
+  stance foot changes, `p_st` jumps and `L` with it (`L' = L + (p_st - p_st') x m v_com`).
 - **Events:** with logging on, every plant event (touchdown, impact, liftoff, stick_to_slip, ...) is logged in
   category `logEvents` with its time.
 - **Errors:** an integrator failure returns `fmi2Error` with the time and CVODE's message logged; the instance
