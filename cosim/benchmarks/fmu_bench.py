@@ -3,6 +3,8 @@
 One step = ``fmi2DoStep`` (which also computes the outputs) + ``fmi2GetReal`` of the Real outputs, at the
 declaration's nominal ``step_size``, from the declaration's ``lifecycle_inputs`` (each sample restarts from
 them). ``fmu.<name>.do_step``: fmpy samples, baseline ``c_direct`` (fmus/tools/fmu_driver.c bench mode).
+A declaration's ``check_cases`` may set ``bench_steps`` (steps per sample) and ``bench_repeats`` (samples) for
+FMUs whose step costs milliseconds (the 3D plants).
 """
 from __future__ import annotations
 
@@ -25,7 +27,9 @@ def _bench(name):
 
         decl = build.load_declaration(name)
         path = build.ensure_built(name)
-        c_samples = harness.c_step_cost(path, decl, REPEATS, STEPS_PER_SAMPLE * 10)
+        steps = int(decl.check_cases.get("bench_steps", STEPS_PER_SAMPLE))
+        repeats = int(decl.check_cases.get("bench_repeats", REPEATS))
+        c_samples = harness.c_step_cost(path, decl, repeats, steps * 10)
         s = harness.FmpySession(path, decl, instance_name="bench")
         params = {k: v for k, v in decl.lifecycle_inputs.items()}
         out_vr = [decl.vr(v.name) for v in decl.variables if v.causality == "output" and v.type == "Real"]
@@ -39,15 +43,15 @@ def _bench(name):
 
         def one_sample():
             restart()
-            for _ in range(STEPS_PER_SAMPLE):
+            for _ in range(steps):
                 fmu.doStep(state["n"] * h, h)
                 fmu.getReal(out_vr)
                 state["n"] += 1
 
         try:
             # time_call gives the mean per sample; divide by the steps in a sample (restart cost included,
-            # amortised over STEPS_PER_SAMPLE steps, about 1 %).
-            samples = [v / STEPS_PER_SAMPLE for v in time_call(one_sample, REPEATS)]
+            # amortised over the steps of a sample, about 1 % at 200 steps).
+            samples = [v / steps for v in time_call(one_sample, repeats)]
         finally:
             s.close()
         return Samples(samples, baseline="c_direct", baseline_values=c_samples)

@@ -13,5 +13,5 @@ STATE_MAX = 320  # doubles of the plant's hybrid state the FMU state holds (Cass
 
 FMU = declaration_3d(
     "cassie", "Cassie", "Hybrid Cassie plant (Simbody + SUNDIALS CVODE, C++), every event inside each step",
-    STATE_MAX, check_cases={"matches_reference": 30, "rebuild_from_sources": 6, "libcosim_equals_fmpy": 6},
+    STATE_MAX, check_cases={"matches_reference": 30, "rebuild_from_sources": 6, "bench_steps": 20, "bench_repeats": 5, "libcosim_equals_fmpy": 6},
     lifecycle_cycles=1)

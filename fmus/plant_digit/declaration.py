@@ -13,5 +13,5 @@ STATE_MAX = 448  # doubles of the plant's hybrid state the FMU state holds (Digi
 
 FMU = declaration_3d(
     "digit", "Digit", "Hybrid Digit plant (Simbody + SUNDIALS CVODE, C++), every event inside each step",
-    STATE_MAX, check_cases={"matches_reference": 16, "rebuild_from_sources": 4, "libcosim_equals_fmpy": 4},
+    STATE_MAX, check_cases={"matches_reference": 16, "rebuild_from_sources": 4, "bench_steps": 10, "bench_repeats": 5, "libcosim_equals_fmpy": 4},
     lifecycle_cycles=1)
