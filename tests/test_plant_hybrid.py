@@ -165,3 +165,35 @@ def test_reflected_rotor_inertia_adds_i_r_n_squared_to_the_joint_diagonal():
         return
     Ds = RabbitModel.from_toml(reflected_rotor_inertia=True).mass_matrix(q)
     assert np.abs(D1 - Ds).max() < 1e-12
+
+
+def test_rabbit_drop_stick_contacts_never_pull():
+    """Regression: in cosim/scenarios/rabbit_drop.toml (RABBIT dropped, 1 kHz joint PD) a foot that came to
+    sustained contact after a Zeno sequence stayed in stick with a normal force down to -1.9 N (friction ratio
+    131): the new torques of a control step made the lift-off guard jump below zero at the start of the step,
+    which CVODE never sees as a crossing. advance() now makes the modes consistent first. The same run here
+    through the Python plant: every stick contact pushes (lambda_n >= -1e-9 m g) and stays in the cone."""
+    import tomllib
+    sc = tomllib.loads((ROOT / "cosim" / "scenarios" / "rabbit_drop.toml").read_text())
+    pp, pd = sc["components"]["plant"]["parameters"], sc["components"]["pd"]["parameters"]
+    p = plant.Plant("rabbit", terrain={"kind": "flat", "mu": pp["mu"]}, rtol=pp["rtol"], atol=pp["atol"])
+    joints = p.actuated_joints
+    q0 = np.array([0.0, pp["q0_z"], pp["q0_pitch"]] + [pp[f"q0_{j}"] for j in joints])
+    q_ref = np.array([pd[f"q_ref_{j}"] for j in joints])
+    p.set_state(q0, np.zeros(7))
+    tol = 1e-9 * p.total_mass * 9.81
+    worst_n, worst_ratio, zeno = math.inf, 0.0, 0
+    dt = sc["scenario"]["step"]
+    for k in range(round(sc["scenario"]["stop_time"] / dt)):
+        q, u = p.q, p.u
+        p.set_torques(np.clip(pd["K_p"] * (q_ref - q[3:] - pd["T_d"] * u[3:]), -pd["tau_max"], pd["tau_max"]))
+        zeno += sum(e.kind == "zeno" for e in p.advance((k + 1) * dt))
+        d = p.core.dynamics()
+        for i, m in enumerate(p.modes().values()):
+            if m == "stick":
+                f = np.asarray(d["force"][i])
+                worst_n = min(worst_n, d["lambda_n"][i])
+                worst_ratio = max(worst_ratio, abs(f[0]) / max(f[2], 1e-300))
+    assert zeno >= 1  # the run goes through the Zeno sequence that exposed the bug
+    assert worst_n >= -tol, worst_n
+    assert worst_ratio <= pp["mu"] * (1 + 1e-9), worst_ratio

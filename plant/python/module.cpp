@@ -160,6 +160,7 @@ PYBIND11_MODULE(_plant, m) {
       .def_property_readonly("event_log", &HybridPlant::event_log)
       .def("clear_event_log", &HybridPlant::clear_event_log)
       .def_property_readonly("impact_count", &HybridPlant::impact_count)
+      .def_property_readonly("impact_energies", &HybridPlant::impact_energies)  // [(t, T-, T+)] per impact reset
       .def_property_readonly("max_constraint_drift", &HybridPlant::max_constraint_drift)
       .def("reset_constraint_drift", &HybridPlant::reset_constraint_drift)
       .def_property_readonly("num_rhs_evals", &HybridPlant::num_rhs_evals)

@@ -305,6 +305,119 @@ void HybridPlant::stick_at(int i, const Dynamics&) {
   c.jammed = false;
 }
 
+// ---------------------------------------------------------------------------------------------- indeterminate sets
+namespace {
+// Several sticking points on one rigid body (a flat sole's corners) make the contact problem statically
+// indeterminate: only the body's resultant wrench is determined by the dynamics, and the minimum-norm multipliers
+// of the complete orthogonal decomposition may pull at one corner while a non-pulling distribution of the same
+// wrench exists (the centre of pressure inside the support polygon). Such a corner was released, touched down
+// again, was released ... (chattering). Here the forces (or impulses) of one group are redistributed without
+// changing the body wrench (so neither udot nor u^+ changes):
+// - normal forces N_k: the wrench of a normal distribution is (sum N_k, sum N_k rho_k) with rho_k the in-plane
+//   offsets; its null space (one direction for 4 corners of a quadrilateral) is searched for the max-min
+//   distribution max_s min_k (N_k + s v_k). It is positive while the centre of pressure is inside the support
+//   polygon, reaches zero at the corners of an edge when it arrives at that edge and is negative past it, so the
+//   lift-off guard lambda_n of every corner is the physical "the foot starts to roll about an edge" condition.
+// - tangential forces (coplanar points only, so that the in-plane moment of the tangential forces is set by
+//   their sum): the distribution of least sum |f_k|^2 / N_k with the same resultant and torsion, f_k = N_k (a +
+//   b n x rho_k), rho_k about the centre of pressure: equal friction ratios |F_t| / sum N without torsion.
+// Points on different bodies are coupled through the joints (no indeterminacy); other groups are left as solved.
+void redistribute(const std::vector<int>& idx, const std::vector<Vector3d>& p, const Vector3d& n, const Vector3d& t1,
+                  const Vector3d& t2, std::vector<double>& N, std::vector<Eigen::Vector2d>& T) {
+  const int m = int(idx.size());
+  if (m < 2) return;
+  Vector3d c = Vector3d::Zero();
+  for (int k = 0; k < m; ++k) c += p[idx[k]] / m;
+  MatrixXd E(3, m);
+  double hmin = 1e300, hmax = -1e300, scale = 0;
+  for (int k = 0; k < m; ++k) {
+    const Vector3d r = p[idx[k]] - c;
+    E(0, k) = 1.0; E(1, k) = r.dot(t1); E(2, k) = r.dot(t2);
+    hmin = std::min(hmin, r.dot(n)); hmax = std::max(hmax, r.dot(n));
+    scale = std::max(scale, r.norm());
+  }
+  if (!(scale > 0)) return;
+  if (m == 4) {  // one redundant normal direction (non-collinear quadrilateral)
+    Eigen::JacobiSVD<MatrixXd> svd(E, Eigen::ComputeFullV);
+    const auto& sv = svd.singularValues();
+    if (sv[2] > 1e-6 * sv[0]) {
+      const VectorXd v = svd.matrixV().col(3);
+      // max over s of min_k (N_k + s v_k): at an intersection of two of the lines
+      double best = -1e300, sbest = 0;
+      for (int a = 0; a < m; ++a)
+        for (int b = a + 1; b < m; ++b) {
+          if (std::abs(v[a] - v[b]) < 1e-12) continue;
+          const double s = (N[idx[b]] - N[idx[a]]) / (v[a] - v[b]);
+          double f = 1e300;
+          for (int k = 0; k < m; ++k) f = std::min(f, N[idx[k]] + s * v[k]);
+          if (f > best) { best = f; sbest = s; }
+        }
+      for (int k = 0; k < m; ++k) N[idx[k]] += sbest * v[k];
+    }
+  }
+  if (hmax - hmin > 1e-6 * std::max(scale, 1.0)) return;  // not coplanar: tangential forces left as solved
+  double Ns = 0;
+  Vector3d cop = Vector3d::Zero();
+  for (int k = 0; k < m; ++k) {
+    if (N[idx[k]] < 0) return;  // a pulling point: the group is being released, leave it to the mode logic
+    Ns += N[idx[k]];
+    cop += N[idx[k]] * p[idx[k]];
+  }
+  if (!(Ns > 0)) return;
+  cop /= Ns;
+  Vector3d F = Vector3d::Zero();
+  double tors = 0, J2 = 0;
+  std::vector<Vector3d> rho(m);
+  for (int k = 0; k < m; ++k) {
+    const Vector3d r = p[idx[k]] - cop;
+    rho[k] = r - n * n.dot(r);
+    const Vector3d f = T[idx[k]][0] * t1 + T[idx[k]][1] * t2;
+    F += f;
+    tors += n.dot(rho[k].cross(f));
+    J2 += N[idx[k]] * rho[k].squaredNorm();
+  }
+  if (!(J2 > 1e-12 * Ns * scale * scale)) return;  // the load sits at one point: no torsion arm
+  const Vector3d a = F / Ns;
+  const double b = tors / J2;
+  for (int k = 0; k < m; ++k) {
+    const Vector3d f = N[idx[k]] * (a + b * n.cross(rho[k]));
+    T[idx[k]] = Eigen::Vector2d(f.dot(t1), f.dot(t2));
+  }
+}
+}  // namespace
+
+std::vector<char> HybridPlant::sticking_groups(const std::vector<Mode>& modes) const {
+  const int nc = num_contacts();
+  std::vector<char> out(nc, 0);
+  for (int i = 0; i < nc; ++i) {
+    if (modes[i] != Mode::Stick || !enabled_[i] || model_.spec().contacts[i].bilateral) continue;
+    bool mixed = false;  // a slipping point on the same body couples its normal force to a tangential one
+    for (int j = 0; j < nc; ++j) mixed = mixed || (cbody_[j] == cbody_[i] && enabled_[j] && modes[j] == Mode::Slip);
+    out[i] = !mixed;
+  }
+  return out;
+}
+
+void HybridPlant::redistribute_groups(const std::vector<Vector3d>& p, const std::vector<Vector3d>& n,
+                                      const std::vector<Vector3d>& t1, const std::vector<Vector3d>& t2,
+                                      const std::vector<char>& sticking, std::vector<double>& N,
+                                      std::vector<Eigen::Vector2d>& T) const {
+  const int nc = num_contacts();
+  std::vector<char> done(nc, 0);
+  for (int i = 0; i < nc; ++i) {
+    if (done[i] || !sticking[i]) continue;
+    std::vector<int> idx;
+    bool ok = true;
+    for (int j = i; j < nc; ++j)
+      if (cbody_[j] == cbody_[i] && !done[j] && sticking[j]) {
+        done[j] = 1;
+        idx.push_back(j);
+        ok = ok && (n[j] - n[i]).norm() < 1e-12 && crad_[j] == crad_[i];
+      }
+    if (ok) redistribute(idx, p, n[i], t1[i], t2[i], N, T);
+  }
+}
+
 // ---------------------------------------------------------------------------------------------- dynamics
 // Constrained dynamics for the given modes (A.1)-(A.2), generalised:
 //   D qdd + h = B tau + Q_ext + F^T lambda,     A qdd + Adot u = -2 w (A u) - w^2 phi   (Baumgarte)
@@ -418,6 +531,9 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
       if (k == 0) d.lambda_n[i] = lam[r];
       else d.lambda_t[i][k - 1] = lam[r];
     }
+    std::vector<Vector3d> pc(nc);
+    for (int i = 0; i < nc; ++i) pc[i] = d.pos.segment<3>(3 * i);
+    redistribute_groups(pc, d.n, d.t1, d.t2, sticking_groups(modes), d.lambda_n, d.lambda_t);
     for (int i = 0; i < nc; ++i) {
       if (modes[i] == Mode::Stick)
         d.force[i] = d.lambda_n[i] * d.n[i] + d.lambda_t[i][0] * d.t1[i] + d.lambda_t[i][1] * d.t2[i];
@@ -637,6 +753,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   std::vector<char> inS(nc, 0), isImp(nc, 0);
   std::vector<Mode> im(nc, Mode::Free);
   std::vector<Vector3d> sdir(nc, Vector3d::Zero());
+  std::vector<int> readded(nc, 0);
   for (int i : impacting) { inS[i] = 1; isImp[i] = 1; im[i] = Mode::Stick; }
   for (int i = 0; i < nc; ++i) {
     if (!enabled_[i] || isImp[i]) continue;
@@ -694,6 +811,13 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
         if (i < 0) continue;
         if (k == 0) Pn[i] = P[r]; else Pt[i][k - 1] = P[r];
       }
+      std::vector<Vector3d> pc(nc);
+      std::vector<Mode> gm(nc, Mode::Free);
+      for (int i = 0; i < nc; ++i) {
+        pc[i] = pos.segment<3>(3 * i);
+        if (inS[i]) gm[i] = im[i];
+      }
+      redistribute_groups(pc, n, t1, t2, sticking_groups(gm), Pn, Pt);
     }
     double scale = 1e-300;
     for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
@@ -744,9 +868,16 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     }
     for (int i = 0; i < nc; ++i) {  // a touching point left out must not penetrate
       if (inS[i] || !enabled_[i] || !cs_[i].armed || model_.spec().contacts[i].release_on_impact) continue;
-      if (std::find(R.released.begin(), R.released.end(), i) != R.released.end()) continue;
+      // A point released for a pulling impulse may be driven into the terrain by the releases that followed
+      // (several points on one body: a sole's corners); it is taken back, at most twice (no cycling).
+      const auto rel = std::find(R.released.begin(), R.released.end(), i);
+      if (rel != R.released.end() && readded[i] >= 2) continue;
       const double vnp = n[i].dot(J.middleRows(3 * i, 3) * up);
-      if (std::abs(gap[i]) <= opt_.gap_tol && vnp < -opt_.vel_tol) { worst = i; break; }
+      if (std::abs(gap[i]) <= opt_.gap_tol && vnp < -opt_.vel_tol) {
+        worst = i;
+        if (rel != R.released.end()) { R.released.erase(rel); ++readded[i]; }
+        break;
+      }
     }
     if (worst >= 0) { inS[worst] = 1; im[worst] = Mode::Stick; continue; }
     // Converged: impulses and post-impact modes.
@@ -805,10 +936,12 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const
     for (int i = 0; i < nc; ++i)
       if (cs_[i].mode != Mode::Free) e[i] = -1;
   for (int i : forced) e[i] = -2;  // sticking impact without the cone check (Painleve resolution)
+  const double T_minus = model_.kinetic_energy();
   ImpactResult R = impact_map(q, u, touching, modes(), e);
   ++impacts_;
   x_.tail(model_.nu()) = R.u_plus;
   load(t, x_.data());
+  impact_energy_.push_back({t, T_minus, model_.kinetic_energy()});
   model_.stations(cbody_, cpos_, J, Jdotu, pos, vel);
   for (int i = 0; i < nc; ++i) {
     const bool was = cs_[i].mode != Mode::Free;
@@ -1038,6 +1171,10 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
   const auto& fc = terrain_.spec().friction_changes;
   const int nr = 2 * num_contacts();
   std::vector<int> found(std::max(nr, 1));
+  // The inputs (torques, pushes) may have changed since the last call: the contact forces jump with them, and a
+  // guard that jumped below zero would never be seen crossing by CVODE (e.g. a stick point whose normal force
+  // turned negative with the new torques stayed stuck, pulling). Make the modes consistent first.
+  settle(t_);
   reinit_cvode();
   n_warnings_ = 0;
   double last_t = t_;

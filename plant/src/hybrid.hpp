@@ -15,6 +15,7 @@
 // strictly positive.
 #pragma once
 #include <Eigen/Dense>
+#include <array>
 #include <deque>
 #include <memory>
 #include <stdexcept>
@@ -147,8 +148,11 @@ class HybridPlant {
   /// With `stop_on` non-empty, returns right after the first event whose kind is listed (time = event time).
   std::vector<Event> advance(double t_end, const std::vector<std::string>& stop_on = {});
   const std::vector<Event>& event_log() const { return log_; }
-  void clear_event_log() { log_.clear(); }
+  void clear_event_log() { log_.clear(); impact_energy_.clear(); }
   long impact_count() const { return impacts_; }
+  /// Every impact reset since construction (or the last clear_event_log): time, kinetic energy before and after
+  /// (J); positions do not jump, so this is the mechanical energy change across the impact.
+  const std::vector<std::array<double, 3>>& impact_energies() const { return impact_energy_; }
 
   /// Constrained dynamics at the current state and modes.
   Dynamics dynamics();
@@ -180,6 +184,14 @@ class HybridPlant {
   void handle_roots(double t, const int* found);
   void apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced = {});
   void stick_at(int i, const Dynamics& d);
+  /// Points in stick that may share the load of their body with other sticking points (no slipping point on it).
+  std::vector<char> sticking_groups(const std::vector<Mode>& modes) const;
+  /// Redistributes the normal and tangential multipliers (forces or impulses) of sticking points on one body
+  /// within the null space of the body wrench (see hybrid.cpp, "indeterminate sets").
+  void redistribute_groups(const std::vector<Vector3d>& p, const std::vector<Vector3d>& n,
+                           const std::vector<Vector3d>& t1, const std::vector<Vector3d>& t2,
+                           const std::vector<char>& sticking, std::vector<double>& N,
+                           std::vector<Eigen::Vector2d>& T) const;
   /// Stick -> slip at point i: the slip direction s = -lambda_t/|lambda_t| if the resulting motion slides along
   /// it (a_t . s >= 0), else -s if that is consistent, else the point stays stuck (logged). Returns true if
   /// the point slips.
@@ -206,6 +218,7 @@ class HybridPlant {
   VectorXd tau_;
   std::vector<ExternalForce> ext_;
   std::vector<Event> log_;
+  std::vector<std::array<double, 3>> impact_energy_;
   std::vector<Event>* sink_ = nullptr;
   long impacts_ = 0;
   double max_drift_ = 0;
