@@ -1,5 +1,6 @@
-"""Benchmarks of the 3D plant (Cassie, Digit): cost of one constrained dynamics evaluation, side by side with
-MuJoCo stepping the generated MJCF of the same robot in the same run (``mujoco.*_step``'s measurement).
+"""Benchmarks of the 3D plant (Cassie, Digit): cost of one constrained dynamics evaluation and the realtime factor
+standing under PD, side by side with MuJoCo stepping the generated MJCF of the same robot in the same run
+(``mujoco.*_step``'s measurement; the standing pose and PD law are those of ``robots_bench``).
 
 One evaluation is the CVODE right-hand side of the closed-chain robot standing on its feet at the reference pose
 (every contact in stick, every loop closed): mass matrix, bias, spring/damper forces, contact and loop Jacobians
@@ -47,3 +48,54 @@ def digit_dynamics_eval():
     """One evaluation of Digit's constrained dynamics (54 speeds, 6 loops, 8 stick sole corners), microseconds;
     median of 10 repeats of 200 evaluations; baseline: MuJoCo's mj_step of the same robot."""
     return _eval_samples("digit")
+
+
+def _plant_standing_factor(robot: str, duration: float, drop: float = 0.002) -> float:
+    """Simulated seconds per wall second of the plant standing under the PD law of ``robots_bench`` (same pose,
+    gains, limits and balance terms; torques recomputed every 1 ms), started ``drop`` m above the ground."""
+    import time
+
+    import plant
+    from cosim.verification.plant_3d_contact_checks import StandingPD, standing_state
+    p = plant.Plant(robot, terrain={"kind": "flat", "mu": 1.0})
+    q, u = standing_state(p, robot, drop)
+    p.set_state(q, u)
+    pd = StandingPD(p, robot, q)
+    iz = p.core.coordinate_names.index("z")
+    t0 = time.perf_counter()
+    while p.t < duration - 1e-9:
+        pd.step()
+    wall = time.perf_counter() - t0
+    if not p.q[iz] > 0.7:  # as _step_samples: a fallen robot is not a standing benchmark
+        raise RuntimeError(f"{robot} fell in the plant during the benchmark (base height {p.q[iz]:.3f} m)")
+    return p.t / wall
+
+
+def _mujoco_standing_factor(robot: str, duration: float, repeats: int = 3) -> list[float]:
+    """MuJoCo's side in the same run: simulated seconds per second spent in ``mj_step`` (0.5 ms steps) of the
+    generated MJCF standing under the same PD law."""
+    from cosim.benchmarks.robots_bench import standing_sim
+    out = []
+    for _ in range(repeats):
+        sim = standing_sim(robot)
+        steps = round(duration / sim.model.opt.timestep)
+        out.append(steps * sim.model.opt.timestep / sim.run(steps))
+    return out
+
+
+@benchmark("plant.cassie_realtime_factor", unit="sim s / wall s")
+def cassie_realtime_factor():
+    """Cassie standing under the robots_bench PD law (joint PD plus the pelvis pitch/roll balance terms) in the
+    plant, 0.3 s simulated, median of 3; baseline: MuJoCo stepping the generated MJCF under the same law."""
+    return Samples([_plant_standing_factor("cassie", 0.3) for _ in range(3)],
+                   baseline="mujoco mj_step, cassie MJCF standing under the same PD (time in mj_step only)",
+                   baseline_values=_mujoco_standing_factor("cassie", 0.3))
+
+
+@benchmark("plant.digit_realtime_factor", unit="sim s / wall s")
+def digit_realtime_factor():
+    """Digit standing under the robots_bench joint PD law in the plant, 0.3 s simulated, median of 3; baseline:
+    MuJoCo stepping the generated MJCF under the same law. Raises while the plant's Digit does not stand."""
+    return Samples([_plant_standing_factor("digit", 0.3) for _ in range(3)],
+                   baseline="mujoco mj_step, digit MJCF standing under the same PD (time in mj_step only)",
+                   baseline_values=_mujoco_standing_factor("digit", 0.3))

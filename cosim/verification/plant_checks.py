@@ -96,6 +96,25 @@ def impact_energy_not_increasing():
     return worst, {"max_relative_change": worst}
 
 
+def impulse_cone_violation(result: dict, mu: float) -> tuple[float, int, int]:
+    """Of one impact map result on flat ground: (largest cone violation relative to P_n, impulses, slipping
+    impulses); a sticking impulse must satisfy |P_t| <= mu P_n, a slipping one |P_t| = mu P_n, and P_n >= 0."""
+    viol, n_all, n_slip = 0.0, 0, 0
+    for P, mode in zip(result["impulse"], result["impact_mode"]):
+        if mode == "free":
+            continue
+        n_all += 1
+        Pn, Pt = P[2], float(np.hypot(P[0], P[1]))
+        if Pn < 0:
+            viol = max(viol, 1.0)
+        elif mode == "stick":
+            viol = max(viol, (Pt - mu * Pn) / Pn)
+        else:
+            n_slip += 1
+            viol = max(viol, abs(Pt - mu * Pn) / Pn)
+    return viol, n_all, n_slip
+
+
 @check("plant.impact.impulse_in_cone_or_slipping", tolerance=1e-12, unit="rel")
 def impact_impulse_in_cone():
     """Cone violation of the impact impulses at heel strikes on mu in {0.1, 0.2, 0.4, 1.0}: a sticking impulse
@@ -105,19 +124,8 @@ def impact_impulse_in_cone():
     for mu in (0.1, 0.2, 0.4, 1.0):
         p, res = _rabbit_impacts(n=25, seed=5, terrain={"kind": "flat", "mu": mu})
         for q, dq, r in res:
-            for i, P in enumerate(r["impulse"]):
-                mode = r["impact_mode"][i]
-                if mode == "free":
-                    continue
-                n_all += 1
-                Pn, Pt = P[2], abs(P[0])
-                if Pn < 0:
-                    viol = max(viol, 1.0)
-                if mode == "stick":
-                    viol = max(viol, (Pt - mu * Pn) / Pn)
-                else:
-                    n_slip += 1
-                    viol = max(viol, abs(Pt - mu * Pn) / Pn)
+            v, a, s = impulse_cone_violation(r, mu)
+            viol, n_all, n_slip = max(viol, v), n_all + a, n_slip + s
     if n_slip == 0:
         raise AssertionError("no slipping impact in the sample: the check would not test the cone")
     return viol, {"impacts": n_all, "slipping": n_slip}

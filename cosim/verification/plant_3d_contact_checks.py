@@ -1,0 +1,339 @@
+"""Contact of the 3D plant (Cassie, Digit) with the ground: drop landings, standing, and the impact-map
+invariants of ``plant_checks.py`` at single-point touchdowns of the 3D robots.
+
+Every run starts from the standing pose that ``cosim/benchmarks/robots_bench.py`` gives MuJoCo
+(:func:`models.mjcf.standing_pose`: loops closed, soles flat, CoM over the feet) and holds the robot with the
+same joint PD law (same gains, same torque limits; Cassie also gets the pelvis pitch/roll balance terms), with
+the torques recomputed every control step (1 ms, held in between: CVODE restarts at every step).
+
+* ``plant.{cassie,digit}.drop_landing``: dropped from 5 cm, mu = 1; value = the number of violated conditions
+  (both feet land on all their points, no slip, mechanical energy never increases across an impact, at rest by
+  the end); impact count, time to rest, the worst energy change across an impact are in the details.
+* ``plant.{cassie,digit}.stands_10s``: 10 s on flat ground and on a 5 degree slope, mu = 0.8; value = the
+  number of violated conditions (no fall, no slip, friction ratio below mu); the worst friction ratio / mu,
+  the pelvis height drop and the slip events are in the details.
+* ``plant.{cassie,digit}.impact.*``: one contact point of the standing robot strikes the ground while the
+  others are in the air (single-point touchdown, sticking impact at mu = 10): new contact velocity zero,
+  angular momentum about the impact point conserved, kinetic energy not increasing, impulse in the cone (mu in
+  {0.1, 0.3, 1}: slipping impacts must occur).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .plant_checks import impulse_cone_violation
+from .registry import check
+
+CONTROL_DT = 1e-3  # s, PD torques recomputed and held over each step
+
+
+def _standing_config(robot: str) -> dict:
+    from cosim.benchmarks.robots_bench import STANDING
+    return STANDING[robot]
+
+
+def standing_state(p, robot: str, height: float = 0.0):
+    """(q, u = 0) of the plant ``p`` in the standing pose of ``robots_bench`` (the MuJoCo side's pose), with
+    the lowest contact sphere ``height`` m above the flat ground z = 0."""
+    from models import mjcf
+    cfg = _standing_config(robot)
+    data = mjcf.load_robot_data(robot)
+    qj, qb, base, _ = mjcf.standing_pose(data, cfg["fixed"], cfg["solve"], cfg["feet"], cfg["mirror"],
+                                         guess=cfg["guess"])
+    q = []
+    for n in p.core.coordinate_names:
+        if n in ("qw", "qx", "qy", "qz"):
+            q.append(1.0 if n == "qw" else 0.0)
+        elif n in ("x", "y", "z"):
+            q.append(base["xyz".index(n)])
+        elif ":q" in n:  # ball joint quaternion, MuJoCo's ball qpos = the plant's R_FM
+            j, c = n.split(":q")
+            q.append(qb[j]["wxyz".index(c)])
+        else:
+            q.append(qj.get(n, 0.0))
+    q = np.array(q)
+    iz = p.core.coordinate_names.index("z")
+    low = min(p.core.station_position(q, p.core.body_index(c.body), np.array(c.pos))[2] - c.radius
+              for c in p.spec.contacts)
+    q[iz] += height - low
+    return q, np.zeros(p.core.nu)
+
+
+class StandingPD:
+    """The joint PD law of ``robots_bench.StandingSim`` on the plant: ``tau = kp (q_ref - q) - kd qdot`` on every
+    actuated joint (clipped to ``torque_limit``), plus Cassie's pelvis-pitch term on the foot motors and
+    differential pelvis-roll term on the knees."""
+
+    def __init__(self, p, robot: str, q_ref):
+        from cosim.benchmarks.robots_bench import _suffix
+        cfg = _standing_config(robot)
+        names, snames = p.core.coordinate_names, p.core.speed_names
+        self.p = p
+        self.iq = np.array([names.index(j) for j in p.actuated_joints])
+        self.iu = np.array([snames.index(j) for j in p.actuated_joints])
+        self.target = np.asarray(q_ref)[self.iq].copy()
+        self.kp = np.array([_suffix(j, cfg["kp"]) for j in p.actuated_joints])
+        self.kd = np.array([_suffix(j, cfg["kd"]) for j in p.actuated_joints])
+        self.limit = np.array([a.torque_limit if a.torque_limit > 0 else np.inf for a in p.spec.actuators])
+        self.feet = np.array([k for k, j in enumerate(p.actuated_joints) if j.endswith("-foot")], dtype=int)
+        self.knees = np.array([p.actuated_joints.index(f"{s}-knee") for s in ("left", "right")])
+        self.pitch_gain, self.roll_gain = cfg["pitch_gain"], cfg["roll_gain"]
+        self.iquat = names.index("qw")
+        self.iw = snames.index("wx")
+
+    def torques(self, q, u):
+        tau = self.kp * (self.target - q[self.iq]) - self.kd * u[self.iu]
+        w, x, y, z = q[self.iquat:self.iquat + 4]
+        wb = _quat_matrix(q[self.iquat:self.iquat + 4]).T @ u[self.iw:self.iw + 3]  # body-frame rate, as MuJoCo
+        if self.pitch_gain:
+            pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+            tau[self.feet] += self.pitch_gain * (pitch + 0.1 * wb[1])
+        if self.roll_gain:
+            roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+            t = self.roll_gain * (roll + 0.1 * wb[0])
+            tau[self.knees] += (t, -t)
+        return np.clip(tau, -self.limit, self.limit)
+
+    def step(self, dt: float = CONTROL_DT):
+        """Recompute the torques at the current state, hold them over ``dt``; returns the events."""
+        p = self.p
+        p.set_torques(self.torques(np.asarray(p.core.q), np.asarray(p.core.u)))
+        return p.advance(p.t + dt)
+
+
+def _quat_matrix(qt):
+    w, x, y, z = qt
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+# ------------------------------------------------------------------------------------------- single-point impacts
+
+def _loop_rows(p, q):
+    """Stacked loop-closure velocity rows (point loops: 3 rows; distance loops: 1 row) at q."""
+    rows = []
+    for lp in p.spec.loops:
+        a, b = p.core.body_index(lp.body_a), p.core.body_index(lp.body_b)
+        Jd = p.core.station_jacobian(q, a, np.array(lp.point_a)) - p.core.station_jacobian(q, b, np.array(lp.point_b))
+        if lp.kind == "distance":
+            d = p.core.station_position(q, a, np.array(lp.point_a)) - p.core.station_position(q, b, np.array(lp.point_b))
+            rows.append((d / np.linalg.norm(d)) @ Jd)
+        else:
+            rows.extend(np.asarray(Jd))
+    return np.array(rows).reshape(-1, p.core.nu)
+
+
+def _tilted_touchdowns(robot: str, n: int, seed: int, terrain=None, reflected_inertia=None):
+    """``n`` single-point touchdowns of ``robot``: the standing pose tilted by a random small roll and pitch
+    (2-6 degrees) so that one contact point is lowest, lowered until that point touches (gap 0, the others
+    above), with random loop-consistent speeds (joints 0.5 rad/s, base 0.3 m/s, 0.5 rad/s) and the base
+    moving down so the point approaches at 0.2-1 m/s. Returns the plant and (q, u, contact name)."""
+    import plant
+    p = plant.Plant(robot, terrain=terrain if terrain is not None else {"kind": "flat", "mu": 10.0},
+                    reflected_inertia=reflected_inertia)
+    q0, _ = standing_state(p, robot)
+    names = p.core.coordinate_names
+    iq, iz = names.index("qw"), names.index("z")
+    iw, iv = p.core.speed_names.index("wx"), p.core.speed_names.index("vx")
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        roll, pitch = rng.choice([-1, 1], 2) * rng.uniform(0.035, 0.105, 2)
+        cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+        q = q0.copy()
+        q[iq:iq + 4] = [cr * cp, sr * cp, cr * sp, -sr * sp]  # R = Ry(pitch) Rx(roll)
+        z = [p.contact_position(c, q)[2] - s.radius for c, s in zip(p.contact_names, p.spec.contacts)]
+        k = int(np.argmin(z))
+        if sorted(z)[1] - z[k] < 1e-3:  # a second point within 1 mm: not a single-point touchdown
+            continue
+        q[iz] -= z[k]
+        u = np.zeros(p.core.nu)
+        u[[p.core.speed_names.index(j) for j in p.actuated_joints]] = rng.normal(scale=0.5, size=len(p.actuated_joints))
+        u[iw:iw + 3] = rng.normal(scale=0.5, size=3)
+        u[iv:iv + 3] = rng.normal(scale=0.3, size=3)
+        A = _loop_rows(p, q)
+        if len(A):  # project onto the loop-consistent speeds
+            _, sv, Vt = np.linalg.svd(A)
+            N = Vt[int(np.sum(sv > 1e-9 * sv[0])):].T
+            u = N @ (N.T @ u)
+        c = p.contact_names[k]
+        vn = (p.contact_jacobian(c, q) @ u)[2]
+        u[iv + 2] -= rng.uniform(0.2, 1.0) + vn  # base moving down: the point approaches
+        if len(A):
+            u = N @ (N.T @ u)
+        if (p.contact_jacobian(c, q) @ u)[2] > -0.05:
+            continue
+        out.append((q, u, c))
+    return p, out
+
+
+def _impact_results(robot, **kw):
+    p, cases = _tilted_touchdowns(robot, **kw)
+    return p, [(q, u, c, p.impact_map(q, u, [c])) for q, u, c in cases]
+
+
+def _new_contact_velocity(robot):
+    """Sticking impacts: |v^+| of the point; slipping ones (the sticking impulse would pull or leave the cone):
+    its normal velocity v_n^+. Most impacts must stick (else the check would not test (A.3))."""
+    p, res = _impact_results(robot, n=30, seed=31)
+    v, n_stick = 0.0, 0
+    for q, _, c, r in res:
+        vp = p.contact_jacobian(c, q) @ r["u_plus"]
+        if r["impact_mode"][p.contact_names.index(c)] == "stick":
+            n_stick += 1
+            v = max(v, float(np.linalg.norm(vp)))
+        else:
+            v = max(v, abs(vp[2]))
+    if n_stick < 20:
+        raise AssertionError(f"only {n_stick} of {len(res)} impacts stick at mu = 10")
+    return v, {"impacts": len(res), "sticking": n_stick}
+
+
+def _angular_momentum(robot):
+    # The rotor inertia of the file (armature: I_r N^2 on D's diagonal, the rotors' own angular momentum about
+    # other axes neglected, as MuJoCo's armature) is not a body's angular momentum: the property is that of the
+    # rigid-body model, checked without it.
+    p, res = _impact_results(robot, n=30, seed=32, reflected_inertia=False)
+    err = 0.0
+    for q, u, c, r in res:
+        x = p.contact_position(c, q)
+        Lm, Lp = p.angular_momentum(x, q, u), p.angular_momentum(x, q, r["u_plus"])
+        err = max(err, np.linalg.norm(Lp - Lm) / np.linalg.norm(Lm))
+    return err, {"impacts": len(res)}
+
+
+def _energy(robot):
+    worst = -math.inf
+    for mu, seed in ((10.0, 33), (0.2, 34)):
+        p, res = _impact_results(robot, n=20, seed=seed, terrain={"kind": "flat", "mu": mu})
+        for q, u, c, r in res:
+            Tm, Tp = p.kinetic_energy(q, u), p.kinetic_energy(q, r["u_plus"])
+            worst = max(worst, (Tp - Tm) / Tm)
+    return worst, {"max_relative_change": worst, "impacts": 40}
+
+
+def _cone(robot):
+    viol, n_slip, n_all = 0.0, 0, 0
+    for mu in (0.1, 0.3, 1.0):
+        p, res = _impact_results(robot, n=15, seed=35, terrain={"kind": "flat", "mu": mu})
+        for q, u, c, r in res:
+            v, a, s = impulse_cone_violation(r, mu)
+            viol, n_all, n_slip = max(viol, v), n_all + a, n_slip + s
+    if n_slip == 0:
+        raise AssertionError("no slipping impact in the sample: the check would not test the cone")
+    return viol, {"impacts": n_all, "slipping": n_slip}
+
+
+for _robot in ("cassie", "digit"):
+    def _register(robot):
+        @check(f"plant.{robot}.impact.new_contact_velocity_zero", tolerance=1e-10, unit="m/s")
+        def new_contact_velocity_zero():
+            """Velocity of the touching point after the impact map (A.3) generalised, 30 single-point touchdowns
+            of the tilted standing robot (loops closed through the impact), mu = 10: a sticking impact stops the
+            point (|v^+|), a slipping one its normal motion (|v_n^+|). The largest."""
+            return _new_contact_velocity(robot)
+
+        @check(f"plant.{robot}.impact.angular_momentum_about_impact_point", tolerance=1e-10, unit="rel")
+        def angular_momentum_about_impact_point():
+            """max |L^+ - L^-| / |L^-| about the touching point (the only external impulse acts there; loop
+            impulses are internal) over 30 single-point touchdowns, rigid-body model (no rotor inertia)."""
+            return _angular_momentum(robot)
+
+        @check(f"plant.{robot}.impact.energy_not_increasing", tolerance=0.0, unit="rel")
+        def energy_not_increasing():
+            """max (T^+ - T^-) / T^- over 20 sticking (mu = 10) and 20 friction-limited (mu = 0.2) single-point
+            touchdowns, rotor inertia on: must be <= 0."""
+            return _energy(robot)
+
+        @check(f"plant.{robot}.impact.impulse_in_cone_or_slipping", tolerance=1e-12, unit="rel")
+        def impulse_in_cone_or_slipping():
+            """Cone violation of the impulses of 45 single-point touchdowns at mu in {0.1, 0.3, 1}: sticking
+            |P_t| <= mu P_n, slipping |P_t| = mu P_n, P_n >= 0 (relative to P_n); slipping impacts must occur."""
+            return _cone(robot)
+
+    _register(_robot)
+
+
+# ------------------------------------------------------------------------------------------- landing and standing
+# The runs below are the measurements of plant.{cassie,digit}.drop_landing and .stands_10s. They are not
+# registered as checks yet: the plant does not pass them (docs/plant.md, "3D robots: contact"), and a registered
+# check runs in pytest, where a known failure would only be noise. ``python -m
+# cosim.verification.plant_3d_contact_checks drop digit`` prints the numbers.
+
+REST_KE = 1e-3  # J: "at rest" below this kinetic energy
+
+
+def contact_run(robot: str, duration: float, drop: float = 0.0, terrain=None, wall_limit: float = math.inf):
+    """Run ``robot`` under :class:`StandingPD` from the standing pose ``drop`` m above the terrain (flat ground
+    by default, or ``terrain``; a slope is seen by the pose through its height at the origin only) for
+    ``duration`` s or until ``wall_limit`` s of wall time; returns the measured quantities."""
+    import time
+
+    import plant
+    terrain = terrain or {"kind": "flat", "mu": 1.0}
+    p = plant.Plant(robot, terrain=terrain)
+    q, u = standing_state(p, robot, drop)
+    p.set_state(q, u)
+    pd = StandingPD(p, robot, q)
+    mu = float(terrain.get("mu", 1.0))
+    feet = _standing_config(robot)["feet"]
+    iz = p.core.coordinate_names.index("z")
+    z0, zmin, ratio, t_rest, all_down = q[iz], q[iz], 0.0, None, None
+    t0 = time.perf_counter()
+    while p.t < duration - 1e-9 and time.perf_counter() - t0 < wall_limit:
+        pd.step()
+        z = p.q[iz]
+        zmin = min(zmin, z)
+        modes = p.modes()
+        d = p.core.dynamics()
+        for i, name in enumerate(p.contact_names):
+            if modes[name] == "stick" and d["lambda_n"][i] > 0:
+                f = np.asarray(d["force"][i])
+                ratio = max(ratio, float(np.hypot(f[0], f[1])) / f[2] / mu)  # flat ground: n = z
+        down = all(modes[c] != "free" for foot in feet for c in foot)
+        if down and all_down is None:
+            all_down = p.t
+        ke = p.kinetic_energy()
+        if ke < REST_KE and down:
+            t_rest = p.t if t_rest is None else t_rest
+        else:
+            t_rest = None
+        if z < 0.5 * z0:
+            break
+    dE = [tp - tm for _, tm, tp in p.core.impact_energies]
+    kinds = [e.kind for e in p.event_log]
+    return {"simulated_s": p.t, "wall_s": time.perf_counter() - t0, "impacts": p.impact_count,
+            "zeno_events": kinds.count("zeno"), "slip_events": kinds.count("stick_to_slip"),
+            "worst_energy_increase_J": max(dE) if dE else 0.0, "all_points_down_at_s": all_down,
+            "time_to_rest_s": t_rest, "worst_friction_ratio_over_mu": ratio, "pelvis_drop_m": z0 - zmin,
+            "fell": bool(p.q[iz] < 0.5 * z0), "final_kinetic_energy_J": p.kinetic_energy()}
+
+
+def drop_landing(robot: str, duration: float = 1.0, wall_limit: float = math.inf):
+    """plant.<robot>.drop_landing: dropped from 5 cm at mu = 1. Value: the number of violated conditions (all
+    points down, no slip, no energy increase across an impact, at rest at the end, no fall)."""
+    r = contact_run(robot, duration, drop=0.05, wall_limit=wall_limit)
+    bad = [r["all_points_down_at_s"] is None, r["slip_events"] > 0, r["worst_energy_increase_J"] > 0,
+           r["time_to_rest_s"] is None, r["fell"]]
+    return sum(bad), r
+
+
+def stands(robot: str, duration: float = 10.0, slope_deg: float = 0.0, wall_limit: float = math.inf):
+    """plant.<robot>.stands_10s on flat ground or a slope (k_x = tan(slope)), mu = 0.8. Value: the number of
+    violated conditions (no fall, no slip, friction ratio below mu, the whole duration simulated)."""
+    terrain = {"kind": "slope", "k_x": math.tan(math.radians(slope_deg)), "mu": 0.8} if slope_deg else \
+        {"kind": "flat", "mu": 0.8}
+    r = contact_run(robot, duration, drop=0.0, terrain=terrain, wall_limit=wall_limit)
+    bad = [r["fell"], r["slip_events"] > 0, r["worst_friction_ratio_over_mu"] > 1.0,
+           r["simulated_s"] < duration - 1e-9]
+    return sum(bad), r
+
+
+if __name__ == "__main__":
+    import sys
+    what, robot = sys.argv[1], sys.argv[2]
+    dur = float(sys.argv[3]) if len(sys.argv) > 3 else (1.0 if what == "drop" else 10.0)
+    print(drop_landing(robot, dur) if what == "drop" else stands(robot, dur, float(sys.argv[4]) if len(sys.argv) > 4 else 0.0))
