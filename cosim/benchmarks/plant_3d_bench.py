@@ -62,12 +62,15 @@ def _plant_standing_factor(robot: str, duration: float, drop: float = 0.002) -> 
     p.set_state(q, u)
     pd = StandingPD(p, robot, q)
     iz = p.core.coordinate_names.index("z")
-    t0 = time.perf_counter()
+    depth, wall = 0.0, 0.0
     while p.t < duration - 1e-9:
+        t0 = time.perf_counter()
         pd.step()
-    wall = time.perf_counter() - t0
-    if not p.q[iz] > 0.7:  # as _step_samples: a fallen robot is not a standing benchmark
-        raise RuntimeError(f"{robot} fell in the plant during the benchmark (base height {p.q[iz]:.3f} m)")
+        wall += time.perf_counter() - t0
+        depth = max(depth, -min(p.contact_position(c)[2] - s.radius for c, s in zip(p.contact_names, p.spec.contacts)))
+    if not p.q[iz] > 0.7 or depth > 1e-3:  # as _step_samples: a fallen robot is not a standing benchmark
+        raise RuntimeError(f"{robot} did not stand in the plant during the benchmark (base height {p.q[iz]:.3f} m, "
+                           f"deepest contact point {depth:.4f} m below the ground)")
     return p.t / wall
 
 
