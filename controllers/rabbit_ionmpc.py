@@ -31,9 +31,10 @@ Choices where the thesis leaves freedom (documented in ``docs/rabbit_control.md`
   so the NLP is smooth and the same for every solver.
 
 Solvers: :class:`IONMPC` is a Gauss-Newton SQP on the condensed problem (single shooting: the dynamics are
-eliminated by forward simulation; the QP is dense, 4N variables) with a primal-dual interior-point QP
-(:func:`qp_interior_point`, mirrored in C in ``fmus/io_nmpc_rabbit``); :func:`ipopt_reference` solves the same NLP
-by multiple shooting with CasADi + IPOPT, for the tests.
+eliminated by forward simulation; the QP is dense, 4N variables) with a dual active-set QP
+(:func:`qp_dual_active_set`, Goldfarb-Idnani, mirrored in C in ``fmus/io_nmpc_rabbit``); :func:`ipopt_reference`
+solves the same NLP by multiple shooting with CasADi + IPOPT, for the tests; :func:`qp_interior_point` is an
+independent QP solver (primal-dual interior point) for the tests of the QP.
 """
 from __future__ import annotations
 
@@ -47,7 +48,7 @@ import scipy.linalg
 from controllers.rabbit_iol import N_GAIT, STANCE_JOINTS, _phase_terms, gait_parameters
 from models.rabbit_symbolic import RabbitModel, NQ, NU, LEGS
 
-__all__ = ["NMPCSettings", "stage_functions", "IONMPC", "qp_interior_point", "ipopt_reference",
+__all__ = ["NMPCSettings", "stage_functions", "IONMPC", "qp_dual_active_set", "qp_interior_point", "ipopt_reference",
            "terminal_weight", "NX", "NC_STAGE"]
 
 NX = 2 * NQ
@@ -198,7 +199,7 @@ def stage_functions(rabbit: RabbitModel | None = None) -> dict:
 
 
 # ------------------------------------------------------------------------------------------------------------
-# Dense QP: primal-dual interior point (Mehrotra predictor-corrector)
+# Dense QP: primal-dual interior point (Mehrotra predictor-corrector); the independent QP solver of the tests
 # ------------------------------------------------------------------------------------------------------------
 def _polish(H, g, G, h, d, z, t, scale):
     r"""Equality-constrained re-solve on the interior point's active set :math:`A = \{i: z_i > t_i\}`.
@@ -318,10 +319,129 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
 
 
 # ------------------------------------------------------------------------------------------------------------
+# Dense QP: dual active set (Goldfarb-Idnani), the QP of IONMPC and of the FMU
+# ------------------------------------------------------------------------------------------------------------
+QP_FEASIBILITY = 1e-11
+"""Primal stop of :func:`qp_dual_active_set`: violation below ``QP_FEASIBILITY (1 + max(|g|, |h|))``."""
+
+
+def _givens(a: float, b: float):
+    """``(c, s, r)`` with ``c a + s b = r``, ``c b - s a = 0`` (the formula of ionmpc_core.c)."""
+    r = math.sqrt(a * a + b * b)
+    return a / r, b / r, r
+
+
+def qp_dual_active_set(H, g, G, h, max_changes: int | None = None):
+    r"""Solve :math:`\min \tfrac12 d^THd + g^Td` s.t. :math:`Gd \le h` (H positive definite), Goldfarb-Idnani.
+
+    Dual active-set method (Goldfarb & Idnani 1983, "A numerically stable dual method for solving strictly convex
+    quadratic programs"): start at the unconstrained minimum :math:`-H^{-1}g`; add the most violated row
+    :math:`a_p`, moving the primal along :math:`-J_2J_2^Ta_p` (which keeps the active rows) and the active
+    multipliers along :math:`-R^{-1}J_1^Ta_p` while :math:`z_p` grows; if an active multiplier reaches zero first
+    its row is dropped (partial step) and the step repeated.  :math:`H^{-1} = JJ^T` with :math:`J = L^{-T}Q`,
+    :math:`J_1^TN_A = R` upper triangular, both updated by Givens rotations.  Every iterate is dual feasible; the
+    first primal feasible one (violation below ``QP_FEASIBILITY (1 + max(|g|, |h|))``) is the solution, exact
+    on its active set.  ``J`` is formed only once a row is violated.  The same algorithm, the same operations
+    as ``ionmpc_qp`` in ``fmus/io_nmpc_rabbit/ionmpc_core.c``.
+
+    Parameters
+    ----------
+    H : numpy.ndarray, shape (n, n)
+    g : numpy.ndarray, shape (n,)
+    G : numpy.ndarray, shape (m, n)
+    h : numpy.ndarray, shape (m,)
+    max_changes : int, optional
+        Active-set changes (additions + removals) before giving up; default ``3 (n + m)``.
+
+    Returns
+    -------
+    d, z : numpy.ndarray
+        Primal solution and multipliers (shape (m,), zero off the active set).
+    changes : int
+        Active-set changes.
+    ok : bool
+        False if H is not positive definite, the QP is infeasible or ``max_changes`` did not suffice.
+    """
+    n, m = H.shape[0], G.shape[0]
+    max_changes = 3 * (n + m) if max_changes is None else max_changes
+    scale = 1.0 + max(float(np.max(np.abs(g))), float(np.max(np.abs(h))) if m else 0.0)
+    z = np.zeros(m)
+    try:
+        L = np.linalg.cholesky(H)
+    except np.linalg.LinAlgError:
+        return np.zeros(n), z, 0, False
+    d = -scipy.linalg.cho_solve((L, True), g)
+    J = None
+    R = np.zeros((n, n))
+    act: list[int] = []
+    zA = np.zeros(n)
+    active = np.zeros(m, bool)
+    changes = 0
+    while True:
+        if m == 0:
+            return d, z, changes, True
+        v = G @ d - h
+        v[active] = -np.inf
+        p = int(np.argmax(v))
+        if not v[p] > QP_FEASIBILITY * scale:
+            z[act] = zA[:len(act)]
+            return d, z, changes, True
+        if J is None:
+            J = scipy.linalg.solve_triangular(L, np.eye(n), lower=True).T      # L^-T
+        ap, zp = G[p], 0.0
+        while True:
+            changes += 1
+            if changes > max_changes:
+                return d, z, changes, False
+            q = len(act)
+            dv = J.T @ ap
+            n2, nd = float(dv[q:] @ dv[q:]), float(dv @ dv)
+            pdir = J[:, q:] @ dv[q:]                                            # primal direction J2 J2' a_p
+            r = scipy.linalg.solve_triangular(R[:q, :q], dv[:q]) if q else np.zeros(0)   # dual R^-1 J1' a_p
+            t1, l = math.inf, -1
+            for i in range(q):                        # partial step: the first multiplier to reach zero
+                if r[i] > 0.0 and zA[i] / r[i] < t1:
+                    t1, l = zA[i] / r[i], i
+            t2 = float(ap @ d - h[p]) / n2 if n2 > 1e-24 * nd else math.inf    # full step: a_p becomes active
+            t = min(t1, t2)
+            if not math.isfinite(t):                  # a_p in the span of the active rows with r <= 0: infeasible
+                return d, z, changes, False
+            if math.isfinite(t2):
+                d = d - t * pdir
+            zA[:q] -= t * r
+            zp += t
+            if t2 <= t1:                              # add p: rotate dv[q:] onto dv[q], from the bottom
+                for k in range(n - 1, q, -1):
+                    if dv[k] == 0.0:
+                        continue
+                    c, s, dv[k - 1] = _givens(dv[k - 1], dv[k])
+                    dv[k] = 0.0
+                    J[:, k - 1], J[:, k] = c * J[:, k - 1] + s * J[:, k], c * J[:, k] - s * J[:, k - 1]
+                R[:q + 1, q] = dv[:q + 1]
+                act.append(p)
+                zA[q] = zp
+                active[p] = True
+                break
+            zA[l] = 0.0                               # drop l: delete column l of R, re-triangularize
+            active[act.pop(l)] = False
+            zA[l:q - 1] = zA[l + 1:q].copy()
+            R[:, l:q - 1] = R[:, l + 1:q].copy()
+            R[:, q - 1] = 0.0
+            for j in range(l, q - 1):
+                if R[j + 1, j] == 0.0:
+                    continue
+                c, s, _ = _givens(R[j, j], R[j + 1, j])
+                R[j, j:q - 1], R[j + 1, j:q - 1] = (c * R[j, j:q - 1] + s * R[j + 1, j:q - 1],
+                                                    c * R[j + 1, j:q - 1] - s * R[j, j:q - 1])
+                R[j + 1, j] = 0.0
+                J[:, j], J[:, j + 1] = c * J[:, j] + s * J[:, j + 1], c * J[:, j + 1] - s * J[:, j]
+
+
+# ------------------------------------------------------------------------------------------------------------
 # Gauss-Newton SQP on the condensed problem
 # ------------------------------------------------------------------------------------------------------------
 class IONMPC:
-    r"""IO-NMPC (A.12) solved by Gauss-Newton SQP with a dense interior-point QP (the algorithm of the FMU).
+    r"""IO-NMPC (A.12) solved by Gauss-Newton SQP with a dense dual active-set QP (the algorithm of the FMU).
 
     Parameters
     ----------
@@ -477,7 +597,7 @@ class IONMPC:
             g = J.T @ r
             G = np.vstack(Gc)
             h = np.concatenate(hc)
-            d, _, nqp, ok = qp_interior_point(Hq, g, G, h)
+            d, _, nqp, ok = qp_dual_active_set(Hq, g, G, h)
             total_qp += nqp
             if not ok:
                 qp_failed = True

@@ -34,206 +34,172 @@ static void term_call(int left, const double *x, const IonmpcConfig *c, double *
     if (left) mf_term_left(arg, res); else mf_term_right(arg, res);
 }
 
-/* In-place Cholesky of the n x n (column-major) matrix A, lower factor; returns 0 if not positive definite. */
-static int chol(double *A, int n) {
+/* In-place Cholesky of the n x n (column-major, leading dimension ld) matrix A, lower factor; returns 0 if not
+ * positive definite. */
+static int chol(double *A, int n, int ld) {
     int i, j, k;
     for (j = 0; j < n; ++j) {
-        double s = A[j + j * n];
-        for (k = 0; k < j; ++k) s -= A[j + k * n] * A[j + k * n];
+        double s = A[j + j * ld];
+        for (k = 0; k < j; ++k) s -= A[j + k * ld] * A[j + k * ld];
         if (!(s > 0.0) || !isfinite(s)) return 0;
         s = sqrt(s);
-        A[j + j * n] = s;
+        A[j + j * ld] = s;
         for (i = j + 1; i < n; ++i) {
-            double v = A[i + j * n];
-            for (k = 0; k < j; ++k) v -= A[i + k * n] * A[j + k * n];
-            A[i + j * n] = v / s;
+            double v = A[i + j * ld];
+            for (k = 0; k < j; ++k) v -= A[i + k * ld] * A[j + k * ld];
+            A[i + j * ld] = v / s;
         }
     }
     return 1;
 }
 
-static void chol_solve(const double *L, int n, double *b) {
-    int i, k;
-    for (i = 0; i < n; ++i) {
-        double v = b[i];
-        for (k = 0; k < i; ++k) v -= L[i + k * n] * b[k];
-        b[i] = v / L[i + i * n];
-    }
-    for (i = n - 1; i >= 0; --i) {
-        double v = b[i];
-        for (k = i + 1; k < n; ++k) v -= L[k + i * n] * b[k];
-        b[i] = v / L[i + i * n];
-    }
-}
-
-static double max_step(const double *v, const double *dv, int m) {
-    double a = 1.0;
+/* Givens rotation of the column pair (x, y) of J (length n): x <- c x + s y, y <- c y - s x. */
+static void rotate_columns(double *x, double *y, int n, double c, double s) {
     int i;
-    for (i = 0; i < m; ++i)
-        if (dv[i] < 0.0 && -v[i] / dv[i] < a) a = -v[i] / dv[i];
-    return a;
+    for (i = 0; i < n; ++i) {
+        const double a = x[i], b = y[i];
+        x[i] = c * a + s * b;
+        y[i] = c * b - s * a;
+    }
 }
 
-/* Newton direction of the primal-dual system for the complementarity right-hand side rc. */
-static void ip_direction(IonmpcWork *w, int n, int m) {
+/* Remove active constraint l: delete column l of R, restore the triangle by Givens rotations of rows (j, j+1)
+ * of R and the same rotations of columns (j, j+1) of J, so that J' N_A = [R; 0] stays true. */
+static void drop_active(IonmpcWork *w, int n, int q, int l) {
     int i, j;
-    for (j = 0; j < n; ++j) w->dd[j] = -w->rd[j];
-    for (i = 0; i < m; ++i) {
-        const double c = (w->z[i] * w->rp[i] - w->rc[i]) / w->t[i];
-        const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        const int len = w->rowlen[i];
-        for (j = 0; j < len; ++j) w->dd[j] -= Gi[j] * c;
+    w->active[w->act[l]] = 0;
+    for (j = l; j < q - 1; ++j) {
+        w->act[j] = w->act[j + 1];
+        w->zA[j] = w->zA[j + 1];
+        for (i = 0; i <= j + 1; ++i) w->R[i + j * n] = w->R[i + (j + 1) * n];
     }
-    chol_solve(w->K, n, w->dd);
-    for (i = 0; i < m; ++i) {
-        const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        const int len = w->rowlen[i];
-        double gd = 0.0;
-        for (j = 0; j < len; ++j) gd += Gi[j] * w->dd[j];
-        w->dtt[i] = -w->rp[i] - gd;
-        w->dz[i] = (-w->rc[i] - w->z[i] * w->dtt[i]) / w->t[i];
-    }
-}
-
-/* Equality-constrained re-solve on the active set A = {i: z_i > t_i} (controllers/rabbit_ionmpc.py: _polish):
- * S z_A = -G_A H^-1 g - h_A, S = G_A H^-1 G_A', d = -H^-1 (g + G_A' z_A); kept if z_A >= 0 and G d <= h + 1e-9
- * scale. It makes the QP solution exact to the conditioning of the KKT system. */
-static void polish(IonmpcWork *w, int n, int m, double scale) {
-    int i, j, k, na = 0;
-    for (i = 0; i < m; ++i) if (w->z[i] > w->t[i]) w->act[na++] = i;
-    if (na > n) return;
-    for (j = 0; j < n; ++j) for (k = 0; k < n; ++k) w->Lh[j + k * n] = w->H[j + k * IONMPC_NV];
-    if (!chol(w->Lh, n)) return;
-    for (j = 0; j < n; ++j) w->tmp[j] = w->g[j];
-    chol_solve(w->Lh, n, w->tmp);                                  /* H^-1 g */
-    for (k = 0; k < na; ++k) {                                     /* HGt(:, k) = H^-1 G_A(k, :)' */
-        const double *Gi = w->G + (size_t)w->act[k] * IONMPC_NV;
-        double *c = w->HGt + (size_t)k * n;
-        for (j = 0; j < n; ++j) c[j] = j < w->rowlen[w->act[k]] ? Gi[j] : 0.0;
-        chol_solve(w->Lh, n, c);
-    }
-    for (i = 0; i < na; ++i) {                                     /* S (na x na) in K, and its rhs */
-        const double *Gi = w->G + (size_t)w->act[i] * IONMPC_NV;
-        const int len = w->rowlen[w->act[i]];
-        double r = -w->h[w->act[i]];
-        for (j = 0; j < len; ++j) r -= Gi[j] * w->tmp[j];
-        w->zA[i] = r;
-        for (k = 0; k <= i; ++k) {
-            const double *c = w->HGt + (size_t)k * n;
-            double v = 0.0;
-            for (j = 0; j < len; ++j) v += Gi[j] * c[j];
-            w->K[i + k * na] = v;
+    for (j = l; j < q - 1; ++j) {
+        const double a = w->R[j + j * n], b = w->R[j + 1 + j * n];
+        double h, c, s;
+        if (b == 0.0) continue;
+        h = sqrt(a * a + b * b);
+        c = a / h;
+        s = b / h;
+        for (i = j; i < q - 1; ++i) {
+            const double x = w->R[j + i * n], y = w->R[j + 1 + i * n];
+            w->R[j + i * n] = c * x + s * y;
+            w->R[j + 1 + i * n] = c * y - s * x;
         }
+        w->R[j + 1 + j * n] = 0.0;
+        rotate_columns(w->J + (size_t)j * n, w->J + (size_t)(j + 1) * n, n, c, s);
     }
-    if (na > 0) {
-        if (!chol(w->K, na)) return;
-        chol_solve(w->K, na, w->zA);
-        for (i = 0; i < na; ++i) if (w->zA[i] < 0.0) return;
-    }
-    for (j = 0; j < n; ++j) {
-        double v = -w->tmp[j];
-        for (k = 0; k < na; ++k) v -= w->HGt[j + (size_t)k * n] * w->zA[k];
-        w->dp[j] = v;
-    }
-    for (i = 0; i < m; ++i) {
-        const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        double v = -w->h[i];
-        for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * w->dp[j];
-        if (v > 1e-9 * scale) return;
-    }
-    memcpy(w->d, w->dp, sizeof(double) * n);
-    for (i = 0; i < m; ++i) w->z[i] = 0.0;
-    for (k = 0; k < na; ++k) w->z[w->act[k]] = w->zA[k];
 }
 
-int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterations) {
-    int i, j, k, it;
-    double scale = 0.0, hmax = 0.0;
-    for (j = 0; j < n; ++j) { w->d[j] = 0.0; if (fabs(w->g[j]) > scale) scale = fabs(w->g[j]); }
+/* Dual active-set method of Goldfarb & Idnani (1983): start at the unconstrained minimum -H^-1 g, add the most
+ * violated constraint p, moving the primal along the direction J2 J2' a_p (which keeps the active rows) and the
+ * multipliers along (-R^-1 J1' a_p, 1); a multiplier that reaches zero first drops its constraint (partial
+ * step). H^-1 = J J', J = L^-T Q with J1' N_A = R. Every iterate is dual feasible; the first primal-feasible
+ * one (violation <= 1e-11 (1 + max(|g|, |h|))) is the solution, exact on its active set. */
+int ionmpc_qp(IonmpcWork *w, int n, int m, int max_changes, int *changes) {
+    int i, j, k, q = 0, have_J = 0;
+    double scale = 0.0;
+    double *L = w->R;                                  /* R is empty until the first addition: hold L there */
+    *changes = 0;
+    for (j = 0; j < n; ++j) if (fabs(w->g[j]) > scale) scale = fabs(w->g[j]);
     for (i = 0; i < m; ++i) if (fabs(w->h[i]) > scale) scale = fabs(w->h[i]);
     scale += 1.0;
-    for (i = 0; i < m; ++i) { w->t[i] = w->h[i] > 1.0 ? w->h[i] : 1.0; w->z[i] = 1.0; }
-    for (j = 0; j < n; ++j) if (w->H[j + j * IONMPC_NV] > hmax) hmax = w->H[j + j * IONMPC_NV];
-    for (i = 0; i < m; ++i) {                         /* squared row norms of G */
-        const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        double v = 0.0;
-        for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * Gi[j];
-        w->tmpm[i] = v;
+    for (k = 0; k < n; ++k) for (j = k; j < n; ++j) L[j + k * n] = w->H[j + k * IONMPC_NV];
+    if (!chol(L, n, n)) return 0;
+    for (i = 0; i < n; ++i) {                          /* d = -H^-1 g: L y = g, L' d = -y */
+        double v = w->g[i];
+        for (k = 0; k < i; ++k) v -= L[i + k * n] * w->dv[k];
+        w->dv[i] = v / L[i + i * n];
     }
-    for (it = 1; it <= max_iter; ++it) {
-        double res = 0.0, mu = 0.0, a_aff, mu_aff = 0.0, sigma, a;
-        for (j = 0; j < n; ++j) {                     /* rd = H d + g + G' z */
-            double v = w->g[j];
-            for (k = 0; k < n; ++k) v += w->H[j + k * IONMPC_NV] * w->d[k];
-            w->rd[j] = v;
-        }
-        for (i = 0; i < m; ++i) {
+    for (i = n - 1; i >= 0; --i) {
+        double v = -w->dv[i];
+        for (k = i + 1; k < n; ++k) v -= L[k + i * n] * w->d[k];
+        w->d[i] = v / L[i + i * n];
+    }
+    for (i = 0; i < m; ++i) w->active[i] = 0;
+    for (;;) {
+        int p = -1;
+        double vmax = 1e-11 * scale, zp = 0.0;
+        const double *ap;
+        for (i = 0; i < m; ++i) {                      /* most violated inactive row */
             const double *Gi = w->G + (size_t)i * IONMPC_NV;
-            const int len = w->rowlen[i];
-            double gd = 0.0;
-            for (j = 0; j < len; ++j) { w->rd[j] += Gi[j] * w->z[i]; gd += Gi[j] * w->d[j]; }
-            w->rp[i] = gd + w->t[i] - w->h[i];
-            mu += w->t[i] * w->z[i];
+            double v = -w->h[i];
+            if (w->active[i]) continue;
+            for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * w->d[j];
+            if (v > vmax) { vmax = v; p = i; }
         }
-        mu /= m;
-        for (j = 0; j < n; ++j) if (fabs(w->rd[j]) > res) res = fabs(w->rd[j]);
-        for (i = 0; i < m; ++i) if (fabs(w->rp[i]) > res) res = fabs(w->rp[i]);
-        if (res < tol * scale && mu < tol * scale) { polish(w, n, m, scale); *iterations = it - 1; return 1; }
-        /* K = H + G' diag(z/t) G (lower triangle used) */
-        for (j = 0; j < n; ++j) for (k = 0; k < n; ++k) w->K[j + k * n] = w->H[j + k * IONMPC_NV];
-        /* rows come in runs of equal length (one run per node): add each run as one block G_r' W_r G_r, so
-         * that K is swept once per node instead of once per row */
-        for (i = 0; i < m;) {
-            const int len = w->rowlen[i];
-            int r0 = i, nr, q;
-            double wr[16];
-            const double *Gr[16];
-            while (i < m && w->rowlen[i] == len && i - r0 < 16) ++i;
-            nr = 0;
-            for (q = r0; q < i; ++q) {
-                const double wi = w->z[q] / w->t[q];
-                /* an (inactive, z/t -> 0) row whose weight is below 1e-10 of K's diagonal is left out of the
-                 * Newton matrix only (the residuals stay exact; the final polish makes the result exact) */
-                if (wi * w->tmpm[q] < 1e-10 * hmax) continue;
-                wr[nr] = wi;
-                Gr[nr++] = w->G + (size_t)q * IONMPC_NV;
-            }
-            if (nr == 0) continue;
-            for (k = 0; k < len; ++k) {
-                double *Kk = w->K + (size_t)k * n;
-                double gk[16];
-                for (q = 0; q < nr; ++q) gk[q] = wr[q] * Gr[q][k];
-                for (j = k; j < len; ++j) {
+        if (p < 0) return 1;
+        if (!have_J) {                                 /* J = L^-T (upper triangular), only once a row is violated */
+            for (k = 0; k < n; ++k) {
+                double *Jk = w->J + (size_t)k * n;
+                for (i = n - 1; i > k; --i) Jk[i] = 0.0;
+                Jk[k] = 1.0 / L[k + k * n];
+                for (i = k - 1; i >= 0; --i) {
                     double v = 0.0;
-                    for (q = 0; q < nr; ++q) v += Gr[q][j] * gk[q];
-                    Kk[j] += v;
+                    for (j = i + 1; j <= k; ++j) v += L[j + i * n] * Jk[j];
+                    Jk[i] = -v / L[i + i * n];
                 }
             }
+            have_J = 1;
         }
-        if (!chol(w->K, n)) {
-            /* ill-conditioned near the solution (z/t spans ~1e30): accept an iterate that is already accurate,
-             * otherwise the multipliers diverge (numerically infeasible QP) */
-            *iterations = it;
-            if (res < 1e-9 * scale && mu < 1e-9 * scale) { polish(w, n, m, scale); return 1; }
-            return 0;
+        ap = w->G + (size_t)p * IONMPC_NV;
+        for (;;) {
+            double t1 = INFINITY, t2 = INFINITY, t, nd = 0.0, n2 = 0.0, viol = -w->h[p];
+            int l = -1;
+            const int len = w->rowlen[p];
+            if (++*changes > max_changes) return 0;
+            for (k = 0; k < n; ++k) {                  /* dv = J' a_p */
+                const double *Jk = w->J + (size_t)k * n;
+                double v = 0.0;
+                for (j = 0; j < len; ++j) v += Jk[j] * ap[j];
+                w->dv[k] = v;
+                nd += v * v;
+                if (k >= q) n2 += v * v;
+            }
+            for (i = 0; i < n; ++i) w->pdir[i] = 0.0;  /* primal direction J2 J2' a_p */
+            for (k = q; k < n; ++k) {
+                const double *Jk = w->J + (size_t)k * n;
+                const double v = w->dv[k];
+                for (i = 0; i < n; ++i) w->pdir[i] += Jk[i] * v;
+            }
+            for (i = q - 1; i >= 0; --i) {             /* dual direction R^-1 J1' a_p */
+                double v = w->dv[i];
+                for (j = i + 1; j < q; ++j) v -= w->R[i + j * n] * w->r[j];
+                w->r[i] = v / w->R[i + i * n];
+            }
+            for (i = 0; i < q; ++i)                    /* partial step: first multiplier to reach zero */
+                if (w->r[i] > 0.0 && w->zA[i] / w->r[i] < t1) { t1 = w->zA[i] / w->r[i]; l = i; }
+            for (j = 0; j < len; ++j) viol += ap[j] * w->d[j];
+            if (n2 > 1e-24 * nd) t2 = viol / n2;        /* full step: a_p becomes active */
+            t = t1 < t2 ? t1 : t2;
+            if (!isfinite(t)) return 0;                /* a_p in the span of the active rows, r <= 0: infeasible */
+            if (isfinite(t2))
+                for (i = 0; i < n; ++i) w->d[i] -= t * w->pdir[i];
+            for (i = 0; i < q; ++i) w->zA[i] -= t * w->r[i];
+            zp += t;
+            if (t2 <= t1) {                            /* add p: rotate dv[q..n-1] onto dv[q] (from the bottom) */
+                for (k = n - 1; k > q; --k) {
+                    const double a = w->dv[k - 1], b = w->dv[k];
+                    double h, c, s;
+                    if (b == 0.0) continue;
+                    h = sqrt(a * a + b * b);
+                    c = a / h;
+                    s = b / h;
+                    w->dv[k - 1] = h;
+                    w->dv[k] = 0.0;
+                    rotate_columns(w->J + (size_t)(k - 1) * n, w->J + (size_t)k * n, n, c, s);
+                }
+                for (i = 0; i <= q; ++i) w->R[i + q * n] = w->dv[i];
+                w->act[q] = p;
+                w->zA[q] = zp;
+                w->active[p] = 1;
+                ++q;
+                break;
+            }
+            w->zA[l] = 0.0;
+            drop_active(w, n, q, l);
+            --q;
         }
-        for (i = 0; i < m; ++i) w->rc[i] = w->t[i] * w->z[i];          /* predictor */
-        ip_direction(w, n, m);
-        a_aff = max_step(w->t, w->dtt, m);
-        { double b = max_step(w->z, w->dz, m); if (b < a_aff) a_aff = b; }
-        for (i = 0; i < m; ++i) mu_aff += (w->t[i] + a_aff * w->dtt[i]) * (w->z[i] + a_aff * w->dz[i]);
-        mu_aff /= m;
-        sigma = pow(mu_aff / mu, 3);
-        for (i = 0; i < m; ++i) w->rc[i] = w->t[i] * w->z[i] + w->dtt[i] * w->dz[i] - sigma * mu;   /* corrector */
-        ip_direction(w, n, m);
-        a = max_step(w->t, w->dtt, m);
-        { double b = max_step(w->z, w->dz, m); if (b < a) a = b; }
-        a = 0.99 * a; if (a > 1.0) a = 1.0;
-        for (j = 0; j < n; ++j) w->d[j] += a * w->dd[j];
-        for (i = 0; i < m; ++i) { w->t[i] += a * w->dtt[i]; w->z[i] += a * w->dz[i]; }
     }
-    *iterations = max_iter;
-    return 0;
 }
 
 /* H += J' J (lower triangle, mirrored before the QP), g += J' r for a block J (rows x ncol, column-major,
@@ -419,8 +385,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
             }
             for (i = 0; i < 4; ++i) { w->rk[i] = L11 * eta[i] + L21 * eta[4 + i]; w->rk[4 + i] = L22 * eta[4 + i]; }
             accumulate(w, 8, nv);
-            for (k = 0; k < nv; ++k) for (j = k + 1; j < nv; ++j) w->H[k + j * IONMPC_NV] = w->H[j + k * IONMPC_NV];
-            if (!ionmpc_qp(w, nv, m, 1e-9, 60, &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
+            if (!ionmpc_qp(w, nv, m, 3 * (nv + m), &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
             res->qp_iterations += nqp;
             for (j = 0; j < nv; ++j) {
                 w->U[j] += w->d[j];

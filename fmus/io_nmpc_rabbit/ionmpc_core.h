@@ -1,5 +1,5 @@
 /* IO-NMPC of RABBIT (Gibson 2023, (A.12)-(A.18)): Gauss-Newton SQP on the condensed problem with a dense
- * primal-dual interior-point QP. Mirrors controllers/rabbit_ionmpc.py (IONMPC, qp_interior_point). */
+ * dual active-set QP (Goldfarb-Idnani). Mirrors controllers/rabbit_ionmpc.py (IONMPC, qp_dual_active_set). */
 #ifndef IONMPC_CORE_H
 #define IONMPC_CORE_H
 
@@ -37,20 +37,22 @@ typedef struct {
     double H[IONMPC_NV * IONMPC_NV], g[IONMPC_NV];
     double G[IONMPC_MMAX * IONMPC_NV], h[IONMPC_MMAX];             /* G row-major (m x nv) */
     double Jk[17 * IONMPC_NV], rk[17];
-    double d[IONMPC_NV], t[IONMPC_MMAX], z[IONMPC_MMAX], rd[IONMPC_NV], rp[IONMPC_MMAX];
-    double dd[IONMPC_NV], dtt[IONMPC_MMAX], dz[IONMPC_MMAX], rc[IONMPC_MMAX], K[IONMPC_NV * IONMPC_NV];
-    double tmp[IONMPC_NV], tmpm[IONMPC_MMAX];
     int flags[IONMPC_NMAX + 1];
     int rowlen[IONMPC_MMAX];        /* nonzero prefix of each row of G (causality) */
-    double Lh[IONMPC_NV * IONMPC_NV], HGt[IONMPC_NV * IONMPC_NV], zA[IONMPC_NV], dp[IONMPC_NV];  /* polish */
-    int act[IONMPC_MMAX];
+    /* QP (ionmpc_qp): solution d, J = L^-T Q (n x n, column-major), R (upper triangular, q x q, leading
+     * dimension n), J' a_p, primal direction, dual direction, multipliers and rows of the active set */
+    double d[IONMPC_NV], J[IONMPC_NV * IONMPC_NV], R[IONMPC_NV * IONMPC_NV];
+    double dv[IONMPC_NV], pdir[IONMPC_NV], r[IONMPC_NV], zA[IONMPC_NV];
+    int act[IONMPC_NV], active[IONMPC_MMAX];
 } IonmpcWork;
 
 /* preview_k: node of (A.16) (0 = none), w: its disturbance (14). u_warm: warm start (4 x n_warm) or NULL. */
 int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *cfg, const double *x0, int left_stance, int preview_k,
                  const double *pw, const double *u_warm, int n_warm, IonmpcResult *res);
 
-/* min 1/2 d'Hd + g'd s.t. G d <= h (G row-major m x n); returns 1 when converged. */
-int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterations);
+/* min 1/2 d'Hd + g'd s.t. G d <= h (H = w->H, g, G row-major m x n, h in w); solution in w->d. Returns 1 when
+ * solved, 0 if the QP is infeasible, H is not positive definite or max_changes active-set changes did not
+ * suffice; *changes: active-set changes (additions + removals). */
+int ionmpc_qp(IonmpcWork *w, int n, int m, int max_changes, int *changes);
 
 #endif
