@@ -556,7 +556,6 @@ class IONMPC:
         L22 = math.sqrt(max(st.w_term * Kd - L21 * L21, 0.0))
         Lp = np.kron(np.array([[L11, 0.0], [L21, L22]]), np.eye(4))     # chol of w_term * terminal_weight
         sq = np.sqrt(np.r_[np.full(4, st.q_y), np.full(4, st.q_dy)])
-        sr = math.sqrt(st.r)
         nU = NU * N
         total_qp = 0
         converged = qp_failed = False
@@ -572,8 +571,8 @@ class IONMPC:
                                                                       o[8].ravel(), o[9], o[10], o[11], o[12])
                 Ek = np.zeros((NU, nU))
                 Ek[:, NU * k:NU * (k + 1)] = np.eye(NU)
-                res += [sq * eta, sr * U[k], e]
-                jac += [sq[:, None] * (Ex_eta @ Sx), sr * Ek, Ex @ Sx + Eu @ Ek]
+                res += [sq * eta, e]                  # and sqrt(r) u_k, added to Hq and g below
+                jac += [sq[:, None] * (Ex_eta @ Sx), Ex @ Sx + Eu @ Ek]
                 Gc.append(Cx @ Sx + Cu @ Ek)
                 hc.append(-c)
                 if flags[k] and k > 0:
@@ -593,8 +592,8 @@ class IONMPC:
             jac.append(Lp.T @ (Eta_x @ Sx))
             r = np.concatenate(res)
             J = np.vstack(jac)
-            Hq = J.T @ J
-            g = J.T @ r
+            Hq = J.T @ J + st.r * np.eye(nU)          # the residual sqrt(r) u_k: Jacobian sqrt(r) E_k
+            g = J.T @ r + st.r * U.ravel()
             G = np.vstack(Gc)
             h = np.concatenate(hc)
             d, _, nqp, ok = qp_dual_active_set(Hq, g, G, h)

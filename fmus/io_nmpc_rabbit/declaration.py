@@ -184,7 +184,7 @@ def _unit(name):
 
 FMU = FMUDeclaration(
     name="io_nmpc_rabbit",
-    description="RABBIT input-output NMPC (Gibson 2023, (A.12)-(A.18)): Gauss-Newton SQP, interior-point QP",
+    description="RABBIT input-output NMPC (Gibson 2023, (A.12)-(A.18)): Gauss-Newton SQP, dual active-set QP",
     doc=_README.read_text().split("\n", 2)[2],
     variables=[
         *[Real(f"alpha_{r}_{k}", "parameter", f"Bezier coefficient {k} of the {r.replace('_', ' ')} virtual "
@@ -222,7 +222,7 @@ FMU = FMUDeclaration(
         *[Real(f"tau_{j}", "output", f"motor torque at {j}", "N.m") for j in JOINTS],
         Integer("status", "output", "0 solved, 1 iteration limit, 2 QP failed and fell back to IO-L"),
         Integer("iterations", "output", "SQP iterations of the last update"),
-        Integer("qp_iterations", "output", "interior-point iterations of the last update, summed"),
+        Integer("qp_iterations", "output", "QP active-set changes of the last update, summed"),
         Integer("horizon", "output", "horizon after shrinking (A.5.2)"),
         Real("s", "output", "phase variable (A.7)", "1"),
         Real("lam_x", "output", "predicted stance-foot force at node 0, x", "N"),

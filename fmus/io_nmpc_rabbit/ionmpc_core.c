@@ -1,5 +1,5 @@
-/* IO-NMPC of RABBIT, (A.12)-(A.18): Gauss-Newton SQP, condensed dense QP, primal-dual interior point.
- * Same algorithm, same order of operations as controllers/rabbit_ionmpc.py (IONMPC.solve, qp_interior_point).
+/* IO-NMPC of RABBIT, (A.12)-(A.18): Gauss-Newton SQP, condensed dense QP, dual active set (Goldfarb-Idnani).
+ * Same algorithm as controllers/rabbit_ionmpc.py (IONMPC.solve, qp_dual_active_set).
  * No allocation, no globals: everything lives in IonmpcWork. */
 #include <math.h>
 #include <string.h>
@@ -35,20 +35,20 @@ static void term_call(int left, const double *x, const IonmpcConfig *c, double *
 }
 
 /* In-place Cholesky of the n x n (column-major, leading dimension ld) matrix A, lower factor; returns 0 if not
- * positive definite. */
+ * positive definite. Column j is updated by the columns k < j in order (contiguous axpy's). */
 static int chol(double *A, int n, int ld) {
     int i, j, k;
     for (j = 0; j < n; ++j) {
-        double s = A[j + j * ld];
-        for (k = 0; k < j; ++k) s -= A[j + k * ld] * A[j + k * ld];
+        double *Aj = A + (size_t)j * ld, s;
+        for (k = 0; k < j; ++k) {
+            const double *Ak = A + (size_t)k * ld, ljk = Ak[j];
+            for (i = j; i < n; ++i) Aj[i] -= Ak[i] * ljk;
+        }
+        s = Aj[j];
         if (!(s > 0.0) || !isfinite(s)) return 0;
         s = sqrt(s);
-        A[j + j * ld] = s;
-        for (i = j + 1; i < n; ++i) {
-            double v = A[i + j * ld];
-            for (k = 0; k < j; ++k) v -= A[i + k * ld] * A[j + k * ld];
-            A[i + j * ld] = v / s;
-        }
+        Aj[j] = s;
+        for (i = j + 1; i < n; ++i) Aj[i] /= s;
     }
     return 1;
 }
@@ -202,21 +202,27 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, int max_changes, int *changes) {
     }
 }
 
-/* H += J' J (lower triangle, mirrored before the QP), g += J' r for a block J (rows x ncol, column-major,
- * leading dimension rows). */
+/* y = M x for M (rows x NX, column-major); each y_i summed over the columns in order */
+static void matvec(const double *M, int rows, const double *x, double *y) {
+    int i, l;
+    for (i = 0; i < rows; ++i) y[i] = 0.0;
+    for (l = 0; l < NX; ++l) {
+        const double *Ml = M + rows * l, xl = x[l];
+        for (i = 0; i < rows; ++i) y[i] += Ml[i] * xl;
+    }
+}
+
+/* H += J' J (lower triangle), g += J' r for a block J (rows x ncol), stored row by row: J_ij = Jk[j + NV i]. */
 static void accumulate(IonmpcWork *w, int rows, int ncol) {
     int i, j, k;
     for (k = 0; k < ncol; ++k) {
-        const double *Jk = w->Jk + (size_t)k * rows;
-        double gv = 0.0;
-        for (i = 0; i < rows; ++i) gv += Jk[i] * w->rk[i];
-        w->g[k] += gv;
-        for (j = k; j < ncol; ++j) {
-            const double *Jj = w->Jk + (size_t)j * rows;
-            double v = 0.0;
-            for (i = 0; i < rows; ++i) v += Jj[i] * Jk[i];
-            w->H[j + k * IONMPC_NV] += v;
+        double *Hk = w->H + (size_t)k * IONMPC_NV, gv = 0.0;
+        for (i = 0; i < rows; ++i) {
+            const double *Ji = w->Jk + (size_t)i * IONMPC_NV, a = Ji[k];
+            gv += a * w->rk[i];
+            for (j = k; j < ncol; ++j) Hk[j] += Ji[j] * a;
         }
+        w->g[k] += gv;
     }
 }
 
@@ -226,9 +232,10 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
     const double zero_u[NU] = {0.0, 0.0, 0.0, 0.0};
     double eta[8], Eta_x[8 * NX], s, sdot, xn[NX], A[NX * NX], B[NX * NU], cc[IONMPC_NCS];
     double Cx[IONMPC_NCS * NX], Cu[IONMPC_NCS * NU], e[4], Ex[4 * NX], Eu[4 * NU], zsw, Zx[NX], sk, tau[4];
-    double lam[2], sq[8], sr, L11, L21, L22;
+    double lam[2], sq[8], L11, L21, L22;
     double *rs[15];
     int N, nv, it, k, i, j, l, m, qp_failed = 0, converged = 0;
+    const int q_zero = c->q_y == 0.0 && c->q_dy == 0.0;   /* Q = 0: no eta rows */
     memset(res, 0, sizeof *res);
     rs[0] = eta; rs[1] = Eta_x; rs[2] = &s; rs[3] = &sdot;
     term_call(left, x0, c, rs);
@@ -258,7 +265,6 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
         }
     }
     for (i = 0; i < 4; ++i) { sq[i] = sqrt(c->q_y); sq[4 + i] = sqrt(c->q_dy); }
-    sr = sqrt(c->r);
     /* chol of the CARE solution P = [[Kp Kd, Kp], [Kp, Kd]] (times w_term), per output */
     L11 = sqrt(c->w_term * c->Kp * c->Kd);
     L21 = L11 > 0.0 ? c->w_term * c->Kp / L11 : 0.0;
@@ -268,8 +274,9 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
         for (it = 1; it <= c->max_iter; ++it) {
             int nqp = 0, ncol;
             double dmax = 0.0, umax = 0.0;
+            /* dx_k/dU (14 x 4N) in Sx, its successor in Sn; only the columns of u_0..u_{k-1} are read */
+            double *Sx = w->Sx, *Sn = w->Sn;
             memcpy(w->X, x0, NX * sizeof(double));
-            memset(w->Sx, 0, sizeof(double) * NX * nv);
             memset(w->H, 0, sizeof w->H);
             memset(w->g, 0, sizeof(double) * nv);
             m = 0;
@@ -279,78 +286,54 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                 rs[8] = e; rs[9] = Ex; rs[10] = Eu; rs[11] = &zsw; rs[12] = Zx; rs[13] = &sk; rs[14] = tau;
                 stage_call(left, xk, w->U + NU * k, c, prm, rs);
                 ncol = NU * (k + 1);                   /* causality: x_k depends on u_0..u_{k-1} only */
-                /* residual block: [sq .* eta; sr u_k; e] (16 rows) */
-                for (j = 0; j < ncol; ++j) {
-                    const double *S = w->Sx + (size_t)NX * j;
-                    double *J = w->Jk + (size_t)16 * j;
-                    for (i = 0; i < 8; ++i) {
-                        double v = 0.0;
-                        for (l = 0; l < NX; ++l) v += Eta_x[i + 8 * l] * S[l];
-                        J[i] = sq[i] * v;
-                    }
-                    for (i = 0; i < 4; ++i) {
-                        double v = 0.0;
-                        for (l = 0; l < NX; ++l) v += Ex[i + 4 * l] * S[l];
-                        J[8 + i] = 0.0;
-                        J[12 + i] = v;
-                    }
-                    if (j >= NU * k) {
-                        const int ju = j - NU * k;
-                        J[8 + ju] = sr;
-                        for (i = 0; i < 4; ++i) J[12 + i] += Eu[i + 4 * ju];
-                    }
-                }
-                for (i = 0; i < 8; ++i) w->rk[i] = sq[i] * eta[i];
-                for (i = 0; i < 4; ++i) { w->rk[8 + i] = sr * w->U[NU * k + i]; w->rk[12 + i] = e[i]; }
-                if (c->q_y == 0.0 && c->q_dy == 0.0) {
-                    /* Q = 0: the first 8 residual rows are identically zero; keep rows 8..15 only */
-                    for (j = 0; j < ncol; ++j) memmove(w->Jk + (size_t)8 * j, w->Jk + (size_t)16 * j + 8,
-                                                       8 * sizeof(double));
-                    memmove(w->rk, w->rk + 8, 8 * sizeof(double));
-                    accumulate(w, 8, ncol);
-                } else {
-                    accumulate(w, 16, ncol);
-                }
-                /* inequality rows: Cx Sx + Cu E_k <= -c */
-                for (i = 0; i < IONMPC_NCS; ++i, ++m) {
-                    double *Gi = w->G + (size_t)m * IONMPC_NV;
-                    for (j = 0; j < nv; ++j) {
-                        double v = 0.0;
-                        if (j < ncol) {
-                            const double *S = w->Sx + (size_t)NX * j;
-                            for (l = 0; l < NX; ++l) v += Cx[i + IONMPC_NCS * l] * S[l];
-                            if (j >= NU * k) v += Cu[i + IONMPC_NCS * (j - NU * k)];
+                /* Per column j of dx_k/dU (S_j = 0 for the columns of u_k, by causality):
+                 *   residual rows [sq .* Eta_x S_j; Ex S_j + Eu E_k] (Q = 0: the e rows only); the residual
+                 *   sqrt(r) u_k has the Jacobian sqrt(r) E_k and is added directly (H_jj += r, g_j += r u_j);
+                 *   inequality rows Cx S_j + Cu E_k <= -c, and -Zx S_j <= z - z_min (A.18) where flagged;
+                 *   S_j <- A S_j + B E_k. */
+                {
+                    const int ne = q_zero ? 0 : 8, rows = ne + 4, swing = w->flags[k] && k > 0;
+                    double *G0 = w->G + (size_t)m * IONMPC_NV;
+                    for (j = 0; j < ncol; ++j) {
+                        const double *S = Sx + (size_t)NX * j;
+                        double *Snj = Sn + (size_t)NX * j;
+                        double J[12], gc[IONMPC_NCS], ex[8], zv = 0.0;
+                        if (j < NU * k) {
+                            if (ne) {
+                                matvec(Eta_x, 8, S, ex);
+                                for (i = 0; i < 8; ++i) J[i] = sq[i] * ex[i];
+                            }
+                            matvec(Ex, 4, S, J + ne);
+                            matvec(Cx, IONMPC_NCS, S, gc);
+                            matvec(A, NX, S, Snj);
+                            if (swing) for (l = 0; l < NX; ++l) zv += Zx[l] * S[l];
+                        } else {
+                            const int ju = j - NU * k;
+                            for (i = 0; i < ne; ++i) J[i] = 0.0;
+                            for (i = 0; i < 4; ++i) J[ne + i] = Eu[i + 4 * ju];
+                            for (i = 0; i < IONMPC_NCS; ++i) gc[i] = Cu[i + IONMPC_NCS * ju];
+                            memcpy(Snj, B + NX * ju, NX * sizeof(double));
                         }
-                        Gi[j] = v;
+                        for (i = 0; i < rows; ++i) w->Jk[(size_t)i * IONMPC_NV + j] = J[i];
+                        for (i = 0; i < IONMPC_NCS; ++i) G0[(size_t)i * IONMPC_NV + j] = gc[i];
+                        if (swing) G0[(size_t)IONMPC_NCS * IONMPC_NV + j] = -zv;
                     }
-                    w->rowlen[m] = ncol;
-                    w->h[m] = -cc[i];
-                }
-                if (w->flags[k] && k > 0) {            /* (A.18): -Zx Sx d <= z - z_min */
-                    double *Gi = w->G + (size_t)m * IONMPC_NV;
-                    for (j = 0; j < nv; ++j) {
-                        double v = 0.0;
-                        if (j < ncol) for (l = 0; l < NX; ++l) v += Zx[l] * w->Sx[(size_t)NX * j + l];
-                        Gi[j] = -v;
+                    for (i = 0; i < ne; ++i) w->rk[i] = sq[i] * eta[i];
+                    for (i = 0; i < 4; ++i) w->rk[ne + i] = e[i];
+                    accumulate(w, rows, ncol);
+                    for (i = 0; i < NU; ++i) {
+                        j = NU * k + i;
+                        w->H[j + j * IONMPC_NV] += c->r;
+                        w->g[j] += c->r * w->U[j];
                     }
-                    w->rowlen[m] = ncol;
-                    w->h[m++] = zsw - c->z_min;
+                    for (i = 0; i < IONMPC_NCS; ++i, ++m) { w->rowlen[m] = ncol; w->h[m] = -cc[i]; }
+                    if (swing) { w->rowlen[m] = ncol; w->h[m++] = zsw - c->z_min; }
                 }
-                /* x_{k+1} = xn (+ w at the preview node, (A.16)); Sx <- A Sx + B E_k */
+                /* x_{k+1} = xn (+ w at the preview node, (A.16)) */
                 memcpy(w->X + NX * (k + 1), xn, NX * sizeof(double));
                 if (preview_k == k + 1 && pw != NULL)
                     for (l = 0; l < NX; ++l) w->X[NX * (k + 1) + l] += pw[l];
-                for (j = 0; j < ncol; ++j) {
-                    const double *S = w->Sx + (size_t)NX * j;
-                    double *Sn = w->Sn + (size_t)NX * j;
-                    for (i = 0; i < NX; ++i) {
-                        double v = 0.0;
-                        for (l = 0; l < NX; ++l) v += A[i + NX * l] * S[l];
-                        if (j >= NU * k) v += B[i + NX * (j - NU * k)];
-                        Sn[i] = v;
-                    }
-                }
-                memcpy(w->Sx, w->Sn, sizeof(double) * NX * ncol);
+                { double *t = Sx; Sx = Sn; Sn = t; }
             }
             /* terminal node */
             rs[0] = eta; rs[1] = Eta_x; rs[2] = &s; rs[3] = &sdot;
@@ -366,7 +349,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                 }
                 for (j = 0; j < nv; ++j) {
                     double v = 0.0;
-                    for (l = 0; l < NX; ++l) v += Zx[l] * w->Sx[(size_t)NX * j + l];
+                    for (l = 0; l < NX; ++l) v += Zx[l] * Sx[(size_t)NX * j + l];
                     Gi[j] = -v;
                 }
                 w->rowlen[m] = nv;
@@ -374,13 +357,12 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
             }
             /* terminal residual kron(L, I4)' eta: rows a_i = L11 y_i + L21 dy_i, b_i = L22 dy_i */
             for (j = 0; j < nv; ++j) {
-                const double *S = w->Sx + (size_t)NX * j;
-                double *J = w->Jk + (size_t)8 * j;
+                const double *S = Sx + (size_t)NX * j;
+                double ev[8];
+                matvec(Eta_x, 8, S, ev);
                 for (i = 0; i < 4; ++i) {
-                    double vy = 0.0, vd = 0.0;
-                    for (l = 0; l < NX; ++l) { vy += Eta_x[i + 8 * l] * S[l]; vd += Eta_x[4 + i + 8 * l] * S[l]; }
-                    J[i] = L11 * vy + L21 * vd;
-                    J[4 + i] = L22 * vd;
+                    w->Jk[(size_t)i * IONMPC_NV + j] = L11 * ev[i] + L21 * ev[4 + i];
+                    w->Jk[(size_t)(4 + i) * IONMPC_NV + j] = L22 * ev[4 + i];
                 }
             }
             for (i = 0; i < 4; ++i) { w->rk[i] = L11 * eta[i] + L21 * eta[4 + i]; w->rk[4 + i] = L22 * eta[4 + i]; }

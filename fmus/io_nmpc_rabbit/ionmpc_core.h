@@ -36,7 +36,7 @@ typedef struct {
     double Sx[IONMPC_NX * IONMPC_NV], Sn[IONMPC_NX * IONMPC_NV];   /* dx_k/dU */
     double H[IONMPC_NV * IONMPC_NV], g[IONMPC_NV];
     double G[IONMPC_MMAX * IONMPC_NV], h[IONMPC_MMAX];             /* G row-major (m x nv) */
-    double Jk[17 * IONMPC_NV], rk[17];
+    double Jk[12 * IONMPC_NV], rk[12];   /* residual block of one node (<= 12 rows, row i at Jk + NV i) */
     int flags[IONMPC_NMAX + 1];
     int rowlen[IONMPC_MMAX];        /* nonzero prefix of each row of G (causality) */
     /* QP (ionmpc_qp): solution d, J = L^-T Q (n x n, column-major), R (upper triangular, q x q, leading
