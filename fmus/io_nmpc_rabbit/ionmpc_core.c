@@ -216,13 +216,19 @@ static void matvec(const double *M, int rows, const double *x, double *y) {
 static void accumulate(IonmpcWork *w, int rows, int ncol) {
     int i, j, k;
     for (k = 0; k < ncol; ++k) {
-        double *Hk = w->H + (size_t)k * IONMPC_NV, gv = 0.0;
+        double *restrict Hk = w->H + (size_t)k * IONMPC_NV;
+        const double *restrict Jk = w->Jk;
+        double a[12], gv = 0.0;
         for (i = 0; i < rows; ++i) {
-            const double *Ji = w->Jk + (size_t)i * IONMPC_NV, a = Ji[k];
-            gv += a * w->rk[i];
-            for (j = k; j < ncol; ++j) Hk[j] += Ji[j] * a;
+            a[i] = Jk[(size_t)i * IONMPC_NV + k];
+            gv += a[i] * w->rk[i];
         }
         w->g[k] += gv;
+        for (j = k; j < ncol; ++j) {
+            double v = 0.0;
+            for (i = 0; i < rows; ++i) v += Jk[(size_t)i * IONMPC_NV + j] * a[i];
+            Hk[j] += v;
+        }
     }
 }
 
