@@ -27,7 +27,7 @@ def _trajectory():
     return g, [np.concatenate([s["q"], s["dq"]]) for s in out["samples"] if s["s"] < 0.9]
 
 
-def _fmu_update_times(N: int, max_iter: int):
+def _fmu_update_times(N: int, max_iter: int, mu: float, u_max: float):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     from pathlib import Path
@@ -46,7 +46,7 @@ def _fmu_update_times(N: int, max_iter: int):
     P = d.gait_parameters(g)
     fmu.setReal([vr[k] for k in P], list(P.values()))
     fmu.setInteger([vr["N"], vr["max_iter"]], [N, max_iter])
-    fmu.setReal([vr["mu"], vr["u_max"], vr["dt"]], [0.9, 150.0, DT])
+    fmu.setReal([vr["mu"], vr["u_max"], vr["dt"]], [mu, u_max, DT])
     fmu.setReal([vr[n] for n in d.STATE_NAMES], list(states[0]))
     fmu.exitInitializationMode()
     times, t = [], 0.0
@@ -64,12 +64,12 @@ def _fmu_update_times(N: int, max_iter: int):
     return times, states, g
 
 
-def _ipopt_times(N: int, states, g):
+def _ipopt_times(N: int, states, g, mu: float, u_max: float):
     from controllers.rabbit_iol import gait_parameters
     from controllers.rabbit_ionmpc import IONMPC, NMPCSettings, ipopt_reference
     from fmus.io_nmpc_rabbit import declaration as d
 
-    st = NMPCSettings(N=N, dt=DT, mu=0.9, u_max=150.0)
+    st = NMPCSettings(N=N, dt=DT, mu=mu, u_max=u_max)
     fun = d._functions()
     gp = gait_parameters(g)
     helper = IONMPC(st, functions=fun)
@@ -85,10 +85,10 @@ def _ipopt_times(N: int, states, g):
     return out
 
 
-def _bench(N: int, max_iter: int):
-    times, states, g = _fmu_update_times(N, max_iter)
+def _bench(N: int, max_iter: int, mu: float = 0.9, u_max: float = 150.0):
+    times, states, g = _fmu_update_times(N, max_iter, mu, u_max)
     return Samples(times, baseline="CasADi+IPOPT (multiple shooting, converged)",
-                   baseline_values=_ipopt_times(N, states, g))
+                   baseline_values=_ipopt_times(N, states, g, mu, u_max))
 
 
 @benchmark("ionmpc.rabbit_n10_solve", unit="us")
@@ -115,3 +115,10 @@ def rabbit_n10_solve_converged():
 def rabbit_n20_solve_converged():
     """As ionmpc.rabbit_n20_solve, SQP iterated to convergence."""
     return _bench(20, 20)
+
+
+@benchmark("ionmpc.rabbit_n20_solve_many_active", unit="us")
+def rabbit_n20_solve_many_active():
+    """As ionmpc.rabbit_n20_solve with mu = 0.5 and u_max = 60 N m: friction and torque rows bind along the
+    step (about 12 active-set changes per QP), the expensive case of the active-set QP."""
+    return _bench(20, 1, mu=0.5, u_max=60.0)
