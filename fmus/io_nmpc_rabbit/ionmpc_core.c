@@ -1,5 +1,5 @@
-/* IO-NMPC of RABBIT, (A.12)-(A.18): Gauss-Newton SQP, condensed dense QP, primal-dual interior point.
- * Same algorithm, same order of operations as controllers/rabbit_ionmpc.py (IONMPC.solve, qp_interior_point).
+/* IO-NMPC of RABBIT, (A.12)-(A.18): Gauss-Newton SQP, condensed dense QP, dual active set (Goldfarb-Idnani).
+ * Same algorithm as controllers/rabbit_ionmpc.py (IONMPC.solve, qp_dual_active_set).
  * No allocation, no globals: everything lives in IonmpcWork. */
 #include <math.h>
 #include <string.h>
@@ -34,222 +34,200 @@ static void term_call(int left, const double *x, const IonmpcConfig *c, double *
     if (left) mf_term_left(arg, res); else mf_term_right(arg, res);
 }
 
-/* In-place Cholesky of the n x n (column-major) matrix A, lower factor; returns 0 if not positive definite. */
-static int chol(double *A, int n) {
+/* In-place Cholesky of the n x n (column-major, leading dimension ld) matrix A, lower factor; returns 0 if not
+ * positive definite. Column j is updated by the columns k < j in order (contiguous axpy's). */
+static int chol(double *A, int n, int ld) {
     int i, j, k;
     for (j = 0; j < n; ++j) {
-        double s = A[j + j * n];
-        for (k = 0; k < j; ++k) s -= A[j + k * n] * A[j + k * n];
+        double *Aj = A + (size_t)j * ld, s;
+        for (k = 0; k < j; ++k) {
+            const double *Ak = A + (size_t)k * ld, ljk = Ak[j];
+            for (i = j; i < n; ++i) Aj[i] -= Ak[i] * ljk;
+        }
+        s = Aj[j];
         if (!(s > 0.0) || !isfinite(s)) return 0;
         s = sqrt(s);
-        A[j + j * n] = s;
-        for (i = j + 1; i < n; ++i) {
-            double v = A[i + j * n];
-            for (k = 0; k < j; ++k) v -= A[i + k * n] * A[j + k * n];
-            A[i + j * n] = v / s;
-        }
+        Aj[j] = s;
+        for (i = j + 1; i < n; ++i) Aj[i] /= s;
     }
     return 1;
 }
 
-static void chol_solve(const double *L, int n, double *b) {
-    int i, k;
-    for (i = 0; i < n; ++i) {
-        double v = b[i];
-        for (k = 0; k < i; ++k) v -= L[i + k * n] * b[k];
-        b[i] = v / L[i + i * n];
-    }
-    for (i = n - 1; i >= 0; --i) {
-        double v = b[i];
-        for (k = i + 1; k < n; ++k) v -= L[k + i * n] * b[k];
-        b[i] = v / L[i + i * n];
-    }
-}
-
-static double max_step(const double *v, const double *dv, int m) {
-    double a = 1.0;
+/* Givens rotation of the column pair (x, y) of J (length n): x <- c x + s y, y <- c y - s x. */
+static void rotate_columns(double *x, double *y, int n, double c, double s) {
     int i;
-    for (i = 0; i < m; ++i)
-        if (dv[i] < 0.0 && -v[i] / dv[i] < a) a = -v[i] / dv[i];
-    return a;
+    for (i = 0; i < n; ++i) {
+        const double a = x[i], b = y[i];
+        x[i] = c * a + s * b;
+        y[i] = c * b - s * a;
+    }
 }
 
-/* Newton direction of the primal-dual system for the complementarity right-hand side rc. */
-static void ip_direction(IonmpcWork *w, int n, int m) {
+/* Remove active constraint l: delete column l of R, restore the triangle by Givens rotations of rows (j, j+1)
+ * of R and the same rotations of columns (j, j+1) of J, so that J' N_A = [R; 0] stays true. */
+static void drop_active(IonmpcWork *w, int n, int q, int l) {
     int i, j;
-    for (j = 0; j < n; ++j) w->dd[j] = -w->rd[j];
-    for (i = 0; i < m; ++i) {
-        const double c = (w->z[i] * w->rp[i] - w->rc[i]) / w->t[i];
-        const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        const int len = w->rowlen[i];
-        for (j = 0; j < len; ++j) w->dd[j] -= Gi[j] * c;
+    w->active[w->act[l]] = 0;
+    for (j = l; j < q - 1; ++j) {
+        w->act[j] = w->act[j + 1];
+        w->zA[j] = w->zA[j + 1];
+        for (i = 0; i <= j + 1; ++i) w->R[i + j * n] = w->R[i + (j + 1) * n];
     }
-    chol_solve(w->K, n, w->dd);
-    for (i = 0; i < m; ++i) {
-        const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        const int len = w->rowlen[i];
-        double gd = 0.0;
-        for (j = 0; j < len; ++j) gd += Gi[j] * w->dd[j];
-        w->dtt[i] = -w->rp[i] - gd;
-        w->dz[i] = (-w->rc[i] - w->z[i] * w->dtt[i]) / w->t[i];
-    }
-}
-
-/* Equality-constrained re-solve on the active set A = {i: z_i > t_i} (controllers/rabbit_ionmpc.py: _polish):
- * S z_A = -G_A H^-1 g - h_A, S = G_A H^-1 G_A', d = -H^-1 (g + G_A' z_A); kept if z_A >= 0 and G d <= h + 1e-9
- * scale. It makes the QP solution exact to the conditioning of the KKT system. */
-static void polish(IonmpcWork *w, int n, int m, double scale) {
-    int i, j, k, na = 0;
-    for (i = 0; i < m; ++i) if (w->z[i] > w->t[i]) w->act[na++] = i;
-    if (na > n) return;
-    for (j = 0; j < n; ++j) for (k = 0; k < n; ++k) w->Lh[j + k * n] = w->H[j + k * IONMPC_NV];
-    if (!chol(w->Lh, n)) return;
-    for (j = 0; j < n; ++j) w->tmp[j] = w->g[j];
-    chol_solve(w->Lh, n, w->tmp);                                  /* H^-1 g */
-    for (k = 0; k < na; ++k) {                                     /* HGt(:, k) = H^-1 G_A(k, :)' */
-        const double *Gi = w->G + (size_t)w->act[k] * IONMPC_NV;
-        double *c = w->HGt + (size_t)k * n;
-        for (j = 0; j < n; ++j) c[j] = j < w->rowlen[w->act[k]] ? Gi[j] : 0.0;
-        chol_solve(w->Lh, n, c);
-    }
-    for (i = 0; i < na; ++i) {                                     /* S (na x na) in K, and its rhs */
-        const double *Gi = w->G + (size_t)w->act[i] * IONMPC_NV;
-        const int len = w->rowlen[w->act[i]];
-        double r = -w->h[w->act[i]];
-        for (j = 0; j < len; ++j) r -= Gi[j] * w->tmp[j];
-        w->zA[i] = r;
-        for (k = 0; k <= i; ++k) {
-            const double *c = w->HGt + (size_t)k * n;
-            double v = 0.0;
-            for (j = 0; j < len; ++j) v += Gi[j] * c[j];
-            w->K[i + k * na] = v;
+    for (j = l; j < q - 1; ++j) {
+        const double a = w->R[j + j * n], b = w->R[j + 1 + j * n];
+        double h, c, s;
+        if (b == 0.0) continue;
+        h = sqrt(a * a + b * b);
+        c = a / h;
+        s = b / h;
+        for (i = j; i < q - 1; ++i) {
+            const double x = w->R[j + i * n], y = w->R[j + 1 + i * n];
+            w->R[j + i * n] = c * x + s * y;
+            w->R[j + 1 + i * n] = c * y - s * x;
         }
+        w->R[j + 1 + j * n] = 0.0;
+        rotate_columns(w->J + (size_t)j * n, w->J + (size_t)(j + 1) * n, n, c, s);
     }
-    if (na > 0) {
-        if (!chol(w->K, na)) return;
-        chol_solve(w->K, na, w->zA);
-        for (i = 0; i < na; ++i) if (w->zA[i] < 0.0) return;
-    }
-    for (j = 0; j < n; ++j) {
-        double v = -w->tmp[j];
-        for (k = 0; k < na; ++k) v -= w->HGt[j + (size_t)k * n] * w->zA[k];
-        w->dp[j] = v;
-    }
-    for (i = 0; i < m; ++i) {
-        const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        double v = -w->h[i];
-        for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * w->dp[j];
-        if (v > 1e-9 * scale) return;
-    }
-    memcpy(w->d, w->dp, sizeof(double) * n);
-    for (i = 0; i < m; ++i) w->z[i] = 0.0;
-    for (k = 0; k < na; ++k) w->z[w->act[k]] = w->zA[k];
 }
 
-int ionmpc_qp(IonmpcWork *w, int n, int m, double tol, int max_iter, int *iterations) {
-    int i, j, k, it;
-    double scale = 0.0, hmax = 0.0;
-    for (j = 0; j < n; ++j) { w->d[j] = 0.0; if (fabs(w->g[j]) > scale) scale = fabs(w->g[j]); }
+/* Dual active-set method of Goldfarb & Idnani (1983): start at the unconstrained minimum -H^-1 g, add the most
+ * violated constraint p, moving the primal along the direction J2 J2' a_p (which keeps the active rows) and the
+ * multipliers along (-R^-1 J1' a_p, 1); a multiplier that reaches zero first drops its constraint (partial
+ * step). H^-1 = J J', J = L^-T Q with J1' N_A = R. Every iterate is dual feasible; the first primal-feasible
+ * one (violation <= 1e-11 (1 + max(|g|, |h|))) is the solution, exact on its active set. */
+int ionmpc_qp(IonmpcWork *w, int n, int m, int max_changes, int *changes) {
+    int i, j, k, q = 0, have_J = 0;
+    double scale = 0.0;
+    double *L = w->R;                                  /* R is empty until the first addition: hold L there */
+    *changes = 0;
+    for (j = 0; j < n; ++j) if (fabs(w->g[j]) > scale) scale = fabs(w->g[j]);
     for (i = 0; i < m; ++i) if (fabs(w->h[i]) > scale) scale = fabs(w->h[i]);
     scale += 1.0;
-    for (i = 0; i < m; ++i) { w->t[i] = w->h[i] > 1.0 ? w->h[i] : 1.0; w->z[i] = 1.0; }
-    for (j = 0; j < n; ++j) if (w->H[j + j * IONMPC_NV] > hmax) hmax = w->H[j + j * IONMPC_NV];
-    for (i = 0; i < m; ++i) {                         /* squared row norms of G */
-        const double *Gi = w->G + (size_t)i * IONMPC_NV;
-        double v = 0.0;
-        for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * Gi[j];
-        w->tmpm[i] = v;
+    for (k = 0; k < n; ++k) for (j = k; j < n; ++j) L[j + k * n] = w->H[j + k * IONMPC_NV];
+    if (!chol(L, n, n)) return 0;
+    for (i = 0; i < n; ++i) {                          /* d = -H^-1 g: L y = g, L' d = -y */
+        double v = w->g[i];
+        for (k = 0; k < i; ++k) v -= L[i + k * n] * w->dv[k];
+        w->dv[i] = v / L[i + i * n];
     }
-    for (it = 1; it <= max_iter; ++it) {
-        double res = 0.0, mu = 0.0, a_aff, mu_aff = 0.0, sigma, a;
-        for (j = 0; j < n; ++j) {                     /* rd = H d + g + G' z */
-            double v = w->g[j];
-            for (k = 0; k < n; ++k) v += w->H[j + k * IONMPC_NV] * w->d[k];
-            w->rd[j] = v;
-        }
-        for (i = 0; i < m; ++i) {
+    for (i = n - 1; i >= 0; --i) {
+        double v = -w->dv[i];
+        for (k = i + 1; k < n; ++k) v -= L[k + i * n] * w->d[k];
+        w->d[i] = v / L[i + i * n];
+    }
+    for (i = 0; i < m; ++i) w->active[i] = 0;
+    for (;;) {
+        int p = -1;
+        double vmax = 1e-11 * scale, zp = 0.0;
+        const double *ap;
+        for (i = 0; i < m; ++i) {                      /* most violated inactive row */
             const double *Gi = w->G + (size_t)i * IONMPC_NV;
-            const int len = w->rowlen[i];
-            double gd = 0.0;
-            for (j = 0; j < len; ++j) { w->rd[j] += Gi[j] * w->z[i]; gd += Gi[j] * w->d[j]; }
-            w->rp[i] = gd + w->t[i] - w->h[i];
-            mu += w->t[i] * w->z[i];
+            double v = -w->h[i];
+            if (w->active[i]) continue;
+            for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * w->d[j];
+            if (v > vmax) { vmax = v; p = i; }
         }
-        mu /= m;
-        for (j = 0; j < n; ++j) if (fabs(w->rd[j]) > res) res = fabs(w->rd[j]);
-        for (i = 0; i < m; ++i) if (fabs(w->rp[i]) > res) res = fabs(w->rp[i]);
-        if (res < tol * scale && mu < tol * scale) { polish(w, n, m, scale); *iterations = it - 1; return 1; }
-        /* K = H + G' diag(z/t) G (lower triangle used) */
-        for (j = 0; j < n; ++j) for (k = 0; k < n; ++k) w->K[j + k * n] = w->H[j + k * IONMPC_NV];
-        /* rows come in runs of equal length (one run per node): add each run as one block G_r' W_r G_r, so
-         * that K is swept once per node instead of once per row */
-        for (i = 0; i < m;) {
-            const int len = w->rowlen[i];
-            int r0 = i, nr, q;
-            double wr[16];
-            const double *Gr[16];
-            while (i < m && w->rowlen[i] == len && i - r0 < 16) ++i;
-            nr = 0;
-            for (q = r0; q < i; ++q) {
-                const double wi = w->z[q] / w->t[q];
-                /* an (inactive, z/t -> 0) row whose weight is below 1e-10 of K's diagonal is left out of the
-                 * Newton matrix only (the residuals stay exact; the final polish makes the result exact) */
-                if (wi * w->tmpm[q] < 1e-10 * hmax) continue;
-                wr[nr] = wi;
-                Gr[nr++] = w->G + (size_t)q * IONMPC_NV;
-            }
-            if (nr == 0) continue;
-            for (k = 0; k < len; ++k) {
-                double *Kk = w->K + (size_t)k * n;
-                double gk[16];
-                for (q = 0; q < nr; ++q) gk[q] = wr[q] * Gr[q][k];
-                for (j = k; j < len; ++j) {
+        if (p < 0) return 1;
+        if (!have_J) {                                 /* J = L^-T (upper triangular), only once a row is violated */
+            for (k = 0; k < n; ++k) {
+                double *Jk = w->J + (size_t)k * n;
+                for (i = n - 1; i > k; --i) Jk[i] = 0.0;
+                Jk[k] = 1.0 / L[k + k * n];
+                for (i = k - 1; i >= 0; --i) {
                     double v = 0.0;
-                    for (q = 0; q < nr; ++q) v += Gr[q][j] * gk[q];
-                    Kk[j] += v;
+                    for (j = i + 1; j <= k; ++j) v += L[j + i * n] * Jk[j];
+                    Jk[i] = -v / L[i + i * n];
                 }
             }
+            have_J = 1;
         }
-        if (!chol(w->K, n)) {
-            /* ill-conditioned near the solution (z/t spans ~1e30): accept an iterate that is already accurate,
-             * otherwise the multipliers diverge (numerically infeasible QP) */
-            *iterations = it;
-            if (res < 1e-9 * scale && mu < 1e-9 * scale) { polish(w, n, m, scale); return 1; }
-            return 0;
+        ap = w->G + (size_t)p * IONMPC_NV;
+        for (;;) {
+            double t1 = INFINITY, t2 = INFINITY, t, nd = 0.0, n2 = 0.0, viol = -w->h[p];
+            int l = -1;
+            const int len = w->rowlen[p];
+            if (++*changes > max_changes) return 0;
+            for (k = 0; k < n; ++k) {                  /* dv = J' a_p */
+                const double *Jk = w->J + (size_t)k * n;
+                double v = 0.0;
+                for (j = 0; j < len; ++j) v += Jk[j] * ap[j];
+                w->dv[k] = v;
+                nd += v * v;
+                if (k >= q) n2 += v * v;
+            }
+            for (i = 0; i < n; ++i) w->pdir[i] = 0.0;  /* primal direction J2 J2' a_p */
+            for (k = q; k < n; ++k) {
+                const double *Jk = w->J + (size_t)k * n;
+                const double v = w->dv[k];
+                for (i = 0; i < n; ++i) w->pdir[i] += Jk[i] * v;
+            }
+            for (i = q - 1; i >= 0; --i) {             /* dual direction R^-1 J1' a_p */
+                double v = w->dv[i];
+                for (j = i + 1; j < q; ++j) v -= w->R[i + j * n] * w->r[j];
+                w->r[i] = v / w->R[i + i * n];
+            }
+            for (i = 0; i < q; ++i)                    /* partial step: first multiplier to reach zero */
+                if (w->r[i] > 0.0 && w->zA[i] / w->r[i] < t1) { t1 = w->zA[i] / w->r[i]; l = i; }
+            for (j = 0; j < len; ++j) viol += ap[j] * w->d[j];
+            if (n2 > 1e-24 * nd) t2 = viol / n2;        /* full step: a_p becomes active */
+            t = t1 < t2 ? t1 : t2;
+            if (!isfinite(t)) return 0;                /* a_p in the span of the active rows, r <= 0: infeasible */
+            if (isfinite(t2))
+                for (i = 0; i < n; ++i) w->d[i] -= t * w->pdir[i];
+            for (i = 0; i < q; ++i) w->zA[i] -= t * w->r[i];
+            zp += t;
+            if (t2 <= t1) {                            /* add p: rotate dv[q..n-1] onto dv[q] (from the bottom) */
+                for (k = n - 1; k > q; --k) {
+                    const double a = w->dv[k - 1], b = w->dv[k];
+                    double h, c, s;
+                    if (b == 0.0) continue;
+                    h = sqrt(a * a + b * b);
+                    c = a / h;
+                    s = b / h;
+                    w->dv[k - 1] = h;
+                    w->dv[k] = 0.0;
+                    rotate_columns(w->J + (size_t)(k - 1) * n, w->J + (size_t)k * n, n, c, s);
+                }
+                for (i = 0; i <= q; ++i) w->R[i + q * n] = w->dv[i];
+                w->act[q] = p;
+                w->zA[q] = zp;
+                w->active[p] = 1;
+                ++q;
+                break;
+            }
+            w->zA[l] = 0.0;
+            drop_active(w, n, q, l);
+            --q;
         }
-        for (i = 0; i < m; ++i) w->rc[i] = w->t[i] * w->z[i];          /* predictor */
-        ip_direction(w, n, m);
-        a_aff = max_step(w->t, w->dtt, m);
-        { double b = max_step(w->z, w->dz, m); if (b < a_aff) a_aff = b; }
-        for (i = 0; i < m; ++i) mu_aff += (w->t[i] + a_aff * w->dtt[i]) * (w->z[i] + a_aff * w->dz[i]);
-        mu_aff /= m;
-        sigma = pow(mu_aff / mu, 3);
-        for (i = 0; i < m; ++i) w->rc[i] = w->t[i] * w->z[i] + w->dtt[i] * w->dz[i] - sigma * mu;   /* corrector */
-        ip_direction(w, n, m);
-        a = max_step(w->t, w->dtt, m);
-        { double b = max_step(w->z, w->dz, m); if (b < a) a = b; }
-        a = 0.99 * a; if (a > 1.0) a = 1.0;
-        for (j = 0; j < n; ++j) w->d[j] += a * w->dd[j];
-        for (i = 0; i < m; ++i) { w->t[i] += a * w->dtt[i]; w->z[i] += a * w->dz[i]; }
     }
-    *iterations = max_iter;
-    return 0;
 }
 
-/* H += J' J (lower triangle, mirrored before the QP), g += J' r for a block J (rows x ncol, column-major,
- * leading dimension rows). */
+/* y = M x for M (rows x NX, column-major); each y_i summed over the columns in order */
+static void matvec(const double *M, int rows, const double *x, double *y) {
+    int i, l;
+    for (i = 0; i < rows; ++i) y[i] = 0.0;
+    for (l = 0; l < NX; ++l) {
+        const double *Ml = M + rows * l, xl = x[l];
+        for (i = 0; i < rows; ++i) y[i] += Ml[i] * xl;
+    }
+}
+
+/* H += J' J (lower triangle), g += J' r for a block J (rows x ncol), stored row by row: J_ij = Jk[j + NV i]. */
 static void accumulate(IonmpcWork *w, int rows, int ncol) {
     int i, j, k;
     for (k = 0; k < ncol; ++k) {
-        const double *Jk = w->Jk + (size_t)k * rows;
-        double gv = 0.0;
-        for (i = 0; i < rows; ++i) gv += Jk[i] * w->rk[i];
+        double *restrict Hk = w->H + (size_t)k * IONMPC_NV;
+        const double *restrict Jk = w->Jk;
+        double a[12], gv = 0.0;
+        for (i = 0; i < rows; ++i) {
+            a[i] = Jk[(size_t)i * IONMPC_NV + k];
+            gv += a[i] * w->rk[i];
+        }
         w->g[k] += gv;
         for (j = k; j < ncol; ++j) {
-            const double *Jj = w->Jk + (size_t)j * rows;
             double v = 0.0;
-            for (i = 0; i < rows; ++i) v += Jj[i] * Jk[i];
-            w->H[j + k * IONMPC_NV] += v;
+            for (i = 0; i < rows; ++i) v += Jk[(size_t)i * IONMPC_NV + j] * a[i];
+            Hk[j] += v;
         }
     }
 }
@@ -260,9 +238,10 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
     const double zero_u[NU] = {0.0, 0.0, 0.0, 0.0};
     double eta[8], Eta_x[8 * NX], s, sdot, xn[NX], A[NX * NX], B[NX * NU], cc[IONMPC_NCS];
     double Cx[IONMPC_NCS * NX], Cu[IONMPC_NCS * NU], e[4], Ex[4 * NX], Eu[4 * NU], zsw, Zx[NX], sk, tau[4];
-    double lam[2], sq[8], sr, L11, L21, L22;
+    double lam[2], sq[8], L11, L21, L22;
     double *rs[15];
     int N, nv, it, k, i, j, l, m, qp_failed = 0, converged = 0;
+    const int q_zero = c->q_y == 0.0 && c->q_dy == 0.0;   /* Q = 0: no eta rows */
     memset(res, 0, sizeof *res);
     rs[0] = eta; rs[1] = Eta_x; rs[2] = &s; rs[3] = &sdot;
     term_call(left, x0, c, rs);
@@ -292,7 +271,6 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
         }
     }
     for (i = 0; i < 4; ++i) { sq[i] = sqrt(c->q_y); sq[4 + i] = sqrt(c->q_dy); }
-    sr = sqrt(c->r);
     /* chol of the CARE solution P = [[Kp Kd, Kp], [Kp, Kd]] (times w_term), per output */
     L11 = sqrt(c->w_term * c->Kp * c->Kd);
     L21 = L11 > 0.0 ? c->w_term * c->Kp / L11 : 0.0;
@@ -302,8 +280,9 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
         for (it = 1; it <= c->max_iter; ++it) {
             int nqp = 0, ncol;
             double dmax = 0.0, umax = 0.0;
+            /* dx_k/dU (14 x 4N) in Sx, its successor in Sn; only the columns of u_0..u_{k-1} are read */
+            double *Sx = w->Sx, *Sn = w->Sn;
             memcpy(w->X, x0, NX * sizeof(double));
-            memset(w->Sx, 0, sizeof(double) * NX * nv);
             memset(w->H, 0, sizeof w->H);
             memset(w->g, 0, sizeof(double) * nv);
             m = 0;
@@ -313,78 +292,54 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                 rs[8] = e; rs[9] = Ex; rs[10] = Eu; rs[11] = &zsw; rs[12] = Zx; rs[13] = &sk; rs[14] = tau;
                 stage_call(left, xk, w->U + NU * k, c, prm, rs);
                 ncol = NU * (k + 1);                   /* causality: x_k depends on u_0..u_{k-1} only */
-                /* residual block: [sq .* eta; sr u_k; e] (16 rows) */
-                for (j = 0; j < ncol; ++j) {
-                    const double *S = w->Sx + (size_t)NX * j;
-                    double *J = w->Jk + (size_t)16 * j;
-                    for (i = 0; i < 8; ++i) {
-                        double v = 0.0;
-                        for (l = 0; l < NX; ++l) v += Eta_x[i + 8 * l] * S[l];
-                        J[i] = sq[i] * v;
-                    }
-                    for (i = 0; i < 4; ++i) {
-                        double v = 0.0;
-                        for (l = 0; l < NX; ++l) v += Ex[i + 4 * l] * S[l];
-                        J[8 + i] = 0.0;
-                        J[12 + i] = v;
-                    }
-                    if (j >= NU * k) {
-                        const int ju = j - NU * k;
-                        J[8 + ju] = sr;
-                        for (i = 0; i < 4; ++i) J[12 + i] += Eu[i + 4 * ju];
-                    }
-                }
-                for (i = 0; i < 8; ++i) w->rk[i] = sq[i] * eta[i];
-                for (i = 0; i < 4; ++i) { w->rk[8 + i] = sr * w->U[NU * k + i]; w->rk[12 + i] = e[i]; }
-                if (c->q_y == 0.0 && c->q_dy == 0.0) {
-                    /* Q = 0: the first 8 residual rows are identically zero; keep rows 8..15 only */
-                    for (j = 0; j < ncol; ++j) memmove(w->Jk + (size_t)8 * j, w->Jk + (size_t)16 * j + 8,
-                                                       8 * sizeof(double));
-                    memmove(w->rk, w->rk + 8, 8 * sizeof(double));
-                    accumulate(w, 8, ncol);
-                } else {
-                    accumulate(w, 16, ncol);
-                }
-                /* inequality rows: Cx Sx + Cu E_k <= -c */
-                for (i = 0; i < IONMPC_NCS; ++i, ++m) {
-                    double *Gi = w->G + (size_t)m * IONMPC_NV;
-                    for (j = 0; j < nv; ++j) {
-                        double v = 0.0;
-                        if (j < ncol) {
-                            const double *S = w->Sx + (size_t)NX * j;
-                            for (l = 0; l < NX; ++l) v += Cx[i + IONMPC_NCS * l] * S[l];
-                            if (j >= NU * k) v += Cu[i + IONMPC_NCS * (j - NU * k)];
+                /* Per column j of dx_k/dU (S_j = 0 for the columns of u_k, by causality):
+                 *   residual rows [sq .* Eta_x S_j; Ex S_j + Eu E_k] (Q = 0: the e rows only); the residual
+                 *   sqrt(r) u_k has the Jacobian sqrt(r) E_k and is added directly (H_jj += r, g_j += r u_j);
+                 *   inequality rows Cx S_j + Cu E_k <= -c, and -Zx S_j <= z - z_min (A.18) where flagged;
+                 *   S_j <- A S_j + B E_k. */
+                {
+                    const int ne = q_zero ? 0 : 8, rows = ne + 4, swing = w->flags[k] && k > 0;
+                    double *G0 = w->G + (size_t)m * IONMPC_NV;
+                    for (j = 0; j < ncol; ++j) {
+                        const double *S = Sx + (size_t)NX * j;
+                        double *Snj = Sn + (size_t)NX * j;
+                        double J[12], gc[IONMPC_NCS], ex[8], zv = 0.0;
+                        if (j < NU * k) {
+                            if (ne) {
+                                matvec(Eta_x, 8, S, ex);
+                                for (i = 0; i < 8; ++i) J[i] = sq[i] * ex[i];
+                            }
+                            matvec(Ex, 4, S, J + ne);
+                            matvec(Cx, IONMPC_NCS, S, gc);
+                            matvec(A, NX, S, Snj);
+                            if (swing) for (l = 0; l < NX; ++l) zv += Zx[l] * S[l];
+                        } else {
+                            const int ju = j - NU * k;
+                            for (i = 0; i < ne; ++i) J[i] = 0.0;
+                            for (i = 0; i < 4; ++i) J[ne + i] = Eu[i + 4 * ju];
+                            for (i = 0; i < IONMPC_NCS; ++i) gc[i] = Cu[i + IONMPC_NCS * ju];
+                            memcpy(Snj, B + NX * ju, NX * sizeof(double));
                         }
-                        Gi[j] = v;
+                        for (i = 0; i < rows; ++i) w->Jk[(size_t)i * IONMPC_NV + j] = J[i];
+                        for (i = 0; i < IONMPC_NCS; ++i) G0[(size_t)i * IONMPC_NV + j] = gc[i];
+                        if (swing) G0[(size_t)IONMPC_NCS * IONMPC_NV + j] = -zv;
                     }
-                    w->rowlen[m] = ncol;
-                    w->h[m] = -cc[i];
-                }
-                if (w->flags[k] && k > 0) {            /* (A.18): -Zx Sx d <= z - z_min */
-                    double *Gi = w->G + (size_t)m * IONMPC_NV;
-                    for (j = 0; j < nv; ++j) {
-                        double v = 0.0;
-                        if (j < ncol) for (l = 0; l < NX; ++l) v += Zx[l] * w->Sx[(size_t)NX * j + l];
-                        Gi[j] = -v;
+                    for (i = 0; i < ne; ++i) w->rk[i] = sq[i] * eta[i];
+                    for (i = 0; i < 4; ++i) w->rk[ne + i] = e[i];
+                    accumulate(w, rows, ncol);
+                    for (i = 0; i < NU; ++i) {
+                        j = NU * k + i;
+                        w->H[j + j * IONMPC_NV] += c->r;
+                        w->g[j] += c->r * w->U[j];
                     }
-                    w->rowlen[m] = ncol;
-                    w->h[m++] = zsw - c->z_min;
+                    for (i = 0; i < IONMPC_NCS; ++i, ++m) { w->rowlen[m] = ncol; w->h[m] = -cc[i]; }
+                    if (swing) { w->rowlen[m] = ncol; w->h[m++] = zsw - c->z_min; }
                 }
-                /* x_{k+1} = xn (+ w at the preview node, (A.16)); Sx <- A Sx + B E_k */
+                /* x_{k+1} = xn (+ w at the preview node, (A.16)) */
                 memcpy(w->X + NX * (k + 1), xn, NX * sizeof(double));
                 if (preview_k == k + 1 && pw != NULL)
                     for (l = 0; l < NX; ++l) w->X[NX * (k + 1) + l] += pw[l];
-                for (j = 0; j < ncol; ++j) {
-                    const double *S = w->Sx + (size_t)NX * j;
-                    double *Sn = w->Sn + (size_t)NX * j;
-                    for (i = 0; i < NX; ++i) {
-                        double v = 0.0;
-                        for (l = 0; l < NX; ++l) v += A[i + NX * l] * S[l];
-                        if (j >= NU * k) v += B[i + NX * (j - NU * k)];
-                        Sn[i] = v;
-                    }
-                }
-                memcpy(w->Sx, w->Sn, sizeof(double) * NX * ncol);
+                { double *t = Sx; Sx = Sn; Sn = t; }
             }
             /* terminal node */
             rs[0] = eta; rs[1] = Eta_x; rs[2] = &s; rs[3] = &sdot;
@@ -400,7 +355,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                 }
                 for (j = 0; j < nv; ++j) {
                     double v = 0.0;
-                    for (l = 0; l < NX; ++l) v += Zx[l] * w->Sx[(size_t)NX * j + l];
+                    for (l = 0; l < NX; ++l) v += Zx[l] * Sx[(size_t)NX * j + l];
                     Gi[j] = -v;
                 }
                 w->rowlen[m] = nv;
@@ -408,19 +363,17 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
             }
             /* terminal residual kron(L, I4)' eta: rows a_i = L11 y_i + L21 dy_i, b_i = L22 dy_i */
             for (j = 0; j < nv; ++j) {
-                const double *S = w->Sx + (size_t)NX * j;
-                double *J = w->Jk + (size_t)8 * j;
+                const double *S = Sx + (size_t)NX * j;
+                double ev[8];
+                matvec(Eta_x, 8, S, ev);
                 for (i = 0; i < 4; ++i) {
-                    double vy = 0.0, vd = 0.0;
-                    for (l = 0; l < NX; ++l) { vy += Eta_x[i + 8 * l] * S[l]; vd += Eta_x[4 + i + 8 * l] * S[l]; }
-                    J[i] = L11 * vy + L21 * vd;
-                    J[4 + i] = L22 * vd;
+                    w->Jk[(size_t)i * IONMPC_NV + j] = L11 * ev[i] + L21 * ev[4 + i];
+                    w->Jk[(size_t)(4 + i) * IONMPC_NV + j] = L22 * ev[4 + i];
                 }
             }
             for (i = 0; i < 4; ++i) { w->rk[i] = L11 * eta[i] + L21 * eta[4 + i]; w->rk[4 + i] = L22 * eta[4 + i]; }
             accumulate(w, 8, nv);
-            for (k = 0; k < nv; ++k) for (j = k + 1; j < nv; ++j) w->H[k + j * IONMPC_NV] = w->H[j + k * IONMPC_NV];
-            if (!ionmpc_qp(w, nv, m, 1e-9, 60, &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
+            if (!ionmpc_qp(w, nv, m, 3 * (nv + m), &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
             res->qp_iterations += nqp;
             for (j = 0; j < nv; ++j) {
                 w->U[j] += w->d[j];
