@@ -131,7 +131,7 @@ def _nmpc_session(params: dict, name: str):
 
 @check("ionmpc.fmu_matches_reference", tolerance=1e-5, unit="rel")
 def ionmpc_fmu_matches_reference():
-    """First torque of io_nmpc_rabbit.fmu (Gauss-Newton SQP, interior-point QP, generated C) against CasADi +
+    """First torque of io_nmpc_rabbit.fmu (Gauss-Newton SQP, dual active-set QP, generated C) against CasADi +
     IPOPT (multiple shooting, exact Hessian, tol 1e-12) on the same NLP (A.12), at 200 states near the 10 cm /
     0.75 m/s ascent gait (phases 0-0.6, so N = 10 is not shrunk), mu = 0.6 and u_max = 150 N m so that the
     friction cone (A.17.1) and torque limit (A.17.2) are active at part of them.  Max |fmu - ipopt| /
