@@ -792,6 +792,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   std::vector<Mode> im(nc, Mode::Free);
   std::vector<Vector3d> sdir(nc, Vector3d::Zero());
   std::vector<std::vector<char>> visited;  // impact sets tried with the current impact modes
+  std::vector<char> frictionless(nc, 0);     // impacting points whose slipping impulse pulled too
   std::string trace;
   for (int i : impacting) { inS[i] = 1; isImp[i] = 1; im[i] = Mode::Stick; }
   for (int i = 0; i < nc; ++i) {
@@ -804,7 +805,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   VectorXd up = u;
   MatrixXd JL; VectorXd bL, pL, vL;
   if (!lbody_.empty()) model_.stations(lbody_, lpos_, JL, bL, pL, vL);
-  for (int it = 0; it < 8 * nc + 16; ++it) {
+  for (int it = 0; it < 16 * nc + 32; ++it) {
     R.iterations = it + 1;
     std::vector<Eigen::RowVectorXd> Ar, Fr;
     std::vector<double> tgt;
@@ -873,15 +874,15 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     for (int i = 0; i < nc; ++i) key[i] = code(i);
     if (std::find(visited.begin(), visited.end(), key) == visited.end()) visited.push_back(key);
     for (int i = 0; i < nc && worst < 0; ++i) {
-      if (!enabled_[i] || isImp[i] || model_.spec().contacts[i].bilateral) continue;
+      if (!enabled_[i] || model_.spec().contacts[i].bilateral) continue;
       if (inS[i]) {
-        if (!(e_eff[i] < 0) && Pn[i] < -tol) worst = i;  // (Zeno points are kept)
+        if (!isImp[i] && !(e_eff[i] < 0) && Pn[i] < -tol) worst = i;  // (Zeno points are kept)
         continue;
       }
-      if (!cs_[i].armed || model_.spec().contacts[i].release_on_impact) continue;
+      if (!isImp[i] && (!cs_[i].armed || model_.spec().contacts[i].release_on_impact)) continue;
       const double vnp = n[i].dot(J.middleRows(3 * i, 3) * up);
       if (!(std::abs(gap[i]) <= opt_.gap_tol && vnp < -opt_.vel_tol)) continue;
-      key[i] = sdir[i].norm() > 0 ? 2 : 1;  // back with the impact mode it had (a slipping impact keeps s)
+      key[i] = frictionless[i] ? 3 : sdir[i].norm() > 0 ? 2 : 1;  // back with the impact mode it had
       const bool seen = std::find(visited.begin(), visited.end(), key) != visited.end();
       key[i] = 0;
       if (!seen) worst = i;
@@ -895,7 +896,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
         trace += " a" + std::to_string(worst);
         const auto rel = std::find(R.released.begin(), R.released.end(), worst);
         if (rel != R.released.end()) R.released.erase(rel);
-        inS[worst] = 1; im[worst] = sdir[worst].norm() > 0 ? Mode::Slip : Mode::Stick;
+        inS[worst] = 1; im[worst] = (frictionless[worst] || sdir[worst].norm() > 0) ? Mode::Slip : Mode::Stick;
       }
       continue;
     }
@@ -907,11 +908,16 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       }
     if (worst >= 0 && im[worst] == Mode::Slip && sdir[worst].norm() > 0) {
       sdir[worst].setZero();  // frictionless impact: the impulse is along n only, P_n > 0
+      frictionless[worst] = 1;
       trace += " f" + std::to_string(worst);
       continue;
     }
-    if (worst >= 0 && im[worst] == Mode::Slip) worst = -1;  // frictionless and still pulling:
-                                                            // keep this solution (not expected)
+    if (worst >= 0 && im[worst] == Mode::Slip) {  // frictionless and still pulling (a multi-point strike: the
+      trace += " r" + std::to_string(worst);       // others stop it): released, re-added above if it would sink
+      inS[worst] = 0; im[worst] = Mode::Free;
+      R.released.push_back(worst);
+      continue;
+    }
     if (worst >= 0 && e_eff[worst] > -2 && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
       // an approaching point whose sticking impulse would pull: try the slipping impact first
       trace += " p" + std::to_string(worst);
