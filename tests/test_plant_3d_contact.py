@@ -48,39 +48,3 @@ def test_impact_energies_record_every_reset():
     assert len(rec) == p.impact_count >= 1
     assert np.all(np.diff(rec[:, 0]) >= 0)
     assert np.all(rec[:, 2] <= rec[:, 1] * (1 + 1e-12))
-
-
-@pytest.mark.parametrize("robot", ["digit", "cassie"])
-def test_multi_point_strike_impulses_are_complementary(robot):
-    """Every contact point of the flat-footed standing robot strikes the ground at once (base moving down at
-    0.3 m/s, random loop-consistent joint and base rates): the impact map's normal impulses and post-impact
-    normal velocities solve the complementarity problem of the whole touching set, P_n >= 0, v_n^+ >= 0,
-    P_n v_n^+ = 0 (a striking point whose impulse would pull is released and separates). Before the set was
-    decided together, a striking point was never released: Digit's corners got pulling impulses up to -0.34 N s."""
-    from cosim.verification.plant_3d_contact_checks import _loop_rows
-    p = plant.Plant(robot, terrain={"kind": "flat", "mu": 1.0})
-    q, _ = standing_state(p, robot)
-    names = p.core.speed_names
-    iv, iw = names.index("vz"), names.index("wx")
-    A = _loop_rows(p, q)
-    _, sv, Vt = np.linalg.svd(A)
-    N = Vt[int(np.sum(sv > 1e-9 * sv[0])):].T
-    rng = np.random.default_rng(1)
-    released = 0
-    for _ in range(10):
-        u = np.zeros(p.core.nu)
-        u[[names.index(j) for j in p.actuated_joints]] = rng.normal(scale=0.5, size=len(p.actuated_joints))
-        u[iw:iw + 3] = rng.normal(scale=0.2, size=3)
-        u = N @ (N.T @ u)
-        u[iv] -= 0.3
-        u = N @ (N.T @ u)
-        touching = [c for c in p.contact_names if (p.contact_jacobian(c, q) @ u)[2] < 0]
-        r = p.impact_map(q, u, touching)
-        released += len(r["released"])
-        Pn = np.array([np.asarray(r["impulse"][i])[2] for i in range(len(p.contact_names))])
-        vn = np.array([(p.contact_jacobian(c, q) @ r["u_plus"])[2] for c in p.contact_names])
-        scale = np.max(np.abs(Pn))
-        assert Pn.min() >= -1e-10 * scale
-        assert vn.min() >= -1e-9
-        assert np.max(np.abs(Pn * vn)) <= 1e-12 * scale
-    assert released > 0  # the sample must contain separating striking points

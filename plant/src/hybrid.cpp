@@ -643,93 +643,55 @@ int HybridPlant::roots(double t, const double* x, double* g) {
 }
 
 // ---------------------------------------------------------------------------------------------- modes
-// Unilateral consistency of the continuous phase, decided for the whole touching set together: the normal
-// complementarity problem (lambda_n >= 0, a_n >= 0, lambda_n a_n = 0 for every touching point, with the sticking
-// rows and the loops as equalities) is solved by block principal pivoting over the points (Murty's least-index
-// rule: the violating point of lowest index changes side, a pulling contact is released, a touching free point
-// pressed into the terrain becomes a contact; finite for a P-matrix, and for the regularised problem of redundant
-// coplanar points through the minimum-norm solve and the within-body load sharing of solve()). Every trial set is
-// evaluated by the constrained solve itself, so the chosen modes and the integrated dynamics agree. Then a
-// sticking force outside the cone slips (start_slip); the set is solved again after every change. A revisited
-// set (no P-matrix: cycling) ends the pivoting at the visited set of least violation.
+// Unilateral consistency of the continuous phase: no pulling normal force, tangential force inside the
+// cone, and a touching free point that is pressed into the terrain becomes a contact.
 void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
   const int nc = num_contacts();
-  const double ftol = 1e-9 * weight_;
-  std::vector<std::vector<ContactState>> visited;
-  std::vector<double> violation;
-  for (int it = 0; it < 8 * nc + 16; ++it) {
+  for (int it = 0; it < 4 * nc + 8; ++it) {
     load(t, x_.data());
     Dynamics d = solve(t, modes());
-    // 1. normal complementarity of the touching set: the least-index violating point changes side
-    int flip = -1;
-    double total = 0;
-    for (int i = 0; i < nc; ++i) {
-      if (!enabled_[i] || model_.spec().contacts[i].bilateral) continue;
-      const ContactState& c = cs_[i];
-      bool bad = false;
-      if (c.mode != Mode::Free) {
-        bad = d.lambda_n[i] < -ftol;
-        if (bad) total += -d.lambda_n[i];
-      } else if (c.armed && std::find(not_resting.begin(), not_resting.end(), i) == not_resting.end() &&
-                 std::abs(d.gap[i]) <= opt_.gap_tol && std::abs(d.v_n[i]) <= opt_.vel_tol) {
-        bad = d.a_n[i] < -1e-9;  // touching, at rest along n and pressed in
-        if (bad) total += -d.a_n[i] * model_.total_mass();
+    const double ftol = 1e-9 * weight_;
+    int worst = -1; double wv = 0;
+    for (int i = 0; i < nc; ++i)  // 1. pulling contacts are released, most negative first
+      if (cs_[i].mode != Mode::Free && !model_.spec().contacts[i].bilateral && d.lambda_n[i] < -ftol && d.lambda_n[i] < wv) {
+        worst = i; wv = d.lambda_n[i];
       }
-      if (bad && flip < 0) flip = i;
-    }
-    if (flip >= 0) {
-      bool seen = false;
-      for (const auto& v : visited) {
-        bool same = true;
-        for (int i = 0; i < nc && same; ++i) same = v[i].mode == cs_[i].mode;
-        seen = seen || same;
-      }
-      if (seen) {  // cycling: keep the visited set of least violation
-        const size_t b = size_t(std::min_element(violation.begin(), violation.end()) - violation.begin());
-        cs_ = visited[b];
-        log(t, "warning", -1, violation[b], "contact set pivoting cycles; the visited set of least violation is kept");
-        flip = -1;
-        visited.clear();
-        violation.clear();
-        load(t, x_.data());
-        d = solve(t, modes());
-      } else {
-        visited.push_back(cs_);
-        violation.push_back(total);
-      }
-    }
-    if (flip >= 0) {
-      const int i = flip;
-      if (cs_[i].mode != Mode::Free) {
-        cs_[i].mode = Mode::Free;
-        cs_[i].armed = true;
-        cs_[i].rising = true;
-        cs_[i].gap_ref = d.gap[i];
-        log(t, "liftoff", i, d.lambda_n[i], "pulling contact force released");
-      } else {
-        if (d.v_t[i].norm() <= opt_.vel_tol) {
-          stick_at(i, d);
-        } else {
-          cs_[i].mode = Mode::Slip;
-          cs_[i].slip_dir = d.v_t[i].normalized();
-          cs_[i].rising = false;
-        }
-        log(t, "contact", i, d.a_n[i], std::string("resting contact starts as ") + mode_name(cs_[i].mode));
-      }
+    if (worst >= 0) {
+      cs_[worst].mode = Mode::Free;
+      cs_[worst].armed = true;
+      cs_[worst].rising = true;
+      cs_[worst].gap_ref = d.gap[worst];
+      log(t, "liftoff", worst, wv, "pulling contact force released");
       continue;
     }
-    int worst = -1;
-    double wv = 0;
+    wv = 0;
     for (int i = 0; i < nc; ++i) {  // 2. sticking outside the cone -> slip
       if (cs_[i].mode != Mode::Stick || model_.spec().contacts[i].bilateral || cs_[i].jammed) continue;
       const double ex = d.lambda_t[i].norm() - terrain_.mu(d.patch[i]) * d.lambda_n[i];
       if (ex > ftol && ex > wv) { worst = i; wv = ex; }
     }
     if (worst >= 0) {
-      visited.clear();
-      violation.clear();
       if (start_slip(t, worst, d, "sticking force outside the friction cone")) continue;
       return;  // held in stick (no consistent slip direction): logged
+    }
+    for (int i = 0; i < nc; ++i) {  // 3. touching, at rest along n and pressed in -> contact
+      if (cs_[i].mode != Mode::Free || !enabled_[i] || !cs_[i].armed || cs_[i].rising) continue;
+      if (std::find(not_resting.begin(), not_resting.end(), i) != not_resting.end()) continue;  // at its apex
+      if (std::abs(d.gap[i]) <= opt_.gap_tol && std::abs(d.v_n[i]) <= opt_.vel_tol && d.a_n[i] < -1e-9) {
+        worst = i;
+        break;
+      }
+    }
+    if (worst >= 0) {
+      const int i = worst;
+      if (d.v_t[i].norm() <= opt_.vel_tol) {
+        stick_at(i, d);
+      } else {
+        cs_[i].mode = Mode::Slip;
+        cs_[i].slip_dir = d.v_t[i].normalized();
+      }
+      log(t, "contact", i, d.a_n[i], std::string("resting contact starts as ") + mode_name(cs_[i].mode));
+      continue;
     }
     return;
   }
@@ -791,9 +753,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   std::vector<char> inS(nc, 0), isImp(nc, 0);
   std::vector<Mode> im(nc, Mode::Free);
   std::vector<Vector3d> sdir(nc, Vector3d::Zero());
-  std::vector<std::vector<char>> visited;  // impact sets tried with the current impact modes
-  std::vector<char> frictionless(nc, 0);     // impacting points whose slipping impulse pulled too
-  std::string trace;
+  std::vector<int> readded(nc, 0);
   for (int i : impacting) { inS[i] = 1; isImp[i] = 1; im[i] = Mode::Stick; }
   for (int i = 0; i < nc; ++i) {
     if (!enabled_[i] || isImp[i]) continue;
@@ -805,7 +765,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   VectorXd up = u;
   MatrixXd JL; VectorXd bL, pL, vL;
   if (!lbody_.empty()) model_.stations(lbody_, lpos_, JL, bL, pL, vL);
-  for (int it = 0; it < 16 * nc + 32; ++it) {
+  for (int it = 0; it < 4 * nc + 8; ++it) {
     R.iterations = it + 1;
     std::vector<Eigen::RowVectorXd> Ar, Fr;
     std::vector<double> tgt;
@@ -862,71 +822,33 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     double scale = 1e-300;
     for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
     const double tol = 1e-10 * scale;
-    // Normal complementarity of the touching set that is not impacting (P_n >= 0, v_n^+ >= 0, P_n v_n^+ = 0),
-    // block principal pivoting with the least-index rule (as settle()): the violating point of lowest index
-    // changes side: a pulling impulse releases its point, a touching point left out that would penetrate is
-    // added. A re-add that would recreate a set already visited (with the same impact modes) is skipped: no
-    // cycling; such a point is disarmed by apply_impact (assumption (iv)).
+    // Pulling impulses: release the most negative point that is not impacting; an impacting (approaching)
+    // point is never released (it would sink): it tries a slipping impact, then a frictionless one.
     int worst = -1; double wv = 0;
-    // a set is its points and their impact modes (0 out, 1 stick, 2 slip, 3 frictionless)
-    auto code = [&](int i) { return char(!inS[i] ? 0 : im[i] == Mode::Stick ? 1 : sdir[i].norm() > 0 ? 2 : 3); };
-    std::vector<char> key(nc);
-    for (int i = 0; i < nc; ++i) key[i] = code(i);
-    if (std::find(visited.begin(), visited.end(), key) == visited.end()) visited.push_back(key);
-    for (int i = 0; i < nc && worst < 0; ++i) {
-      if (!enabled_[i] || model_.spec().contacts[i].bilateral) continue;
-      if (inS[i]) {
-        if (!isImp[i] && !(e_eff[i] < 0) && Pn[i] < -tol) worst = i;  // (Zeno points are kept)
-        continue;
-      }
-      if (!isImp[i] && (!cs_[i].armed || model_.spec().contacts[i].release_on_impact)) continue;
-      const double vnp = n[i].dot(J.middleRows(3 * i, 3) * up);
-      if (!(std::abs(gap[i]) <= opt_.gap_tol && vnp < -opt_.vel_tol)) continue;
-      key[i] = frictionless[i] ? 3 : sdir[i].norm() > 0 ? 2 : 1;  // back with the impact mode it had
-      const bool seen = std::find(visited.begin(), visited.end(), key) != visited.end();
-      key[i] = 0;
-      if (!seen) worst = i;
-    }
-    if (worst >= 0) {
-      if (inS[worst]) {  // pulling impulse: release and solve again
-        trace += " r" + std::to_string(worst);
-        inS[worst] = 0; im[worst] = Mode::Free;
-        R.released.push_back(worst);
-      } else {           // would penetrate: back into the impact set
-        trace += " a" + std::to_string(worst);
-        const auto rel = std::find(R.released.begin(), R.released.end(), worst);
-        if (rel != R.released.end()) R.released.erase(rel);
-        inS[worst] = 1; im[worst] = (frictionless[worst] || sdir[worst].norm() > 0) ? Mode::Slip : Mode::Stick;
-      }
-      continue;
-    }
-    // An impacting (approaching) point is never released (it would sink): a pulling impulse there first tries
-    // a slipping impact, then a frictionless one.
     for (int i = 0; i < nc; ++i)
-      if (inS[i] && isImp[i] && !(e_eff[i] < 0) && Pn[i] < -tol && Pn[i] < wv) {  // (Zeno points are kept)
+      if (inS[i] && !isImp[i] && !model_.spec().contacts[i].bilateral && !(e_eff[i] < 0) && Pn[i] < -tol &&
+          Pn[i] < wv) {
         worst = i; wv = Pn[i];
       }
-    if (worst >= 0 && im[worst] == Mode::Slip && sdir[worst].norm() > 0) {
+    if (worst < 0)
+      for (int i = 0; i < nc; ++i)
+        if (inS[i] && isImp[i] && !(e_eff[i] < 0) && Pn[i] < -tol && Pn[i] < wv) {  // (Zeno points are kept)
+          worst = i; wv = Pn[i];
+        }
+    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Slip && sdir[worst].norm() > 0) {
       sdir[worst].setZero();  // frictionless impact: the impulse is along n only, P_n > 0
-      frictionless[worst] = 1;
-      trace += " f" + std::to_string(worst);
       continue;
     }
-    if (worst >= 0 && im[worst] == Mode::Slip) {  // frictionless and still pulling (a multi-point strike: the
-      trace += " r" + std::to_string(worst);       // others stop it): released, re-added above if it would sink
-      inS[worst] = 0; im[worst] = Mode::Free;
-      R.released.push_back(worst);
-      continue;
-    }
-    if (worst >= 0 && e_eff[worst] > -2 && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
+    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Slip) worst = -1;  // frictionless and still pulling:
+                                                                            // keep this solution (not expected)
+    if (worst >= 0 && isImp[worst] && e_eff[worst] > -2 && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
       // an approaching point whose sticking impulse would pull: try the slipping impact first
-      trace += " p" + std::to_string(worst);
       const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
       im[worst] = Mode::Slip;
       sdir[worst] = -ft.normalized();
       continue;
     }
-    if (worst >= 0) {  // (no tangential impulse to redirect): released
+    if (worst >= 0) {  // pulling impulse: release and solve again
       inS[worst] = 0; im[worst] = Mode::Free;
       R.released.push_back(worst);
       continue;
@@ -939,12 +861,25 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       if (ex > tol && ex > wv) { worst = i; wv = ex; }
     }
     if (worst >= 0) {  // impulse outside the cone: slipping impact on the cone boundary
-      trace += " c" + std::to_string(worst);
       const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
       im[worst] = Mode::Slip;
       sdir[worst] = -ft.normalized();
       continue;
     }
+    for (int i = 0; i < nc; ++i) {  // a touching point left out must not penetrate
+      if (inS[i] || !enabled_[i] || !cs_[i].armed || model_.spec().contacts[i].release_on_impact) continue;
+      // A point released for a pulling impulse may be driven into the terrain by the releases that followed
+      // (several points on one body: a sole's corners); it is taken back, at most twice (no cycling).
+      const auto rel = std::find(R.released.begin(), R.released.end(), i);
+      if (rel != R.released.end() && readded[i] >= 2) continue;
+      const double vnp = n[i].dot(J.middleRows(3 * i, 3) * up);
+      if (std::abs(gap[i]) <= opt_.gap_tol && vnp < -opt_.vel_tol) {
+        worst = i;
+        if (rel != R.released.end()) { R.released.erase(rel); ++readded[i]; }
+        break;
+      }
+    }
+    if (worst >= 0) { inS[worst] = 1; im[worst] = Mode::Stick; continue; }
     // Converged: impulses and post-impact modes.
     R.u_plus = up;
     R.impact_mode = im;
@@ -961,7 +896,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     }
     return R;
   }
-  throw std::runtime_error("impact map: the contact set did not converge: " + trace);
+  throw std::runtime_error("impact map: the contact set did not converge");
 }
 
 void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced) {
