@@ -51,7 +51,8 @@ class Plant:
         for k, v in options.items():
             setattr(opt, k, v)
         self.spec = spec
-        self.core = _plant.HybridPlant(spec, terrain_spec(terrain), opt)
+        self.terrain = terrain_spec(terrain)
+        self.core = _plant.HybridPlant(spec, self.terrain, opt)
         self.contact_names = [c.name for c in spec.contacts]
         self.body_names = [b.name for b in spec.bodies]
         self.actuated_joints = [a.joint for a in spec.actuators]
@@ -95,8 +96,11 @@ class Plant:
     def set_state(self, q, u, t: float = 0.0, modes: dict | None = None) -> None:
         """Set time (s), coordinates q (nq) and speeds u (nu); optionally force modes {contact: 'stick'|...}."""
         self.core.set_state(float(t), np.asarray(q, float), np.asarray(u, float))
-        for c, m in (modes or {}).items():
-            self.core.set_mode(self._contact(c), m)
+        if modes:  # all at once: the consistency pass then judges the whole set (a sole's four corners together)
+            now = self.modes()
+            for c, m in modes.items():
+                now[self.contact_names[self._contact(c)]] = m
+            self.core.set_modes([now[n] for n in self.contact_names])
 
     def save(self) -> np.ndarray:
         """The complete hybrid state (time, q, u, inputs, modes, anchors, arming, terrain friction) as a flat
@@ -169,6 +173,15 @@ class Plant:
         q, _ = self._qu(q, None)
         c = self.spec.contacts[self._contact(contact)]
         return np.array(self.core.station_jacobian(q, self._body(c.body), np.asarray(c.pos, float)))
+
+    def terrain_plane(self, point) -> dict:
+        """The terrain patch below a world point (the plant's rule: the first patch containing (x, y), else the
+        last): ``z0``, ``k_x``, ``k_y`` of z = z0 + k_x x + k_y y and ``mu`` (a planar robot sees k_y = 0)."""
+        x, y = float(point[0]), float(point[1])
+        patches = self.terrain.patches
+        pt = next((pt for pt in patches if pt.x_min <= x < pt.x_max and pt.y_min <= y < pt.y_max), patches[-1])
+        planar = self.spec.base_type == "planar"
+        return {"z0": pt.z0, "k_x": pt.k_x, "k_y": 0.0 if planar else pt.k_y, "mu": pt.mu}
 
     def contact_position(self, contact, q=None) -> np.ndarray:
         q, _ = self._qu(q, None)

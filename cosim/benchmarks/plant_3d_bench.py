@@ -50,22 +50,22 @@ def digit_dynamics_eval():
     return _eval_samples("digit")
 
 
-def _plant_standing_factor(robot: str, duration: float, drop: float = 0.002) -> float:
-    """Simulated seconds per wall second of the plant standing under the PD law of ``robots_bench`` (same pose,
-    gains, limits and balance terms; torques recomputed every 1 ms), started ``drop`` m above the ground."""
+def _plant_standing_factor(robot: str, duration: float) -> float:
+    """Simulated seconds per wall second of the plant standing under the joint PD law of ``robots_bench`` (same
+    gains and limits) about its static standing equilibrium (plant_3d_contact_checks.standing_controller; torques
+    recomputed every 1 ms)."""
     import time
 
-    import plant
-    from cosim.verification.plant_3d_contact_checks import StandingPD, standing_state
-    p = plant.Plant(robot, terrain={"kind": "flat", "mu": 1.0})
-    q, u = standing_state(p, robot, drop)
-    p.set_state(q, u)
-    pd = StandingPD(p, robot, q)
+    from cosim.verification.plant_3d_contact_checks import CONTROL_DT, equilibrium, standing_controller
+    p, eq = equilibrium(robot, 0.0, 1.0)
+    ctl = standing_controller(p, robot, eq)
+    p.set_torques(eq.tau)
+    p.set_state(eq.q, np.zeros(p.core.nu), modes={c: "stick" for c in p.contact_names})
     iz = p.core.coordinate_names.index("z")
     depth, wall = 0.0, 0.0
     while p.t < duration - 1e-9:
         t0 = time.perf_counter()
-        pd.step()
+        ctl.step(CONTROL_DT)
         wall += time.perf_counter() - t0
         depth = max(depth, -min(p.contact_position(c)[2] - s.radius for c, s in zip(p.contact_names, p.spec.contacts)))
     if not p.q[iz] > 0.7 or depth > 1e-3:  # as _step_samples: a fallen robot is not a standing benchmark
@@ -88,8 +88,9 @@ def _mujoco_standing_factor(robot: str, duration: float, repeats: int = 3) -> li
 
 @benchmark("plant.cassie_realtime_factor", unit="sim s / wall s")
 def cassie_realtime_factor():
-    """Cassie standing under the robots_bench PD law (joint PD plus the pelvis pitch/roll balance terms) in the
-    plant, 0.3 s simulated, median of 3; baseline: MuJoCo stepping the generated MJCF under the same law."""
+    """Cassie standing in the plant under the robots_bench joint PD gains about its static equilibrium (with the
+    feedforward and the pelvis-roll term; see plant_3d_contact_checks), 0.3 s simulated, median of 3; baseline:
+    MuJoCo stepping the generated MJCF under the robots_bench law from its kinematic pose."""
     return Samples([_plant_standing_factor("cassie", 0.3) for _ in range(3)],
                    baseline="mujoco mj_step, cassie MJCF standing under the same PD (time in mj_step only)",
                    baseline_values=_mujoco_standing_factor("cassie", 0.3))

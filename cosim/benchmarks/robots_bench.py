@@ -36,7 +36,10 @@ STANDING = {
         kd={"hip-roll": 17.0, "hip-yaw": 17.0, "hip-pitch": 17.0, "knee": 17.0, "foot": 7.0},
         pitch_gain=-1500.0, roll_gain=-1000.0),
     "digit": dict(
-        fixed={"left-knee": 0.4, "right-knee": -0.4},
+        # hip roll +-21.5 deg undoes the roll of the hip-roll frame (digit.toml: euler x 21.49994484 deg), so the
+        # legs stand vertical, the feet under the hips; at 0 the feet are 0.45 m out and holding the splayed stance
+        # needs 192 N m of hip roll torque (limit 113 N m) in the plant's static equilibrium.
+        fixed={"left-knee": 0.4, "right-knee": -0.4, "left-hip-roll": 0.3752, "right-hip-roll": -0.3752},
         solve=[f"{s}-{j}" for s in ("left", "right")
                for j in ("hip-pitch", "tarsus", "toe-pitch", "toe-roll", "toe-a", "toe-b")],
         mirror=[(f"left-{j}", f"right-{j}", -1.0) for j in ("hip-pitch", "tarsus", "toe-pitch", "toe-roll")],

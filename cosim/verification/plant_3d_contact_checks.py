@@ -258,33 +258,84 @@ for _robot in ("cassie", "digit"):
 
 
 # ------------------------------------------------------------------------------------------- landing and standing
-# The runs below are the measurements of plant.{cassie,digit}.drop_landing and .stands_10s. They are not
-# registered as checks yet: the plant does not pass them (docs/plant.md, "3D robots: contact"), and a registered
-# check runs in pytest, where a known failure would only be noise. ``python -m
-# cosim.verification.plant_3d_contact_checks drop digit`` prints the numbers.
+# Standing starts at the static equilibrium of the robot on its terrain (controllers/standing.py: loops closed,
+# soles on the terrain, springs deflected by the load, the load centred between toe and heel) and holds it with
+# the joint PD law of robots_bench about that equilibrium plus its torques as feedforward. The pelvis-pitch term
+# that robots_bench gives MuJoCo's Cassie (-1500 N m/rad on the foot motors) is left out on this plant: with rigid
+# contacts it makes the closed loop unstable (measured: kinetic energy growing from 1e-23 J to 1 J within 1.2 s of
+# standing on the 5 degree slope; MuJoCo's compliant, damped contact hides it); the pelvis-roll term is kept.
+PLANT_BALANCE = {"cassie": dict(pitch_gain=0.0, roll_gain=-1000.0), "digit": dict(pitch_gain=0.0, roll_gain=0.0)}
 
 REST_KE = 1e-3  # J: "at rest" below this kinetic energy
 
 
-def contact_run(robot: str, duration: float, drop: float = 0.0, terrain=None, wall_limit: float = math.inf):
-    """Run ``robot`` under :class:`StandingPD` from the standing pose ``drop`` m above the terrain (flat ground
-    by default, or ``terrain``; a slope is seen by the pose through its height at the origin only) for
-    ``duration`` s or until ``wall_limit`` s of wall time; returns the measured quantities."""
-    import time
+def _terrain(slope_deg: float, mu: float) -> dict:
+    if slope_deg:
+        return {"kind": "slope", "k_x": math.tan(math.radians(slope_deg)), "mu": mu}
+    return {"kind": "flat", "mu": mu}
 
+
+def standing_guess(p, robot: str, slope_deg: float = 0.0):
+    """The kinematic standing pose (springs at rest) pitched by the slope so that the soles lie on z = k_x x,
+    lowered until the lowest contact sphere touches it."""
+    q, _ = standing_state(p, robot)
+    names = p.core.coordinate_names
+    iq, iz = names.index("qw"), names.index("z")
+    a = -math.radians(slope_deg)  # rotation about y by -slope: the foot's x axis climbs the slope
+    q[iq:iq + 4] = [math.cos(a / 2), 0.0, math.sin(a / 2), 0.0]
+    k = math.tan(math.radians(slope_deg))
+    low = min((p.contact_position(c, q)[2] - k * p.contact_position(c, q)[0]) * math.cos(math.radians(slope_deg))
+              - s.radius for c, s in zip(p.contact_names, p.spec.contacts))
+    q[iz] -= low / math.cos(math.radians(slope_deg))
+    return q
+
+
+def standing_controller(p, robot: str, eq, q_unloaded=None):
+    """The joint PD law of robots_bench (same gains and limits) about the equilibrium ``eq`` with its torques as
+    feedforward, and the balance terms of PLANT_BALANCE; with ``q_unloaded`` the feedforward and the targets follow
+    the share of the weight on the ground (a drop: PD about the free-fall pose in the air)."""
+    from controllers.standing import StandingController
+    from cosim.benchmarks.robots_bench import _suffix
+    cfg, bal = _standing_config(robot), PLANT_BALANCE[robot]
+    kp = [_suffix(j, cfg["kp"]) for j in p.actuated_joints]
+    kd = [_suffix(j, cfg["kd"]) for j in p.actuated_joints]
+    feet = [j for j in p.actuated_joints if j.endswith("-foot")]
+    knees = ("left-knee", "right-knee") if bal["roll_gain"] else ()
+    return StandingController(p, eq, kp, kd, bal["pitch_gain"], feet, bal["roll_gain"], knees,
+                              load_scaled=q_unloaded is not None, q_unloaded=q_unloaded)
+
+
+def equilibrium(robot: str, slope_deg: float = 0.0, mu: float = 0.8):
+    """(plant, static equilibrium) of ``robot`` standing on flat ground or a slope."""
     import plant
-    terrain = terrain or {"kind": "flat", "mu": 1.0}
-    p = plant.Plant(robot, terrain=terrain)
-    q, u = standing_state(p, robot, drop)
-    p.set_state(q, u)
-    pd = StandingPD(p, robot, q)
-    mu = float(terrain.get("mu", 1.0))
+    from controllers.standing import static_equilibrium
+    p = plant.Plant(robot, terrain=_terrain(slope_deg, mu))
+    return p, static_equilibrium(p, standing_guess(p, robot, slope_deg), _standing_config(robot)["feet"])
+
+
+def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float = 0.0, mu: float = 1.0,
+                wall_limit: float = math.inf):
+    """Run ``robot`` under the standing controller for ``duration`` s (or ``wall_limit`` s of wall time): from the
+    static equilibrium (drop = 0), or from the free-fall pose (springs at rest, u = 0) ``drop`` m above the ground
+    with the load-following controller; returns the measured quantities."""
+    import time
+    p, eq = equilibrium(robot, slope_deg, mu)
+    if drop > 0:
+        q0 = standing_guess(p, robot, slope_deg)
+        q0[p.core.coordinate_names.index("z")] += drop
+        ctl = standing_controller(p, robot, eq, q_unloaded=q0)
+    else:
+        q0 = eq.q.copy()
+        ctl = standing_controller(p, robot, eq)
+    # at the equilibrium every point sticks (set together: a sole's corners share the load)
+    p.set_torques(ctl.torques(q0, np.zeros(p.core.nu)))
+    p.set_state(q0, np.zeros(p.core.nu), modes=None if drop > 0 else {c: "stick" for c in p.contact_names})
     feet = _standing_config(robot)["feet"]
     iz = p.core.coordinate_names.index("z")
-    z0, zmin, ratio, t_rest, all_down = q[iz], q[iz], 0.0, None, None
+    z0, zmin, ratio, t_rest, all_down = q0[iz], q0[iz], 0.0, None, None
     t0 = time.perf_counter()
     while p.t < duration - 1e-9 and time.perf_counter() - t0 < wall_limit:
-        pd.step()
+        ctl.step(CONTROL_DT)
         z = p.q[iz]
         zmin = min(zmin, z)
         modes = p.modes()
@@ -292,7 +343,10 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, terrain=None, wa
         for i, name in enumerate(p.contact_names):
             if modes[name] == "stick" and d["lambda_n"][i] > 0:
                 f = np.asarray(d["force"][i])
-                ratio = max(ratio, float(np.hypot(f[0], f[1])) / f[2] / mu)  # flat ground: n = z
+                tp = p.terrain_plane(p.contact_position(name))
+                n = np.array([-tp["k_x"], -tp["k_y"], 1.0]) / math.sqrt(1.0 + tp["k_x"] ** 2 + tp["k_y"] ** 2)
+                fn = float(f @ n)
+                ratio = max(ratio, float(np.linalg.norm(f - fn * n)) / fn / mu)
         down = all(modes[c] != "free" for foot in feet for c in foot)
         if down and all_down is None:
             all_down = p.t
@@ -305,17 +359,20 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, terrain=None, wa
             break
     dE = [tp - tm for _, tm, tp in p.core.impact_energies]
     kinds = [e.kind for e in p.event_log]
+    # mode events after the start (set_state logs the initial resting contacts as "contact" at t = 0)
+    changes = [e.kind for e in p.event_log if not (e.kind == "contact" and e.t == 0.0) and e.kind != "warning"]
     return {"simulated_s": p.t, "wall_s": time.perf_counter() - t0, "impacts": p.impact_count,
-            "zeno_events": kinds.count("zeno"), "slip_events": kinds.count("stick_to_slip"),
+            "events": len(changes), "event_kinds": sorted(set(changes)), "zeno_events": kinds.count("zeno"), "slip_events": kinds.count("stick_to_slip"),
             "worst_energy_increase_J": max(dE) if dE else 0.0, "all_points_down_at_s": all_down,
             "time_to_rest_s": t_rest, "worst_friction_ratio_over_mu": ratio, "pelvis_drop_m": z0 - zmin,
-            "fell": bool(p.q[iz] < 0.5 * z0), "final_kinetic_energy_J": p.kinetic_energy()}
+            "fell": bool(p.q[iz] < 0.5 * z0), "final_kinetic_energy_J": p.kinetic_energy(),
+            "equilibrium_joint_deviation_rad": eq.joint_deviation}
 
 
 def drop_landing(robot: str, duration: float = 1.0, wall_limit: float = math.inf):
     """plant.<robot>.drop_landing: dropped from 5 cm at mu = 1. Value: the number of violated conditions (all
     points down, no slip, no energy increase across an impact, at rest at the end, no fall)."""
-    r = contact_run(robot, duration, drop=0.05, wall_limit=wall_limit)
+    r = contact_run(robot, duration, drop=0.05, mu=1.0, wall_limit=wall_limit)
     bad = [r["all_points_down_at_s"] is None, r["slip_events"] > 0, r["worst_energy_increase_J"] > 0,
            r["time_to_rest_s"] is None, r["fell"]]
     return sum(bad), r
@@ -323,13 +380,49 @@ def drop_landing(robot: str, duration: float = 1.0, wall_limit: float = math.inf
 
 def stands(robot: str, duration: float = 10.0, slope_deg: float = 0.0, wall_limit: float = math.inf):
     """plant.<robot>.stands_10s on flat ground or a slope (k_x = tan(slope)), mu = 0.8. Value: the number of
-    violated conditions (no fall, no slip, friction ratio below mu, the whole duration simulated)."""
-    terrain = {"kind": "slope", "k_x": math.tan(math.radians(slope_deg)), "mu": 0.8} if slope_deg else \
-        {"kind": "flat", "mu": 0.8}
-    r = contact_run(robot, duration, drop=0.0, terrain=terrain, wall_limit=wall_limit)
-    bad = [r["fell"], r["slip_events"] > 0, r["worst_friction_ratio_over_mu"] > 1.0,
+    violated conditions (no fall, no slip, friction ratio below mu, no contact event, the whole duration)."""
+    r = contact_run(robot, duration, slope_deg=slope_deg, mu=0.8, wall_limit=wall_limit)
+    bad = [r["fell"], r["slip_events"] > 0, r["worst_friction_ratio_over_mu"] > 1.0, r["events"] > 0,
            r["simulated_s"] < duration - 1e-9]
     return sum(bad), r
+
+
+@check("plant.cassie.standing_equilibrium", tolerance=1e-7, unit="1/s^2")
+def cassie_standing_equilibrium():
+    """The static equilibrium of controllers/standing.py (flat ground and a 5 degree slope) handed to the plant:
+    set_state(q*, 0) and set_torques(tau*) must give zero accelerations (the largest |udot|, every point in stick)
+    and the same contact forces (details: the largest difference, N)."""
+    worst, det = 0.0, {}
+    for slope in (0.0, 5.0):
+        p, eq = equilibrium("cassie", slope)
+        p.set_torques(eq.tau)
+        p.set_state(eq.q, np.zeros(p.core.nu), modes={c: "stick" for c in p.contact_names})
+        d = p.core.dynamics()
+        modes = p.modes()
+        if any(m != "stick" for m in modes.values()):
+            raise AssertionError(f"slope {slope} deg: not every point sticks at the equilibrium: {modes}")
+        ud = float(np.max(np.abs(d["udot"])))
+        df = float(np.max(np.abs(np.asarray(d["force"]) - eq.forces)))
+        worst = max(worst, ud)
+        det[f"slope_{slope:g}deg"] = {"max_udot": ud, "max_force_difference_N": df,
+                                      "joint_deviation_rad": eq.joint_deviation, "iterations": eq.iterations,
+                                      "normal_forces_N": [round(float(v), 3) for v in d["lambda_n"]]}
+        if df > 1e-3:  # the internal force along each toe-heel line is left to a small weight (~1e-5 N)
+            raise AssertionError(f"slope {slope} deg: contact forces differ from the plant's by {df:.3g} N")
+    return worst, det
+
+
+@check("plant.cassie.stands_10s", tolerance=0, unit="violations", slow=True)
+def cassie_stands_10s():
+    """Cassie under joint PD at its static standing equilibrium, 10 s on flat ground and on a 5 degree slope at
+    mu = 0.8 (1 ms control steps): the number of violated conditions over both runs (no fall, no slip, sticking
+    forces inside the cone, no contact event at all, the whole 10 s simulated)."""
+    total, det = 0, {}
+    for slope in (0.0, 5.0):
+        bad, r = stands("cassie", 10.0, slope)
+        total += bad
+        det[f"slope_{slope:g}deg"] = {"violations": bad, **r}
+    return total, det
 
 
 if __name__ == "__main__":

@@ -137,6 +137,16 @@ PYBIND11_MODULE(_plant, m) {
         else if (m == "slip") p.set_mode(i, Mode::Slip);
         else throw std::invalid_argument("mode '" + m + "' unknown; valid: free, stick, slip");
       })
+      .def("set_modes", [](HybridPlant& p, const std::vector<std::string>& ms) {
+        std::vector<Mode> out;
+        for (const std::string& m : ms) {
+          if (m == "free") out.push_back(Mode::Free);
+          else if (m == "stick") out.push_back(Mode::Stick);
+          else if (m == "slip") out.push_back(Mode::Slip);
+          else throw std::invalid_argument("mode '" + m + "' unknown; valid: free, stick, slip");
+        }
+        p.set_modes(out);
+      })
       .def("modes", [](HybridPlant& p) {
         std::vector<std::string> out;
         for (const ContactState& c : p.contact_states()) out.push_back(mode_name(c.mode));

@@ -227,9 +227,8 @@ void HybridPlant::set_state(double t, const VectorXd& q, const VectorXd& u) {
   load(t_, x_.data());
 }
 
-void HybridPlant::set_mode(int i, Mode m) {
+void HybridPlant::assign_mode(int i, Mode m) {
   if (i < 0 || i >= num_contacts()) throw std::invalid_argument("set_mode: contact index out of range");
-  load(t_, x_.data());
   if (m == Mode::Stick) {
     stick_at(i, Dynamics());
   } else if (m == Mode::Slip) {
@@ -242,7 +241,21 @@ void HybridPlant::set_mode(int i, Mode m) {
   } else {
     cs_[i].mode = Mode::Free;
   }
+}
+
+void HybridPlant::set_mode(int i, Mode m) {
+  load(t_, x_.data());
+  assign_mode(i, m);
   settle(t_);
+}
+
+void HybridPlant::set_modes(const std::vector<Mode>& m) {
+  if (int(m.size()) != num_contacts())
+    throw std::invalid_argument("set_modes: expected " + std::to_string(num_contacts()) + " modes (one per contact), got " +
+                                std::to_string(m.size()));
+  load(t_, x_.data());
+  for (int i = 0; i < num_contacts(); ++i) assign_mode(i, m[i]);
+  settle(t_);  // once, for the whole set (a sole's corners are judged together, not one at a time)
 }
 
 void HybridPlant::set_contact_enabled(int i, bool e) {

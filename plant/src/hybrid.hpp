@@ -132,6 +132,8 @@ class HybridPlant {
   void set_state(double t, const VectorXd& q, const VectorXd& u);
   /// Forces a mode (Stick anchors the point where it is), then re-checks consistency.
   void set_mode(int contact, Mode m);
+  /// Forces every contact's mode at once (one per contact), then re-checks consistency of the whole set.
+  void set_modes(const std::vector<Mode>& modes);
   void set_contact_enabled(int contact, bool enabled);
   /// Disarm a free point's touchdown guard until it has come out of the terrain (or re-arm it).
   void set_armed(int contact, bool armed);
@@ -184,6 +186,7 @@ class HybridPlant {
   void handle_roots(double t, const int* found);
   void apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced = {});
   void stick_at(int i, const Dynamics& d);
+  void assign_mode(int i, Mode m);  ///< set_mode without the consistency pass
   /// Points in stick that may share the load of their body with other sticking points (no slipping point on it).
   std::vector<char> sticking_groups(const std::vector<Mode>& modes) const;
   /// Redistributes the normal and tangential multipliers (forces or impulses) of sticking points on one body

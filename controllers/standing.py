@@ -1,0 +1,340 @@
+"""Standing: the static equilibrium of a legged plant on its feet, and the joint PD controller that holds it.
+
+A robot with springs and closed chains standing under joint PD sags and rocks if the PD law starts from a pose
+that is not an equilibrium (zero torques at t = 0, springs at rest): the line feet of Cassie roll toe-heel and the
+flat soles of Digit roll onto an edge. The nominal standing pose used here is therefore the static equilibrium
+itself, found by :func:`static_equilibrium`: with u = 0 the equations of motion reduce to
+
+.. math::
+
+    B \\tau + S(q) - G(q) + J_c(q)^T \\lambda_c + J_L(q)^T \\lambda_L = 0,
+
+(the thesis's (A.1) with the springs S and the loop multipliers, at rest) together with the holonomic
+constraints: every loop closed, every contact point on the terrain at a fixed anchor, unit quaternions, and the
+centre of pressure of each foot, along the foot, at the centre of its contact points (the load balanced between
+toe and heel). These are hard equations; the actuated joints are kept as close as the equations
+allow to the kinematic standing pose (soft, least squares). The unknowns are q, the joint torques tau, the
+contact forces lambda_c (world frame, at the contact sphere centres) and the loop multipliers lambda_L.
+
+:class:`StandingController` is the joint PD law ``tau = tau* + kp (q* - q) - kd qdot`` about that equilibrium
+(q*, tau*), clipped to the torque limits, with Cassie's pelvis pitch and roll terms of
+``cosim/benchmarks/robots_bench.py`` measured from the equilibrium's orientation.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Equilibrium:
+    """A static equilibrium of the plant on its feet."""
+
+    q: np.ndarray            # coordinates (nq)
+    tau: np.ndarray          # joint torques (n_act, N m, joint side)
+    forces: np.ndarray       # contact forces on the robot (n_c x 3, world, N)
+    loop_multipliers: np.ndarray
+    residual: float          # worst hard-equation residual (force rows in N / 100, position rows in m); the
+                             # weak directions (a rod's spin about its own axis, torque ~1e-4 N m) may keep some
+    iterations: int
+    joint_deviation: float   # max |q_act - q_act,ref| (rad)
+
+
+def _quaternion_blocks(names):
+    return [i for i, n in enumerate(names) if n == "qw" or n.endswith(":qw")]
+
+
+def _spring_force(p, q):
+    names, snames = p.core.coordinate_names, p.core.speed_names
+    f = np.zeros(p.core.nu)
+    for s in p.spec.springs:
+        f[snames.index(s.joint)] -= s.stiffness * (q[names.index(s.joint)] - s.rest)
+    return f
+
+
+def _loops(p, q):
+    """Loop closure errors (stacked p_a - p_b or |p_a - p_b| - L) and their velocity rows."""
+    err, rows = [], []
+    for lp in p.spec.loops:
+        a, b = p.core.body_index(lp.body_a), p.core.body_index(lp.body_b)
+        pa = np.asarray(p.core.station_position(q, a, np.array(lp.point_a)))
+        pb = np.asarray(p.core.station_position(q, b, np.array(lp.point_b)))
+        Jd = np.asarray(p.core.station_jacobian(q, a, np.array(lp.point_a))) - \
+            np.asarray(p.core.station_jacobian(q, b, np.array(lp.point_b)))
+        if lp.kind == "distance":
+            d = pa - pb
+            e = d / np.linalg.norm(d)
+            err.append([np.linalg.norm(d) - lp.length])
+            rows.append(e[None, :] @ Jd)
+        else:
+            err.append(pa - pb)
+            rows.append(Jd)
+    if not err:
+        return np.zeros(0), np.zeros((0, p.core.nu))
+    return np.concatenate(err), np.vstack(rows)
+
+
+def _feet_groups(p, feet):
+    return [[p.contact_names.index(c) for c in foot] for foot in feet]
+
+
+def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: float = 1e-4,
+                       least_torques: bool = False, max_iterations: int = 40, debug: bool = False) -> Equilibrium:
+    """The static equilibrium of plant ``p`` standing on the contact points ``feet`` (a list of contact-name lists,
+    one per foot) near the pose ``q_guess``, on the plant's terrain (see the module docstring for the equations).
+
+    The anchors are the ground points below the contact spheres of ``q_guess`` (so ``q_guess`` must have its
+    soles parallel to the terrain); the actuated joints stay as close to ``q_guess`` as the equations allow.
+    Solved by Gauss-Newton with the hard equations as equality constraints of each least-squares step (null-space
+    method, central-difference Jacobian). Directions whose singular value is below 1e-6 of the largest (the spin
+    of a two-ball rod about its own axis, stiffness ~1e-7 of the rest) are treated as neutral: the equations are
+    solved to 1e-11 in all other directions, and the residual left in those is reported. Raises RuntimeError naming the worst equation if it does not converge.
+    """
+    names, snames = p.core.coordinate_names, p.core.speed_names
+    nq, nu = p.core.nq, p.core.nu
+    na = len(p.actuated_joints)
+    groups = _feet_groups(p, feet)
+    used = sorted(i for g in groups for i in g)
+    nc = len(used)
+    qg = np.asarray(q_guess, float).copy()
+    loop_err0, loop_rows0 = _loops(p, qg)
+    nl = len(loop_err0)
+    iq_act = np.array([names.index(j) for j in p.actuated_joints])
+    iu_act = np.array([snames.index(j) for j in p.actuated_joints])
+    quats = _quaternion_blocks(names)
+    # Anchors: each sphere of the guess moved along the terrain normal until it touches (sphere-centre targets).
+    radius = np.array([p.spec.contacts[i].radius for i in used])
+    n_world, targets = [], []
+    for k, i in enumerate(used):
+        n, gap = _terrain_normal_gap(p, p.contact_position(i, qg), radius[k])
+        n_world.append(n)
+        targets.append(p.contact_position(i, qg) - n * gap)
+    n_world, targets = np.array(n_world), np.array(targets)
+    # The direction in which each foot's points spread most (heel to toe): the CoP row of that foot.
+    cop_rows = []
+    for g in groups:
+        ks = [used.index(i) for i in g]
+        P = targets[ks] - targets[ks].mean(axis=0)
+        nrm = n_world[ks[0]]
+        P = P - np.outer(P @ nrm, nrm)
+        _, sv, Vt = np.linalg.svd(P)
+        if centre_cop and sv[0] > 1e-3:  # along the foot only: across it the load follows from the legs' statics
+            cop_rows.append((ks, Vt[0]))
+    iz_tau, iz_f = nq, nq + na
+    iz_l = iz_f + 3 * nc
+    nz = iz_l + nl
+    z = np.zeros(nz)
+    z[:nq] = qg
+    z[iz_f:iz_l] = np.tile([0.0, 0.0, 1.0], nc) * p.total_mass * 9.81 / nc
+
+    def hard(zz, with_internal=False):
+        q = zz[:nq]
+        tau, lam = zz[iz_tau:iz_f], zz[iz_f:iz_l].reshape(nc, 3)
+        lam_l = zz[iz_l:]
+        gen = _spring_force(p, q) - np.asarray(p.core.bias(q, np.zeros(nu)))
+        gen[iu_act] += tau
+        pos = []
+        for k, i in enumerate(used):
+            gen += p.contact_jacobian(i, q).T @ lam[k]
+            pos.append(p.contact_position(i, q) - targets[k])
+        le, lr = _loops(p, q)
+        if nl:
+            gen += lr.T @ lam_l
+        cop = [sum(lam[k] @ n_world[k] * (targets[k] - targets[ks].mean(axis=0)) @ d for k in ks) / 100.0
+               for ks, d in cop_rows]
+        qn = [q[j:j + 4] @ q[j:j + 4] - 1.0 for j in quats]
+        base = [gen / 100.0, np.concatenate(pos), le, np.array(cop), np.array(qn)]
+        if not with_internal:
+            return np.concatenate(base)
+        # The plant's constrained dynamics return the least-norm multipliers, which lie in the range of the
+        # stacked constraint rows A: no internal force (corners of one sole pulling against each other). Imposed
+        # by _least_torques at the configuration found (linear there), so that these are the forces the plant
+        # reports.
+        A = np.vstack([np.vstack([p.contact_jacobian(i, q) for i in used]), lr]) if nl else \
+            np.vstack([p.contact_jacobian(i, q) for i in used])
+        lam_all = np.concatenate([lam.reshape(-1), lam_l])
+        internal = lam_all - A @ (np.linalg.pinv(A, rcond=1e-9) @ lam_all)
+        return np.concatenate(base + [internal / 100.0])
+
+    # Soft: the actuated joints and (with a small weight, to fix the neutral spin of rods about their own axis)
+    # the ball-joint quaternions stay near the guess.
+    iq_ball = np.array([j + c for j in quats if names[j] != "qw" for c in range(4)], dtype=int)
+    # A small weight on the multipliers' size removes what freedom is left in them (the torques are chosen last,
+    # by _least_torques, at the configuration found).
+    ilam = np.arange(iz_f, nz)
+    isoft = np.concatenate([iq_act, iq_ball, ilam])
+    wsoft = np.concatenate([np.ones(na), 1e-3 * np.ones(len(iq_ball)), force_weight * np.ones(len(ilam))])
+    zsoft = np.zeros(nz)
+    zsoft[:nq] = qg
+
+    def soft(zz):
+        return wsoft * (zz[isoft] - zsoft[isoft])
+
+    S = np.zeros((len(isoft), nz))
+    S[np.arange(len(isoft)), isoft] = wsoft
+    h = 1e-6
+    it = 0
+    for it in range(1, max_iterations + 1):
+        r = hard(z)
+        Jh = np.empty((len(r), nz))
+        for j in range(nz):  # central differences: truncation ~h^2, below the rank threshold
+            zp, zm = z.copy(), z.copy()
+            zp[j] += h
+            zm[j] -= h
+            Jh[:, j] = (hard(zp) - hard(zm)) / (2 * h)
+        U, sv, Vt = np.linalg.svd(Jh)
+        rank = int(np.sum(sv > 1e-6 * sv[0]))  # below: the spin of a rod about its own axis (near neutral)
+        strong = float(np.max(np.abs(U[:, :rank].T @ r)))
+        if it > 4 and strong < 1e-11:
+            break  # solved in every well-determined direction; the soft part only moves in the noisy weak ones
+        dz_p = -Vt[:rank].T @ ((U[:, :rank].T @ r) / sv[:rank])  # minimum-norm step on the hard equations
+        N = Vt[rank:].T
+        y = np.linalg.lstsq(S @ N, -(soft(z) + S @ dz_p), rcond=1e-9)[0] if N.shape[1] else np.zeros(0)
+        dz = dz_p + N @ y
+        step = np.max(np.abs(dz[:nq]))
+        if step > 0.05:  # trust region on the coordinates (rad, m)
+            dz *= 0.05 / step
+        z = z + dz
+        if debug:
+            print(f"  it {it}: |r| {np.max(np.abs(r)):.3e} rank {rank}/{len(r)} |dz| {np.max(np.abs(dz)):.3e}")
+        for j in quats:
+            z[j:j + 4] /= np.linalg.norm(z[j:j + 4])
+    if least_torques:
+        z = _least_torques(p, z, nq, na, nc, nl, lambda zz: hard(zz, True))
+    r = hard(z, least_torques)
+    res = float(np.max(np.abs(r)))
+    if not (strong < 1e-9 and res < 1e-4):
+        raise RuntimeError(f"static_equilibrium: not converged after {max_iterations} iterations (worst hard "
+                           f"residual {res:.3g} at equation {int(np.argmax(np.abs(r)))}, {strong:.3g} in the "
+                           f"well-determined directions)")
+    forces = np.zeros((len(p.contact_names), 3))
+    forces[used] = z[iz_f:iz_l].reshape(nc, 3)
+    return Equilibrium(q=z[:nq].copy(), tau=z[iz_tau:iz_f].copy(), forces=forces, loop_multipliers=z[iz_l:].copy(),
+                       residual=res, iterations=it,
+                       joint_deviation=float(np.max(np.abs(z[iq_act] - qg[iq_act]))))
+
+
+def _least_torques(p, z, nq, na, nc, nl, hard):
+    """At the equilibrium configuration q found, the torques and multipliers that satisfy the (linear in them)
+    equilibrium, CoP and no-internal-force equations with the least sum (tau_k / limit_k)^2 + |lambda|^2 / (m g)^2:
+    an internal force sustained by the joint torques (two feet squeezing each other through the legs) costs torque
+    and is removed. q does not change, so every hard equation still holds."""
+    nx = na + 3 * nc + nl
+    base = z.copy()
+    base[nq:] = 0.0
+    r0 = hard(base)
+    E = np.empty((len(r0), nx))
+    for j in range(nx):  # exact: the equations are linear in (tau, lambda)
+        zj = base.copy()
+        zj[nq + j] = 1.0
+        E[:, j] = hard(zj) - r0
+    keep = np.abs(E).sum(axis=1) > 0  # the rows that involve (tau, lambda)
+    E, rhs = E[keep], -r0[keep]
+    lim = np.array([a.torque_limit if a.torque_limit > 0 else 1.0 for a in p.spec.actuators])
+    w = np.concatenate([1.0 / lim, np.full(3 * nc + nl, 1.0 / (p.total_mass * 9.81))])
+    U, sv, Vt = np.linalg.svd(E)
+    rank = int(np.sum(sv > 1e-10 * sv[0]))
+    x_p = Vt[:rank].T @ ((U[:, :rank].T @ rhs) / sv[:rank])
+    N = Vt[rank:].T
+    if N.shape[1]:
+        x_p = x_p + N @ np.linalg.lstsq(w[:, None] * N, -(w * x_p), rcond=None)[0]
+    out = z.copy()
+    out[nq:] = x_p
+    return out
+
+
+def _terrain_normal_gap(p, centre, radius):
+    """Unit normal and gap (m, sphere bottom) of the plant's terrain below a sphere centre."""
+    t = p.terrain_plane(centre)
+    n = np.array([-t["k_x"], -t["k_y"], 1.0])
+    n /= np.linalg.norm(n)
+    gap = (centre[2] - t["z0"] - t["k_x"] * centre[0] - t["k_y"] * centre[1]) * n[2] - radius
+    return n, gap
+
+
+class StandingController:
+    """Joint PD about a static equilibrium: ``tau = s tau* + kp (q*_act - q_act) - kd qdot_act`` (joint side, clipped
+    to the actuators' torque limits; s = 1, or with ``load_scaled`` the share of the weight carried by the ground,
+    so that a robot in flight is not swung by the feedforward; the targets then move from ``q_unloaded``, the rest
+    pose of the robot in free fall (springs at rest), to q* with the same share; with ``landing_ramp`` > 0, s is
+    instead 0 until the ground first carries half the weight and then rises linearly to 1 over that time), plus optional pelvis balance terms measured from the equilibrium's pelvis
+    orientation: ``pitch_gain (dpitch + 0.1 omega_y)`` on the actuators in ``pitch_joints`` and ``roll_gain (droll
+    + 0.1 omega_x)`` added (+) to ``roll_joints[0]`` and subtracted from ``roll_joints[1]`` (body-frame rates)."""
+
+    def __init__(self, p, eq: Equilibrium, kp, kd, pitch_gain: float = 0.0, pitch_joints=(), roll_gain: float = 0.0,
+                 roll_joints=(), load_scaled: bool = False, q_unloaded=None, landing_ramp: float = 0.0):
+        names, snames = p.core.coordinate_names, p.core.speed_names
+        self.p = p
+        self.iq = np.array([names.index(j) for j in p.actuated_joints])
+        self.iu = np.array([snames.index(j) for j in p.actuated_joints])
+        self.target = np.asarray(eq.q)[self.iq].copy()
+        self.target_unloaded = np.asarray(q_unloaded)[self.iq].copy() if q_unloaded is not None else self.target
+        self.tau_ff = np.asarray(eq.tau, float).copy()
+        self.kp, self.kd = np.asarray(kp, float), np.asarray(kd, float)
+        if self.kp.shape != self.target.shape or self.kd.shape != self.target.shape:
+            raise ValueError(f"StandingController: kp and kd need one gain per actuator ({len(self.target)}), got "
+                             f"{self.kp.shape} and {self.kd.shape}")
+        self.limit = np.array([a.torque_limit if a.torque_limit > 0 else np.inf for a in p.spec.actuators])
+        self.load_scaled = bool(load_scaled)
+        self.landing_ramp = float(landing_ramp)
+        self.t_landed = None  # first time the ground carried half the weight
+        self.weight = p.total_mass * float(p.spec.gravity)
+        self.iquat = names.index("qw") if "qw" in names else None
+        self.iw = snames.index("wx") if "wx" in snames else None
+        self.pitch_gain, self.roll_gain = float(pitch_gain), float(roll_gain)
+        self.pitch_idx = np.array([p.actuated_joints.index(j) for j in pitch_joints], dtype=int)
+        self.roll_idx = np.array([p.actuated_joints.index(j) for j in roll_joints], dtype=int)
+        if self.roll_gain and len(self.roll_idx) != 2:
+            raise ValueError("StandingController: roll_joints must name two actuators (left, right)")
+        self.pitch0, self.roll0 = (_pitch_roll(np.asarray(eq.q)[self.iquat:self.iquat + 4])
+                                   if self.iquat is not None else (0.0, 0.0))
+
+    def load_fraction(self) -> float:
+        """|sum of the contact forces| / (m g), clipped to [0, 1]: the share of the weight on the ground."""
+        f = np.sum(np.asarray(self.p.core.dynamics()["force"]), axis=0)
+        return float(min(1.0, np.linalg.norm(f) / self.weight))
+
+    def torques(self, q, u):
+        q, u = np.asarray(q), np.asarray(u)
+        s = self.load_fraction() if self.load_scaled else 1.0
+        if self.load_scaled and self.landing_ramp > 0:
+            # after the first landing: s rises linearly from 0 to 1 over landing_ramp seconds (the share of the
+            # weight itself jumps with every contact change while the robot settles)
+            if self.t_landed is None and s >= 0.5:
+                self.t_landed = self.p.t
+            s = 0.0 if self.t_landed is None else min(1.0, (self.p.t - self.t_landed) / self.landing_ramp)
+        target = self.target_unloaded + s * (self.target - self.target_unloaded)
+        tau = s * self.tau_ff + self.kp * (target - q[self.iq]) - self.kd * u[self.iu]
+        if (self.pitch_gain or self.roll_gain) and self.iquat is not None:
+            quat = q[self.iquat:self.iquat + 4]
+            pitch, roll = _pitch_roll(quat)
+            wb = _quat_matrix(quat).T @ u[self.iw:self.iw + 3]  # body-frame angular velocity
+            # balance acts through the ground: with the load share s (in the air the PD holds the pose alone)
+            if self.pitch_gain:
+                tau[self.pitch_idx] += s * self.pitch_gain * (pitch - self.pitch0 + 0.1 * wb[1])
+            if self.roll_gain:
+                t = s * self.roll_gain * (roll - self.roll0 + 0.1 * wb[0])
+                tau[self.roll_idx] += (t, -t)
+        return np.clip(tau, -self.limit, self.limit)
+
+    def step(self, dt: float = 1e-3):
+        """Recompute the torques at the plant's state and hold them over ``dt`` s; returns the plant's events."""
+        p = self.p
+        p.set_torques(self.torques(p.q, p.u))
+        return p.advance(p.t + dt)
+
+
+def _pitch_roll(quat):
+    w, x, y, z = quat
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    return pitch, roll
+
+
+def _quat_matrix(qt):
+    w, x, y, z = qt
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])

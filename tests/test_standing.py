@@ -1,0 +1,54 @@
+"""controllers/standing.py: the static equilibrium solver and the standing PD law (the plant-level checks
+plant.cassie.standing_equilibrium and plant.cassie.stands_10s run through tests/test_verification_checks.py)."""
+import numpy as np
+import pytest
+
+pytest.importorskip("plant._plant")
+from controllers.standing import StandingController  # noqa: E402
+from cosim.verification.plant_3d_contact_checks import equilibrium, standing_controller, standing_guess  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def cassie_eq():
+    return equilibrium("cassie", 0.0)
+
+
+def test_equilibrium_balances_the_weight_and_centres_each_foot(cassie_eq):
+    """Sum of the contact forces = m g (up), and toe and heel of each foot carry the same normal force (the CoP
+    row), to 1e-6 N."""
+    p, eq = cassie_eq
+    total = eq.forces.sum(axis=0)
+    np.testing.assert_allclose(total, [0.0, 0.0, p.total_mass * p.spec.gravity], atol=1e-6)
+    n = eq.forces[:, 2]
+    assert abs(n[0] - n[1]) < 1e-6 and abs(n[2] - n[3]) < 1e-6
+
+
+def test_equilibrium_keeps_the_soles_on_their_anchors(cassie_eq):
+    """Every contact sphere of q* touches the ground (gap 0 within 1e-10 m)."""
+    p, eq = cassie_eq
+    for c, s in zip(p.contact_names, p.spec.contacts):
+        assert abs(p.contact_position(c, eq.q)[2] - s.radius) < 1e-10
+
+
+def test_load_fraction_is_zero_in_the_air_and_one_at_the_equilibrium(cassie_eq):
+    p, eq = cassie_eq
+    guess = standing_guess(p, "cassie")
+    ctl = standing_controller(p, "cassie", eq, q_unloaded=guess)
+    p.set_state(eq.q, np.zeros(p.core.nu))
+    p.set_torques(eq.tau)
+    assert abs(ctl.load_fraction() - 1.0) < 1e-9
+    q = eq.q.copy()
+    q[p.core.coordinate_names.index("z")] += 0.05
+    p.set_state(q, np.zeros(p.core.nu))
+    assert ctl.load_fraction() == 0.0
+    # unloaded: the targets are the free-fall pose, no feedforward (the knees also get the pelvis-roll term,
+    # measured from the equilibrium's roll)
+    tau = ctl.torques(guess, np.zeros(p.core.nu))
+    others = [k for k, j in enumerate(p.actuated_joints) if not j.endswith("-knee")]
+    assert np.max(np.abs(tau[others])) < 1e-9
+
+
+def test_controller_rejects_gains_of_the_wrong_size(cassie_eq):
+    p, eq = cassie_eq
+    with pytest.raises(ValueError, match="one gain per actuator"):
+        StandingController(p, eq, kp=[1.0, 2.0], kd=[1.0, 2.0])
