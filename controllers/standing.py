@@ -264,7 +264,8 @@ class StandingController:
     + 0.1 omega_x)`` added (+) to ``roll_joints[0]`` and subtracted from ``roll_joints[1]`` (body-frame rates)."""
 
     def __init__(self, p, eq: Equilibrium, kp, kd, pitch_gain: float = 0.0, pitch_joints=(), roll_gain: float = 0.0,
-                 roll_joints=(), load_scaled: bool = False, q_unloaded=None, landing_ramp: float = 0.0):
+                 roll_joints=(), load_scaled: bool = False, q_unloaded=None, landing_ramp: float = 0.0,
+                 ankle_joints=(), ankle_landing_gain: float = 1.0):
         names, snames = p.core.coordinate_names, p.core.speed_names
         self.p = p
         self.iq = np.array([names.index(j) for j in p.actuated_joints])
@@ -280,6 +281,8 @@ class StandingController:
         self.load_scaled = bool(load_scaled)
         self.landing_ramp = float(landing_ramp)
         self.t_landed = None  # first time the ground carried half the weight
+        self.ankle_idx = np.array([p.actuated_joints.index(j) for j in ankle_joints], dtype=int)
+        self.ankle_landing_gain = float(ankle_landing_gain)
         self.weight = p.total_mass * float(p.spec.gravity)
         self.iquat = names.index("qw") if "qw" in names else None
         self.iw = snames.index("wx") if "wx" in snames else None
@@ -306,7 +309,14 @@ class StandingController:
                 self.t_landed = self.p.t
             s = 0.0 if self.t_landed is None else min(1.0, (self.p.t - self.t_landed) / self.landing_ramp)
         target = self.target_unloaded + s * (self.target - self.target_unloaded)
-        tau = s * self.tau_ff + self.kp * (target - q[self.iq]) - self.kd * u[self.iu]
+        kp, kd = self.kp, self.kd
+        if len(self.ankle_idx) and self.ankle_landing_gain != 1.0 and s < 1.0:
+            # compliant ankles while landing: the soles settle flat instead of being rolled onto an edge
+            g = self.ankle_landing_gain + (1.0 - self.ankle_landing_gain) * s
+            kp, kd = kp.copy(), kd.copy()
+            kp[self.ankle_idx] *= g
+            kd[self.ankle_idx] *= g
+        tau = s * self.tau_ff + kp * (target - q[self.iq]) - kd * u[self.iu]
         if (self.pitch_gain or self.roll_gain) and self.iquat is not None:
             quat = q[self.iquat:self.iquat + 4]
             pitch, roll = _pitch_roll(quat)

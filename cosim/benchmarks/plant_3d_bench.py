@@ -92,14 +92,15 @@ def cassie_realtime_factor():
     feedforward and the pelvis-roll term; see plant_3d_contact_checks), 0.3 s simulated, median of 3; baseline:
     MuJoCo stepping the generated MJCF under the robots_bench law from its kinematic pose."""
     return Samples([_plant_standing_factor("cassie", 0.3) for _ in range(3)],
-                   baseline="mujoco mj_step, cassie MJCF standing under the same PD (time in mj_step only)",
+                   baseline="mujoco mj_step, cassie MJCF standing under the robots_bench PD law (time in mj_step only)",
                    baseline_values=_mujoco_standing_factor("cassie", 0.3))
 
 
 @benchmark("plant.digit_realtime_factor", unit="sim s / wall s")
 def digit_realtime_factor():
-    """Digit standing under the robots_bench joint PD law in the plant, 0.3 s simulated, median of 3; baseline:
-    MuJoCo stepping the generated MJCF under the same law. Raises while the plant's Digit does not stand."""
+    """Digit standing in the plant under the robots_bench joint PD gains about its static equilibrium (with the
+    feedforward), 0.3 s simulated, median of 3; baseline: MuJoCo stepping the generated MJCF under the
+    robots_bench law from its kinematic pose. Raises if the plant's Digit does not stand."""
     return Samples([_plant_standing_factor("digit", 0.3) for _ in range(3)],
-                   baseline="mujoco mj_step, digit MJCF standing under the same PD (time in mj_step only)",
+                   baseline="mujoco mj_step, digit MJCF standing under the robots_bench PD law (time in mj_step only)",
                    baseline_values=_mujoco_standing_factor("digit", 0.3))

@@ -227,6 +227,62 @@ def _cone(robot):
     return viol, {"impacts": n_all, "slipping": n_slip}
 
 
+def _flat_strikes(robot: str, n: int = 20, seed: int = 36):
+    """Flat-footed landings: the free-fall standing pose with every contact sphere touching the ground, the whole
+    robot moving rigidly (base velocity down 0.5-1.5 m/s, horizontal +-0.2 m/s, angular velocity +-0.2 rad/s about
+    the CoM's vertical only, so that every point approaches), all points struck at once, mu = 1. Returns the
+    worst post-impact point velocity (sticking points: |v|, slipping: |v_n|), the most negative normal impulse
+    relative to the largest, the worst relative energy change and the number of sticking impacts."""
+    import plant
+    p = plant.Plant(robot, terrain={"kind": "flat", "mu": 1.0})
+    q = standing_guess(p, robot)
+    sn = p.core.speed_names
+    iw, iv = sn.index("wx"), sn.index("vx")
+    rng = np.random.default_rng(seed)
+    com = p.com(q, np.zeros(p.core.nu))
+    worst_v, worst_pn, worst_de, n_stick, n_pts = 0.0, 0.0, -math.inf, 0, 0
+    for _ in range(n):
+        u = np.zeros(p.core.nu)
+        wz = rng.uniform(-0.2, 0.2)
+        v = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), -rng.uniform(0.5, 1.5)])
+        u[iw:iw + 3] = [0.0, 0.0, wz]
+        # Simbody Free: world-frame angular velocity and origin velocity; rigid motion about the CoM
+        origin = np.asarray(q[p.core.coordinate_names.index("x"):p.core.coordinate_names.index("x") + 3])
+        u[iv:iv + 3] = v + np.cross([0.0, 0.0, wz], origin - com)
+        r = p.impact_map(q, u, p.contact_names)
+        Pn = np.array([imp[2] for imp in r["impulse"]])
+        worst_pn = min(worst_pn, float(Pn.min() / Pn.max()))
+        for c, mode in zip(p.contact_names, r["impact_mode"]):
+            vp = p.contact_jacobian(c, q) @ r["u_plus"]
+            n_pts += 1
+            if mode == "stick":
+                n_stick += 1
+                worst_v = max(worst_v, float(np.linalg.norm(vp)))
+            else:
+                worst_v = max(worst_v, abs(float(vp[2])))
+        Tm, Tp = p.kinetic_energy(q, u), p.kinetic_energy(q, r["u_plus"])
+        worst_de = max(worst_de, (Tp - Tm) / Tm)
+    return worst_v, {"landings": n, "points_struck": n_pts, "sticking": n_stick,
+                     "most_negative_normal_impulse_rel": worst_pn, "max_relative_energy_change": worst_de}
+
+
+for _robot in ("cassie", "digit"):
+    def _register_flat(robot):
+        @check(f"plant.{robot}.impact.flat_landing_all_points", tolerance=1e-10, unit="m/s")
+        def flat_landing_all_points():
+            """20 flat-footed landings (every contact point struck at once, rigid approach 0.5-1.5 m/s, mu = 1):
+            the largest post-impact velocity of a struck point (sticking: |v^+|, slipping: |v_n^+|); every normal
+            impulse must be >= 0 and the kinetic energy must not increase (else the check raises)."""
+            v, det = _flat_strikes(robot)
+            if det["most_negative_normal_impulse_rel"] < -1e-12:
+                raise AssertionError(f"a pulling normal impulse: {det}")
+            if det["max_relative_energy_change"] > 0:
+                raise AssertionError(f"kinetic energy increased: {det}")
+            return v, det
+
+    _register_flat(_robot)
+
+
 for _robot in ("cassie", "digit"):
     def _register(robot):
         @check(f"plant.{robot}.impact.new_contact_velocity_zero", tolerance=1e-10, unit="m/s")
@@ -359,8 +415,9 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float
             break
     dE = [tp - tm for _, tm, tp in p.core.impact_energies]
     kinds = [e.kind for e in p.event_log]
-    # mode events after the start (set_state logs the initial resting contacts as "contact" at t = 0)
-    changes = [e.kind for e in p.event_log if not (e.kind == "contact" and e.t == 0.0) and e.kind != "warning"]
+    # mode events after the start (set_state settles the initial contacts at t = 0, one at a time, before
+    # set_modes sets the whole set)
+    changes = [e.kind for e in p.event_log if e.t > 0.0 and e.kind != "warning"]
     return {"simulated_s": p.t, "wall_s": time.perf_counter() - t0, "impacts": p.impact_count,
             "events": len(changes), "event_kinds": sorted(set(changes)), "zeno_events": kinds.count("zeno"), "slip_events": kinds.count("stick_to_slip"),
             "worst_energy_increase_J": max(dE) if dE else 0.0, "all_points_down_at_s": all_down,
@@ -412,17 +469,23 @@ def cassie_standing_equilibrium():
     return worst, det
 
 
-@check("plant.cassie.stands_10s", tolerance=0, unit="violations", slow=True)
-def cassie_stands_10s():
-    """Cassie under joint PD at its static standing equilibrium, 10 s on flat ground and on a 5 degree slope at
-    mu = 0.8 (1 ms control steps): the number of violated conditions over both runs (no fall, no slip, sticking
-    forces inside the cone, no contact event at all, the whole 10 s simulated)."""
-    total, det = 0, {}
-    for slope in (0.0, 5.0):
-        bad, r = stands("cassie", 10.0, slope)
-        total += bad
-        det[f"slope_{slope:g}deg"] = {"violations": bad, **r}
-    return total, det
+def _register_stands(robot, what):
+    def stands_10s():
+        total, det = 0, {}
+        for slope in (0.0, 5.0):
+            bad, r = stands(robot, 10.0, slope)
+            total += bad
+            det[f"slope_{slope:g}deg"] = {"violations": bad, **r}
+        return total, det
+    stands_10s.__doc__ = (f"{what} under joint PD at its static standing equilibrium, 10 s on flat ground and on a 5 "
+                          "degree slope at mu = 0.8 (1 ms control steps): the number of violated conditions over both "
+                          "runs (no fall, no slip, sticking forces inside the cone, no contact event after the start, "
+                          "the whole 10 s simulated).")
+    check(f"plant.{robot}.stands_10s", tolerance=0, unit="violations", slow=True)(stands_10s)
+
+
+_register_stands("cassie", "Cassie (line feet: toe and heel)")
+_register_stands("digit", "Digit (four sole corners per foot)")
 
 
 if __name__ == "__main__":
