@@ -421,6 +421,9 @@ def load_robot_data(robot) -> RobotData:
         loops.append(Loop(lname, lkind, ba, pa, bb, pb, length))
     opts = _Table(doc.get("options", {}), "[options]", src)
     reflected = opts.get("reflected_inertia", "bool", False)
+    for key in ("joint_stop_stiffness", "joint_stop_damping"):  # the plant's stop law; the MJCF's limits (limits=True)
+        opts.get(key, "number", 0.0)                            # use MuJoCo's own soft limit constraint
+    opts.get("joint_stops", "bool", False)
     opts.finish()
     rp = _Table(doc.get("reference_pose", {}), "[reference_pose]", src)
     rpos = rp.get("base_position", "vec3", np.zeros(3))

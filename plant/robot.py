@@ -145,7 +145,7 @@ def reference_configuration(path, coordinate_names) -> list[float]:
     return q
 
 
-def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec":
+def load_robot(path, reflected_inertia: bool | None = None, joint_stops: bool | None = None) -> "_plant.RobotSpec":
     """Read a robot description (``models/robots/<name>.toml`` or a path) into a ``RobotSpec``.
 
     Parameters
@@ -155,6 +155,9 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
     reflected_inertia : bool, optional
         Add the reflected rotor inertia ``I_r N^2`` of each actuator to the mass matrix; default: the file's
         ``[options] reflected_inertia`` (false when absent, as in the thesis model (A.1)).
+    joint_stops : bool, optional
+        Joint stops at the ``joint_range`` bounds with the file's ``[options] joint_stop_stiffness`` and
+        ``joint_stop_damping``; default: the file's ``[options] joint_stops`` (true when a stiffness > 0 is given).
     """
     doc, src = _read(path)
     spec = _plant.RobotSpec()
@@ -331,8 +334,15 @@ def load_robot(path, reflected_inertia: bool | None = None) -> "_plant.RobotSpec
     spec.loops = loops
     opts = _Table(doc.get("options", {}), "[options]", src)
     ri = opts.get("reflected_inertia", "bool", False)
+    ks = opts.get("joint_stop_stiffness", "number", 0.0, _nonneg, "a number >= 0 (N m/rad; 0 = no joint stops)")
+    cs = opts.get("joint_stop_damping", "number", 0.0, _nonneg, "a number >= 0 (N m s/rad)")
+    stops = opts.get("joint_stops", "bool", ks > 0)
     opts.finish()
     spec.reflected_inertia = ri if reflected_inertia is None else bool(reflected_inertia)
+    on = stops if joint_stops is None else bool(joint_stops)
+    if on and not ks > 0:
+        raise RobotFileError(f"{src}: [options]: joint_stops requested but joint_stop_stiffness is not given (> 0)")
+    spec.joint_stop_stiffness, spec.joint_stop_damping = (ks, cs) if on else (0.0, 0.0)
     return spec
 
 
@@ -432,7 +442,8 @@ def write_flat_spec(path, robot, terrain=None, **options) -> None:
         return " ".join(repr(float(x)) for x in xs)
 
     lines = [f"# flat plant specification generated from {spec.source}",
-             f"robot {spec.name} {spec.base_type} {nums(spec.gravity)} {int(spec.reflected_inertia)}"]
+             f"robot {spec.name} {spec.base_type} {nums(spec.gravity)} {int(spec.reflected_inertia)} "
+             + nums(spec.joint_stop_stiffness, spec.joint_stop_damping)]
     for b in spec.bodies:
         lines.append(f"body {b.name} {b.parent} {b.joint or '-'} {b.joint_type} "
                      + nums(*b.joint_origin, *b.joint_quat, *b.joint_axis) + f" {int(b.has_range)} "

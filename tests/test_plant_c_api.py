@@ -198,7 +198,7 @@ def test_flat_spec_carries_every_spec_field(tmp_path):
 def test_c_api_spec_errors_name_line_and_field(tmp_path):
     lib = _lib()
     f = tmp_path / "bad.spec"
-    f.write_text("robot r planar 9.81 0\n"
+    f.write_text("robot r planar 9.81 0 0 0\n"
                  "body b world - revolute 0 0 0 1 0 0 0 0 1 0 0 0 0 0 0 heavy 0 0 0 1 1 1 0 0 0\n")
     assert not lib.plant_create(str(f).encode())
     assert "bad.spec:2: field 'mass': expected a finite number, got 'heavy'" in lib.plant_create_error().decode()

@@ -33,7 +33,7 @@ def _open_tree_plant(name: str, reflected: bool):
     """The open tree of ``name``: no loops, no contacts, one gear-1 actuator on every 1-DoF joint (so arbitrary
     joint torques can be applied); ``reflected``: the file's rotor inertias on its own actuated joints."""
     plant, core, robot = _plant()
-    spec = robot.load_robot(name, reflected_inertia=reflected)
+    spec = robot.load_robot(name, reflected_inertia=reflected, joint_stops=False)  # MJCF: limits=False
     rotor = {a.joint: a for a in spec.actuators}
     acts = []
     for b in spec.bodies[1:]:

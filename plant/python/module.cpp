@@ -83,7 +83,9 @@ PYBIND11_MODULE(_plant, m) {
       .def_readwrite("bodies", &RobotSpec::bodies).def_readwrite("contacts", &RobotSpec::contacts)
       .def_readwrite("springs", &RobotSpec::springs).def_readwrite("loops", &RobotSpec::loops)
       .def_readwrite("actuators", &RobotSpec::actuators)
-      .def_readwrite("reflected_inertia", &RobotSpec::reflected_inertia);
+      .def_readwrite("reflected_inertia", &RobotSpec::reflected_inertia)
+      .def_readwrite("joint_stop_stiffness", &RobotSpec::joint_stop_stiffness)
+      .def_readwrite("joint_stop_damping", &RobotSpec::joint_stop_damping);
   py::class_<PatchSpec>(m, "PatchSpec")
       .def(py::init<>())
       .def_readwrite("x_min", &PatchSpec::x_min).def_readwrite("x_max", &PatchSpec::x_max)

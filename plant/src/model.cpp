@@ -261,6 +261,18 @@ VectorXd Model::spring_force() const {
     const double c = spec_.bodies[ball_body_[k]].damping;
     f.segment<3>(ball_u_[k]) -= c * u_.segment<3>(ball_u_[k]);
   }
+  // Joint stops: outside the range a spring-damper pushes the joint back, -k (q - bound) - c qdot, and never
+  // pulls it outward (the damping term cannot make the stop sticky when the joint leaves it).
+  const double ks = spec_.joint_stop_stiffness, cs = spec_.joint_stop_damping;
+  if (ks > 0) {
+    for (size_t i = 1; i < spec_.bodies.size(); ++i) {
+      const BodySpec& b = spec_.bodies[i];
+      if (!b.has_range || joint_speed_[i] < 0) continue;
+      const int c = joint_coordinate(b.joint), v = joint_speed_[i];
+      if (q_[c] > b.range_hi) f[v] += std::min(0.0, -ks * (q_[c] - b.range_hi) - cs * u_[v]);
+      else if (q_[c] < b.range_lo) f[v] += std::max(0.0, -ks * (q_[c] - b.range_lo) - cs * u_[v]);
+    }
+  }
   return f;
 }
 

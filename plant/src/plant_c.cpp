@@ -2,7 +2,7 @@
 //
 // Flat specification: one record per line, fields separated by whitespace, '#' starts a comment.
 // Every field of the spec.hpp structs is carried, so the C API builds exactly the model of the Python module.
-//   robot    name base_type gravity reflected_inertia(0|1)
+//   robot    name base_type gravity reflected_inertia(0|1) joint_stop_stiffness joint_stop_damping
 //   body     name parent joint|- joint_type ox oy oz qw qx qy qz ax ay az has_range(0|1) range_lo range_hi
 //            damping frictionloss mass cx cy cz ixx iyy izz ixy ixz iyz
 //            (joint_origin, joint_quat (w x y z), joint_axis in the child frame, as BodySpec)
@@ -78,6 +78,8 @@ void read_spec(const std::string& path, RobotSpec& robot, TerrainSpec& terrain, 
       robot.base_type = r.word("base_type");
       robot.gravity = r.num("gravity");
       robot.reflected_inertia = r.flag("reflected_inertia");
+      robot.joint_stop_stiffness = r.num("joint_stop_stiffness");
+      robot.joint_stop_damping = r.num("joint_stop_damping");
     } else if (kind == "body") {
       BodySpec b;
       b.name = r.word("name");

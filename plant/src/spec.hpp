@@ -20,7 +20,7 @@ struct BodySpec {
   std::array<double, 4> joint_quat{1, 0, 0, 0};  ///< child frame orientation in the parent frame at q = 0 (w, x, y, z)
   Vec3d joint_axis{0, 1, 0};      ///< joint axis in the CHILD frame (= parent frame when joint_quat is identity)
   bool has_range = false;         ///< joint_range given (1-DoF joints)
-  double range_lo = 0, range_hi = 0;  ///< hard limits (rad or m); recorded, see docs/plant.md (3D robots)
+  double range_lo = 0, range_hi = 0;  ///< limits (rad or m): joint stops when RobotSpec::joint_stop_stiffness > 0
   double damping = 0;             ///< viscous joint damping tau = -c qdot (ball: -c omega), N m s/rad
   double frictionloss = 0;        ///< dry joint friction (N m); recorded, not modelled (docs/plant.md)
   double mass = 0;                ///< kg
@@ -82,6 +82,10 @@ struct RobotSpec {
   std::vector<LoopSpec> loops;
   std::vector<ActuatorSpec> actuators;
   bool reflected_inertia = false; ///< add I_r N^2 to the diagonal of M for each actuated joint
+  /// Joint stops on every 1-DoF joint with a range: outside [lo, hi] a one-sided spring-damper
+  /// -k (q - bound) - c qdot that never pulls the joint outward (0 = no stops; N m/rad or N/m, N m s/rad or N s/m)
+  double joint_stop_stiffness = 0;
+  double joint_stop_damping = 0;
 };
 
 /// Planar terrain patch z = z0 + k_x x + k_y y over [x_min, x_max) x [y_min, y_max).
