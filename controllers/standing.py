@@ -81,7 +81,7 @@ def _feet_groups(p, feet):
 
 
 def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: float = 1e-4,
-                       least_torques: bool = False, max_iterations: int = 40, debug: bool = False) -> Equilibrium:
+                       max_iterations: int = 40, debug: bool = False) -> Equilibrium:
     """The static equilibrium of plant ``p`` standing on the contact points ``feet`` (a list of contact-name lists,
     one per foot) near the pose ``q_guess``, on the plant's terrain (see the module docstring for the equations).
 
@@ -90,7 +90,8 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
     Solved by Gauss-Newton with the hard equations as equality constraints of each least-squares step (null-space
     method, central-difference Jacobian). Directions whose singular value is below 1e-6 of the largest (the spin
     of a two-ball rod about its own axis, stiffness ~1e-7 of the rest) are treated as neutral: the equations are
-    solved to 1e-11 in all other directions, and the residual left in those is reported. Raises RuntimeError naming the worst equation if it does not converge.
+    solved to 1e-11 in all other directions, and the residual left in those is reported. Raises RuntimeError
+    naming the worst equation if it does not converge.
     """
     names, snames = p.core.coordinate_names, p.core.speed_names
     nq, nu = p.core.nq, p.core.nu
@@ -99,8 +100,7 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
     used = sorted(i for g in groups for i in g)
     nc = len(used)
     qg = np.asarray(q_guess, float).copy()
-    loop_err0, loop_rows0 = _loops(p, qg)
-    nl = len(loop_err0)
+    nl = len(_loops(p, qg)[0])
     iq_act = np.array([names.index(j) for j in p.actuated_joints])
     iu_act = np.array([snames.index(j) for j in p.actuated_joints])
     quats = _quaternion_blocks(names)
@@ -129,7 +129,7 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
     z[:nq] = qg
     z[iz_f:iz_l] = np.tile([0.0, 0.0, 1.0], nc) * p.total_mass * 9.81 / nc
 
-    def hard(zz, with_internal=False):
+    def hard(zz):
         q = zz[:nq]
         tau, lam = zz[iz_tau:iz_f], zz[iz_f:iz_l].reshape(nc, 3)
         lam_l = zz[iz_l:]
@@ -145,24 +145,12 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
         cop = [sum(lam[k] @ n_world[k] * (targets[k] - targets[ks].mean(axis=0)) @ d for k in ks) / 100.0
                for ks, d in cop_rows]
         qn = [q[j:j + 4] @ q[j:j + 4] - 1.0 for j in quats]
-        base = [gen / 100.0, np.concatenate(pos), le, np.array(cop), np.array(qn)]
-        if not with_internal:
-            return np.concatenate(base)
-        # The plant's constrained dynamics return the least-norm multipliers, which lie in the range of the
-        # stacked constraint rows A: no internal force (corners of one sole pulling against each other). Imposed
-        # by _least_torques at the configuration found (linear there), so that these are the forces the plant
-        # reports.
-        A = np.vstack([np.vstack([p.contact_jacobian(i, q) for i in used]), lr]) if nl else \
-            np.vstack([p.contact_jacobian(i, q) for i in used])
-        lam_all = np.concatenate([lam.reshape(-1), lam_l])
-        internal = lam_all - A @ (np.linalg.pinv(A, rcond=1e-9) @ lam_all)
-        return np.concatenate(base + [internal / 100.0])
+        return np.concatenate([gen / 100.0, np.concatenate(pos), le, np.array(cop), np.array(qn)])
 
     # Soft: the actuated joints and (with a small weight, to fix the neutral spin of rods about their own axis)
     # the ball-joint quaternions stay near the guess.
     iq_ball = np.array([j + c for j in quats if names[j] != "qw" for c in range(4)], dtype=int)
-    # A small weight on the multipliers' size removes what freedom is left in them (the torques are chosen last,
-    # by _least_torques, at the configuration found).
+    # A small weight on the multipliers' size removes what freedom is left in them.
     ilam = np.arange(iz_f, nz)
     isoft = np.concatenate([iq_act, iq_ball, ilam])
     wsoft = np.concatenate([np.ones(na), 1e-3 * np.ones(len(iq_ball)), force_weight * np.ones(len(ilam))])
@@ -201,9 +189,7 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
             print(f"  it {it}: |r| {np.max(np.abs(r)):.3e} rank {rank}/{len(r)} |dz| {np.max(np.abs(dz)):.3e}")
         for j in quats:
             z[j:j + 4] /= np.linalg.norm(z[j:j + 4])
-    if least_torques:
-        z = _least_torques(p, z, nq, na, nc, nl, lambda zz: hard(zz, True))
-    r = hard(z, least_torques)
+    r = hard(z)
     res = float(np.max(np.abs(r)))
     if not (strong < 1e-9 and res < 1e-4):
         raise RuntimeError(f"static_equilibrium: not converged after {max_iterations} iterations (worst hard "
@@ -214,35 +200,6 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
     return Equilibrium(q=z[:nq].copy(), tau=z[iz_tau:iz_f].copy(), forces=forces, loop_multipliers=z[iz_l:].copy(),
                        residual=res, iterations=it,
                        joint_deviation=float(np.max(np.abs(z[iq_act] - qg[iq_act]))))
-
-
-def _least_torques(p, z, nq, na, nc, nl, hard):
-    """At the equilibrium configuration q found, the torques and multipliers that satisfy the (linear in them)
-    equilibrium, CoP and no-internal-force equations with the least sum (tau_k / limit_k)^2 + |lambda|^2 / (m g)^2:
-    an internal force sustained by the joint torques (two feet squeezing each other through the legs) costs torque
-    and is removed. q does not change, so every hard equation still holds."""
-    nx = na + 3 * nc + nl
-    base = z.copy()
-    base[nq:] = 0.0
-    r0 = hard(base)
-    E = np.empty((len(r0), nx))
-    for j in range(nx):  # exact: the equations are linear in (tau, lambda)
-        zj = base.copy()
-        zj[nq + j] = 1.0
-        E[:, j] = hard(zj) - r0
-    keep = np.abs(E).sum(axis=1) > 0  # the rows that involve (tau, lambda)
-    E, rhs = E[keep], -r0[keep]
-    lim = np.array([a.torque_limit if a.torque_limit > 0 else 1.0 for a in p.spec.actuators])
-    w = np.concatenate([1.0 / lim, np.full(3 * nc + nl, 1.0 / (p.total_mass * 9.81))])
-    U, sv, Vt = np.linalg.svd(E)
-    rank = int(np.sum(sv > 1e-10 * sv[0]))
-    x_p = Vt[:rank].T @ ((U[:, :rank].T @ rhs) / sv[:rank])
-    N = Vt[rank:].T
-    if N.shape[1]:
-        x_p = x_p + N @ np.linalg.lstsq(w[:, None] * N, -(w * x_p), rcond=None)[0]
-    out = z.copy()
-    out[nq:] = x_p
-    return out
 
 
 def _terrain_normal_gap(p, centre, radius):
@@ -258,14 +215,12 @@ class StandingController:
     """Joint PD about a static equilibrium: ``tau = s tau* + kp (q*_act - q_act) - kd qdot_act`` (joint side, clipped
     to the actuators' torque limits; s = 1, or with ``load_scaled`` the share of the weight carried by the ground,
     so that a robot in flight is not swung by the feedforward; the targets then move from ``q_unloaded``, the rest
-    pose of the robot in free fall (springs at rest), to q* with the same share; with ``landing_ramp`` > 0, s is
-    instead 0 until the ground first carries half the weight and then rises linearly to 1 over that time), plus optional pelvis balance terms measured from the equilibrium's pelvis
-    orientation: ``pitch_gain (dpitch + 0.1 omega_y)`` on the actuators in ``pitch_joints`` and ``roll_gain (droll
+    pose of the robot in free fall (springs at rest), to q* with the same share), plus optional pelvis balance
+    terms measured from the equilibrium's pelvis orientation: ``pitch_gain (dpitch + 0.1 omega_y)`` on the actuators in ``pitch_joints`` and ``roll_gain (droll
     + 0.1 omega_x)`` added (+) to ``roll_joints[0]`` and subtracted from ``roll_joints[1]`` (body-frame rates)."""
 
     def __init__(self, p, eq: Equilibrium, kp, kd, pitch_gain: float = 0.0, pitch_joints=(), roll_gain: float = 0.0,
-                 roll_joints=(), load_scaled: bool = False, q_unloaded=None, landing_ramp: float = 0.0,
-                 ankle_joints=(), ankle_landing_gain: float = 1.0):
+                 roll_joints=(), load_scaled: bool = False, q_unloaded=None):
         names, snames = p.core.coordinate_names, p.core.speed_names
         self.p = p
         self.iq = np.array([names.index(j) for j in p.actuated_joints])
@@ -279,10 +234,6 @@ class StandingController:
                              f"{self.kp.shape} and {self.kd.shape}")
         self.limit = np.array([a.torque_limit if a.torque_limit > 0 else np.inf for a in p.spec.actuators])
         self.load_scaled = bool(load_scaled)
-        self.landing_ramp = float(landing_ramp)
-        self.t_landed = None  # first time the ground carried half the weight
-        self.ankle_idx = np.array([p.actuated_joints.index(j) for j in ankle_joints], dtype=int)
-        self.ankle_landing_gain = float(ankle_landing_gain)
         self.weight = p.total_mass * float(p.spec.gravity)
         self.iquat = names.index("qw") if "qw" in names else None
         self.iw = snames.index("wx") if "wx" in snames else None
@@ -302,21 +253,8 @@ class StandingController:
     def torques(self, q, u):
         q, u = np.asarray(q), np.asarray(u)
         s = self.load_fraction() if self.load_scaled else 1.0
-        if self.load_scaled and self.landing_ramp > 0:
-            # after the first landing: s rises linearly from 0 to 1 over landing_ramp seconds (the share of the
-            # weight itself jumps with every contact change while the robot settles)
-            if self.t_landed is None and s >= 0.5:
-                self.t_landed = self.p.t
-            s = 0.0 if self.t_landed is None else min(1.0, (self.p.t - self.t_landed) / self.landing_ramp)
         target = self.target_unloaded + s * (self.target - self.target_unloaded)
-        kp, kd = self.kp, self.kd
-        if len(self.ankle_idx) and self.ankle_landing_gain != 1.0 and s < 1.0:
-            # compliant ankles while landing: the soles settle flat instead of being rolled onto an edge
-            g = self.ankle_landing_gain + (1.0 - self.ankle_landing_gain) * s
-            kp, kd = kp.copy(), kd.copy()
-            kp[self.ankle_idx] *= g
-            kd[self.ankle_idx] *= g
-        tau = s * self.tau_ff + kp * (target - q[self.iq]) - kd * u[self.iu]
+        tau = s * self.tau_ff + self.kp * (target - q[self.iq]) - self.kd * u[self.iu]
         if (self.pitch_gain or self.roll_gain) and self.iquat is not None:
             quat = q[self.iquat:self.iquat + 4]
             pitch, roll = _pitch_roll(quat)

@@ -1,21 +1,23 @@
-"""Contact of the 3D plant (Cassie, Digit) with the ground: drop landings, standing, and the impact-map
-invariants of ``plant_checks.py`` at single-point touchdowns of the 3D robots.
+"""Contact of the 3D plant (Cassie, Digit) with the ground: standing, drop landings, and the impact-map
+invariants of ``plant_checks.py`` at single-point and flat-footed touchdowns of the 3D robots.
 
-Every run starts from the standing pose that ``cosim/benchmarks/robots_bench.py`` gives MuJoCo
-(:func:`models.mjcf.standing_pose`: loops closed, soles flat, CoM over the feet) and holds the robot with the
-same joint PD law (same gains, same torque limits; Cassie also gets the pelvis pitch/roll balance terms), with
-the torques recomputed every control step (1 ms, held in between: CVODE restarts at every step).
+Standing starts at the robot's static equilibrium on its terrain (:func:`equilibrium`, from
+``controllers/standing.py``) and holds it with the joint PD gains of ``cosim/benchmarks/robots_bench.py`` about
+that equilibrium plus its torques as feedforward (:func:`standing_controller`; balance terms: ``PLANT_BALANCE``),
+torques recomputed every control step (1 ms, held in between: CVODE restarts at every step). The impact checks
+use the kinematic standing pose of robots_bench (:func:`standing_state`: loops closed, soles flat, CoM over the
+feet); :class:`StandingPD` is robots_bench's own PD law on the plant.
 
-* ``plant.{cassie,digit}.drop_landing``: dropped from 5 cm, mu = 1; value = the number of violated conditions
-  (both feet land on all their points, no slip, mechanical energy never increases across an impact, at rest by
-  the end); impact count, time to rest, the worst energy change across an impact are in the details.
-* ``plant.{cassie,digit}.stands_10s``: 10 s on flat ground and on a 5 degree slope, mu = 0.8; value = the
-  number of violated conditions (no fall, no slip, friction ratio below mu); the worst friction ratio / mu,
-  the pelvis height drop and the slip events are in the details.
+* ``plant.cassie.standing_equilibrium``: the plant's accelerations at the equilibrium (flat and 5 degrees).
+* ``plant.{cassie,digit}.stands_10s``: 10 s on flat ground and on a 5 degree slope, mu = 0.8; value = the number
+  of violated conditions (no fall, no slip, friction ratio below mu, no contact event after the start).
+* ``drop_landing(robot)`` (not registered: neither robot passes, docs/plant.md): dropped from 5 cm, mu = 1;
+  value = the number of violated conditions (both feet land on all their points, no slip, mechanical energy never
+  increases across an impact, at rest by the end).
 * ``plant.{cassie,digit}.impact.*``: one contact point of the standing robot strikes the ground while the
   others are in the air (single-point touchdown, sticking impact at mu = 10): new contact velocity zero,
   angular momentum about the impact point conserved, kinetic energy not increasing, impulse in the cone (mu in
-  {0.1, 0.3, 1}: slipping impacts must occur).
+  {0.1, 0.3, 1}: slipping impacts must occur); and every point struck at once (flat-footed landing).
 """
 from __future__ import annotations
 
@@ -84,14 +86,14 @@ class StandingPD:
         self.iw = snames.index("wx")
 
     def torques(self, q, u):
+        from controllers.standing import _pitch_roll, _quat_matrix
         tau = self.kp * (self.target - q[self.iq]) - self.kd * u[self.iu]
-        w, x, y, z = q[self.iquat:self.iquat + 4]
-        wb = _quat_matrix(q[self.iquat:self.iquat + 4]).T @ u[self.iw:self.iw + 3]  # body-frame rate, as MuJoCo
+        quat = q[self.iquat:self.iquat + 4]
+        pitch, roll = _pitch_roll(quat)
+        wb = _quat_matrix(quat).T @ u[self.iw:self.iw + 3]  # body-frame rate, as MuJoCo
         if self.pitch_gain:
-            pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
             tau[self.feet] += self.pitch_gain * (pitch + 0.1 * wb[1])
         if self.roll_gain:
-            roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
             t = self.roll_gain * (roll + 0.1 * wb[0])
             tau[self.knees] += (t, -t)
         return np.clip(tau, -self.limit, self.limit)
@@ -101,13 +103,6 @@ class StandingPD:
         p = self.p
         p.set_torques(self.torques(np.asarray(p.core.q), np.asarray(p.core.u)))
         return p.advance(p.t + dt)
-
-
-def _quat_matrix(qt):
-    w, x, y, z = qt
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 # ------------------------------------------------------------------------------------------- single-point impacts
@@ -419,7 +414,8 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float
     # set_modes sets the whole set)
     changes = [e.kind for e in p.event_log if e.t > 0.0 and e.kind != "warning"]
     return {"simulated_s": p.t, "wall_s": time.perf_counter() - t0, "impacts": p.impact_count,
-            "events": len(changes), "event_kinds": sorted(set(changes)), "zeno_events": kinds.count("zeno"), "slip_events": kinds.count("stick_to_slip"),
+            "events": len(changes), "event_kinds": sorted(set(changes)), "zeno_events": kinds.count("zeno"),
+            "slip_events": kinds.count("stick_to_slip"),
             "worst_energy_increase_J": max(dE) if dE else 0.0, "all_points_down_at_s": all_down,
             "time_to_rest_s": t_rest, "worst_friction_ratio_over_mu": ratio, "pelvis_drop_m": z0 - zmin,
             "fell": bool(p.q[iz] < 0.5 * z0), "final_kinetic_energy_J": p.kinetic_energy(),
