@@ -136,13 +136,19 @@ class Plant:
     def clear_pushes(self) -> None:
         self.core.clear_external_forces()
 
-    def advance(self, t_end: float, stop_on: Sequence[str] = ()) -> list:
+    def advance(self, t_end: float, stop_on: Sequence[str] = (), defer_settle: bool = False) -> list:
         """Integrate to ``t_end`` (s) with every event inside; returns this call's events.
 
         With ``stop_on`` (event kinds, e.g. ``["impact"]``) it returns right after the first such event, at its
         time and with the post-event state.
+
+        With ``defer_settle`` and ``"impact"`` in ``stop_on``, a stop at an impact comes right after the impact
+        map, before the post-impact contact modes are judged under the inputs: the caller sets the torques of the
+        post-impact state (an event-triggered controller, u = k(x+) as a continuous feedback law would give) and
+        the next ``advance`` settles the modes with them. Without it the torques held from before the impact
+        decide which points keep pushing.
         """
-        return self.core.advance(float(t_end), list(stop_on))
+        return self.core.advance(float(t_end), list(stop_on), bool(defer_settle))
 
     @property
     def event_log(self) -> list:

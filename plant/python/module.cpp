@@ -168,7 +168,7 @@ PYBIND11_MODULE(_plant, m) {
            py::arg("rate"))
       .def("clear_external_forces", &HybridPlant::clear_external_forces)
       .def("advance", &HybridPlant::advance, py::arg("t_end"), py::arg("stop_on") = std::vector<std::string>{},
-           py::call_guard<py::gil_scoped_release>())
+           py::arg("defer_settle") = false, py::call_guard<py::gil_scoped_release>())
       .def_property_readonly("event_log", &HybridPlant::event_log)
       .def("clear_event_log", &HybridPlant::clear_event_log)
       .def_property_readonly("impact_count", &HybridPlant::impact_count)

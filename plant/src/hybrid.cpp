@@ -199,6 +199,7 @@ std::vector<Mode> HybridPlant::modes() const {
 }
 
 void HybridPlant::set_state(double t, const VectorXd& q, const VectorXd& u) {
+  pending_apex_.clear();
   if (q.size() != model_.nq() || u.size() != model_.nu())
     throw std::invalid_argument("set_state: expected q of size " + std::to_string(model_.nq()) + " and u of size " +
                                 std::to_string(model_.nu()) + ", got " + std::to_string(q.size()) + " and " +
@@ -996,7 +997,7 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const
   }
 }
 
-void HybridPlant::handle_roots(double t, const int* found) {
+bool HybridPlant::handle_roots(double t, const int* found, bool defer_settle) {
   load(t, x_.data());
   Dynamics d = solve(t, modes());
   std::vector<int> touching, apex, forced;
@@ -1071,8 +1072,13 @@ void HybridPlant::handle_roots(double t, const int* found) {
           std::abs(d.gap[i]) <= opt_.gap_tol && d.v_n[i] < 0)
         touching.push_back(i);
     apply_impact(t, touching, forced);
+    if (defer_settle) {
+      pending_apex_ = apex;
+      return true;
+    }
   }
   settle(t, apex);
+  return !touching.empty();
 }
 
 void HybridPlant::measure_drift() {
@@ -1175,7 +1181,7 @@ void HybridPlant::deserialize(const std::vector<double>& d) {
 }
 
 // ---------------------------------------------------------------------------------------------- advance
-std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::string>& stop_on) {
+std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::string>& stop_on, bool defer_settle) {
   std::vector<Event> out;
   if (!std::isfinite(t_end)) throw std::invalid_argument("advance: t_end must be finite");
   if (t_end < t_) throw std::invalid_argument("advance: t_end must be >= the current time");
@@ -1187,9 +1193,11 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
   // The inputs (torques, pushes) may have changed since the last call: the contact forces jump with them, and a
   // guard that jumped below zero would never be seen crossing by CVODE (e.g. a stick point whose normal force
   // turned negative with the new torques stayed stuck, pulling). Make the modes consistent first.
-  settle(t_);
+  settle(t_, pending_apex_);
+  pending_apex_.clear();
   reinit_cvode();
   n_warnings_ = 0;
+  defer_settle = defer_settle && std::find(stop_on.begin(), stop_on.end(), "impact") != stop_on.end();
   double last_t = t_;
   VectorXd last_x = x_;
   long steps = 0;
@@ -1227,7 +1235,10 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
       if (flag == CV_ROOT_RETURN) {
         cv_check(CVodeGetRootInfo(cv_->mem, found.data()), "CVodeGetRootInfo");
         const size_t n_before = out.size();
-        handle_roots(t_, found.data());
+        if (handle_roots(t_, found.data(), defer_settle) && defer_settle) {
+          load(t_, x_.data());
+          return out;  // right after the impact map: the caller's new inputs decide the post-impact modes
+        }
         reinit_cvode();
         last_x = x_;
         for (size_t k = n_before; k < out.size(); ++k)

@@ -148,7 +148,11 @@ class HybridPlant {
 
   /// Integrates to t_end with every event inside; returns the events of this call (also appended to the log).
   /// With `stop_on` non-empty, returns right after the first event whose kind is listed (time = event time).
-  std::vector<Event> advance(double t_end, const std::vector<std::string>& stop_on = {});
+  /// With `defer_settle` and "impact" in `stop_on`, a stop at an impact returns right after the impact map,
+  /// before the post-impact contact modes are judged under the inputs: an event-triggered controller sets its
+  /// post-impact torques (u = k(x+), as a continuous feedback law would), and the next advance() settles the
+  /// modes with them.
+  std::vector<Event> advance(double t_end, const std::vector<std::string>& stop_on = {}, bool defer_settle = false);
   const std::vector<Event>& event_log() const { return log_; }
   void clear_event_log() { log_.clear(); impact_energy_.clear(); }
   long impact_count() const { return impacts_; }
@@ -183,7 +187,9 @@ class HybridPlant {
   void load(double t, const double* x);  ///< set model state from a CVODE vector
   Dynamics solve(double t, const std::vector<Mode>& modes);
   void settle(double t, const std::vector<int>& not_resting = {});
-  void handle_roots(double t, const int* found);
+  /// Returns true if it applied an impact map; with `defer_settle` the post-event settle is then left to the next
+  /// advance() (pending_apex_ keeps the points at their apex for it).
+  bool handle_roots(double t, const int* found, bool defer_settle = false);
   void apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced = {});
   void stick_at(int i, const Dynamics& d);
   void assign_mode(int i, Mode m);  ///< set_mode without the consistency pass
@@ -227,6 +233,7 @@ class HybridPlant {
   double max_drift_ = 0;
   long nrhs_ = 0;
   size_t next_fc_ = 0;             ///< next friction change
+  std::vector<int> pending_apex_;  ///< points at their apex when a post-impact settle was deferred
   std::string cb_error_;
   int n_warnings_ = 0;             ///< CVODE warnings logged in this advance() (capped)
   struct Cvode;
