@@ -59,6 +59,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .standing import loop_closures
+
 
 def _quaternion_starts(names) -> list[int]:
     return [i for i, n in enumerate(names) if n == "qw" or n.endswith(":qw")]
@@ -82,7 +84,6 @@ class StanceModel:
     ``xdot = A x + B dtau``, x = (delta, nu) in R^{2m}."""
 
     def __init__(self, model, q_eq, tau_eq, stance, eps: float = 1e-6, inertia_floor: float = 1e-6):
-        from cosim.verification.plant_3d_contact_checks import _loop_rows  # the loop velocity rows at q
         self.model = model
         self.q_eq = np.asarray(q_eq, float).copy()
         self.tau_eq = np.asarray(tau_eq, float).copy()
@@ -90,7 +91,7 @@ class StanceModel:
         names = model.core.coordinate_names
         self.quats = _quaternion_starts(names)
         nu = model.core.nu
-        C = [_loop_rows(model, self.q_eq)] + [model.contact_jacobian(c, self.q_eq) for c in self.stance]
+        C = [loop_closures(model, self.q_eq)[1]] + [model.contact_jacobian(c, self.q_eq) for c in self.stance]
         C = np.vstack([c for c in C if len(c)])
         _, sv, Vt = np.linalg.svd(C)
         rank = int(np.sum(sv > 1e-9 * sv[0]))
@@ -192,6 +193,7 @@ class ContactSafetyFilter:
         self.limit = np.array([a.torque_limit if a.torque_limit > 0 else 1e4 for a in p.spec.actuators])
         self.fallbacks = {"no_force_floor": 0, "no_cone": 0, "unfiltered": 0}
         self.solves = 0
+        self.active = 0  # solves that changed the request by more than 1e-6 N m
 
     def force_map(self):
         """(f0, F): contact forces f = f0 + F tau (n_c x 3 world, F: n_c x 3 x n_a) at the plant's state and modes."""
@@ -245,7 +247,9 @@ class ContactSafetyFilter:
             if flag in (1, 2):
                 if key:
                     self.fallbacks[key] += 1
-                return np.clip(np.asarray(tau), -self.limit, self.limit)
+                tau = np.clip(np.asarray(tau), -self.limit, self.limit)
+                self.active += int(np.max(np.abs(tau - tau_request)) > 1e-6)
+                return tau
         self.fallbacks["unfiltered"] += 1
         return tau_request
 

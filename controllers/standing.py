@@ -54,7 +54,7 @@ def _spring_force(p, q):
     return f
 
 
-def _loops(p, q):
+def loop_closures(p, q):
     """Loop closure errors (stacked p_a - p_b or |p_a - p_b| - L) and their velocity rows."""
     err, rows = [], []
     for lp in p.spec.loops:
@@ -100,7 +100,7 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
     used = sorted(i for g in groups for i in g)
     nc = len(used)
     qg = np.asarray(q_guess, float).copy()
-    nl = len(_loops(p, qg)[0])
+    nl = len(loop_closures(p, qg)[0])
     iq_act = np.array([names.index(j) for j in p.actuated_joints])
     iu_act = np.array([snames.index(j) for j in p.actuated_joints])
     quats = _quaternion_blocks(names)
@@ -139,7 +139,7 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
         for k, i in enumerate(used):
             gen += p.contact_jacobian(i, q).T @ lam[k]
             pos.append(p.contact_position(i, q) - targets[k])
-        le, lr = _loops(p, q)
+        le, lr = loop_closures(p, q)
         if nl:
             gen += lr.T @ lam_l
         cop = [sum(lam[k] @ n_world[k] * (targets[k] - targets[ks].mean(axis=0)) @ d for k in ks) / 100.0

@@ -11,9 +11,9 @@ feet); :class:`StandingPD` is robots_bench's own PD law on the plant.
 * ``plant.cassie.standing_equilibrium``: the plant's accelerations at the equilibrium (flat and 5 degrees).
 * ``plant.{cassie,digit}.stands_10s``: 10 s on flat ground and on a 5 degree slope, mu = 0.8; value = the number
   of violated conditions (no fall, no slip, friction ratio below mu, no contact event after the start).
-* ``drop_landing(robot)`` (not registered: neither robot passes, docs/plant.md): dropped from 5 cm, mu = 1;
-  value = the number of violated conditions (both feet land on all their points, no slip, mechanical energy never
-  increases across an impact, at rest by the end).
+* ``plant.{cassie,digit}.drop_landing``: dropped from 5 cm, mu = 1, under the landing controller of
+  ``controllers/landing.py`` (:func:`landing_controller`); value = the number of violated conditions (both feet
+  land on all their points, no slip, mechanical energy never increases across an impact, at rest by the end).
 * ``plant.{cassie,digit}.impact.*``: one contact point of the standing robot strikes the ground while the
   others are in the air (single-point touchdown, sticking impact at mu = 10): new contact velocity zero,
   angular momentum about the impact point conserved, kinetic energy not increasing, impulse in the cone (mu in
@@ -107,26 +107,13 @@ class StandingPD:
 
 # ------------------------------------------------------------------------------------------- single-point impacts
 
-def _loop_rows(p, q):
-    """Stacked loop-closure velocity rows (point loops: 3 rows; distance loops: 1 row) at q."""
-    rows = []
-    for lp in p.spec.loops:
-        a, b = p.core.body_index(lp.body_a), p.core.body_index(lp.body_b)
-        Jd = p.core.station_jacobian(q, a, np.array(lp.point_a)) - p.core.station_jacobian(q, b, np.array(lp.point_b))
-        if lp.kind == "distance":
-            d = p.core.station_position(q, a, np.array(lp.point_a)) - p.core.station_position(q, b, np.array(lp.point_b))
-            rows.append((d / np.linalg.norm(d)) @ Jd)
-        else:
-            rows.extend(np.asarray(Jd))
-    return np.array(rows).reshape(-1, p.core.nu)
-
-
 def _tilted_touchdowns(robot: str, n: int, seed: int, terrain=None, reflected_inertia=None):
     """``n`` single-point touchdowns of ``robot``: the standing pose tilted by a random small roll and pitch
     (2-6 degrees) so that one contact point is lowest, lowered until that point touches (gap 0, the others
     above), with random loop-consistent speeds (joints 0.5 rad/s, base 0.3 m/s, 0.5 rad/s) and the base
     moving down so the point approaches at 0.2-1 m/s. Returns the plant and (q, u, contact name)."""
     import plant
+    from controllers.standing import loop_closures
     p = plant.Plant(robot, terrain=terrain if terrain is not None else {"kind": "flat", "mu": 10.0},
                     reflected_inertia=reflected_inertia)
     q0, _ = standing_state(p, robot)
@@ -149,7 +136,7 @@ def _tilted_touchdowns(robot: str, n: int, seed: int, terrain=None, reflected_in
         u[[p.core.speed_names.index(j) for j in p.actuated_joints]] = rng.normal(scale=0.5, size=len(p.actuated_joints))
         u[iw:iw + 3] = rng.normal(scale=0.5, size=3)
         u[iv:iv + 3] = rng.normal(scale=0.3, size=3)
-        A = _loop_rows(p, q)
+        A = loop_closures(p, q)[1]
         if len(A):  # project onto the loop-consistent speeds
             _, sv, Vt = np.linalg.svd(A)
             N = Vt[int(np.sum(sv > 1e-9 * sv[0])):].T
@@ -364,23 +351,51 @@ def equilibrium(robot: str, slope_deg: float = 0.0, mu: float = 0.8):
     return p, static_equilibrium(p, standing_guess(p, robot, slope_deg), _standing_config(robot)["feet"])
 
 
+# Landing: the stance LQR of controllers/landing.py about the flat-ground equilibrium. Weights per speed: pelvis
+# (orientation and position), actuated joints, springs (velocities: 1/100 of these); torques 1/tau_max^2 scaled.
+LANDING_WEIGHTS = {"pelvis": 1e4, "actuated": 1e2, "springs": 1e2, "torque": 1e2}
+LANDING_FORCE_FLOOR = 5.0  # N per sticking point kept by the safety filter
+
+
+def landing_controller(p, robot: str, eq, q_free):
+    """The landing controller of ``controllers/landing.py`` for plant ``p``: the free-fall joint PD law about
+    ``q_free`` in flight, the stance LQR about ``eq`` (linearised on a second plant of the same robot and terrain,
+    every contact point in stick) through the contact safety filter once a point is down."""
+    import plant
+    from controllers.landing import ContactSafetyFilter, LandingController, StanceLQR, StanceModel
+    model = plant.Plant(robot, terrain=p.terrain)
+    stance = StanceModel(model, eq.q, eq.tau, p.contact_names)
+    sn = p.core.speed_names
+    w = LANDING_WEIGHTS
+    wq = np.full(p.core.nu, 1e-6)
+    wq[[sn.index(k) for k in ("wx", "wy", "wz", "vx", "vy", "vz")]] = w["pelvis"]
+    wq[[sn.index(j) for j in p.actuated_joints]] = w["actuated"]
+    wq[[sn.index(s.joint) for s in p.spec.springs]] = w["springs"]
+    limit = np.array([a.torque_limit for a in p.spec.actuators])
+    lqr = StanceLQR(stance, wq, wq / 100.0, w["torque"] / limit ** 2)
+    safety = ContactSafetyFilter(p, 1.0 / limit ** 2, f_min=LANDING_FORCE_FLOOR)
+    anchors = {c: p.contact_position(c, eq.q) for c in p.contact_names}
+    return LandingController(p, lqr, safety, standing_controller(p, robot, eq, q_unloaded=q_free), anchors)
+
+
 def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float = 0.0, mu: float = 1.0,
                 wall_limit: float = math.inf):
-    """Run ``robot`` under the standing controller for ``duration`` s (or ``wall_limit`` s of wall time): from the
-    static equilibrium (drop = 0), or from the free-fall pose (springs at rest, u = 0) ``drop`` m above the ground
-    with the load-following controller; returns the measured quantities."""
+    """Run ``robot`` for ``duration`` s (or ``wall_limit`` s of wall time): from the static equilibrium under the
+    standing controller (drop = 0), or from the free-fall pose (springs at rest, u = 0) ``drop`` m above the
+    ground under the landing controller; returns the measured quantities."""
     import time
     p, eq = equilibrium(robot, slope_deg, mu)
     if drop > 0:
         q0 = standing_guess(p, robot, slope_deg)
         q0[p.core.coordinate_names.index("z")] += drop
-        ctl = standing_controller(p, robot, eq, q_unloaded=q0)
+        ctl = landing_controller(p, robot, eq, q0)
     else:
         q0 = eq.q.copy()
         ctl = standing_controller(p, robot, eq)
     # at the equilibrium every point sticks (set together: a sole's corners share the load)
-    p.set_torques(ctl.torques(q0, np.zeros(p.core.nu)))
+    p.set_torques(ctl.torques(q0, np.zeros(p.core.nu)) if drop == 0 else ctl.flight.torques(q0, np.zeros(p.core.nu)))
     p.set_state(q0, np.zeros(p.core.nu), modes=None if drop > 0 else {c: "stick" for c in p.contact_names})
+    p.core.clear_event_log()
     feet = _standing_config(robot)["feet"]
     iz = p.core.coordinate_names.index("z")
     z0, zmin, ratio, t_rest, all_down = q0[iz], q0[iz], 0.0, None, None
@@ -410,24 +425,30 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float
             break
     dE = [tp - tm for _, tm, tp in p.core.impact_energies]
     kinds = [e.kind for e in p.event_log]
-    # mode events after the start (set_state settles the initial contacts at t = 0, one at a time, before
-    # set_modes sets the whole set)
     changes = [e.kind for e in p.event_log if e.t > 0.0 and e.kind != "warning"]
-    return {"simulated_s": p.t, "wall_s": time.perf_counter() - t0, "impacts": p.impact_count,
-            "events": len(changes), "event_kinds": sorted(set(changes)), "zeno_events": kinds.count("zeno"),
-            "slip_events": kinds.count("stick_to_slip"),
-            "worst_energy_increase_J": max(dE) if dE else 0.0, "all_points_down_at_s": all_down,
-            "time_to_rest_s": t_rest, "worst_friction_ratio_over_mu": ratio, "pelvis_drop_m": z0 - zmin,
-            "fell": bool(p.q[iz] < 0.5 * z0), "final_kinetic_energy_J": p.kinetic_energy(),
-            "equilibrium_joint_deviation_rad": eq.joint_deviation}
+    out = {"simulated_s": p.t, "wall_s": time.perf_counter() - t0, "impacts": p.impact_count,
+           "events": len(changes), "event_kinds": sorted(set(changes)), "zeno_events": kinds.count("zeno"),
+           "slip_events": kinds.count("stick_to_slip"), "liftoff_events": kinds.count("liftoff"),
+           "worst_energy_increase_J": max(dE) if dE else 0.0, "impact_energy_changes_J": dE,
+           "all_points_down_at_s": all_down, "time_to_rest_s": t_rest, "worst_friction_ratio_over_mu": ratio,
+           "pelvis_drop_m": z0 - zmin, "fell": bool(p.q[iz] < 0.5 * z0), "final_kinetic_energy_J": p.kinetic_energy(),
+           "equilibrium_joint_deviation_rad": eq.joint_deviation}
+    if drop > 0:
+        s = ctl.lqr.stance
+        out.update({"stance_dof": s.m, "stance_dof_dropped": s.dropped,
+                    "lqr_slowest_pole_re": float(np.max(np.real(ctl.lqr.poles))),
+                    "filter_solves": ctl.safety.solves, "filter_active": ctl.safety.active,
+                    "filter_fallbacks": dict(ctl.safety.fallbacks)})
+    return out
 
 
-def drop_landing(robot: str, duration: float = 1.0, wall_limit: float = math.inf):
-    """plant.<robot>.drop_landing: dropped from 5 cm at mu = 1. Value: the number of violated conditions (all
-    points down, no slip, no energy increase across an impact, at rest at the end, no fall)."""
+def drop_landing(robot: str, duration: float = 1.5, wall_limit: float = math.inf):
+    """plant.<robot>.drop_landing: dropped from 5 cm at mu = 1 under the landing controller. Value: the number of
+    violated conditions (all points down, no slip, no energy increase across an impact, at rest at the end, no
+    fall)."""
     r = contact_run(robot, duration, drop=0.05, mu=1.0, wall_limit=wall_limit)
     bad = [r["all_points_down_at_s"] is None, r["slip_events"] > 0, r["worst_energy_increase_J"] > 0,
-           r["time_to_rest_s"] is None, r["fell"]]
+           r["time_to_rest_s"] is None, r["fell"], r["simulated_s"] < duration - 1e-9]
     return sum(bad), r
 
 
@@ -480,12 +501,21 @@ def _register_stands(robot, what):
     check(f"plant.{robot}.stands_10s", tolerance=0, unit="violations", slow=True)(stands_10s)
 
 
+def _register_drop(robot, what):
+    def drop_landing_check():
+        bad, r = drop_landing(robot)
+        return bad, r
+    drop_landing_check.__doc__ = (f"{what} dropped from 5 cm above flat ground (free-fall pose, springs at rest, u = 0) "
+                                  "at mu = 1 under the landing controller (flight: joint PD holding the pose; contact: "
+                                  "stance LQR through the contact safety filter), 1.5 s: the number of violated "
+                                  "conditions (every point down, no slip, mechanical energy not increasing across any "
+                                  "impact, at rest (kinetic energy below 1e-3 J) from some time to the end, no fall, "
+                                  "the whole 1.5 s simulated). Details: impact count and time to rest.")
+    check(f"plant.{robot}.drop_landing", tolerance=0, unit="violations", slow=True)(drop_landing_check)
+
+
+_register_drop("cassie", "Cassie")
+_register_drop("digit", "Digit")
 _register_stands("cassie", "Cassie (line feet: toe and heel)")
 _register_stands("digit", "Digit (four sole corners per foot)")
 
-
-if __name__ == "__main__":
-    import sys
-    what, robot = sys.argv[1], sys.argv[2]
-    dur = float(sys.argv[3]) if len(sys.argv) > 3 else (1.0 if what == "drop" else 10.0)
-    print(drop_landing(robot, dur) if what == "drop" else stands(robot, dur, float(sys.argv[4]) if len(sys.argv) > 4 else 0.0))
