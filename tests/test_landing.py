@@ -112,7 +112,8 @@ def test_deferred_settle_stops_after_the_impact_map_before_the_modes_are_judged(
     t_hit = ev_a[-1].t
     assert any(e.kind == "liftoff" and e.t == t_hit for e in ev_a)  # the settle released points
     ev_b = b.advance(0.2, stop_on=["impact"], defer_settle=True)
-    assert ev_b[-1].t == t_hit and not any(e.kind == "liftoff" for e in ev_b)
+    # the same touchdown (two plants: the root may differ in the last bits)
+    assert abs(ev_b[-1].t - t_hit) < 1e-12 and not any(e.kind == "liftoff" for e in ev_b)
     assert all(m == "stick" for m in b.modes().values())
     b.advance(0.2)  # the next advance settles with the (unchanged) torques
     a.advance(0.2)
