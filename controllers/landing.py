@@ -123,7 +123,8 @@ class StanceModel:
                 q[j:j + 4] *= -1.0
         return self.N.T @ (self.Q_pinv @ (q - q_ref))
 
-    def _accel(self, delta, nu, tau) -> np.ndarray:
+    def reduced_accelerations(self, delta, nu, tau) -> np.ndarray:
+        """N^T udot of the plant at q* (+) N delta, u = N nu, torques tau, every stance point in stick."""
         m = self.model
         m.set_torques(tau)
         m.set_state(self.retract(delta), self.N @ nu, modes={c: "stick" for c in self.stance})
@@ -139,13 +140,13 @@ class StanceModel:
         for k in range(m):
             e = np.zeros(m)
             e[k] = eps
-            A21[:, k] = (self._accel(e, z, self.tau_eq) - self._accel(-e, z, self.tau_eq)) / (2 * eps)
-            A22[:, k] = (self._accel(z, e, self.tau_eq) - self._accel(z, -e, self.tau_eq)) / (2 * eps)
-        a0 = self._accel(z, z, self.tau_eq)
+            A21[:, k] = (self.reduced_accelerations(e, z, self.tau_eq) - self.reduced_accelerations(-e, z, self.tau_eq)) / (2 * eps)
+            A22[:, k] = (self.reduced_accelerations(z, e, self.tau_eq) - self.reduced_accelerations(z, -e, self.tau_eq)) / (2 * eps)
+        a0 = self.reduced_accelerations(z, z, self.tau_eq)
         for k in range(na):
             t = self.tau_eq.copy()
             t[k] += 1.0
-            B2[:, k] = self._accel(z, z, t) - a0                        # exact: udot is affine in tau
+            B2[:, k] = self.reduced_accelerations(z, z, t) - a0                        # exact: udot is affine in tau
         self.a_eq = a0                                                  # ~0 at a true equilibrium
         A = np.block([[np.zeros((m, m)), np.eye(m)], [A21, A22]])
         B = np.vstack([np.zeros((m, na)), B2])

@@ -35,7 +35,7 @@ def test_stance_linearisation_predicts_the_plant_to_first_order(cassie):
     for _ in range(5):
         x = rng.normal(size=2 * m) * 1e-4
         dtau = rng.normal(size=na) * 1e-2
-        nonlinear = s._accel(x[:m], x[m:], eq.tau + dtau) - s.a_eq
+        nonlinear = s.reduced_accelerations(x[:m], x[m:], eq.tau + dtau) - s.a_eq
         linear = (s.A @ x + s.B @ dtau)[m:]
         assert np.linalg.norm(nonlinear - linear) <= 1e-2 * np.linalg.norm(linear)
 
