@@ -106,20 +106,23 @@ def _cassie_drop():
 def test_deferred_settle_stops_after_the_impact_map_before_the_modes_are_judged():
     """Cassie dropped flat with zero torques: the impact map sticks all four points, and the post-impact settle
     under zero torques releases the toes at once. With ``defer_settle`` the stop comes between the two (all four
-    in stick); continuing with the same torques then gives the same state as the undeferred run (1e-9)."""
-    a, b = _cassie_drop(), _cassie_drop()
-    ev_a = a.advance(0.2, stop_on=["impact"])
+    in stick); continuing with the same torques then gives the same state as the undeferred run (1e-9), both runs
+    from the same saved hybrid state."""
+    p = _cassie_drop()
+    start = p.save()
+    ev_a = p.advance(0.2, stop_on=["impact"])
     t_hit = ev_a[-1].t
     assert any(e.kind == "liftoff" and e.t == t_hit for e in ev_a)  # the settle released points
-    ev_b = b.advance(0.2, stop_on=["impact"], defer_settle=True)
-    # the same touchdown (two plants: the root may differ in the last bits)
-    assert abs(ev_b[-1].t - t_hit) < 1e-12 and not any(e.kind == "liftoff" for e in ev_b)
-    assert all(m == "stick" for m in b.modes().values())
-    b.advance(0.2)  # the next advance settles with the (unchanged) torques
-    a.advance(0.2)
-    np.testing.assert_allclose(b.q, a.q, atol=1e-9)
-    np.testing.assert_allclose(b.u, a.u, atol=1e-9)
-    assert a.modes() == b.modes()
+    p.advance(t_hit + 2e-3)
+    q_a, u_a, modes_a = p.q.copy(), p.u.copy(), p.modes()
+    p.restore(start)
+    ev_b = p.advance(0.2, stop_on=["impact"], defer_settle=True)
+    assert ev_b[-1].t == t_hit and not any(e.kind == "liftoff" for e in ev_b)
+    assert all(m == "stick" for m in p.modes().values())
+    p.advance(t_hit + 2e-3)  # the next advance settles with the (unchanged) torques
+    np.testing.assert_allclose(p.q, q_a, atol=1e-9)
+    np.testing.assert_allclose(p.u, u_a, atol=1e-9)
+    assert p.modes() == modes_a
 
 
 def test_landing_controller_sets_post_impact_torques_that_keep_the_feet_down():
