@@ -1145,6 +1145,7 @@ void HybridPlant::deserialize(const std::vector<double>& d) {
   if (d.size() != n || d[0] != kSnapshotVersion || d[1] != double(x_.size()) || d[2] != double(num_contacts()))
     throw std::invalid_argument("deserialize: not a snapshot of this model (expected " + std::to_string(n) +
                                 " values, version 1)");
+  pending_apex_.clear();  // a snapshot carries no deferred post-impact settle
   size_t k = 3;
   t_ = d[k++];
   for (int i = 0; i < x_.size(); ++i) x_[i] = d[k++];
