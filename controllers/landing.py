@@ -59,11 +59,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .standing import loop_closures
-
-
-def _quaternion_starts(names) -> list[int]:
-    return [i for i, n in enumerate(names) if n == "qw" or n.endswith(":qw")]
+from .standing import quaternion_blocks, loop_closures, terrain_normal
 
 
 def coordinate_map(model, q) -> np.ndarray:
@@ -88,9 +84,7 @@ class StanceModel:
         self.q_eq = np.asarray(q_eq, float).copy()
         self.tau_eq = np.asarray(tau_eq, float).copy()
         self.stance = list(stance)
-        names = model.core.coordinate_names
-        self.quats = _quaternion_starts(names)
-        nu = model.core.nu
+        self.quats = quaternion_blocks(model.core.coordinate_names)
         C = [loop_closures(model, self.q_eq)[1]] + [model.contact_jacobian(c, self.q_eq) for c in self.stance]
         C = np.vstack([c for c in C if len(c)])
         _, sv, Vt = np.linalg.svd(C)
@@ -137,16 +131,17 @@ class StanceModel:
         m, na = self.m, len(self.tau_eq)
         z = np.zeros(m)
         A21, A22, B2 = np.empty((m, m)), np.empty((m, m)), np.empty((m, na))
+        acc = self.reduced_accelerations
         for k in range(m):
             e = np.zeros(m)
             e[k] = eps
-            A21[:, k] = (self.reduced_accelerations(e, z, self.tau_eq) - self.reduced_accelerations(-e, z, self.tau_eq)) / (2 * eps)
-            A22[:, k] = (self.reduced_accelerations(z, e, self.tau_eq) - self.reduced_accelerations(z, -e, self.tau_eq)) / (2 * eps)
-        a0 = self.reduced_accelerations(z, z, self.tau_eq)
+            A21[:, k] = (acc(e, z, self.tau_eq) - acc(-e, z, self.tau_eq)) / (2 * eps)
+            A22[:, k] = (acc(z, e, self.tau_eq) - acc(z, -e, self.tau_eq)) / (2 * eps)
+        a0 = acc(z, z, self.tau_eq)
         for k in range(na):
             t = self.tau_eq.copy()
             t[k] += 1.0
-            B2[:, k] = self.reduced_accelerations(z, z, t) - a0                        # exact: udot is affine in tau
+            B2[:, k] = acc(z, z, t) - a0                                # exact: udot is affine in tau
         self.a_eq = a0                                                  # ~0 at a true equilibrium
         A = np.block([[np.zeros((m, m)), np.eye(m)], [A21, A22]])
         B = np.vstack([np.zeros((m, na)), B2])
@@ -215,9 +210,7 @@ class ContactSafetyFilter:
         G, h = [], []
         for c in sticking:
             i = p.contact_names.index(c)
-            tp = p.terrain_plane(p.contact_position(c))
-            n = np.array([-tp["k_x"], -tp["k_y"], 1.0])
-            n /= np.linalg.norm(n)
+            n = terrain_normal(p, p.contact_position(c))
             t1 = np.cross([0.0, 1.0, 0.0], n)
             t1 /= np.linalg.norm(t1)
             t2 = np.cross(n, t1)

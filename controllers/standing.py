@@ -42,7 +42,7 @@ class Equilibrium:
     joint_deviation: float   # max |q_act - q_act,ref| (rad)
 
 
-def _quaternion_blocks(names):
+def quaternion_blocks(names):
     return [i for i, n in enumerate(names) if n == "qw" or n.endswith(":qw")]
 
 
@@ -103,7 +103,7 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
     nl = len(loop_closures(p, qg)[0])
     iq_act = np.array([names.index(j) for j in p.actuated_joints])
     iu_act = np.array([snames.index(j) for j in p.actuated_joints])
-    quats = _quaternion_blocks(names)
+    quats = quaternion_blocks(names)
     # Anchors: each sphere of the guess moved along the terrain normal until it touches (sphere-centre targets).
     radius = np.array([p.spec.contacts[i].radius for i in used])
     n_world, targets = [], []
@@ -202,11 +202,17 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
                        joint_deviation=float(np.max(np.abs(z[iq_act] - qg[iq_act]))))
 
 
+def terrain_normal(p, point) -> np.ndarray:
+    """Unit upward normal of the plant's terrain patch below a world point."""
+    t = p.terrain_plane(point)
+    n = np.array([-t["k_x"], -t["k_y"], 1.0])
+    return n / np.linalg.norm(n)
+
+
 def _terrain_normal_gap(p, centre, radius):
     """Unit normal and gap (m, sphere bottom) of the plant's terrain below a sphere centre."""
     t = p.terrain_plane(centre)
-    n = np.array([-t["k_x"], -t["k_y"], 1.0])
-    n /= np.linalg.norm(n)
+    n = terrain_normal(p, centre)
     gap = (centre[2] - t["z0"] - t["k_x"] * centre[0] - t["k_y"] * centre[1]) * n[2] - radius
     return n, gap
 

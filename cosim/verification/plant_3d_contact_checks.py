@@ -384,6 +384,7 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float
     standing controller (drop = 0), or from the free-fall pose (springs at rest, u = 0) ``drop`` m above the
     ground under the landing controller; returns the measured quantities."""
     import time
+    from controllers.standing import terrain_normal
     p, eq = equilibrium(robot, slope_deg, mu)
     if drop > 0:
         q0 = standing_guess(p, robot, slope_deg)
@@ -409,8 +410,7 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float
         for i, name in enumerate(p.contact_names):
             if modes[name] == "stick" and d["lambda_n"][i] > 0:
                 f = np.asarray(d["force"][i])
-                tp = p.terrain_plane(p.contact_position(name))
-                n = np.array([-tp["k_x"], -tp["k_y"], 1.0]) / math.sqrt(1.0 + tp["k_x"] ** 2 + tp["k_y"] ** 2)
+                n = terrain_normal(p, p.contact_position(name))
                 fn = float(f @ n)
                 ratio = max(ratio, float(np.linalg.norm(f - fn * n)) / fn / mu)
         down = all(modes[c] != "free" for foot in feet for c in foot)
@@ -503,8 +503,7 @@ def _register_stands(robot, what):
 
 def _register_drop(robot, what):
     def drop_landing_check():
-        bad, r = drop_landing(robot)
-        return bad, r
+        return drop_landing(robot)
     drop_landing_check.__doc__ = (f"{what} dropped from 5 cm above flat ground (free-fall pose, springs at rest, u = 0) "
                                   "at mu = 1 under the landing controller (flight: joint PD holding the pose; contact: "
                                   "stance LQR through the contact safety filter), 1.5 s: the number of violated "
