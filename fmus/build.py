@@ -2,7 +2,8 @@
 
 Pipeline per FMU (``fmus/<name>/declaration.py`` defines ``FMU``):
 
-1. CasADi functions of the declaration -> self-contained C (``<name>_casadi.c``, ``model_functions.c``);
+1. CasADi functions of the declaration -> self-contained C (``<name>_casadi_<function>.c``, one file each, and
+   ``model_functions.c``);
 2. declaration -> ``modelDescription.xml``, ``fmu_config.h``, ``fmu_variables.c``;
 3. compile generic layer + model file + generated C with ``cc -std=c99 -fvisibility=hidden`` (hand-written
    files with ``-Wall -Wextra -Wpedantic -Werror``) and link ``binaries/linux64/<name>.so`` with ``-lm``;
@@ -22,6 +23,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -136,6 +138,26 @@ def _run(cmd: list[str], what: str, cwd=None) -> None:
         raise BuildError(f"{what} failed (exit {r.returncode}):\n$ {' '.join(cmd)}\n{r.stdout}{r.stderr}")
 
 
+def build_jobs() -> int:
+    """Parallel jobs of a build: ``FMU_BUILD_JOBS`` if set, else the number of cores."""
+    value = os.environ.get("FMU_BUILD_JOBS", "")
+    if value:
+        if not value.isdigit() or int(value) < 1:
+            raise ValueError(f"FMU_BUILD_JOBS must be a positive integer, got {value!r}")
+        return int(value)
+    return os.cpu_count() or 1
+
+
+def _compile_all(name: str, sources: list[str], commands: list[list[str]]) -> None:
+    """Run the compile commands (one per source) on ``build_jobs()`` threads; the first failure is raised."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=build_jobs()) as pool:
+        futures = [pool.submit(_run, cmd, f"{name}: compiling {c}") for c, cmd in zip(sources, commands)]
+        for f in futures:
+            f.result()
+
+
 def build_one(name: str, force: bool = False, quiet: bool = False) -> Path:
     """Build ``fmus/<name>.fmu`` if any input changed (or ``force``); return its path.
 
@@ -162,7 +184,8 @@ def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
             print(f"fmus: {name}.fmu is up to date")
         return out
     if not quiet:
-        print(f"fmus: building {name}.fmu")
+        print(f"fmus: building {name}.fmu", flush=True)
+    started = time.perf_counter()
     decl = load_declaration(name)
     if work.exists():
         shutil.rmtree(work)
@@ -215,9 +238,9 @@ def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
         else:
             flags = GENERATED_FLAGS if c in generated else STRICT_FLAGS
             cmd = [CC, *BASE_FLAGS, *flags, "-I", str(src), "-c", str(src / c), "-o", str(o)]
-        _run(cmd, f"{name}: compiling {c}")
         commands.append(cmd)
         objects.append(str(o))
+    _compile_all(name, sources, commands)
     so = work / "binaries" / PLATFORM / f"{name}.so"
     so.parent.mkdir(parents=True)
     if cxx:
@@ -267,6 +290,8 @@ def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
     os.replace(tmp, out)
     (work / "modelDescription.xml").write_text(xml)
     stamp_file.write_text(stamp)
+    if not quiet:
+        print(f"fmus: built {name}.fmu in {time.perf_counter() - started:.1f} s", flush=True)
     return out
 
 
@@ -315,11 +340,24 @@ def build(names: list[str] | None = None, force: bool = False, quiet: bool = Fal
     if unknown:
         raise KeyError(f"unknown FMU(s) {unknown}; declared FMUs: {all_names}")
     paths, failures = [], []
-    for n in names:  # one broken FMU does not stop the others from building
-        try:
-            paths.append(build_one(n, force=force, quiet=quiet))
-        except Exception as exc:  # reported together below
-            failures.append(f"{n}: {type(exc).__name__}: {exc}")
+    # One process per FMU, ``build_jobs()`` at a time (CasADi code generation is Python, compiles are
+    # subprocesses); one broken FMU does not stop the others from building.
+    from concurrent.futures import ProcessPoolExecutor
+
+    # the C++ (plant) FMUs take longest: start them first so that both cores stay busy to the end
+    names = sorted(names, key=lambda n: (not load_declaration(n).cxx_sources, n))
+    jobs = min(build_jobs(), len(names))
+    if jobs <= 1:
+        results = [(n, _build_reporting(n, force, quiet)) for n in names]
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [(n, pool.submit(_build_reporting, n, force, quiet)) for n in names]
+            results = [(n, f.result()) for n, f in futures]
+    for n, (path, error) in results:
+        if error is None:
+            paths.append(path)
+        else:
+            failures.append(f"{n}: {error}")
     loadable = []
     for n in all_names:
         try:
@@ -333,6 +371,14 @@ def build(names: list[str] | None = None, force: bool = False, quiet: bool = Fal
     if failures:
         raise BuildError(f"{len(failures)} FMU(s) failed to build:\n" + "\n".join(failures))
     return paths
+
+
+def _build_reporting(name: str, force: bool, quiet: bool) -> tuple[Path | None, str | None]:
+    """``build_one`` for a worker process: (path, None) or (None, the error as text)."""
+    try:
+        return build_one(name, force=force, quiet=quiet), None
+    except Exception as exc:  # reported by build() with every other failure
+        return None, f"{type(exc).__name__}: {exc}"
 
 
 def ensure_built(name: str) -> Path:

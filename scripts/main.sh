@@ -7,12 +7,15 @@
 #   3. ALIP-MPC against the reduced ALIP plant with a friction drop announced at t = 10.1 s (thesis Fig 3.5),
 #      and the horizon sweep N_s = 2 vs 8;
 #   4. the Appendix A figures and the stick-figure animation of the climb, from these plant runs;
-#   5. the verification report (every check, measured value vs tolerance).
+#   5. the quick tier of the verification report (every check except the long plant runs; `cosim verify` runs
+#      them all), printed check by check as it goes, after every result above is written.
 # The exit status is non-zero if any step fails; every step still runs.
 set -uo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+STARTED=$SECONDS
 bash "$ROOT/scripts/bootstrap.sh" || exit 1
 cd "$ROOT"
+echo "main: set-up done in $((SECONDS - STARTED)) s"
 export OMP_NUM_THREADS=1
 OUT=results/main
 mkdir -p "$OUT"
@@ -24,10 +27,11 @@ for s in rabbit_stairs_ascent_h050p0mm_v050_ionmpc rabbit_stairs_ascent_h050p0mm
          rabbit_stairs_r9_friction_ionmpc rabbit_stairs_r9_friction_iol \
          rabbit_flat_r10_swing_ionmpc rabbit_flat_r10_swing_iol alip_mpc_friction_drop; do
   step "$COSIM" run "$s" --out "$OUT/$s"
+  echo "main: $s written to $OUT/$s at $((SECONDS - STARTED)) s"
 done
 step "$COSIM" sweep cosim/scenarios/sweeps/alip_mpc_horizon.toml --out "$OUT/alip_mpc_horizon"
 step "$ROOT/.venv/bin/python" -m controllers.rabbit_plots --out "$OUT/appendix_a" --results "$OUT"
-step "$COSIM" verify --json "$OUT/verify.json"
+step "$COSIM" verify --quick --json "$OUT/verify.json"
 echo
 echo "main: results in $OUT/ (each run: timeseries.csv, events.csv, metrics.json, plots/)"
 exit $status

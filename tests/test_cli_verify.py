@@ -19,3 +19,41 @@ def test_verify_exit_status_is_nonzero_when_a_check_fails(monkeypatch, capsys):
     monkeypatch.setitem(registry._CHECKS, name, registry.Check(name, 1e-12, "-", "<=", lambda: 1.0))
     assert main(["verify", "-k", name]) == 1
     assert "FAIL" in capsys.readouterr().out
+
+
+def test_verify_prints_a_progress_line_per_check_as_it_runs(monkeypatch, capsys):
+    name = "zz.progress_probe"
+    monkeypatch.setitem(registry._CHECKS, name, registry.Check(name, 1.0, "m", "<=", lambda: 0.5))
+    assert main(["verify", "-k", name]) == 0
+    out = capsys.readouterr().out
+    assert f"[1/1] PASS  {name}  5.000e-01 (<= 1.0e+00 m)" in out
+
+
+def test_verify_quick_leaves_out_slow_checks_and_full_sets_the_full_counts(monkeypatch, capsys):
+    seen = []
+    fast, slow = "zz.tier_fast", "zz.tier_slow"
+    monkeypatch.delenv(registry.FULL_ENV, raising=False)
+    monkeypatch.setitem(registry._CHECKS, fast, registry.Check(
+        fast, 1.0, "-", "<=", lambda: seen.append(registry.count(2, 10)) or 0.0))
+    monkeypatch.setitem(registry._CHECKS, slow, registry.Check(slow, 1.0, "-", "<=", lambda: 0.0, slow=True))
+    assert main(["verify", "-k", "zz.tier_", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert fast in out and slow not in out and seen == [2]
+    assert main(["verify", "-k", "zz.tier_fast", "--full"]) == 0
+    assert seen == [2, 10]
+
+
+def test_full_runs_rejects_a_malformed_environment_value(monkeypatch):
+    import pytest
+
+    monkeypatch.setenv(registry.FULL_ENV, "yes")
+    with pytest.raises(ValueError, match="COSIM_VERIFY_FULL must be 0 or 1"):
+        registry.full_runs()
+
+
+def test_verify_full_does_not_outlive_the_command(monkeypatch):
+    import os
+
+    monkeypatch.delenv(registry.FULL_ENV, raising=False)
+    assert main(["verify", "-k", "swing.boundary_values", "--full", "-q"]) == 0
+    assert registry.FULL_ENV not in os.environ

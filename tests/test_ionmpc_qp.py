@@ -42,7 +42,7 @@ def c_qp(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ionmpc_qp")
     (tmp / "wrapper.c").write_text(WRAPPER)
     so = tmp / "qp.so"
-    objs = [str(work / "obj" / f) for f in ("model_functions.c.o", "io_nmpc_rabbit_casadi.c.o")]
+    objs = [str(o) for o in sorted((work / "obj").glob("*casadi*.c.o"))] + [str(work / "obj" / "model_functions.c.o")]
     subprocess.run([build.CC, *build.BASE_FLAGS, "-shared", "-I", str(work / "sources"),
                     "-I", str(build.FMUS_DIR / "io_nmpc_rabbit"), "-o", str(so), str(tmp / "wrapper.c"),
                     str(build.FMUS_DIR / "io_nmpc_rabbit" / "ionmpc_core.c"), *objs, "-lm"], check=True)

@@ -130,3 +130,14 @@ def test_distance_loop_holds_its_length():
     _pd_motion(p, q0, 0.3, 0.01)
     assert p.max_constraint_drift < 1e-9
     assert max(_loop_errors(p, np.asarray(p.core.q))) < 1e-9
+
+
+def test_shortened_loop_drift_check_fails_without_constraint_stabilisation():
+    """The 1 s default of plant.cassie.loop_closure_drift still sees a broken stabilisation: with Baumgarte off
+    the loop-closure error exceeds 100 times the check's 1e-9 m (measured 4.6e-7 m)."""
+    from cosim.verification import all_checks
+    from cosim.verification.plant_3d_checks import loop_drift
+
+    tolerance = next(c.tolerance for c in all_checks() if c.name == "plant.cassie.loop_closure_drift")
+    broken, _ = loop_drift("cassie", baumgarte_omega=0.0)
+    assert broken > 100 * tolerance, broken

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from controllers.rabbit_iol import IOLController, gait_parameters, pd_gains, simulate_stairs
+from cosim.verification import full_runs
 from models.hzd import load_library
 from models.rabbit_symbolic import RabbitModel
 
@@ -82,9 +83,13 @@ def test_iol_recovers_from_a_velocity_perturbation_at_the_gait_eigenvalue(librar
     assert abs(ratio - g.eigenvalue) < 0.02, (ratio, g.eigenvalue)   # convergence rate = restricted eigenvalue
 
 
+# 4 gaits by default (flat, the 10 cm ascent and descent, one at each speed), all 14 with --full
+QUICK_GAITS = ("flat_v050", "ascent_h100p0mm_v075", "descent_h100p0mm_v050", "ascent_h075p0mm_v050")
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(load_library()))
-def test_every_gait_walks_ten_periodic_steps_with_iol(library, ctrl, name):
+@pytest.mark.parametrize("name", sorted(load_library()) if full_runs() else QUICK_GAITS)
+def test_gait_walks_ten_periodic_steps_with_iol(library, ctrl, name):
     g = library[name]
     out = simulate_stairs(g, 10, controller=ctrl, rtol=1e-9)
     assert out["completed"] == 10

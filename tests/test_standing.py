@@ -1,5 +1,5 @@
 """controllers/standing.py: the static equilibrium solver and the standing PD law (the plant-level checks
-plant.cassie.standing_equilibrium and plant.cassie.stands_10s run through tests/test_verification_checks.py)."""
+plant.cassie.standing_equilibrium and plant.cassie.stands_{flat,slope5} run through tests/test_verification_checks.py)."""
 import numpy as np
 import pytest
 

@@ -13,7 +13,21 @@ def register(sub) -> None:
                                                   "name, value, tolerance, unit, passed")
     p.add_argument("-k", "--filter", metavar="TEXT", help="run only checks whose name contains TEXT")
     p.add_argument("--list", action="store_true", help="list the check names and exit")
+    p.add_argument("--quick", action="store_true",
+                   help="leave out the slow checks (long plant runs, minutes each): the main job's tier")
+    p.add_argument("--full", action="store_true",
+                   help="run every check at its full length (more random cases, longer runs) instead of the "
+                        "short default each check's docstring states")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress line per check, only the table")
     p.set_defaults(handler=run)
+
+
+def progress_line(i: int, n: int, r) -> str:
+    """``[  3/120] PASS  name  value (<= tolerance unit)  1.2 s`` for one finished check."""
+    verdict = "ERROR" if r.error else ("PASS" if r.passed else "FAIL")
+    width = len(str(n))
+    return (f"[{i:>{width}}/{n}] {verdict:<5} {r.name}  {r.value:.3e} ({'<=' if r.compare_le else '>='} "
+            f"{r.tolerance:.1e} {r.unit})  {r.seconds:.1f} s")
 
 
 def format_table(results) -> str:
@@ -27,22 +41,45 @@ def format_table(results) -> str:
 
 
 def run(args) -> int:
-    from cosim.verification import all_checks, run_check
+    import os
 
-    checks = [c for c in all_checks() if not args.filter or args.filter in c.name]
+    from cosim.verification import all_checks, registry, run_check
+
+    previous = os.environ.get(registry.FULL_ENV)
+    if args.full:
+        os.environ[registry.FULL_ENV] = "1"
+    try:
+        return _run(args, all_checks, run_check)
+    finally:  # --full applies to this command only (a caller in the same process keeps its own setting)
+        if previous is None:
+            os.environ.pop(registry.FULL_ENV, None)
+        else:
+            os.environ[registry.FULL_ENV] = previous
+
+
+def _run(args, all_checks, run_check) -> int:
+    import time
+
+    checks = [c for c in all_checks() if (not args.filter or args.filter in c.name)
+              and not (args.quick and c.slow)]
     if args.list:
         for c in checks:
-            print(f"{c.name}  (tolerance {c.tolerance:g} {c.unit})")
+            print(f"{c.name}  (tolerance {c.tolerance:g} {c.unit}{', slow' if c.slow else ''})")
         return 0
     results = []
-    for c in checks:
+    started = time.perf_counter()
+    for i, c in enumerate(checks, 1):
         r = run_check(c)
         results.append(r)
+        if not args.quiet:
+            print(progress_line(i, len(checks), r), flush=True)
         if r.error:
-            print(f"[{c.name}] raised: {r.error.splitlines()[0]}", file=sys.stderr)
+            print(f"[{c.name}] raised: {r.error.splitlines()[0]}", file=sys.stderr, flush=True)
+    print()
     print(format_table(results))
     n_fail = sum(not r.passed for r in results)
-    print(f"\n{len(results) - n_fail} passed, {n_fail} failed")
+    print(f"\n{len(results) - n_fail} passed, {n_fail} failed in {time.perf_counter() - started:.0f} s"
+          f"{' (full-length runs)' if args.full else ''}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump([r.as_json() for r in results], fh, indent=2)

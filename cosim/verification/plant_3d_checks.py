@@ -8,7 +8,7 @@
   the reflected rotor inertia on (plant ``reflected_inertia``, MuJoCo ``armature``).
 * ``plant.cassie.constrained_acceleration``: closed-chain accelerations against the loop-closure acceleration
   equations.
-* ``plant.*.loop_closure_drift``: loop-closure error over 5 s of PD-driven motion in the air.
+* ``plant.*.loop_closure_drift``: loop-closure error over 1 s (5 s with --full) of PD-driven motion in the air.
 * ``plant.*.total_mass_simbody``: the plant's own total mass against the source sums.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from models import mjcf
 
-from .registry import check
+from .registry import check, count
 from .robots_checks import SOURCE_MASS
 
 N_STATES = 100
@@ -301,33 +301,39 @@ def cassie_constrained_acceleration():
                       "redundant_direction_residual_max_m_s2": worst[1]}
 
 
-def _drift(name: str):
-    p, q0, gap0 = _settled(name, rtol=1e-10, atol=1e-12)
+DRIFT_SECONDS = (1.0, 5.0)  # (default, --full) of PD-driven motion in the air
+
+
+def loop_drift(name: str, **options):
+    """The largest loop-closure error (m) of ``name`` in the air over the drift check's motion (1 s, 5 s with
+    --full), with details; ``options`` override the plant's (e.g. ``baumgarte_omega=0`` to see the check fail)."""
+    duration = count(*DRIFT_SECONDS)
+    p, q0, gap0 = _settled(name, **({"rtol": 1e-10, "atol": 1e-12} | options))
     p.reset_constraint_drift()
     worst = [0.0]
 
     def rec(pl):
         worst[0] = max(worst[0], max(_loop_errors(pl, np.asarray(pl.core.q))))  # full 3D distance
 
-    _pd_motion(p, q0, 5.0, 0.01, record=rec)
+    _pd_motion(p, q0, duration, 0.01, record=rec)
     return max(worst[0], p.max_constraint_drift), {
         "gap_at_reference_pose_m": gap0, "max_over_steps_m": p.max_constraint_drift,
-        "max_at_samples_m": worst[0], "duration_s": 5.0}
+        "max_at_samples_m": worst[0], "duration_s": duration}
 
 
 @check("plant.cassie.loop_closure_drift", tolerance=1e-9, unit="m")
 def cassie_loop_closure_drift():
     """Cassie in the air, loops closed by the plant (Baumgarte 20 rad/s, rtol 1e-10): after 1 s at the reference
-    pose (which closes the 4.6e-7 m gap of the published digits), 5 s of joint PD motion with 1-3 Hz sinusoidal
-    targets of 0.2 rad; the largest loop-closure error over every integrator step."""
-    return _drift("cassie")
+    pose (which closes the 4.6e-7 m gap of the published digits), 1 s (5 s with --full) of joint PD motion with
+    1-3 Hz sinusoidal targets of 0.2 rad; the largest loop-closure error over every integrator step."""
+    return loop_drift("cassie")
 
 
 @check("plant.digit.loop_closure_drift", tolerance=1e-9, unit="m")
 def digit_loop_closure_drift():
     """As plant.cassie.loop_closure_drift for Digit (6 point loops) and Digit without rods (2 distance loops)."""
-    e1, d1 = _drift("digit")
-    e2, d2 = _drift("digit_no_rods")
+    e1, d1 = loop_drift("digit")
+    e2, d2 = loop_drift("digit_no_rods")
     return max(e1, e2), {**{f"digit_{k}": v for k, v in d1.items()}, **{f"no_rods_{k}": v for k, v in d2.items()}}
 
 

@@ -9,7 +9,7 @@ use the kinematic standing pose of robots_bench (:func:`standing_state`: loops c
 feet); :class:`StandingPD` is robots_bench's own PD law on the plant.
 
 * ``plant.cassie.standing_equilibrium``: the plant's accelerations at the equilibrium (flat and 5 degrees).
-* ``plant.{cassie,digit}.stands_10s``: 10 s on flat ground and on a 5 degree slope, mu = 0.8; value = the number
+* ``plant.{cassie,digit}.stands_{flat,slope5}``: 2 s (10 s with --full) on flat ground or a 5 degree slope, mu = 0.8; value = the number
   of violated conditions (no fall, no slip, friction ratio below mu, no contact event after the start).
 * ``plant.{cassie,digit}.drop_landing``: dropped from 5 cm, mu = 1, under the landing controller of
   ``controllers/landing.py`` (:func:`landing_controller`); value = the number of violated conditions (both feet
@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from .plant_checks import impulse_cone_violation
-from .registry import check
+from .registry import check, count
 
 CONTROL_DT = 1e-3  # s, PD torques recomputed and held over each step
 
@@ -453,7 +453,7 @@ def drop_landing(robot: str, duration: float = 1.5, wall_limit: float = math.inf
 
 
 def stands(robot: str, duration: float = 10.0, slope_deg: float = 0.0, wall_limit: float = math.inf):
-    """plant.<robot>.stands_10s on flat ground or a slope (k_x = tan(slope)), mu = 0.8. Value: the number of
+    """plant.<robot>.stands_{flat,slope5} on flat ground or a slope (k_x = tan(slope)), mu = 0.8. Value: the number of
     violated conditions (no fall, no slip, friction ratio below mu, no contact event, the whole duration)."""
     r = contact_run(robot, duration, slope_deg=slope_deg, mu=0.8, wall_limit=wall_limit)
     bad = [r["fell"], r["slip_events"] > 0, r["worst_friction_ratio_over_mu"] > 1.0, r["events"] > 0,
@@ -486,19 +486,23 @@ def cassie_standing_equilibrium():
     return worst, det
 
 
+STAND_SECONDS = (2.0, 10.0)  # (default, --full): an unstable stance law shows within 2 s (the dropped pitch term
+#                              raised the kinetic energy from 1e-23 J to 1 J within 1.2 s on the slope)
+
+
 def _register_stands(robot, what):
-    def stands_10s():
-        total, det = 0, {}
-        for slope in (0.0, 5.0):
-            bad, r = stands(robot, 10.0, slope)
-            total += bad
-            det[f"slope_{slope:g}deg"] = {"violations": bad, **r}
-        return total, det
-    stands_10s.__doc__ = (f"{what} under joint PD at its static standing equilibrium, 10 s on flat ground and on a 5 "
-                          "degree slope at mu = 0.8 (1 ms control steps): the number of violated conditions over both "
-                          "runs (no fall, no slip, sticking forces inside the cone, no contact event after the start, "
-                          "the whole 10 s simulated).")
-    check(f"plant.{robot}.stands_10s", tolerance=0, unit="violations", slow=True)(stands_10s)
+    for slope, label in ((0.0, "flat"), (5.0, "slope5")):
+        def stands_check(slope=slope):
+            duration = count(*STAND_SECONDS)
+            bad, r = stands(robot, duration, slope)
+            return bad, {"duration_s": duration, **r}
+        stands_check.__doc__ = (
+            f"{what} under joint PD at its static standing equilibrium on "
+            f"{'flat ground' if slope == 0 else 'a 5 degree slope'} at mu = 0.8 (1 ms control steps), "
+            f"{STAND_SECONDS[0]:g} s ({STAND_SECONDS[1]:g} s with --full): the number of violated conditions (no "
+            "fall, no slip, sticking forces inside the cone, no contact event after the start, the whole duration "
+            "simulated).")
+        check(f"plant.{robot}.stands_{label}", tolerance=0, unit="violations", slow=True)(stands_check)
 
 
 def _register_drop(robot, what):

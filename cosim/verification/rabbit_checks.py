@@ -9,7 +9,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .registry import check
+from .registry import check, count
 
 N_LIBRARY = 14      # 0 cm x 2 speeds + (5, 7.5, 10 cm) x (ascent, descent) x 2 speeds
 
@@ -109,7 +109,7 @@ def gait_speed_and_touchdown():
 # IO-NMPC (A.12)
 # ---------------------------------------------------------------------------------------------------------------
 NMPC_GAIT = "ascent_h100p0mm_v075"     # the Fig A.6 gait: 10 cm ascent at 0.75 m/s
-N_REFERENCE_STATES = 200
+N_REFERENCE_STATES = (50, 200)   # (default, --full)
 
 
 def _iol_normal_force(d, x, leg, gp, Kp, Kd) -> float:
@@ -132,7 +132,7 @@ def _nmpc_session(params: dict, name: str):
 @check("ionmpc.fmu_matches_reference", tolerance=1e-5, unit="rel")
 def ionmpc_fmu_matches_reference():
     """First torque of io_nmpc_rabbit.fmu (Gauss-Newton SQP, dual active-set QP, generated C) against CasADi +
-    IPOPT (multiple shooting, exact Hessian, tol 1e-12) on the same NLP (A.12), at 200 states near the 10 cm /
+    IPOPT (multiple shooting, exact Hessian, tol 1e-12) on the same NLP (A.12), at 50 states (200 with --full) near the 10 cm /
     0.75 m/s ascent gait (phases 0-0.6, so N = 10 is not shrunk), mu = 0.6 and u_max = 150 N m so that the
     friction cone (A.17.1) and torque limit (A.17.2) are active at part of them.  Max |fmu - ipopt| /
     max(1, |ipopt|) over the four torques."""
@@ -148,8 +148,9 @@ def ionmpc_fmu_matches_reference():
                                      "tol": 1e-9}
     P = {v.name: v.start for v in d.FMU.variables if v.causality == "parameter"} | params
     st, gp, Kp, Kd = d.settings_of(P)
+    n_states = count(*N_REFERENCE_STATES)
     states, legs = [], []
-    while len(states) < N_REFERENCE_STATES:
+    while len(states) < n_states:
         leg = ("right", "left")[len(states) % 2]
         x = d.state_near_gait(rng, g, leg, s_range=(0.0, 0.6))
         if _iol_normal_force(d, x, leg, gp, Kp, Kd) < 50.0:     # physical states: the stance foot is loaded
@@ -184,8 +185,8 @@ def ionmpc_fmu_matches_reference():
                 n_active += 1
                 break
             xk = np.asarray(o[0]).ravel()
-    if len(ipopt_failed) > N_REFERENCE_STATES // 20:
-        raise RuntimeError(f"IPOPT failed at {len(ipopt_failed)} of {N_REFERENCE_STATES} states: {ipopt_failed}")
+    if len(ipopt_failed) > n_states // 20:
+        raise RuntimeError(f"IPOPT failed at {len(ipopt_failed)} of {n_states} states: {ipopt_failed}")
     return worst, {"states": len(states), "compared": len(states) - len(ipopt_failed),
                    "ipopt_failed": ipopt_failed, "with_active_constraints": n_active,
                    "fmu_status_nonzero": n_status, "horizon": st.N, "gait": NMPC_GAIT}

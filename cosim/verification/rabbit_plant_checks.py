@@ -8,22 +8,31 @@ from __future__ import annotations
 
 import numpy as np
 
-from .registry import check
+from .registry import check, full_runs
 
 R8_STEPS = 10
+# the default gaits: flat at each speed, the highest ascent and descent at each speed (8 of the 14 gaits;
+# every gait with --full)
+R8_GAITS = ("flat_v050", "flat_v075", "ascent_h100p0mm_v050", "ascent_h100p0mm_v075", "descent_h100p0mm_v050",
+            "descent_h100p0mm_v075", "ascent_h050p0mm_v050", "descent_h050p0mm_v075")
 
 
 @check("rabbit.r8_plant_walks_ten_steps", tolerance=0, unit="runs", slow=True)
 def r8_plant_walks_ten_steps():
-    """R8: each of the 14 gaits with IO-L (1 kHz) and with IO-NMPC (N = 10, 5 ms, real-time iteration) walks
-    10 steps on ``plant_rabbit.fmu`` on its stairs.  Value: runs (of 28) that fell (torso pitch beyond 1 rad),
+    """R8: each gait with IO-L (1 kHz) and with IO-NMPC (N = 10, 5 ms, real-time iteration) walks 10 steps on
+    ``plant_rabbit.fmu`` on its stairs: 8 gaits by default (flat at both speeds, the 10 cm ascent and descent at
+    both speeds, 5 cm ascent at 0.5 m/s and descent at 0.75 m/s), all 14 with --full.  Value: runs that fell (torso pitch beyond 1 rad),
     ended early, or made fewer than 10 impacts or stance changes.  Details: per controller the worst relative
     deviation of the mean step time from the gait's, and the slipping samples."""
     from controllers.rabbit_plant_runs import completed_steps, impact_times, run_scenarios, slip_samples
     from models.hzd import load_library
 
     lib = load_library()
-    jobs = [(f"rabbit_stairs_{name}_{c}", {}, None) for name in sorted(lib) for c in ("iol", "ionmpc")]
+    gaits = sorted(lib) if full_runs() else sorted(R8_GAITS)
+    missing = sorted(set(gaits) - set(lib))
+    if missing:
+        raise KeyError(f"R8_GAITS names gaits missing from the gait library: {missing}")
+    jobs = [(f"rabbit_stairs_{name}_{c}", {}, None) for name in gaits for c in ("iol", "ionmpc")]
     runs = run_scenarios(jobs, workers=2)
     bad, details = [], {}
     for (scenario, _, _), r in zip(jobs, runs):

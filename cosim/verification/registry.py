@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 import pkgutil
 import time
 import traceback
@@ -10,6 +11,24 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 _CHECKS: dict[str, "Check"] = {}
+
+# Environment variable that selects the full-length runs of the checks that have a short default
+# (``cosim verify --full``, ``pytest --full``): more random cases, longer walks, more cycles.
+FULL_ENV = "COSIM_VERIFY_FULL"
+
+
+def full_runs() -> bool:
+    """True when the full-length variant of every check is requested (``COSIM_VERIFY_FULL=1``)."""
+    value = os.environ.get(FULL_ENV, "")
+    if value not in ("", "0", "1"):
+        raise ValueError(f"{FULL_ENV} must be 0 or 1, got {value!r}")
+    return value == "1"
+
+
+def count(short: int, full: int) -> int:
+    """The number of cases (or cycles, steps, seconds) of a check: ``short`` by default, ``full`` with
+    ``--full``. The short count is chosen so that the check still fails when its property is broken."""
+    return full if full_runs() else short
 
 
 @dataclass(frozen=True)
@@ -51,11 +70,16 @@ class CheckResult:
     details: dict = field(default_factory=dict)
     seconds: float = 0.0
     error: str | None = None
+    compare: str = "<="
+
+    @property
+    def compare_le(self) -> bool:
+        return self.compare == "<="
 
     def as_json(self) -> dict:
         value = self.value if math.isfinite(self.value) else None
         out = {"name": self.name, "value": value, "tolerance": self.tolerance, "unit": self.unit,
-               "passed": self.passed}
+               "passed": self.passed, "seconds": round(self.seconds, 3)}
         if self.details:
             out["details"] = self.details
         if self.error:
@@ -111,7 +135,7 @@ def run_check(c: Check) -> CheckResult:
         value, passed = float("nan"), False
         error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=6)}"
     return CheckResult(c.name, value, c.tolerance, c.unit, passed, details,
-                       time.perf_counter() - start, error)
+                       time.perf_counter() - start, error, c.compare)
 
 
 def run_checks(pattern: str | None = None) -> list[CheckResult]:

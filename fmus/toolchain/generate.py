@@ -187,7 +187,8 @@ CASADI_PREAMBLE = """/* CasADi-generated numerical code of {name}; {note}
 
 
 def casadi_sources(decl: FMUDeclaration, outdir) -> list[str]:
-    """Generate ``<name>_casadi.c/.h`` and the wrapper ``model_functions.h/.c``; return the file names.
+    """Generate ``<name>_casadi_<f>.c/.h`` (one translation unit per CasADi function, so that the build
+    compiles them in parallel) and the wrapper ``model_functions.h/.c``; return the file names.
 
     Each CasADi function ``f`` of the declaration becomes ``int mf_<f>(const double *const *arg,
     double *const *res)`` with dense inputs/outputs in declaration order and stack-allocated work arrays
@@ -209,22 +210,23 @@ def casadi_sources(decl: FMUDeclaration, outdir) -> list[str]:
         outs = [ca.densify(o) for o in f.call(sx_in)]
         g = ca.Function(full, sx_in, outs, f.name_in(), f.name_out())
         funcs.append((short, g))
-    cname = f"{decl.name}_casadi"
-    cg = ca.CodeGenerator(f"{cname}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"})
-    for _, g in funcs:
+    preamble = CASADI_PREAMBLE.format(name=decl.name, note=GENERATED_NOTE.format(name=decl.name))
+    generated = []
+    for short, g in funcs:
+        cname = f"{decl.name}_casadi_{short}"
+        cg = ca.CodeGenerator(f"{cname}.c", {"with_header": True, "casadi_real": "double",
+                                             "casadi_int": "long long int"})
         cg.add(g)
-    cg.generate(str(outdir) + "/")
-    code = (outdir / f"{cname}.c").read_text()
-    (outdir / f"{cname}.c").write_text(CASADI_PREAMBLE.format(name=decl.name, note=GENERATED_NOTE.format(
-        name=decl.name)) + code)
-    hdr = (outdir / f"{cname}.h").read_text()
-    (outdir / f"{cname}.h").write_text(CASADI_PREAMBLE.format(name=decl.name, note=GENERATED_NOTE.format(
-        name=decl.name)) + hdr)
+        cg.generate(str(outdir) + "/")
+        for ext in (".c", ".h"):
+            path = outdir / f"{cname}{ext}"
+            path.write_text(preamble + path.read_text())
+            generated.append(path.name)
 
     H = [f"/* {GENERATED_NOTE.format(name=decl.name)} */", "#ifndef MODEL_FUNCTIONS_H", "#define MODEL_FUNCTIONS_H",
          "", "/* Generated numerical functions: dense column-major inputs and outputs. */"]
     C = [f"/* {GENERATED_NOTE.format(name=decl.name)} */", '#include "model_functions.h"',
-         f'#include "{cname}.h"', ""]
+         *[f'#include "{h}"' for h in generated if h.endswith(".h")], ""]
     for short, g in funcs:
         ins = ", ".join(f"{g.name_in(i)} ({g.size1_in(i)}x{g.size2_in(i)})" for i in range(g.n_in()))
         outs = ", ".join(f"{g.name_out(i)} ({g.size1_out(i)}x{g.size2_out(i)})" for i in range(g.n_out()))
@@ -244,7 +246,7 @@ def casadi_sources(decl: FMUDeclaration, outdir) -> list[str]:
     H += ["", "#endif", ""]
     (outdir / "model_functions.h").write_text("\n".join(H))
     (outdir / "model_functions.c").write_text("\n".join(C))
-    return [f"{cname}.c", f"{cname}.h", "model_functions.c", "model_functions.h"]
+    return [*generated, "model_functions.c", "model_functions.h"]
 
 
 # ---- docs/fmus.md ----------------------------------------------------------------------------------------
