@@ -71,7 +71,7 @@ def unpack_output(v: np.ndarray, N: int) -> MpcResult:
     U = v[2:18].reshape(N_MAX, 2)[:N].copy()
     slacks = v[18:58].reshape(N_MAX, 5)[:N].copy()
     r = MpcResult(v[0:2].copy(), U, slacks, int(v[64]), float(v[63]), int(v[65]))
-    r.slack_columns, r.qp_solves = int(v[67]), int(v[68])   # diagnostics of the slack-subset strategy
+    r.slack_columns, r.qp_solves = int(v[67]), int(v[68])   # diagnostics: slack variables, QPs solved
     return r
 
 

@@ -248,6 +248,147 @@ def infeasible_reports_status():
     return problems, {"infeasible_states": n_inf, "fmu_status_counts": counts, "examples": examples}
 
 
+# ---- the slack problem (4.13) near its boundary -------------------------------------------------------
+
+# The case of issue 16: a fresh Digit instance (impact map (4.12)), every parameter at its default, whose
+# slack problem is feasible (slip_x slack 0.014 m, fp_x 0.019 m) but which the subset strategy reported as 2.
+ISSUE16_CASE = dict(x=[0.021058773093214984, -0.12944119903874929, -3.518327519775295, 30.164870750141965],
+                    t_in_step=0.23185356465707396, stance=1, v_x_des=0.40913445549515232,
+                    v_y_des=0.17884887874191618, k_x=-0.17545684105728343, k_y=-0.05226891201184411,
+                    mu=0.3113452510196868)
+SLACK_FAMILY = 250          # hard-infeasible cases per robot and impact map
+SLACK_MARGIN = 1e-6         # relative distance of tau* from 1 below which a case is not judged
+
+
+def _issue16_input():
+    from controllers.alip_mpc import MpcInput
+
+    c = dict(ISSUE16_CASE)
+    return MpcInput(x=np.array(c.pop("x")), terrain=np.tile([c["k_x"], c["k_y"], c["mu"]], (8, 1)), **c)
+
+
+def _slack_family_input(rng, p, N):
+    """A state far from the commanded orbit on sloped, low-friction ground: most such hard problems are
+    infeasible, and their slack problems lie on either side of the slack limits."""
+    from controllers.alip_mpc import MpcInput
+    from models import alip
+
+    vx, vy = rng.uniform(-0.6, 0.6), rng.uniform(-0.3, 0.3)
+    sigma = int(rng.choice([-1, 1]))
+    t_in = rng.uniform(0.0, p.T_s)
+    L_y, L_x = alip.desired_momenta(p, vx, vy)
+    x = (alip.transition(p, -(p.T_s - t_in)) @ alip.desired_state(p, sigma, L_y, L_x)
+         + rng.normal(0, 1, 4) * np.array([0.15, 0.15, 15.0, 15.0]))
+    k = np.tan(np.radians(rng.uniform(-15.0, 15.0, size=(N + 1, 2))))
+    if rng.random() < 0.5:                                    # the current ground ahead, or per-step ground
+        k[1:] = k[0]
+    mu = np.max(np.abs(k), axis=1) + rng.uniform(0.03, 0.6, size=N + 1)
+    terrain = np.column_stack([k[1:], mu[1:]])
+    return MpcInput(x=x, t_in_step=t_in, stance=sigma, v_x_des=vx, v_y_des=vy, k_x=float(k[0, 0]),
+                    k_y=float(k[0, 1]), mu=float(mu[0]), terrain=terrain)
+
+
+def slack_scale(ref, inp):
+    """``(tau*, qp)``: tau* = min over u of the largest ratio (constraint violation of a slack group) / (its limit
+    slack_max) in the reference's slack problem (4.13) ``qp`` (endpoint samples; an LP, HiGHS). The slack problem
+    is feasible iff tau* <= 1, the hard problem iff tau* = 0."""
+    from scipy.optimize import linprog
+
+    qp, _ = ref.build(inp, soft=True, endpoints_only=True)
+    nu, N = qp.n_u, ref.cfg.N_s
+    body = np.any(qp.A[:, :nu] != 0.0, axis=1)               # drop the slack-limit rows
+    tau = qp.A[body, nu:] @ np.tile(ref.cfg.slack_max, N)    # +-slack_max of the row's own slack
+    Au, hi, lo = qp.A[body, :nu], qp.hi[body], qp.lo[body]
+    up, dn = np.isfinite(hi), np.isfinite(lo)
+    A_ub = np.vstack([np.column_stack([Au[up], tau[up]]), -np.column_stack([Au[dn], tau[dn]])])
+    b_ub = np.concatenate([hi[up], -lo[dn]])
+    c = np.zeros(nu + 1)
+    c[-1] = 1.0
+    r = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * nu + [(0.0, None)], method="highs")
+    if r.status != 0:
+        raise RuntimeError(f"slack-scale LP failed: {r.message}")
+    return float(r.x[-1]), qp
+
+
+@check("mpc.slack_problem_never_reported_failed", tolerance=0, unit="cases")
+def slack_problem_never_reported_failed():
+    """Status 2 exactly when the slack problem (4.13) of (3.16)/(4.6) is infeasible. The issue-16 case (fresh
+    Digit instance, (4.12)) and, per robot and impact map ((3.12), (4.12)), 250 random hard-infeasible cases
+    with tau* in (0, 2] (``slack_scale``: an LP on the reference's independently built slack problem decides
+    feasibility, with a margin of 1e-6 relative), each solved by alip_mpc.fmu cold (warm_start = 0) and warm
+    (one instance, warm-started from the previous, unrelated case). Counted as wrong: status 2 while
+    tau* < 1 - 1e-6; status 0 or 1 while tau* > 1 + 1e-6; status 0 while tau* > 0 (hard infeasible); a status-1
+    answer that violates its slack problem (reference rows, slack limits + 1e-9 m); and the issue case not
+    matching the reference's slack optimum (DAQP, u = (0.26863, -0.26297)) within 1e-8 m over the horizon.
+    Value: the number of wrong cases."""
+    from controllers.alip_mpc import load_config
+    from controllers.alip_mpc_fmu import MpcFmu, fmu_params
+    from controllers.alip_mpc_reference import AlipMpcReference
+
+    rng = np.random.default_rng(SEED + 16)
+    wrong, examples, details = 0, [], {}
+
+    def judge(label, N, qs, tau, r):
+        nonlocal wrong
+        bad = None
+        if r.status == 2 and tau < 1.0 - SLACK_MARGIN:
+            bad = "status 2 with a feasible slack problem"
+        elif r.status != 2 and tau > 1.0 + SLACK_MARGIN:
+            bad = f"status {r.status} with an infeasible slack problem"
+        elif r.status == 0 and tau > SLACK_MARGIN:
+            bad = "status 0 with an infeasible hard problem"
+        elif r.status == 1:
+            z = _slack_free_z(qs, r.U, True)
+            if np.any(z[2 * N:] > np.tile(cfg.slack_max, N) + 1e-9):
+                bad = "status 1 answer beyond the slack limits"
+        if bad:
+            wrong += 1
+            if len(examples) < 8:
+                examples.append({"case": label, "problem": bad, "tau_star": tau, "status": r.status,
+                                 "u": r.u.tolist()})
+
+    # the issue's case, on a fresh instance with every parameter at its default
+    cfg = load_config("digit")
+    ref = AlipMpcReference(cfg)
+    inp = _issue16_input()
+    tau, qs = slack_scale(ref, inp)
+    with MpcFmu({"robot": 1}, 4, instance_name="issue16") as fmu:
+        r = fmu.solve(inp)
+    judge("issue16", cfg.N_s, qs, tau, r)
+    rr = ref.solve(inp)                                      # DAQP on the full slack problem
+    d = float(np.max(np.abs(r.U - rr.U)))
+    if rr.status != 1 or d > 1e-8:
+        wrong += 1
+    details["issue16"] = {"tau_star": tau, "status": r.status, "u": r.u.tolist(), "reference_status": rr.status,
+                          "horizon_difference_from_reference_m": d}
+
+    for robot in ("cassie", "digit"):
+        for impact in (0, 1):
+            cfg = load_config(robot, impact_map=("3.12", "4.12")[impact])
+            ref = AlipMpcReference(cfg.with_(dt=cfg.p.T_s))  # one sample per step: same endpoint problem, faster
+            cases = []
+            while len(cases) < SLACK_FAMILY:
+                inp = _slack_family_input(rng, cfg.p, cfg.N_s)
+                tau, qs = slack_scale(ref, inp)
+                if 0.0 < tau <= 2.0:
+                    cases.append((inp, tau, qs))
+            counts = {}
+            for warm in (0, 1):
+                params = fmu_params(robot, impact_map=impact, warm_start=warm)
+                with MpcFmu(params, cfg.N_s, instance_name=f"slack{robot}{impact}{warm}") as fmu:
+                    for i, (inp, tau, qs) in enumerate(cases):
+                        r = fmu.solve(inp)
+                        counts[r.status] = counts.get(r.status, 0) + 1
+                        judge(f"{robot} impact {('3.12', '4.12')[impact]} warm {warm} #{i}", cfg.N_s, qs, tau, r)
+            taus = np.array([t for _, t, _ in cases])
+            details[f"{robot}_{('3.12', '4.12')[impact]}"] = {
+                "cases": len(cases), "slack_feasible": int(np.sum(taus < 1.0 - SLACK_MARGIN)),
+                "slack_infeasible": int(np.sum(taus > 1.0 + SLACK_MARGIN)),
+                "fmu_status_counts_warm_and_cold": {str(k): v for k, v in sorted(counts.items())}}
+    details["examples"] = examples
+    return wrong, details
+
+
 # ---- closed loop with alip_model.fmu -------------------------------------------------------------------
 
 FEAS_STEPS = 1000

@@ -327,6 +327,9 @@ static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in)
     }
 }
 
+/* Column of the slack of kind k at horizon step j in the slack problem (4.13): after the 2 N_s foot placements. */
+static int slack_column(int N, int j, int k) { return 2 * N + ALIP_MPC_NSLACK * j + k; }
+
 /* Hessian and gradient of the foot-placement part of (3.16)/(4.6) into H (n x n, leading nu block), h. */
 static void build_cost(AlipMpcWork *w, int n)
 {
@@ -371,8 +374,8 @@ static void build_cost(AlipMpcWork *w, int n)
         for (int bq = 0; bq < a; ++bq) w->H[a * n + bq] = w->H[bq * n + a];
     for (int j = 0; j < N && n > nu; ++j)                    /* (4.13) slack penalties S lambda^2 */
         for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
-            int q = w->slack_col[ALIP_MPC_NSLACK * j + k];
-            if (q >= 0) w->H[q * n + q] = 2.0 * c->S[k];
+            int q = slack_column(N, j, k);
+            w->H[q * n + q] = 2.0 * c->S[k];
         }
 }
 
@@ -391,9 +394,9 @@ static int add_row(AlipMpcWork *w, int n, int m, const double *coef_u, double si
     return m + 1;
 }
 
-/* Constraint rows. soft != 0: the layout of the slack problem (mechanical and slip rows of x_c separate), with
- * the slack column of group (j, kind) where slack_col assigns one (rows of other groups stay hard). Row indices
- * depend only on N_s and soft, so active sets carry over between calls and between slack subsets. */
+/* Constraint rows. soft != 0: the layout of the slack problem (4.13) (mechanical and slip rows of x_c separate),
+ * every row with the slack column of its kind and step. Row indices depend only on N_s and soft, so active sets
+ * carry over between calls. */
 static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int soft)
 {
     const AlipMpcConfig *c = &w->cfg;
@@ -409,7 +412,8 @@ static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int 
                                     (q == 2 * j + 1 ? w->B[j][2 * r + 1] : 0.0);
                 pts[1].coef[r][q] = w->G[j + 1][r][q];
             }
-        const int *sc = &w->slack_col[ALIP_MPC_NSLACK * j];
+        int sc[ALIP_MPC_NSLACK];
+        for (int k = 0; k < ALIP_MPC_NSLACK; ++k) sc[k] = soft ? slack_column(N, j, k) : -1;
         int pre = 2 * j + 2;
         for (int p = 0; p < 2; ++p) {
             const double *k0 = pts[p].cst;
@@ -423,25 +427,25 @@ static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int 
                 m = add_row(w, n, m, pts[p].coef[0], 1.0, -1, hi - k0[0], pre);
                 m = add_row(w, n, m, pts[p].coef[0], -1.0, -1, -(lo - k0[0]), pre);
             }
-            m = add_row(w, n, m, pts[p].coef[1], 1.0, soft ? sc[2] : -1, w->lb[j][2][1] - k0[1], pre);
-            m = add_row(w, n, m, pts[p].coef[1], -1.0, soft ? sc[2] : -1, -(w->lb[j][2][0] - k0[1]), pre);
+            m = add_row(w, n, m, pts[p].coef[1], 1.0, sc[2], w->lb[j][2][1] - k0[1], pre);
+            m = add_row(w, n, m, pts[p].coef[1], -1.0, sc[2], -(w->lb[j][2][0] - k0[1]), pre);
         }
         double ex[NU_MAX] = {0}, ey[NU_MAX] = {0};
         double side = -(double)in->stance * ((j % 2) ? -1.0 : 1.0);  /* (4.14): s_j = -sigma (-1)^j */
         ex[2 * j] = 1.0;
         ey[2 * j + 1] = side;
-        m = add_row(w, n, m, ex, 1.0, soft ? sc[3] : -1, c->u_x_max, pre);
-        m = add_row(w, n, m, ex, -1.0, soft ? sc[3] : -1, -c->u_x_min, pre);
-        m = add_row(w, n, m, ey, 1.0, soft ? sc[4] : -1, c->u_y_max, pre);
-        m = add_row(w, n, m, ey, -1.0, soft ? sc[4] : -1, -c->u_y_min, pre);
+        m = add_row(w, n, m, ex, 1.0, sc[3], c->u_x_max, pre);
+        m = add_row(w, n, m, ex, -1.0, sc[3], -c->u_x_min, pre);
+        m = add_row(w, n, m, ey, 1.0, sc[4], c->u_y_max, pre);
+        m = add_row(w, n, m, ey, -1.0, sc[4], -c->u_y_min, pre);
     }
     if (soft)                                                 /* slack limits; lambda >= 0 is implied */
         for (int j = 0; j < N; ++j)
             for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
                 double *row = &w->C[m * n];
-                int q = w->slack_col[ALIP_MPC_NSLACK * j + k];
+                int q = slack_column(N, j, k);
                 for (int i = 0; i < n; ++i) row[i] = 0.0;
-                if (q >= 0) row[q] = 1.0;           /* without a column: 0 <= slack_max, never active */
+                row[q] = 1.0;
                 w->row_prefix[m] = 0;
                 w->row_extra[m] = q;
                 w->b[m++] = c->slack_max[k];
@@ -475,8 +479,7 @@ static double objective(const AlipMpcWork *w, const double *z, int soft)
     if (soft)
         for (int j = 0; j < N; ++j)
             for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
-                int q = w->slack_col[ALIP_MPC_NSLACK * j + k];
-                double l = q >= 0 ? z[q] : 0.0;
+                double l = z[slack_column(N, j, k)];
                 J += c->S[k] * l * l;
             }
     return J;
@@ -497,7 +500,7 @@ static double max_violation(const AlipMpcWork *w, int n, int m, const double *z)
 static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, int *iters)
 {
     const AlipMpcConfig *c = &w->cfg;
-    int N = c->N_s, nd = soft ? w->n_slack_cols : 0, n = 2 * N + nd, na = 0, it = 0;
+    int N = c->N_s, nd = soft ? ALIP_MPC_NSLACK * N : 0, n = 2 * N + nd, na = 0, it = 0;
     build_cost(w, n);
     int m = build_constraints(w, in, n, soft);
     int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
@@ -516,113 +519,34 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, int *it
     return code;
 }
 
-/* Slack group(s) (j * NSLACK + kind) of row r of the hard layout (12 rows per step; the merged x_c rows belong
- * to the mechanical and the slip group) or of the slack layout (16 rows per step, then one limit row per
- * group). Returns the number of groups written to g. */
-static int row_groups(int N, int soft, int r, int *g)
-{
-    if (!soft) {
-        int j = r / 12, q = r % 12;
-        if (q < 8) {
-            if (q % 4 < 2) {
-                g[0] = ALIP_MPC_NSLACK * j + 0;
-                g[1] = ALIP_MPC_NSLACK * j + 1;
-                return 2;
-            }
-            g[0] = ALIP_MPC_NSLACK * j + 2;
-            return 1;
-        }
-        g[0] = ALIP_MPC_NSLACK * j + (q < 10 ? 3 : 4);
-        return 1;
-    }
-    if (r >= 16 * N) {
-        g[0] = r - 16 * N;
-        return 1;
-    }
-    int j = r / 16, q = r % 16;
-    g[0] = ALIP_MPC_NSLACK * j + (q < 12 ? (q % 6) / 2 : (q < 14 ? 3 : 4));
-    return 1;
-}
-
-/* Add to the slack subset the groups of the rows in the final active set with a positive multiplier
- * (`positive_only`), or, for an infeasible phase, of its certificate: the blocking row and the active rows with a
- * negative component of the dual direction (n_block = sum_k r_k n_k with r <= 0 and no primal step left).
- * Returns the number of groups added. */
-static int grow_slack_set(AlipMpcWork *w, int soft, int positive_only, int infeasible)
-{
-    int N = w->cfg.N_s, added = 0, g[2];
-    for (int k = 0; k <= w->n_active; ++k) {
-        int r;
-        if (k < w->n_active) {
-            if (positive_only && !(w->qp.u[k] > 0.0)) continue;
-            /* infeasible: the certificate is the blocking row plus the active rows the dual direction uses */
-            if (infeasible && !(w->qp.r[k] < 0.0)) continue;
-            r = w->active[k];
-        } else {
-            if (!infeasible) break;
-            r = w->qp.A[w->qp.iq];               /* the constraint that proved infeasibility */
-        }
-        if (r < 0) continue;
-        int ng = row_groups(N, soft, r, g);
-        for (int i = 0; i < ng; ++i)
-            if (w->slack_col[g[i]] < 0) {
-                w->slack_col[g[i]] = 2 * N + w->n_slack_cols++;
-                added++;
-            }
-    }
-    return added;
-}
-
 int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
 {
     const AlipMpcConfig *c = &w->cfg;
-    int N = c->N_s, nu = 2 * N, iters = 0, code = ALIP_MPC_QP_INFEASIBLE, soft = 0;
-    int ng = ALIP_MPC_NSLACK * N, solves = 0;
+    int N = c->N_s, nu = 2 * N, iters = 0, code = ALIP_MPC_QP_INFEASIBLE, soft = 0, solves = 0;
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
-    for (int i = 0; i < ALIP_MPC_NMAX * ALIP_MPC_NSLACK; ++i) w->slack_col[i] = -1;
-    w->n_slack_cols = 0;
     if (c->slack_policy == 0) {
         code = solve_phase(w, in, 0, &iters);
         solves++;
     }
     if (code != ALIP_MPC_QP_OPTIMAL) {
-        /* Slack problem (4.13), solved on a subset of the slack columns: start with the groups of the hard
-         * problem's infeasibility certificate (its active set and blocking row); add a group whenever one of its
-         * rows is active with a positive multiplier (its slack would lower the cost) or belongs to a new
-         * certificate. With every other slack at zero and all such multipliers zero, the KKT conditions of the
-         * full slack problem hold, so the answer is its optimum. */
+        /* The slack problem (4.13) with every slack (5 per step): it alone decides between status 1 and 2.
+         * (No subset of the slacks: a subset problem is infeasible whenever an omitted slack is needed, and its
+         * infeasibility proof is the least reliable part of any active-set method.) */
         soft = 1;
-        if (c->slack_policy == 0 && code == ALIP_MPC_QP_INFEASIBLE) {
-            grow_slack_set(w, 0, 0, 1);
-        } else {                                               /* policy 1, or a failed hard phase: all */
-            for (int i = 0; i < ng; ++i) w->slack_col[i] = nu + i;
-            w->n_slack_cols = ng;
-        }
-        for (int round = 0; round <= ng; ++round) {
-            code = solve_phase(w, in, 1, &iters);
-            solves++;
-            if (w->n_slack_cols == ng) break;
-            if (code == ALIP_MPC_QP_OPTIMAL) {
-                if (grow_slack_set(w, 1, 1, 0) == 0) break;
-            } else if (code == ALIP_MPC_QP_INFEASIBLE) {
-                if (grow_slack_set(w, 1, 0, 1) == 0) break;    /* certificate within the subset: infeasible */
-            } else {
-                break;
-            }
-        }
+        code = solve_phase(w, in, 1, &iters);
+        solves++;
     }
     out->qp_code = code;
     out->iterations = iters;
     out->qp_solves = solves;
-    out->slack_columns = soft ? w->n_slack_cols : 0;
+    out->slack_columns = soft ? ALIP_MPC_NSLACK * N : 0;
     if (code == ALIP_MPC_QP_OPTIMAL) {
         for (int j = 0; j < N; ++j) {
             out->U[j][0] = w->z[2 * j];
             out->U[j][1] = w->z[2 * j + 1];
             for (int k = 0; k < ALIP_MPC_NSLACK && soft; ++k) {
-                int q = w->slack_col[ALIP_MPC_NSLACK * j + k];
-                double l = q >= 0 ? fmax(0.0, w->z[q]) : 0.0;
+                double l = fmax(0.0, w->z[slack_column(N, j, k)]);
                 out->slack[j][k] = l;
                 if (l > out->slack_kind_max[k]) out->slack_kind_max[k] = l;
             }

@@ -55,8 +55,8 @@ typedef struct {
     int status;                                /* ALIP_MPC_SOLVED / _SLACK / _FALLBACK */
     int iterations;                            /* active-set iterations (both phases) */
     int qp_code;                               /* last ALIP_MPC_QP_* code */
-    int slack_columns;                         /* slack variables of the final slack problem (0: hard) */
-    int qp_solves;                             /* QPs solved (hard, then slack subsets) */
+    int slack_columns;                         /* slack variables of the slack problem (0: hard problem only) */
+    int qp_solves;                             /* QPs solved (hard, then the slack problem) */
 } AlipMpcOutput;
 
 typedef struct {
@@ -75,8 +75,6 @@ typedef struct {
     double H[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX], h[ALIP_MPC_QP_NMAX];
     double C[ALIP_MPC_QP_MMAX * ALIP_MPC_QP_NMAX], b[ALIP_MPC_QP_MMAX];
     int row_prefix[ALIP_MPC_QP_MMAX], row_extra[ALIP_MPC_QP_MMAX];  /* sparsity of C (AlipMpcQpStructure) */
-    int slack_col[ALIP_MPC_NMAX * ALIP_MPC_NSLACK];  /* column of slack (j, kind) in the slack problem, -1: none */
-    int n_slack_cols;                                /* slack columns in use */
     int n_active;                                    /* size of `active` after the last phase */
     double z[ALIP_MPC_QP_NMAX];
     int active[ALIP_MPC_QP_NMAX];

@@ -64,8 +64,22 @@ static void jt_times(const AlipMpcQpWork *w, int n, const double *v, double *d)
     }
 }
 
-/* Append the constraint with d = J^T n: rotate d[iq..n-1] onto d[iq] (columns of J follow), new R column. */
-static int add_constraint(AlipMpcQpWork *w, int n, double *d)
+/* The normal n with d = J^T n is linearly independent of the iq active normals iff its part d[iq..n-1] outside
+ * their span is non-zero; numerically, iff |d[iq..n-1]| > QP_DEP |d| (relative, so invariant to the scaling of
+ * the row). This is the only dependence test: the primal step, the warm start and add_constraint all use it,
+ * so a constraint the step has decided to add can always be added (the rotations below preserve that norm,
+ * and it becomes the new diagonal entry of R). */
+static int independent(const double *d, int iq, int n)
+{
+    double dd = 0.0, dd2 = 0.0;
+    for (int k = 0; k < n; ++k) dd += d[k] * d[k];
+    for (int k = iq; k < n; ++k) dd2 += d[k] * d[k];
+    return dd2 > QP_DEP * QP_DEP * dd;
+}
+
+/* Append an independent constraint (see independent()) with d = J^T n: rotate d[iq..n-1] onto d[iq] (columns
+ * of J follow), new R column. */
+static void add_constraint(AlipMpcQpWork *w, int n, double *d)
 {
     int iq = w->iq;
     for (int j = n - 1; j >= iq + 1; --j) {
@@ -90,12 +104,6 @@ static int add_constraint(AlipMpcQpWork *w, int n, double *d)
     }
     w->iq = ++iq;
     for (int i = 0; i < iq; ++i) AT(w->R, i, iq - 1) = d[i];
-    if (fabs(d[iq - 1]) <= 1e-14 * w->R_norm) {
-        w->iq--;
-        return -1;
-    }
-    if (fabs(d[iq - 1]) > w->R_norm) w->R_norm = fabs(d[iq - 1]);
-    return 0;
 }
 
 /* Remove active constraint at position l; the candidate slot iq (A, u) moves down with the others. */
@@ -181,7 +189,6 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
     if (cholesky(w, n, nd, H) != 0) return ALIP_MPC_QP_NOT_PD;
     memset(is_active, 0, (size_t)m);
     w->iq = 0;
-    w->R_norm = 1.0;
     /* unconstrained minimiser x_u = -H^{-1} g = -J J^T g */
     jt_times(w, n, g, w->d);
     for (int i = 0; i < n; ++i) {
@@ -198,12 +205,9 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             if (i < 0 || i >= m || is_active[i]) continue;
             for (int k = 0; k < n; ++k) w->np_[k] = -C[i * n + k];
             jt_times(w, n, w->np_, w->d);
-            double dd = 0.0, dd2 = 0.0;
-            for (int k = 0; k < n; ++k) dd += w->d[k] * w->d[k];
-            for (int k = w->iq; k < n; ++k) dd2 += w->d[k] * w->d[k];
-            if (!(dd2 > QP_DEP * QP_DEP * dd)) continue;
+            if (!independent(w->d, w->iq, n)) continue;
             w->A[w->iq] = i;
-            if (add_constraint(w, n, w->d) != 0) continue;
+            add_constraint(w, n, w->d);
             is_active[i] = 1;
         }
         for (;;) {
@@ -261,9 +265,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             }
             int iq = w->iq;
             jt_times(w, n, w->np_, w->d);
-            double dd = 0.0, dd2 = 0.0, zn = 0.0;
-            for (int k = 0; k < n; ++k) dd += w->d[k] * w->d[k];
-            for (int k = iq; k < n; ++k) dd2 += w->d[k] * w->d[k];
+            double zn = 0.0;
             for (int i = 0; i < n; ++i) {                   /* primal direction z = J_2 d_2 */
                 double s = 0.0;
                 for (int k = iq; k < n; ++k) s += AT(w->J, i, k) * w->d[k];
@@ -282,7 +284,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
                     t1 = w->u[k] / w->r[k];
                     l = k;
                 }
-            int dependent = !(dd2 > QP_DEP * QP_DEP * dd) || !(zn > 0.0);
+            int dependent = !independent(w->d, iq, n) || !(zn > 0.0);
             if (!dependent) t2 = -ss / zn;
             double t = t1 < t2 ? t1 : t2;
             if (isinf(t)) {                                  /* no primal or dual step: infeasible */
@@ -298,10 +300,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             }
             for (int i = 0; i < n; ++i) x[i] += t * w->z[i];
             if (t == t2) {                                   /* full step: the candidate becomes active */
-                if (add_constraint(w, n, w->d) != 0) {
-                    status = ALIP_MPC_QP_NOT_PD;
-                    goto done;
-                }
+                add_constraint(w, n, w->d);
                 is_active[ip] = 1;
                 break;
             }

@@ -32,7 +32,6 @@ typedef struct {
     double u[ALIP_MPC_QP_NMAX + 1];                 /* multipliers of the active constraints (>= 0) */
     int A[ALIP_MPC_QP_NMAX + 1];                    /* indices of the active constraints */
     int iq;                                         /* number of active constraints */
-    double R_norm;
 } AlipMpcQpWork;
 
 /* Optional sparsity the solver exploits (NULL: dense). The trailing n_diag variables have a diagonal, uncoupled
