@@ -187,6 +187,32 @@ void alip_mpc_config_from_vector(const double *v, AlipMpcConfig *c)
     c->max_iter = (int)v[48];
 }
 
+void alip_mpc_input_to_vector(const AlipMpcInput *in, double *v)
+{
+    memcpy(v, in->x, 4 * sizeof(double));
+    v[4] = in->t_in_step;
+    v[5] = (double)in->stance;
+    v[6] = in->v_x_des;
+    v[7] = in->v_y_des;
+    v[8] = in->k_x;
+    v[9] = in->k_y;
+    v[10] = in->mu;
+    memcpy(v + 11, in->terrain, 3 * ALIP_MPC_NMAX * sizeof(double));
+}
+
+void alip_mpc_input_from_vector(const double *v, AlipMpcInput *in)
+{
+    memcpy(in->x, v, 4 * sizeof(double));
+    in->t_in_step = v[4];
+    in->stance = (int)v[5];
+    in->v_x_des = v[6];
+    in->v_y_des = v[7];
+    in->k_x = v[8];
+    in->k_y = v[9];
+    in->mu = v[10];
+    memcpy(in->terrain, v + 11, 3 * ALIP_MPC_NMAX * sizeof(double));
+}
+
 int alip_mpc_init(AlipMpcWork *w, const AlipMpcConfig *cfg, char *msg, size_t len)
 {
     memset(w, 0, sizeof *w);

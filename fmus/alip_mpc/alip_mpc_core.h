@@ -88,6 +88,12 @@ typedef struct {
 #define ALIP_MPC_CFG_LEN 49
 ALIP_MPC_HIDDEN void alip_mpc_config_from_vector(const double *v, AlipMpcConfig *c);
 
+/* One input set as a flat vector of ALIP_MPC_IN_LEN doubles: x (4), t_in_step, stance, v_x_des, v_y_des, k_x, k_y,
+ * mu, terrain (8 x 3, row-major). Used as the FMU's cache key (bitwise comparison) and by the ctypes harness. */
+#define ALIP_MPC_IN_LEN 35
+ALIP_MPC_HIDDEN void alip_mpc_input_to_vector(const AlipMpcInput *in, double *v);
+ALIP_MPC_HIDDEN void alip_mpc_input_from_vector(const double *v, AlipMpcInput *in);
+
 /* Derive constants (transition matrix, DARE terminal cost). Returns 0, or -1 with a message in msg. */
 ALIP_MPC_HIDDEN int alip_mpc_init(AlipMpcWork *w, const AlipMpcConfig *cfg, char *msg, size_t len);
 

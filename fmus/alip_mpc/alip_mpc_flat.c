@@ -5,16 +5,7 @@
 
 #include "alip_mpc_core.h"
 
-#define IN_LEN 35
 #define OUT_LEN 69
-
-static void unpack_in(const double *v, AlipMpcInput *in)
-{
-    memcpy(in->x, v, 4 * sizeof(double));
-    in->t_in_step = v[4]; in->stance = (int)v[5]; in->v_x_des = v[6]; in->v_y_des = v[7];
-    in->k_x = v[8]; in->k_y = v[9]; in->mu = v[10];
-    memcpy(in->terrain, v + 11, 24 * sizeof(double));
-}
 
 static void pack_out(const AlipMpcOutput *o, double *v)
 {
@@ -39,7 +30,7 @@ int alip_mpc_flat_run(const double *cfgv, const double *inputs, int k, int repea
     for (int i = 0; i < k; ++i) {
         AlipMpcInput in;
         AlipMpcOutput o;
-        unpack_in(inputs + (size_t)i * IN_LEN, &in);
+        alip_mpc_input_from_vector(inputs + (size_t)i * ALIP_MPC_IN_LEN, &in);
         if (alip_mpc_check_input(&work, &in, msg, (size_t)len) != 0) return -2 - i;
         for (int r = 0; r < (repeats > 0 ? repeats : 1); ++r) {
             /* each repeat starts from the warm-start state left by the previous input set */

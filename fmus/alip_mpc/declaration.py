@@ -189,6 +189,8 @@ def _variables():
     V += [Real(name, "output", f"largest {name[6:]} slack (4.13) over the horizon", "m") for name in SLACK_OUT]
     V += [Real(f"u_{a}_{j}", "output", f"predicted foot placement {a} at impact {j} (0 beyond N_s)", "m")
           for j in range(N_MAX) for a in ("x", "y")]
+    V.append(Integer("solves", "output", "MPC solves since initialisation: one per distinct set of inputs (reading "
+                     "the outputs again, or a doStep with unchanged inputs, reuses the last solve)"))
     return V
 
 
@@ -205,7 +207,9 @@ FMU = FMUDeclaration(
            StateField("int[56]", "pending_hard", "active set of the last solve (committed by doStep)"),
            StateField("int", "n_pending_hard", "its size"),
            StateField("int[56]", "pending_soft", "active set of the last solve (committed by doStep)"),
-           StateField("int", "n_pending_soft", "its size")],
+           StateField("int", "n_pending_soft", "its size"),
+           StateField("double[35]", "solved_input", "inputs of the last solve (ALIP_MPC_IN_LEN, the cache key)"),
+           StateField("int", "solved", "1: the outputs hold the solve of solved_input")],
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,

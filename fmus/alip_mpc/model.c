@@ -46,6 +46,8 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
     }
     S(inst)->n_warm_hard = S(inst)->n_warm_soft = 0;
     S(inst)->n_pending_hard = S(inst)->n_pending_soft = 0;
+    S(inst)->solved = 0;       /* parameters may have changed: no cached solve */
+    v->solves = 0;
     return fmi2OK;
 }
 
@@ -77,6 +79,12 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
         in.terrain[j][1] = v->per_step_terrain ? ky[j] : v->k_y;
         in.terrain[j][2] = v->per_step_terrain ? mu[j] : v->mu;
     }
+    /* One solve per distinct input set: the outputs (and the pending warm start) still hold the solve of these
+     * very inputs, e.g. when a master reads the outputs and then calls doStep with unchanged inputs. Parameters
+     * cannot change after initialisation, which clears the cache. */
+    double key[ALIP_MPC_IN_LEN];
+    alip_mpc_input_to_vector(&in, key);
+    if (s->solved && memcmp(key, s->solved_input, sizeof key) == 0) return fmi2OK;
     if (alip_mpc_check_input(w, &in, msg, sizeof msg) != 0) {
         fmu_log(inst, fmi2Error, "logStatusError", "alip_mpc: %s", msg);
         return fmi2Error;
@@ -87,6 +95,9 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     w->n_warm_hard = s->n_warm_hard;
     w->n_warm_soft = s->n_warm_soft;
     alip_mpc_solve(w, &in, &out);
+    memcpy(s->solved_input, key, sizeof key);
+    s->solved = 1;
+    v->solves++;
     memcpy(s->pending_hard, w->warm_hard, sizeof s->pending_hard);
     memcpy(s->pending_soft, w->warm_soft, sizeof s->pending_soft);
     s->n_pending_hard = w->n_warm_hard;
