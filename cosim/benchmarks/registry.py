@@ -41,10 +41,12 @@ class BenchResult:
     baseline_median: float | None
     ratio: float | None
     error: str | None = None
+    baseline_p99: float | None = None
 
     def as_json(self) -> dict:
         out = {k: getattr(self, k) for k in
-               ("name", "unit", "median", "p99", "repeats", "baseline", "baseline_median", "ratio")}
+               ("name", "unit", "median", "p99", "repeats", "baseline", "baseline_median", "baseline_p99",
+                "ratio")}
         if self.error:
             out["error"] = self.error
         return out
@@ -89,11 +91,12 @@ def all_benchmarks() -> list[Benchmark]:
 def _summarise(b: Benchmark, s: Samples) -> BenchResult:
     v = np.asarray(s.values, dtype=float)
     med, p99 = float(np.median(v)), float(np.percentile(v, 99))
-    base_med = ratio = None
+    base_med = base_p99 = ratio = None
     if s.baseline_values is not None and len(s.baseline_values):
-        base_med = float(np.median(np.asarray(s.baseline_values, dtype=float)))
+        bv = np.asarray(s.baseline_values, dtype=float)
+        base_med, base_p99 = float(np.median(bv)), float(np.percentile(bv, 99))
         ratio = med / base_med if base_med > 0 else None
-    return BenchResult(b.name, b.unit, med, p99, int(v.size), s.baseline, base_med, ratio)
+    return BenchResult(b.name, b.unit, med, p99, int(v.size), s.baseline, base_med, ratio, baseline_p99=base_p99)
 
 
 def run_benchmarks(pattern: str | None = None) -> list[BenchResult]:

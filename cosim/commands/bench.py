@@ -10,7 +10,7 @@ def register(sub) -> None:
                        description="Run the benchmarks (OMP_NUM_THREADS=1) and print a table; each baseline is "
                                    "measured side by side in the same run.")
     p.add_argument("--json", metavar="FILE", help="write a JSON list of objects with keys name, unit, median, "
-                                                  "p99, repeats, baseline, baseline_median, ratio")
+                                                  "p99, repeats, baseline, baseline_median, baseline_p99, ratio")
     p.add_argument("-k", "--filter", metavar="TEXT", help="run only benchmarks whose name contains TEXT")
     p.set_defaults(handler=run)
 
@@ -24,10 +24,10 @@ def run(args) -> int:
     from cosim.benchmarks import run_benchmarks
 
     results = run_benchmarks(args.filter)
-    rows = [("name", "unit", "median", "p99", "repeats", "baseline", "baseline_median", "ratio")]
+    rows = [("name", "unit", "median", "p99", "repeats", "baseline", "baseline_median", "baseline_p99", "ratio")]
     for r in results:
         rows.append((r.name, r.unit, _fmt(r.median), _fmt(r.p99), str(r.repeats), r.baseline or "-",
-                     _fmt(r.baseline_median), _fmt(r.ratio)))
+                     _fmt(r.baseline_median), _fmt(r.baseline_p99), _fmt(r.ratio)))
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     for i, row in enumerate(rows):
         print("  ".join(c.ljust(w) for c, w in zip(row, widths)))
