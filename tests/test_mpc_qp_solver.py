@@ -1,4 +1,6 @@
 """The C Goldfarb-Idnani QP of alip_mpc.fmu (fmus/alip_mpc/alip_mpc_qp.c) against DAQP on random QPs."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -57,3 +59,19 @@ def test_indefinite_hessian_is_refused():
     H = np.diag([1.0, -1.0])
     _, code, _ = alip_mpc_c.qp_solve(H, np.zeros(2), np.zeros((1, 2)), np.ones(1))
     assert code == "not_pd"
+
+
+def test_infeasible_qp_with_a_nearly_dependent_last_row_is_reported_infeasible():
+    """Issue 16: the slack-subset QP of the issue's Digit case (18 variables, 84 rows; infeasible, per HiGHS).
+    Its Goldfarb-Idnani run ends with a violated row that is numerically dependent on the active ones (in the
+    FMU's run its part outside the active span was 1.01e-10 of its norm); the step and add_constraint judged
+    that by different tests, and the solver returned NOT_PD (a solver failure) instead of INFEASIBLE (the old
+    solver still does on this data). One test now decides."""
+    from scipy.optimize import linprog
+
+    d = np.load(Path(__file__).parent / "data" / "alip_mpc_issue16_subset_qp.npz")
+    _, code, _ = alip_mpc_c.qp_solve(d["H"], d["g"], d["C"], d["b"])
+    assert code == "infeasible"
+    lp = linprog(np.zeros(d["g"].size), A_ub=d["C"], b_ub=d["b"], bounds=[(None, None)] * d["g"].size,
+                 method="highs")
+    assert lp.status == 2                                   # independently: the feasible set is empty

@@ -511,19 +511,23 @@ static double objective(const AlipMpcWork *w, const double *z, int soft)
     return J;
 }
 
+/* Largest violation of C z <= b (rows are zero outside their prefix and extra column, see add_row). */
 static double max_violation(const AlipMpcWork *w, int n, int m, const double *z)
 {
     double v = 0.0;
     for (int i = 0; i < m; ++i) {
+        const double *row = &w->C[i * n];
         double s = -w->b[i];
-        for (int q = 0; q < n; ++q) s += w->C[i * n + q] * z[q];
+        for (int q = 0; q < w->row_prefix[i]; ++q) s += row[q] * z[q];
+        if (w->row_extra[i] >= w->row_prefix[i]) s += row[w->row_extra[i]] * z[w->row_extra[i]];
         if (s > v) v = s;
     }
     return v;
 }
 
-/* Solve one phase; returns the QP code (optimal only if also verified feasible). */
-static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, int *iters)
+/* Solve one phase from the working set seed[0..n_seed-1] (NULL: cold); returns the QP code (optimal only if
+ * also verified feasible). */
+static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const int *seed, int n_seed, int *iters)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nd = soft ? ALIP_MPC_NSLACK * N : 0, n = 2 * N + nd, na = 0, it = 0;
@@ -531,18 +535,34 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, int *it
     int m = build_constraints(w, in, n, soft);
     int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
     AlipMpcQpStructure st = {nd, w->row_prefix, w->row_extra};
-    int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, c->warm_start ? warm : NULL,
-                                 c->warm_start ? *nw : 0, c->max_iter, w->active, &na, &it);
+    int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, seed, n_seed, c->max_iter,
+                                 w->active, &na, &it);
     *iters += it;
     w->n_active = na;
     if (code == ALIP_MPC_QP_OPTIMAL && max_violation(w, n, m, w->z) > 1e-9) code = ALIP_MPC_QP_NOT_PD;
-    if (code == ALIP_MPC_QP_OPTIMAL) {
+    if (code == ALIP_MPC_QP_OPTIMAL || (code == ALIP_MPC_QP_INFEASIBLE && !soft)) {
+        /* an optimal active set, or the hard rows that proved infeasibility (the next call's hard problem is
+         * likely infeasible in the same way) */
         memcpy(warm, w->active, (size_t)na * sizeof(int));
         *nw = na;
     } else {
         *nw = 0;
     }
     return code;
+}
+
+/* Row of the slack layout that corresponds to row r of the hard layout (12 rows per step: per sample the merged
+ * x_c bounds, the y_c bounds; then the 4 foot-placement rows; the slack layout has 16: per sample mechanical
+ * x_c, slip x_c, slip y_c bounds, then the same 4). A merged x_c bound maps to the tighter of its two bounds. */
+static int soft_row(const AlipMpcWork *w, int r)
+{
+    int j = r / 12, q = r % 12;
+    if (q >= 8) return 16 * j + 12 + (q - 8);
+    int p = q / 4, t = q % 4, base = 16 * j + 6 * p;
+    const double (*lb)[2] = w->lb[j];
+    if (t == 0) return base + (lb[0][1] <= lb[1][1] ? 0 : 2);
+    if (t == 1) return base + (lb[0][0] >= lb[1][0] ? 1 : 3);
+    return base + 2 + t;
 }
 
 int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
@@ -552,7 +572,8 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
     if (c->slack_policy == 0) {
-        code = solve_phase(w, in, 0, &iters);
+        code = solve_phase(w, in, 0, c->warm_start ? w->warm_hard : NULL, c->warm_start ? w->n_warm_hard : 0,
+                           &iters);
         solves++;
     }
     if (code != ALIP_MPC_QP_OPTIMAL) {
@@ -560,7 +581,16 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
          * (No subset of the slacks: a subset problem is infeasible whenever an omitted slack is needed, and its
          * infeasibility proof is the least reliable part of any active-set method.) */
         soft = 1;
-        code = solve_phase(w, in, 1, &iters);
+        int seed[ALIP_MPC_QP_NMAX], n_seed = 0;
+        if (c->warm_start && w->n_warm_soft > 0) {           /* the last call's slack-problem active set */
+            n_seed = w->n_warm_soft;
+            memcpy(seed, w->warm_soft, (size_t)n_seed * sizeof(int));
+        } else if (code == ALIP_MPC_QP_INFEASIBLE) {
+            /* the rows of the hard problem's infeasibility proof: the slack problem usually needs them too */
+            n_seed = w->n_active;
+            for (int k = 0; k < n_seed; ++k) seed[k] = soft_row(w, w->active[k]);
+        }
+        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, &iters);
         solves++;
     }
     out->qp_code = code;

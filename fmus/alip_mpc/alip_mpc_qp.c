@@ -77,30 +77,48 @@ static int independent(const double *d, int iq, int n)
     return dd2 > QP_DEP * QP_DEP * dd;
 }
 
-/* Append an independent constraint (see independent()) with d = J^T n: rotate d[iq..n-1] onto d[iq] (columns
- * of J follow), new R column. */
+/* Givens rotation of columns a and b of J that moves d[b] into d[a] (d[b] = 0); the caller has d[b] != 0. */
+static void rotate_columns(AlipMpcQpWork *w, int n, double *d, int a, int b)
+{
+    double cc = d[a], ss = d[b], h = hypot(cc, ss);
+    d[b] = 0.0;
+    ss /= h;
+    cc /= h;
+    if (cc < 0.0) {
+        cc = -cc;
+        ss = -ss;
+        d[a] = -h;
+    } else {
+        d[a] = h;
+    }
+    double xny = ss / (1.0 + cc);
+    for (int k = 0; k < n; ++k) {
+        double t1 = AT(w->J, k, a), t2 = AT(w->J, k, b);
+        AT(w->J, k, a) = t1 * cc + t2 * ss;
+        AT(w->J, k, b) = xny * (t1 + AT(w->J, k, a)) - t2;
+    }
+}
+
+/* Append an independent constraint (see independent()) with d = J^T n: rotate the non-zero entries of
+ * d[iq..n-1] onto one (columns of J follow; zero entries, e.g. of slack columns no active row has touched, cost
+ * nothing), move it to column iq (the order of the columns iq..n-1, a basis of the null space of the active
+ * normals, is free), and append the new R column. */
 static void add_constraint(AlipMpcQpWork *w, int n, double *d)
 {
-    int iq = w->iq;
-    for (int j = n - 1; j >= iq + 1; --j) {
-        double cc = d[j - 1], ss = d[j], h = hypot(cc, ss);
-        if (h == 0.0) continue;
-        d[j] = 0.0;
-        ss /= h;
-        cc /= h;
-        if (cc < 0.0) {
-            cc = -cc;
-            ss = -ss;
-            d[j - 1] = -h;
-        } else {
-            d[j - 1] = h;
-        }
-        double xny = ss / (1.0 + cc);
+    int iq = w->iq, q = -1;                         /* q: lowest index with d[q] != 0 seen so far */
+    for (int j = n - 1; j >= iq; --j) {
+        if (d[j] == 0.0) continue;
+        if (q >= 0) rotate_columns(w, n, d, j, q);
+        q = j;
+    }
+    if (q > iq) {
         for (int k = 0; k < n; ++k) {
-            double t1 = AT(w->J, k, j - 1), t2 = AT(w->J, k, j);
-            AT(w->J, k, j - 1) = t1 * cc + t2 * ss;
-            AT(w->J, k, j) = xny * (t1 + AT(w->J, k, j - 1)) - t2;
+            double t = AT(w->J, k, iq);
+            AT(w->J, k, iq) = AT(w->J, k, q);
+            AT(w->J, k, q) = t;
         }
+        d[iq] = d[q];
+        d[q] = 0.0;
     }
     w->iq = ++iq;
     for (int i = 0; i < iq; ++i) AT(w->R, i, iq - 1) = d[i];
@@ -122,8 +140,8 @@ static void delete_constraint(AlipMpcQpWork *w, int n, int l)
     for (int j = 0; j < iq; ++j) AT(w->R, j, iq - 1) = 0.0;
     w->iq = --iq;
     for (int j = l; j < iq; ++j) {
+        if (AT(w->R, j + 1, j) == 0.0) continue;    /* R is already triangular in this column */
         double cc = AT(w->R, j, j), ss = AT(w->R, j + 1, j), h = hypot(cc, ss);
-        if (h == 0.0) continue;
         cc /= h;
         ss /= h;
         AT(w->R, j + 1, j) = 0.0;
@@ -266,12 +284,13 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             int iq = w->iq;
             jt_times(w, n, w->np_, w->d);
             double zn = 0.0;
-            for (int i = 0; i < n; ++i) {                   /* primal direction z = J_2 d_2 */
-                double s = 0.0;
-                for (int k = iq; k < n; ++k) s += AT(w->J, i, k) * w->d[k];
-                w->z[i] = s;
-                zn += s * w->np_[i];
+            for (int i = 0; i < n; ++i) w->z[i] = 0.0;      /* primal direction z = J_2 d_2 */
+            for (int k = iq; k < n; ++k) {
+                double dk = w->d[k];
+                if (dk == 0.0) continue;
+                for (int i = 0; i < n; ++i) w->z[i] += AT(w->J, i, k) * dk;
             }
+            for (int i = 0; i < n; ++i) zn += w->z[i] * w->np_[i];
             for (int k = iq - 1; k >= 0; --k) {             /* dual direction r = R^{-1} d_1 */
                 double s = w->d[k];
                 for (int j = k + 1; j < iq; ++j) s -= AT(w->R, k, j) * w->r[j];
