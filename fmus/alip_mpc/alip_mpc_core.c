@@ -356,13 +356,14 @@ static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in)
 /* Column of the slack of kind k at horizon step j in the slack problem (4.13): after the 2 N_s foot placements. */
 static int slack_column(int N, int j, int k) { return 2 * N + ALIP_MPC_NSLACK * j + k; }
 
-/* Hessian and gradient of the foot-placement part of (3.16)/(4.6) into H (n x n, leading nu block), h. */
-static void build_cost(AlipMpcWork *w, int n)
+/* Hessian Hu (nu x nu, row stride nu) and gradient hu of (3.16)/(4.6) in the foot placements, once per solve
+ * (the same in the hard and the slack problem). */
+static void build_cost_u(AlipMpcWork *w)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nu = 2 * N;
-    memset(w->H, 0, (size_t)n * n * sizeof(double));
-    memset(w->h, 0, (size_t)n * sizeof(double));
+    memset(w->Hu, 0, (size_t)nu * nu * sizeof(double));
+    memset(w->hu, 0, (size_t)nu * sizeof(double));
     for (int j = 1; j <= N; ++j) {
         const double *Wt = j < N ? c->Q : w->P;
         double e[4], WG[4][NU_MAX], We[4];
@@ -380,11 +381,11 @@ static void build_cost(AlipMpcWork *w, int n)
         for (int a = 0; a < nq; ++a) {
             double ga = 0.0;
             for (int r = 0; r < 4; ++r) ga += w->G[j][r][a] * We[r];
-            w->h[a] += 2.0 * ga;
+            w->hu[a] += 2.0 * ga;
             for (int bq = a; bq < nq; ++bq) {
                 double acc = 0.0;
                 for (int r = 0; r < 4; ++r) acc += w->G[j][r][a] * WG[r][bq];
-                w->H[a * n + bq] += 2.0 * acc;
+                w->Hu[a * nu + bq] += 2.0 * acc;
             }
         }
     }
@@ -392,16 +393,28 @@ static void build_cost(AlipMpcWork *w, int n)
         for (int j = 0; j < N; ++j)
             for (int a = 0; a < 2; ++a) {
                 for (int bq = 0; bq < 2; ++bq) {
-                    if (bq >= a) w->H[(2 * j + a) * n + 2 * j + bq] += 2.0 * c->R[2 * a + bq];
-                    w->h[2 * j + a] -= 2.0 * c->R[2 * a + bq] * w->uper[j][bq];
+                    if (bq >= a) w->Hu[(2 * j + a) * nu + 2 * j + bq] += 2.0 * c->R[2 * a + bq];
+                    w->hu[2 * j + a] -= 2.0 * c->R[2 * a + bq] * w->uper[j][bq];
                 }
             }
     for (int a = 0; a < nu; ++a)                             /* symmetric fill */
-        for (int bq = 0; bq < a; ++bq) w->H[a * n + bq] = w->H[bq * n + a];
-    for (int j = 0; j < N && n > nu; ++j)                    /* (4.13) slack penalties S lambda^2 */
+        for (int bq = 0; bq < a; ++bq) w->Hu[a * nu + bq] = w->Hu[bq * nu + a];
+}
+
+/* H (n x n) and h of the QP: the foot-placement block Hu, hu, then the (4.13) slack penalties S lambda^2. */
+static void build_cost(AlipMpcWork *w, int n)
+{
+    int N = w->cfg.N_s, nu = 2 * N;
+    memset(w->H, 0, (size_t)n * n * sizeof(double));
+    memset(w->h, 0, (size_t)n * sizeof(double));
+    for (int a = 0; a < nu; ++a) {
+        memcpy(&w->H[a * n], &w->Hu[a * nu], (size_t)nu * sizeof(double));
+        w->h[a] = w->hu[a];
+    }
+    for (int j = 0; j < N && n > nu; ++j)
         for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
             int q = slack_column(N, j, k);
-            w->H[q * n + q] = 2.0 * c->S[k];
+            w->H[q * n + q] = 2.0 * w->cfg.S[k];
         }
 }
 
@@ -411,8 +424,8 @@ typedef struct { const double *cst; double coef[2][NU_MAX]; } Point;
 static int add_row(AlipMpcWork *w, int n, int m, const double *coef_u, double sign, int scol, double rhs, int prefix)
 {
     double *row = &w->C[m * n];
-    int nu = 2 * w->cfg.N_s;
-    for (int q = 0; q < n; ++q) row[q] = q < nu ? sign * coef_u[q] : 0.0;
+    memset(row, 0, (size_t)n * sizeof(double));
+    for (int q = 0; q < prefix; ++q) row[q] = sign * coef_u[q];   /* zero beyond the prefix */
     if (scol >= 0) row[scol] = -1.0;
     w->b[m] = rhs;
     w->row_prefix[m] = prefix;   /* rows of horizon step j involve only u_0 .. u_j */
@@ -571,6 +584,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     int N = c->N_s, nu = 2 * N, iters = 0, code = ALIP_MPC_QP_INFEASIBLE, soft = 0, solves = 0;
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
+    build_cost_u(w);
     if (c->slack_policy == 0) {
         code = solve_phase(w, in, 0, c->warm_start ? w->warm_hard : NULL, c->warm_start ? w->n_warm_hard : 0,
                            &iters);

@@ -72,6 +72,7 @@ typedef struct {
     double B[ALIP_MPC_NMAX][8];                           /* impact matrices (4x2 row-major) */
     double xdes[ALIP_MPC_NMAX + 1][4], uper[ALIP_MPC_NMAX][2];
     double lb[ALIP_MPC_NMAX][3][2];                       /* m, per step [mechanical x_c, slip x_c, slip y_c][lo, hi] */
+    double Hu[4 * ALIP_MPC_NMAX * ALIP_MPC_NMAX], hu[2 * ALIP_MPC_NMAX]; /* cost in the foot placements */
     double H[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX], h[ALIP_MPC_QP_NMAX];
     double C[ALIP_MPC_QP_MMAX * ALIP_MPC_QP_NMAX], b[ALIP_MPC_QP_MMAX];
     int row_prefix[ALIP_MPC_QP_MMAX], row_extra[ALIP_MPC_QP_MMAX];  /* sparsity of C (AlipMpcQpStructure) */
