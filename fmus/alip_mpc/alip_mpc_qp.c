@@ -166,13 +166,26 @@ static void delete_constraint(AlipMpcQpWork *w, int n, int l)
     }
 }
 
-static double row_slack(const double *C, const double *b, int n, int i, const double *x, const AlipMpcQpStructure *st)
+/* Row structure of C: row i is zero outside its first prefix[i] columns and the column extra[i] (-1: none). */
+typedef struct {
+    int prefix[ALIP_MPC_QP_MMAX], extra[ALIP_MPC_QP_MMAX];
+} RowShape;
+
+static void row_shape(const AlipMpcQpStructure *st, int n, int m, RowShape *rs)
+{
+    for (int i = 0; i < m; ++i) {
+        rs->prefix[i] = (st && st->row_prefix) ? st->row_prefix[i] : n;
+        rs->extra[i] = (st && st->row_extra && st->row_extra[i] >= rs->prefix[i]) ? st->row_extra[i] : -1;
+    }
+}
+
+/* s_i = b_i - C_i x, the slack of row i (violated when negative). */
+static inline double row_slack(const double *C, const double *b, int n, int i, const double *x, const RowShape *rs)
 {
     const double *Ci = &C[i * n];
     double s = b[i];
-    int np = (st && st->row_prefix) ? st->row_prefix[i] : n;
-    for (int k = 0; k < np; ++k) s -= Ci[k] * x[k];
-    if (st && st->row_extra && st->row_extra[i] >= np) s -= Ci[st->row_extra[i]] * x[st->row_extra[i]];
+    for (int k = 0; k < rs->prefix[i]; ++k) s -= Ci[k] * x[k];
+    if (rs->extra[i] >= 0) s -= Ci[rs->extra[i]] * x[rs->extra[i]];
     return s;
 }
 
@@ -198,6 +211,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
 {
     unsigned char is_active[ALIP_MPC_QP_MMAX];
     double rhs[NM + 1], v[NM + 1], y[NM + 1];
+    RowShape rs;
     int it = 0, status = ALIP_MPC_QP_OPTIMAL;
     *n_active = 0;
     *iters = 0;
@@ -205,6 +219,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
     int nd = st ? st->n_diag : 0;
     if (nd < 0 || nd > n) return ALIP_MPC_QP_NOT_PD;
     if (cholesky(w, n, nd, H) != 0) return ALIP_MPC_QP_NOT_PD;
+    row_shape(st, n, m, &rs);
     memset(is_active, 0, (size_t)m);
     w->iq = 0;
     /* unconstrained minimiser x_u = -H^{-1} g = -J J^T g */
@@ -230,7 +245,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
         }
         for (;;) {
             if (w->iq == 0) break;
-            for (int k = 0; k < w->iq; ++k) rhs[k] = -row_slack(C, b, n, w->A[k], w->xu, st);
+            for (int k = 0; k < w->iq; ++k) rhs[k] = -row_slack(C, b, n, w->A[k], w->xu, &rs);
             r_solves(w, rhs, v, y);
             int worst = -1;
             double ymin = 0.0;
@@ -261,7 +276,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
         double smin = -QP_TOL;
         for (int i = 0; i < m; ++i) {
             if (is_active[i]) continue;
-            double s = row_slack(C, b, n, i, x, st);
+            double s = row_slack(C, b, n, i, x, &rs);
             if (s < smin) {
                 smin = s;
                 ip = i;
@@ -325,7 +340,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             }
             is_active[w->A[l]] = 0;                          /* partial step: drop the blocking constraint */
             delete_constraint(w, n, l);
-            ss = row_slack(C, b, n, ip, x, st);
+            ss = row_slack(C, b, n, ip, x, &rs);
         }
     }
 done:
