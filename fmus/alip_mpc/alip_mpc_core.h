@@ -55,8 +55,8 @@ typedef struct {
     int status;                                /* ALIP_MPC_SOLVED / _SLACK / _FALLBACK */
     int iterations;                            /* active-set iterations (both phases) */
     int qp_code;                               /* last ALIP_MPC_QP_* code */
-    int slack_columns;                         /* slack variables of the final slack problem (0: hard) */
-    int qp_solves;                             /* QPs solved (hard, then slack subsets) */
+    int slack_columns;                         /* slack variables of the slack problem (0: hard problem only) */
+    int qp_solves;                             /* QPs solved (hard, then the slack problem) */
 } AlipMpcOutput;
 
 typedef struct {
@@ -72,11 +72,10 @@ typedef struct {
     double B[ALIP_MPC_NMAX][8];                           /* impact matrices (4x2 row-major) */
     double xdes[ALIP_MPC_NMAX + 1][4], uper[ALIP_MPC_NMAX][2];
     double lb[ALIP_MPC_NMAX][3][2];                       /* m, per step [mechanical x_c, slip x_c, slip y_c][lo, hi] */
+    double Hu[4 * ALIP_MPC_NMAX * ALIP_MPC_NMAX], hu[2 * ALIP_MPC_NMAX]; /* cost in the foot placements */
     double H[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX], h[ALIP_MPC_QP_NMAX];
     double C[ALIP_MPC_QP_MMAX * ALIP_MPC_QP_NMAX], b[ALIP_MPC_QP_MMAX];
     int row_prefix[ALIP_MPC_QP_MMAX], row_extra[ALIP_MPC_QP_MMAX];  /* sparsity of C (AlipMpcQpStructure) */
-    int slack_col[ALIP_MPC_NMAX * ALIP_MPC_NSLACK];  /* column of slack (j, kind) in the slack problem, -1: none */
-    int n_slack_cols;                                /* slack columns in use */
     int n_active;                                    /* size of `active` after the last phase */
     double z[ALIP_MPC_QP_NMAX];
     int active[ALIP_MPC_QP_NMAX];
@@ -89,6 +88,12 @@ typedef struct {
  * slack_policy, slack_tol, warm_start, max_iter. */
 #define ALIP_MPC_CFG_LEN 49
 ALIP_MPC_HIDDEN void alip_mpc_config_from_vector(const double *v, AlipMpcConfig *c);
+
+/* One input set as a flat vector of ALIP_MPC_IN_LEN doubles: x (4), t_in_step, stance, v_x_des, v_y_des, k_x, k_y,
+ * mu, terrain (8 x 3, row-major). Used as the FMU's cache key (bitwise comparison) and by the ctypes harness. */
+#define ALIP_MPC_IN_LEN 35
+ALIP_MPC_HIDDEN void alip_mpc_input_to_vector(const AlipMpcInput *in, double *v);
+ALIP_MPC_HIDDEN void alip_mpc_input_from_vector(const double *v, AlipMpcInput *in);
 
 /* Derive constants (transition matrix, DARE terminal cost). Returns 0, or -1 with a message in msg. */
 ALIP_MPC_HIDDEN int alip_mpc_init(AlipMpcWork *w, const AlipMpcConfig *cfg, char *msg, size_t len);

@@ -64,38 +64,64 @@ static void jt_times(const AlipMpcQpWork *w, int n, const double *v, double *d)
     }
 }
 
-/* Append the constraint with d = J^T n: rotate d[iq..n-1] onto d[iq] (columns of J follow), new R column. */
-static int add_constraint(AlipMpcQpWork *w, int n, double *d)
+/* The normal n with d = J^T n is linearly independent of the iq active normals iff its part d[iq..n-1] outside
+ * their span is non-zero; numerically, iff |d[iq..n-1]| > QP_DEP |d| (relative, so invariant to the scaling of
+ * the row). This is the only dependence test: the primal step, the warm start and add_constraint all use it,
+ * so a constraint the step has decided to add can always be added (the rotations below preserve that norm,
+ * and it becomes the new diagonal entry of R). */
+static int independent(const double *d, int iq, int n)
 {
-    int iq = w->iq;
-    for (int j = n - 1; j >= iq + 1; --j) {
-        double cc = d[j - 1], ss = d[j], h = hypot(cc, ss);
-        if (h == 0.0) continue;
-        d[j] = 0.0;
-        ss /= h;
-        cc /= h;
-        if (cc < 0.0) {
-            cc = -cc;
-            ss = -ss;
-            d[j - 1] = -h;
-        } else {
-            d[j - 1] = h;
-        }
-        double xny = ss / (1.0 + cc);
+    double dd = 0.0, dd2 = 0.0;
+    for (int k = 0; k < n; ++k) dd += d[k] * d[k];
+    for (int k = iq; k < n; ++k) dd2 += d[k] * d[k];
+    return dd2 > QP_DEP * QP_DEP * dd;
+}
+
+/* Givens rotation of columns a and b of J that moves d[b] into d[a] (d[b] = 0); the caller has d[b] != 0. */
+static void rotate_columns(AlipMpcQpWork *w, int n, double *d, int a, int b)
+{
+    double cc = d[a], ss = d[b], h = hypot(cc, ss);
+    d[b] = 0.0;
+    ss /= h;
+    cc /= h;
+    if (cc < 0.0) {
+        cc = -cc;
+        ss = -ss;
+        d[a] = -h;
+    } else {
+        d[a] = h;
+    }
+    double xny = ss / (1.0 + cc);
+    for (int k = 0; k < n; ++k) {
+        double t1 = AT(w->J, k, a), t2 = AT(w->J, k, b);
+        AT(w->J, k, a) = t1 * cc + t2 * ss;
+        AT(w->J, k, b) = xny * (t1 + AT(w->J, k, a)) - t2;
+    }
+}
+
+/* Append an independent constraint (see independent()) with d = J^T n: rotate the non-zero entries of
+ * d[iq..n-1] onto one (columns of J follow; zero entries, e.g. of slack columns no active row has touched, cost
+ * nothing), move it to column iq (the order of the columns iq..n-1, a basis of the null space of the active
+ * normals, is free), and append the new R column. */
+static void add_constraint(AlipMpcQpWork *w, int n, double *d)
+{
+    int iq = w->iq, q = -1;                         /* q: lowest index with d[q] != 0 seen so far */
+    for (int j = n - 1; j >= iq; --j) {
+        if (d[j] == 0.0) continue;
+        if (q >= 0) rotate_columns(w, n, d, j, q);
+        q = j;
+    }
+    if (q > iq) {
         for (int k = 0; k < n; ++k) {
-            double t1 = AT(w->J, k, j - 1), t2 = AT(w->J, k, j);
-            AT(w->J, k, j - 1) = t1 * cc + t2 * ss;
-            AT(w->J, k, j) = xny * (t1 + AT(w->J, k, j - 1)) - t2;
+            double t = AT(w->J, k, iq);
+            AT(w->J, k, iq) = AT(w->J, k, q);
+            AT(w->J, k, q) = t;
         }
+        d[iq] = d[q];
+        d[q] = 0.0;
     }
     w->iq = ++iq;
     for (int i = 0; i < iq; ++i) AT(w->R, i, iq - 1) = d[i];
-    if (fabs(d[iq - 1]) <= 1e-14 * w->R_norm) {
-        w->iq--;
-        return -1;
-    }
-    if (fabs(d[iq - 1]) > w->R_norm) w->R_norm = fabs(d[iq - 1]);
-    return 0;
 }
 
 /* Remove active constraint at position l; the candidate slot iq (A, u) moves down with the others. */
@@ -114,8 +140,8 @@ static void delete_constraint(AlipMpcQpWork *w, int n, int l)
     for (int j = 0; j < iq; ++j) AT(w->R, j, iq - 1) = 0.0;
     w->iq = --iq;
     for (int j = l; j < iq; ++j) {
+        if (AT(w->R, j + 1, j) == 0.0) continue;    /* R is already triangular in this column */
         double cc = AT(w->R, j, j), ss = AT(w->R, j + 1, j), h = hypot(cc, ss);
-        if (h == 0.0) continue;
         cc /= h;
         ss /= h;
         AT(w->R, j + 1, j) = 0.0;
@@ -140,13 +166,26 @@ static void delete_constraint(AlipMpcQpWork *w, int n, int l)
     }
 }
 
-static double row_slack(const double *C, const double *b, int n, int i, const double *x, const AlipMpcQpStructure *st)
+/* Row structure of C: row i is zero outside its first prefix[i] columns and the column extra[i] (-1: none). */
+typedef struct {
+    int prefix[ALIP_MPC_QP_MMAX], extra[ALIP_MPC_QP_MMAX];
+} RowShape;
+
+static void row_shape(const AlipMpcQpStructure *st, int n, int m, RowShape *rs)
+{
+    for (int i = 0; i < m; ++i) {
+        rs->prefix[i] = (st && st->row_prefix) ? st->row_prefix[i] : n;
+        rs->extra[i] = (st && st->row_extra && st->row_extra[i] >= rs->prefix[i]) ? st->row_extra[i] : -1;
+    }
+}
+
+/* s_i = b_i - C_i x, the slack of row i (violated when negative). */
+static inline double row_slack(const double *C, const double *b, int n, int i, const double *x, const RowShape *rs)
 {
     const double *Ci = &C[i * n];
     double s = b[i];
-    int np = (st && st->row_prefix) ? st->row_prefix[i] : n;
-    for (int k = 0; k < np; ++k) s -= Ci[k] * x[k];
-    if (st && st->row_extra && st->row_extra[i] >= np) s -= Ci[st->row_extra[i]] * x[st->row_extra[i]];
+    for (int k = 0; k < rs->prefix[i]; ++k) s -= Ci[k] * x[k];
+    if (rs->extra[i] >= 0) s -= Ci[rs->extra[i]] * x[rs->extra[i]];
     return s;
 }
 
@@ -172,6 +211,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
 {
     unsigned char is_active[ALIP_MPC_QP_MMAX];
     double rhs[NM + 1], v[NM + 1], y[NM + 1];
+    RowShape rs;
     int it = 0, status = ALIP_MPC_QP_OPTIMAL;
     *n_active = 0;
     *iters = 0;
@@ -179,9 +219,9 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
     int nd = st ? st->n_diag : 0;
     if (nd < 0 || nd > n) return ALIP_MPC_QP_NOT_PD;
     if (cholesky(w, n, nd, H) != 0) return ALIP_MPC_QP_NOT_PD;
+    row_shape(st, n, m, &rs);
     memset(is_active, 0, (size_t)m);
     w->iq = 0;
-    w->R_norm = 1.0;
     /* unconstrained minimiser x_u = -H^{-1} g = -J J^T g */
     jt_times(w, n, g, w->d);
     for (int i = 0; i < n; ++i) {
@@ -198,17 +238,14 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             if (i < 0 || i >= m || is_active[i]) continue;
             for (int k = 0; k < n; ++k) w->np_[k] = -C[i * n + k];
             jt_times(w, n, w->np_, w->d);
-            double dd = 0.0, dd2 = 0.0;
-            for (int k = 0; k < n; ++k) dd += w->d[k] * w->d[k];
-            for (int k = w->iq; k < n; ++k) dd2 += w->d[k] * w->d[k];
-            if (!(dd2 > QP_DEP * QP_DEP * dd)) continue;
+            if (!independent(w->d, w->iq, n)) continue;
             w->A[w->iq] = i;
-            if (add_constraint(w, n, w->d) != 0) continue;
+            add_constraint(w, n, w->d);
             is_active[i] = 1;
         }
         for (;;) {
             if (w->iq == 0) break;
-            for (int k = 0; k < w->iq; ++k) rhs[k] = -row_slack(C, b, n, w->A[k], w->xu, st);
+            for (int k = 0; k < w->iq; ++k) rhs[k] = -row_slack(C, b, n, w->A[k], w->xu, &rs);
             r_solves(w, rhs, v, y);
             int worst = -1;
             double ymin = 0.0;
@@ -239,7 +276,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
         double smin = -QP_TOL;
         for (int i = 0; i < m; ++i) {
             if (is_active[i]) continue;
-            double s = row_slack(C, b, n, i, x, st);
+            double s = row_slack(C, b, n, i, x, &rs);
             if (s < smin) {
                 smin = s;
                 ip = i;
@@ -261,15 +298,14 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             }
             int iq = w->iq;
             jt_times(w, n, w->np_, w->d);
-            double dd = 0.0, dd2 = 0.0, zn = 0.0;
-            for (int k = 0; k < n; ++k) dd += w->d[k] * w->d[k];
-            for (int k = iq; k < n; ++k) dd2 += w->d[k] * w->d[k];
-            for (int i = 0; i < n; ++i) {                   /* primal direction z = J_2 d_2 */
-                double s = 0.0;
-                for (int k = iq; k < n; ++k) s += AT(w->J, i, k) * w->d[k];
-                w->z[i] = s;
-                zn += s * w->np_[i];
+            double zn = 0.0;
+            for (int i = 0; i < n; ++i) w->z[i] = 0.0;      /* primal direction z = J_2 d_2 */
+            for (int k = iq; k < n; ++k) {
+                double dk = w->d[k];
+                if (dk == 0.0) continue;
+                for (int i = 0; i < n; ++i) w->z[i] += AT(w->J, i, k) * dk;
             }
+            for (int i = 0; i < n; ++i) zn += w->z[i] * w->np_[i];
             for (int k = iq - 1; k >= 0; --k) {             /* dual direction r = R^{-1} d_1 */
                 double s = w->d[k];
                 for (int j = k + 1; j < iq; ++j) s -= AT(w->R, k, j) * w->r[j];
@@ -282,7 +318,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
                     t1 = w->u[k] / w->r[k];
                     l = k;
                 }
-            int dependent = !(dd2 > QP_DEP * QP_DEP * dd) || !(zn > 0.0);
+            int dependent = !independent(w->d, iq, n) || !(zn > 0.0);
             if (!dependent) t2 = -ss / zn;
             double t = t1 < t2 ? t1 : t2;
             if (isinf(t)) {                                  /* no primal or dual step: infeasible */
@@ -298,16 +334,13 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             }
             for (int i = 0; i < n; ++i) x[i] += t * w->z[i];
             if (t == t2) {                                   /* full step: the candidate becomes active */
-                if (add_constraint(w, n, w->d) != 0) {
-                    status = ALIP_MPC_QP_NOT_PD;
-                    goto done;
-                }
+                add_constraint(w, n, w->d);
                 is_active[ip] = 1;
                 break;
             }
             is_active[w->A[l]] = 0;                          /* partial step: drop the blocking constraint */
             delete_constraint(w, n, l);
-            ss = row_slack(C, b, n, ip, x, st);
+            ss = row_slack(C, b, n, ip, x, &rs);
         }
     }
 done:
