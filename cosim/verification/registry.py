@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 import math
 import os
 import pkgutil
+import re
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -49,6 +51,10 @@ class Check:
         Returns the measured value (float), or ``(value, details_dict)``.
     slow : bool
         A long run (minutes): its pytest test carries the ``slow`` marker (CI runs it; ``-m "not slow"`` skips).
+    equations : tuple of str
+        The thesis equations, figures, tables and sections the check verifies, in thesis order (see
+        :func:`parse_references`): those its docstring cites plus those given by ``@check(equations=...)``.
+        Empty for a check of software behaviour (FMU exports, valgrind, bad input, the command line).
     """
 
     name: str
@@ -58,6 +64,7 @@ class Check:
     func: Callable[[], object]
     doc: str = ""
     slow: bool = False
+    equations: tuple[str, ...] = ()
 
 
 @dataclass
@@ -87,19 +94,174 @@ class CheckResult:
         return out
 
 
-def check(name: str, tolerance: float, unit: str = "-", compare: str = "<=", slow: bool = False):
-    """Decorator registering ``func`` as the verification check ``name``."""
+def check(name: str, tolerance: float, unit: str = "-", compare: str = "<=", slow: bool = False,
+          equations: tuple[str, ...] = ()):
+    """Decorator registering ``func`` as the verification check ``name``.
+
+    ``equations`` names the thesis references the check verifies that its docstring does not cite, each entry
+    one reference or range as :func:`parse_reference` reads it, e.g. ``equations=("(3.12)", "(4.9)-(4.11)",
+    "Fig. 3.5")``. The check's :attr:`Check.equations` are these plus the references found in its docstring.
+    """
     if compare not in ("<=", ">="):
         raise ValueError(f"check {name!r}: compare must be '<=' or '>=', got {compare!r}")
+    if isinstance(equations, str):
+        raise TypeError(f"check {name!r}: equations must be a tuple of references, got the string {equations!r}")
 
     def register(func):
         if name in _CHECKS:
             raise ValueError(f"check {name!r} is registered twice ({func.__module__} and "
                              f"{_CHECKS[name].func.__module__})")
-        _CHECKS[name] = Check(name, float(tolerance), unit, compare, func, (func.__doc__ or "").strip(), slow)
+        doc = inspect.cleandoc(func.__doc__ or "")
+        try:
+            cited = parse_references(doc)
+        except ValueError as exc:
+            raise ValueError(f"check {name!r}: its docstring {exc}") from None
+        declared = []
+        for entry in equations:
+            try:
+                declared += parse_reference(entry)
+            except ValueError as exc:
+                raise ValueError(f"check {name!r}: equations entry {entry!r} {exc}") from None
+        _CHECKS[name] = Check(name, float(tolerance), unit, compare, func, doc, slow,
+                              thesis_order(cited + declared))
         return func
 
     return register
+
+
+# ---- thesis references ----------------------------------------------------------------------------------
+#
+# What Gibson (2023) numbers, per chapter (Appendices A and B count as chapters "A" and "B"): the last
+# equation, figure, table and section. A reference beyond these is a typo, reported at registration.
+THESIS_EQUATIONS = {"2": 1, "3": 23, "4": 14, "5": 9, "A": 18, "B": 6}
+THESIS_SUBEQUATIONS = {"A.17": 2}  # (A.17.1) friction cone, (A.17.2) torque limit
+THESIS_FIGURES = {"1": 1, "2": 4, "3": 15, "4": 12, "5": 5, "A": 7, "B": 1}
+THESIS_TABLES = {"4": 3, "5": 1, "B": 2}
+THESIS_SECTIONS = {"1": 3, "2": 5, "3": 8, "4": 7, "5": 7, "6": 2, "A": 7, "B": 2}
+
+_EQ = r"\((?P<{0}>[2-5AB]\.\d+(?:\.\d+)?)\)"
+_REFERENCE = re.compile(
+    _EQ.format("eq") + r"(?:\s*[-\u2013]\s*" + _EQ.format("eq_end") + ")?"
+    r"|\b(?:Fig\.?|Figure)\s*(?P<fig>[1-5AB]\.\d+)(?P<panel>[a-z]?)\b"
+    r"|\bTable\s+(?P<table>[2-5AB]\.\d+)\b"
+    r"|(?:\bSect\.|\bSection|\u00a7)\s*(?P<sect>[1-6AB](?:\.\d+){0,2})\b")
+_KIND_GROUPS = ("eq", "fig", "table", "sect")  # thesis order within a chapter
+
+
+def _chapter_and_numbers(number: str) -> tuple[str, list[int]]:
+    chapter, *rest = number.split(".")
+    return chapter, [int(n) for n in rest]
+
+
+def _equation(number: str) -> str:
+    """``"(3.12)"`` for ``"3.12"``, after checking that the thesis has that equation."""
+    chapter, numbers = _chapter_and_numbers(number)
+    last = THESIS_EQUATIONS[chapter]
+    if not 1 <= numbers[0] <= last:
+        raise ValueError(f"cites ({number}), but chapter {chapter} has equations ({chapter}.1)-({chapter}.{last})")
+    if len(numbers) == 2:
+        parent = f"{chapter}.{numbers[0]}"
+        if not 1 <= numbers[1] <= THESIS_SUBEQUATIONS.get(parent, 0):
+            raise ValueError(f"cites ({number}), but the thesis has no such part of ({parent})")
+    return f"({number})"
+
+
+def _equation_range(start: str, end: str) -> list[str]:
+    """Every equation from ``start`` to ``end`` (``"4.9"``, ``"4.11"``): the same chapter (or the same parent
+    equation for parts like A.17.1), ``end`` after ``start``."""
+    prefix_a, _, last_a = start.rpartition(".")
+    prefix_b, _, last_b = end.rpartition(".")
+    if prefix_a != prefix_b or int(last_b) <= int(last_a):
+        raise ValueError(f"cites the range ({start})-({end}), which is not increasing within one chapter")
+    return [_equation(f"{prefix_a}.{n}") for n in range(int(last_a), int(last_b) + 1)]
+
+
+def _numbered(kind: str, label: str, number: str, last_per_chapter: dict, suffix: str = "") -> str:
+    chapter, numbers = _chapter_and_numbers(number)
+    last = last_per_chapter.get(chapter, 0)
+    if not numbers or not 1 <= numbers[0] <= last:
+        raise ValueError(f"cites {label} {number}{suffix}, but chapter {chapter} has "
+                         + (f"{kind}s {chapter}.1-{chapter}.{last}" if last else f"no {kind}"))
+    return f"{label} {number}{suffix}"
+
+
+def _references_of(match: re.Match) -> list[str]:
+    if match["eq"]:
+        return _equation_range(match["eq"], match["eq_end"]) if match["eq_end"] else [_equation(match["eq"])]
+    if match["fig"]:
+        return [_numbered("figure", "Fig.", match["fig"], THESIS_FIGURES, match["panel"])]
+    if match["table"]:
+        return [_numbered("table", "Table", match["table"], THESIS_TABLES)]
+    number = match["sect"]
+    if "." not in number:  # a whole chapter or appendix
+        if number not in THESIS_SECTIONS:
+            raise ValueError(f"cites Sect. {number}, but the thesis has no chapter {number}")
+        return [f"Sect. {number}"]
+    return [_numbered("section", "Sect.", number, THESIS_SECTIONS)]
+
+
+def parse_references(text: str) -> list[str]:
+    """The thesis references cited in ``text``, in canonical form, in order of appearance, each once.
+
+    Recognised (anything else, e.g. ``[8]`` or ``(0.5)``, is not a thesis reference):
+
+    - equations ``(3.10)``, ``(A.12)``, parts ``(A.17.1)``; a range ``(4.9)-(4.11)`` stands for each equation
+      of it: ``(4.9)``, ``(4.10)``, ``(4.11)``;
+    - figures ``Fig 3.4a``, ``Fig. 3.5``, ``Figure A.7`` -> ``Fig. 3.4a``, ``Fig. 3.5``, ``Fig. A.7``;
+    - tables ``Table 4.3``; sections ``Sect. 3.7.1``, ``Section 4.3`` -> ``Sect. 3.7.1``, ``Sect. 4.3``.
+
+    Raises ValueError for a reference the thesis does not have, e.g. ``(3.42)`` or ``Fig. 4.20``.
+    """
+    found: list[str] = []
+    for match in _REFERENCE.finditer(text):
+        found += [r for r in _references_of(match) if r not in found]
+    return found
+
+
+def parse_reference(entry: str) -> list[str]:
+    """One explicit reference or range (an ``@check(equations=...)`` entry), e.g. ``"(4.9)-(4.11)"``: its
+    references as :func:`parse_references` gives them. Raises ValueError unless ``entry`` is exactly that."""
+    match = _REFERENCE.fullmatch(entry.strip()) if isinstance(entry, str) else None
+    if match is None:
+        raise ValueError("is not a thesis reference (write e.g. '(3.12)', '(4.9)-(4.11)', 'Fig. 3.4a', "
+                         "'Table 4.3' or 'Sect. 3.7.1')")
+    return _references_of(match)
+
+
+def reference_chapter(reference: str) -> str:
+    """The chapter (``"3"``) or appendix (``"A"``) of a canonical reference, e.g. ``"Fig. 3.4a"`` -> ``"3"``."""
+    return _parts(reference)[1]
+
+
+def reference_sort_key(reference: str) -> tuple:
+    """Thesis order: chapters 2, 3, 4, 5, then appendices A, B; within a chapter equations, figures, tables,
+    sections, each numerically (``(3.9)`` before ``(3.10)``, ``Fig. 3.4`` before ``Fig. 3.4a``)."""
+    kind, chapter, numbers, panel = _parts(reference)
+    chapter_key = (0, int(chapter), "") if chapter.isdigit() else (1, 0, chapter)
+    return chapter_key, kind, numbers, panel
+
+
+def _parts(reference: str) -> tuple[int, str, list[int], str]:
+    match = _REFERENCE.fullmatch(reference)
+    if match is None:
+        raise ValueError(f"{reference!r} is not a thesis reference")
+    kind = next(i for i, group in enumerate(_KIND_GROUPS) if match[group])
+    chapter, numbers = _chapter_and_numbers(match[_KIND_GROUPS[kind]])
+    return kind, chapter, numbers, match["panel"] or ""
+
+
+def thesis_order(references) -> tuple[str, ...]:
+    """``references`` without repeats, sorted by :func:`reference_sort_key`."""
+    return tuple(sorted(set(references), key=reference_sort_key))
+
+
+def index_by_reference(checks) -> list[tuple[str, list[Check]]]:
+    """``(reference, checks verifying it)`` for every reference of ``checks``, in thesis order."""
+    by_reference: dict[str, list[Check]] = {}
+    for c in checks:
+        for reference in c.equations:
+            by_reference.setdefault(reference, []).append(c)
+    return [(reference, by_reference[reference]) for reference in thesis_order(by_reference)]
 
 
 def _load_check_modules() -> None:

@@ -1,0 +1,76 @@
+"""The index from thesis equation to check: reference parsing, registration errors."""
+import pytest
+
+from cosim.verification import registry
+from cosim.verification.registry import parse_reference, parse_references, reference_chapter, thesis_order
+
+
+def test_parse_references_reads_equations_ranges_figures_tables_and_sections():
+    text = ("Closed form of (3.10); the DARE (4.9)-(4.11) and (A.3)-(A.4); (3.16)/(4.6); cone (A.17.1); "
+            "Fig 3.4a, Fig. 3.5, Figure A.7 and Fig A.6; Table 4.3; Sect. 3.7.1 and Section 4.3; again (3.10).")
+    assert parse_references(text) == [
+        "(3.10)", "(4.9)", "(4.10)", "(4.11)", "(A.3)", "(A.4)", "(3.16)", "(4.6)", "(A.17.1)",
+        "Fig. 3.4a", "Fig. 3.5", "Fig. A.7", "Fig. A.6", "Table 4.3", "Sect. 3.7.1", "Sect. 4.3"]
+
+
+def test_parse_references_ignores_what_is_not_a_thesis_reference():
+    assert parse_references("ALIP-1step [8], mu (0.5), 2 s (1.5 s with --full), u = (0.26863, -0.26297), "
+                            "tolerance (1.0), x_{k+2}") == []
+
+
+def test_parse_reference_expands_a_range_of_equation_parts():
+    assert parse_reference("(A.17.1)-(A.17.2)") == ["(A.17.1)", "(A.17.2)"]
+    assert parse_reference(" Sect. A.6 ") == ["Sect. A.6"]
+
+
+@pytest.mark.parametrize("entry, message", [
+    ("4.12", "is not a thesis reference"),
+    ("(4.12) and (3.12)", "is not a thesis reference"),
+    ("eq. 3.10", "is not a thesis reference"),
+    ("(3.42)", r"chapter 3 has equations \(3.1\)-\(3.23\)"),
+    ("(4.11)-(4.9)", "not increasing"),
+    ("(3.20)-(4.2)", "not increasing"),
+    ("(A.17.3)", r"no such part of \(A.17\)"),
+    ("Fig. 4.20", "chapter 4 has figures 4.1-4.12"),
+    ("Table 3.1", "chapter 3 has no table"),
+])
+def test_parse_reference_rejects_what_the_thesis_does_not_have(entry, message):
+    with pytest.raises(ValueError, match=message):
+        parse_reference(entry)
+
+
+def test_thesis_order_is_by_chapter_then_kind_then_number():
+    refs = ["(A.3)", "Sect. 3.3", "(3.10)", "Table 4.1", "(3.9)", "Fig. 3.4a", "Fig. 3.4", "(4.1)", "(A.17.1)",
+            "(A.17)", "(B.1)", "(A.3)"]
+    assert thesis_order(refs) == ("(3.9)", "(3.10)", "Fig. 3.4", "Fig. 3.4a", "Sect. 3.3", "(4.1)", "Table 4.1",
+                                  "(A.3)", "(A.17)", "(A.17.1)", "(B.1)")
+    assert [reference_chapter(r) for r in ("(3.9)", "Fig. A.7", "Sect. 3.3.3", "Table 4.1")] == ["3", "A", "3", "4"]
+
+
+def test_check_combines_docstring_and_declared_references(monkeypatch):
+    monkeypatch.setattr(registry, "_CHECKS", {})
+
+    @registry.check("zz.refs", tolerance=1.0, equations=("(4.9)-(4.10)", "Fig. 3.5"))
+    def refs():
+        """Residual of (4.11), shown in Fig. 3.5."""
+        return 0.0
+
+    assert registry._CHECKS["zz.refs"].equations == ("Fig. 3.5", "(4.9)", "(4.10)", "(4.11)")
+
+
+@pytest.mark.parametrize("equations, doc, error, message", [
+    (("4.12",), "", ValueError, r"check 'zz\.bad': equations entry '4\.12' is not a thesis reference"),
+    (("(3.99)",), "", ValueError, r"check 'zz\.bad': equations entry '\(3\.99\)' cites \(3\.99\)"),
+    ((), "Residual of (4.15).", ValueError, r"check 'zz\.bad': its docstring cites \(4\.15\)"),
+    ("(3.12)", "", TypeError, r"check 'zz\.bad': equations must be a tuple of references"),
+])
+def test_check_names_itself_and_the_bad_entry(monkeypatch, equations, doc, error, message):
+    monkeypatch.setattr(registry, "_CHECKS", {})
+
+    def bad():
+        return 0.0
+
+    bad.__doc__ = doc
+    with pytest.raises(error, match=message):
+        registry.check("zz.bad", tolerance=1.0, equations=equations)(bad)
+    assert "zz.bad" not in registry._CHECKS
