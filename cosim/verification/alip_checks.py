@@ -94,7 +94,7 @@ def printed_offset_not_periodic():
     return float(max(momentum_mismatch, np.max(np.abs(reached - xb)[:2])))
 
 
-@check("alip.slip_bound_vs_force_ratio", tolerance=1e-12, unit="-")
+@check("alip.slip_bound_vs_force_ratio", tolerance=1e-12, unit="-", equations=("(3.20)",))
 def slip_bound_vs_force_ratio():
     """At each exact bound the friction ratio of the explicit force derivation (3.17)-(3.19) equals mu (upper:
     +mu, lower: -mu); grid of positive and negative slopes and mu. Max abs deviation |ratio -+ mu|."""
@@ -115,7 +115,8 @@ def slip_bound_vs_force_ratio():
     return float(worst)
 
 
-@check("alip.one_step_deadbeat", tolerance=1e-12, unit="rel")
+@check("alip.one_step_deadbeat", tolerance=1e-12, unit="rel",
+       equations=("(3.10)", "(3.11)", "(3.12)", "(3.21)", "Sect. 3.3"))
 def one_step_deadbeat():
     """The ALIP-1step foot placement [8] gives the desired angular momenta at the end of the next step."""
     rng = _rng(3)
@@ -171,7 +172,7 @@ def riccati_residual_4step():
     return _riccati_residual(4)
 
 
-@check("dare.control_vs_independent", tolerance=1e-9, unit="rel")
+@check("dare.control_vs_independent", tolerance=1e-9, unit="rel", equations=("(4.9)", "(4.10)", "(4.11)"))
 def control_vs_independent():
     """python-control's DARE against the independent structured doubling solution, N = 1, 2, 4."""
     worst = 0.0
@@ -185,7 +186,7 @@ def control_vs_independent():
     return float(worst)
 
 
-@check("mpc.unconstrained_equals_lqr", tolerance=1e-9, unit="rel")
+@check("mpc.unconstrained_equals_lqr", tolerance=1e-9, unit="rel", equations=("(4.9)", "(4.11)", "Sect. 3.3.3"))
 def unconstrained_equals_lqr():
     """Finite-horizon unconstrained MPC with the DARE terminal cost returns the infinite-horizon LQR first
     move for horizons 1..8 (Bellman's principle; the thesis's recursive-feasibility argument)."""

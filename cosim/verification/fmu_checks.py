@@ -1,22 +1,10 @@
 """Verification checks of every FMU this project builds (``fmus/<name>/declaration.py``), plus the closed loop
 of ``alip_1step.fmu`` driving ``alip_model.fmu``.
 
-Per FMU (generated in a loop, so a new declaration gets them all):
-
-- ``fmu.<name>.validate``: problems reported by ``fmpy.validation.validate_fmu``;
-- ``fmu.<name>.exports``: FMI 2.0 functions missing from, plus other symbols in, the binary's dynamic table;
-- ``fmu.<name>.rebuild_from_sources``: output values that differ bitwise between the shipped binary and one
-  rebuilt from the FMU's own ``sources/`` (fmpy's CMake project), over 200 random runs;
-- ``fmu.<name>.matches_reference``: ``max |fmu - ref| / max(1, |ref|)`` over 1000 random runs against the
-  Python reference (``models.alip``) named by the declaration;
-- ``fmu.<name>.libcosim_equals_fmpy``: the same measure between libcosim (libcosimpy) and fmpy over 20 runs;
-  (fewer runs for an FMU whose declaration sets ``check_cases``, e.g. the 3D plants);
-- ``fmu.<name>.bad_input``: invalid values not refused with fmi2Error/fmi2Discard plus a logged message, or
-  not recoverable by fmi2Reset (run in a child process: a crash counts as a problem);
-- ``fmu.<name>.lifecycle``: valgrind memcheck errors (incl. definite/indirect leaks) over 1000
-  instantiate/run/reset/run/state/terminate/free cycles of a C importer.
-
-Every check builds its FMU first (incrementally).
+Per FMU seven checks are generated in a loop (so a new declaration gets them all): ``fmu.<name>.<kind>`` for
+each kind of ``_PER_FMU``, with the docstring ``_KIND_DOCS[kind]``. Every check builds its FMU first
+(incrementally). ``matches_reference`` verifies the thesis equations the FMU implements
+(``_REFERENCE_EQUATIONS``); the other kinds are software checks.
 """
 from __future__ import annotations
 
@@ -158,11 +146,39 @@ _PER_FMU = {
     "lifecycle": (_lifecycle, 0, "errors"),
 }
 
+_KIND_DOCS = {
+    "validate": "problems reported by ``fmpy.validation.validate_fmu``.",
+    "exports": "FMI 2.0 functions missing from, plus other symbols in, the binary's dynamic table.",
+    "rebuild_from_sources": "output values that differ bitwise between the shipped binary and one rebuilt from "
+                            "the FMU's own ``sources/`` (fmpy's CMake project), over 200 random runs.",
+    "matches_reference": "``max |fmu - ref| / max(1, |ref|)`` over 1000 random runs (fewer where the declaration "
+                         "sets ``check_cases``, e.g. the 3D plants) against the Python reference the declaration "
+                         "names.",
+    "libcosim_equals_fmpy": "the same measure as matches_reference between libcosim (libcosimpy) and fmpy over 20 "
+                            "runs (fewer where the declaration sets ``check_cases``).",
+    "bad_input": "invalid values not refused with fmi2Error/fmi2Discard plus a logged message, or not recoverable "
+                 "by fmi2Reset (run in a child process: a crash counts as a problem).",
+    "lifecycle": "valgrind memcheck errors (incl. definite/indirect leaks) over 1000 "
+                 "instantiate/run/reset/run/state/terminate/free cycles of a C importer.",
+}
+
+# The thesis equations each FMU's Python reference implements (``matches_reference`` verifies them in the C
+# code); FMUs not listed (joint PD, the plants: their reference is the same C++ core) verify none.
+_REFERENCE_EQUATIONS = {
+    "alip_1step": ("(3.10)", "(3.11)", "(3.12)", "(3.21)", "(4.12)", "Sect. 3.3"),
+    "alip_model": ("(3.10)", "(3.11)", "(3.12)", "(4.12)"),
+    "alip_mpc": ("(3.12)", "(3.16)", "(4.6)", "(4.12)", "(4.13)"),
+    "impact_map": ("(3.11)", "(3.12)", "(4.12)"),
+    "io_l_rabbit": ("(A.5)-(A.11)",),
+    "io_nmpc_rabbit": ("(A.12)", "(A.17.1)", "(A.17.2)", "(A.18)"),
+}
+
 for _name in _fmus():
     for _kind, (_factory, _tol, _unit) in _PER_FMU.items():
         _f = _factory(_name)
-        _f.__doc__ = f"{_kind} of fmus/{_name}.fmu (see cosim/verification/fmu_checks.py)"
-        check(f"fmu.{_name}.{_kind}", tolerance=_tol, unit=_unit)(_f)
+        _f.__doc__ = f"fmus/{_name}.fmu, {_kind}: {_KIND_DOCS[_kind]}"
+        _equations = _REFERENCE_EQUATIONS.get(_name, ()) if _kind == "matches_reference" else ()
+        check(f"fmu.{_name}.{_kind}", tolerance=_tol, unit=_unit, equations=_equations)(_f)
 
 
 # ---- closed loop: alip_1step.fmu driving alip_model.fmu -------------------------------------------------
@@ -222,14 +238,16 @@ def closed_loop(k_x: float, k_y: float, wire_slope: bool = True, n_steps: int = 
             "k": [k_x, k_y], "controller_slope_wired": wire_slope}
 
 
-@check("fmu.closed_loop.alip_1step_flat_velocity_error", tolerance=1e-6, unit="m/s")
+@check("fmu.closed_loop.alip_1step_flat_velocity_error", tolerance=1e-6, unit="m/s",
+       equations=("(3.12)", "(3.21)", "Sect. 3.3"))
 def closed_loop_flat():
     """|average velocity over steps 19-20 - command| of alip_1step.fmu driving alip_model.fmu, flat ground."""
     r = closed_loop(0.0, 0.0)
     return r["error"], r
 
 
-@check("fmu.closed_loop.alip_1step_slope10_velocity_error", tolerance=1e-3, unit="m/s")
+@check("fmu.closed_loop.alip_1step_slope10_velocity_error", tolerance=1e-3, unit="m/s",
+       equations=("Sect. 3.3", "Fig. 3.4"))
 def closed_loop_slope10():
     """Same on a 10 degree lateral slope, plant impact (4.12), controller given the slope.
 

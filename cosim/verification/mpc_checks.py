@@ -117,7 +117,7 @@ def kkt_residuals(qp, z, act_tol=1e-9):
     return qp.violation(z), float(res / scale)
 
 
-@check("mpc.kkt_satisfied", tolerance=1e-8, unit="-")
+@check("mpc.kkt_satisfied", tolerance=1e-8, unit="-", equations=("(3.16)", "(4.6)"))
 def kkt_satisfied():
     """The FMU's solutions (status 0 and 1 of the 500 cases) checked in the reference's literal sampled QP:
     primal feasibility (m) and stationarity with sign-constrained multipliers on the active rows (relative to
@@ -181,7 +181,7 @@ def unconstrained_equals_lqr_fmu():
                    "N_s_periodic_terminal_cost_max_difference_m": lifted}
 
 
-@check("mpc.infeasible_reports_status", tolerance=0, unit="problems")
+@check("mpc.infeasible_reports_status", tolerance=0, unit="problems", equations=("(4.13)",))
 def infeasible_reports_status():
     """States whose hard problem is infeasible (per the reference, DAQP) must give status 1 or 2 with finite
     outputs inside the outer foot-placement box, slacks that cover the actual violations (status 1), and
@@ -415,7 +415,7 @@ def feasibility_command(T_s):
     return command
 
 
-@check("mpc.closed_loop_recursive_feasibility", tolerance=0, unit="solves")
+@check("mpc.closed_loop_recursive_feasibility", tolerance=0, unit="solves", equations=("Sect. 3.3.3",))
 def closed_loop_recursive_feasibility():
     """alip_mpc.fmu driving alip_model.fmu (impact (4.12)) for 1000 steps over flat ground and slopes up to 22
     degrees (incline, decline, lateral, combined) with a velocity command that changes every 25 steps: Cassie
@@ -478,7 +478,7 @@ def friction_drop(N_s: int, n_steps: int = 60, v_x: float = 0.7, slope_deg: floa
             "x_c_min_first_low_mu_step_m": first, "status_counts": np.bincount(log.status, minlength=3).tolist()}
 
 
-@check("mpc.friction_drop_horizon", tolerance=0.5, unit="-")
+@check("mpc.friction_drop_horizon", tolerance=0.5, unit="-", equations=("(3.20)",))
 def friction_drop_horizon():
     """Thesis Fig. 3.5 on the reduced model: the worst closed-loop slip-bound violation on the low-friction
     ground with N_s = 8, divided by the one with N_s = 2 (both reported). Passing needs the 8-step horizon to

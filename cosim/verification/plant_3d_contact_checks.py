@@ -250,7 +250,7 @@ def _flat_strikes(robot: str, n: int = 20, seed: int = 36):
 
 for _robot in ("cassie", "digit"):
     def _register_flat(robot):
-        @check(f"plant.{robot}.impact.flat_landing_all_points", tolerance=1e-10, unit="m/s")
+        @check(f"plant.{robot}.impact.flat_landing_all_points", tolerance=1e-10, unit="m/s", equations=("(A.3)",))
         def flat_landing_all_points():
             """20 flat-footed landings (every contact point struck at once, rigid approach 0.5-1.5 m/s, mu = 1):
             the largest post-impact velocity of a struck point (sticking: |v^+|, slipping: |v_n^+|); every normal
@@ -274,19 +274,20 @@ for _robot in ("cassie", "digit"):
             point (|v^+|), a slipping one its normal motion (|v_n^+|). The largest."""
             return _new_contact_velocity(robot)
 
-        @check(f"plant.{robot}.impact.angular_momentum_about_impact_point", tolerance=1e-10, unit="rel")
+        @check(f"plant.{robot}.impact.angular_momentum_about_impact_point", tolerance=1e-10, unit="rel",
+               equations=("(A.3)",))
         def angular_momentum_about_impact_point():
             """max |L^+ - L^-| / |L^-| about the touching point (the only external impulse acts there; loop
             impulses are internal) over 30 single-point touchdowns, rigid-body model (no rotor inertia)."""
             return _angular_momentum(robot)
 
-        @check(f"plant.{robot}.impact.energy_not_increasing", tolerance=0.0, unit="rel")
+        @check(f"plant.{robot}.impact.energy_not_increasing", tolerance=0.0, unit="rel", equations=("(A.3)",))
         def energy_not_increasing():
             """max (T^+ - T^-) / T^- over 20 sticking (mu = 10) and 20 friction-limited (mu = 0.2) single-point
             touchdowns, rotor inertia on: must be <= 0."""
             return _energy(robot)
 
-        @check(f"plant.{robot}.impact.impulse_in_cone_or_slipping", tolerance=1e-12, unit="rel")
+        @check(f"plant.{robot}.impact.impulse_in_cone_or_slipping", tolerance=1e-12, unit="rel", equations=("(A.3)",))
         def impulse_in_cone_or_slipping():
             """Cone violation of the impulses of 45 single-point touchdowns at mu in {0.1, 0.3, 1}: sticking
             |P_t| <= mu P_n, slipping |P_t| = mu P_n, P_n >= 0 (relative to P_n); slipping impacts must occur."""

@@ -25,7 +25,7 @@ def _symbolic():
 
 # ------------------------------------------------------------------------------------------- model vs symbolic
 
-@check("plant.rabbit.mass_matrix_vs_symbolic", tolerance=1e-10, unit="rel")
+@check("plant.rabbit.mass_matrix_vs_symbolic", tolerance=1e-10, unit="rel", equations=("(A.1)",))
 def mass_matrix_vs_symbolic():
     """max |D_plant(q) - D_sym(q)| / max |D_sym(q)| over 100 random states (Simbody vs CasADi Lagrangian)."""
     from plant.scenarios import rabbit_random_states
@@ -71,7 +71,7 @@ def impact_new_stance_velocity_zero():
     return v, {"impacts": len(res)}
 
 
-@check("plant.impact.angular_momentum_about_impact_point", tolerance=1e-10, unit="rel")
+@check("plant.impact.angular_momentum_about_impact_point", tolerance=1e-10, unit="rel", equations=("(A.3)",))
 def impact_angular_momentum():
     """max |L^+ - L^-| / |L^-| about the impact point (the only impulse acts there) at 50 heel strikes."""
     p, res = _rabbit_impacts()
@@ -84,7 +84,7 @@ def impact_angular_momentum():
     return err, {"impacts": len(res)}
 
 
-@check("plant.impact.energy_not_increasing", tolerance=0.0, unit="rel")
+@check("plant.impact.energy_not_increasing", tolerance=0.0, unit="rel", equations=("(A.3)",))
 def impact_energy_not_increasing():
     """max (T^+ - T^-) / T^- over 50 heel strikes and 40 friction-limited ones: must be <= 0."""
     worst = -math.inf
@@ -115,7 +115,7 @@ def impulse_cone_violation(result: dict, mu: float) -> tuple[float, int, int]:
     return viol, n_all, n_slip
 
 
-@check("plant.impact.impulse_in_cone_or_slipping", tolerance=1e-12, unit="rel")
+@check("plant.impact.impulse_in_cone_or_slipping", tolerance=1e-12, unit="rel", equations=("(A.3)",))
 def impact_impulse_in_cone():
     """Cone violation of the impact impulses at heel strikes on mu in {0.1, 0.2, 0.4, 1.0}: a sticking impulse
     must satisfy |P_t| <= mu P_n, a slipping one lie on the cone |P_t| = mu P_n; P_n >= 0. Value: the largest
@@ -131,7 +131,7 @@ def impact_impulse_in_cone():
     return viol, {"impacts": n_all, "slipping": n_slip}
 
 
-@check("plant.impact.old_stance_lifts_off", tolerance=0.0, unit="m/s", compare=">=")
+@check("plant.impact.old_stance_lifts_off", tolerance=0.0, unit="m/s", compare=">=", equations=("(A.3)",))
 def impact_old_stance_lifts_off():
     """min normal velocity of the old stance foot after the heel strike (it is released: no pulling impulse),
     over 50 random RABBIT heel strikes; must be >= 0 (it leaves the ground)."""
@@ -221,7 +221,7 @@ def _pinned_rabbit(**options):
     return p
 
 
-@check("plant.energy.passive_drift", tolerance=1e-8, unit="rel")
+@check("plant.energy.passive_drift", tolerance=1e-8, unit="rel", equations=("(A.1)", "(A.2)"))
 def energy_passive_drift():
     """max |E(t) - E(0)| / E(0) over 5 s of passive motion, in flight (contacts disabled, rtol 1e-12) and in a
     sticking stance (pinned foot, rtol 1e-13), no friction loss, no torques."""
@@ -245,7 +245,7 @@ def energy_passive_drift():
     return worst, details
 
 
-@check("plant.constraint.drift", tolerance=1e-9, unit="m")
+@check("plant.constraint.drift", tolerance=1e-9, unit="m", equations=("(A.2)",))
 def constraint_drift():
     """Max distance of the stance point from its anchor over 5 s of passive pinned stance at rtol = atol =
     1e-11 with Baumgarte stabilisation (omega = 20 rad/s), sampled at every CVODE step. Details: the same at

@@ -54,7 +54,7 @@ def gait_hybrid_invariance():
     return max(details.values()), details
 
 
-@check("rabbit.gait.poincare_eigenvalues", tolerance=0.99, unit="-")
+@check("rabbit.gait.poincare_eigenvalues", tolerance=0.99, unit="-", equations=("(A.3)-(A.4)", "(A.10)-(A.11)"))
 def gait_poincare_eigenvalues():
     """Largest modulus of the 9 eigenvalues of the full-order IO-L Poincare map (central differences),
     over all gaits; below 1 means every gait is exponentially stable.  Details: per gait, the restricted
@@ -68,7 +68,7 @@ def gait_poincare_eigenvalues():
 
 
 # Tolerance: central differences (eps = 1e-6) of a map integrated to ~1e-10 carry ~1e-10/1e-6 = 1e-4 noise.
-@check("rabbit.gait.restricted_eigenvalue_matches_full", tolerance=1e-4, unit="-")
+@check("rabbit.gait.restricted_eigenvalue_matches_full", tolerance=1e-4, unit="-", equations=("(A.5)", "Sect. A.3"))
 def gait_restricted_eigenvalue_matches_full():
     """HZD theory: with high-gain output feedback the dominant eigenvalue of the full Poincare map is the
     eigenvalue delta^2 A of the restricted (zero-dynamics) map.  Max |difference| over the gaits."""
@@ -79,7 +79,7 @@ def gait_restricted_eigenvalue_matches_full():
 
 # Tolerance: the NLP integrates the zero dynamics with 30 RK4 steps and Simpson's rule, whose error against
 # cvodes is ~1e-5 m/s in speed; the touchdown height is exact (a kinematic equality constraint).
-@check("rabbit.gait.speed_and_touchdown", tolerance=1e-4, unit="m/s")
+@check("rabbit.gait.speed_and_touchdown", tolerance=1e-4, unit="m/s", equations=("(A.7)", "Sect. A.6"))
 def gait_speed_and_touchdown():
     """Re-integrated (cvodes) step time T = int ds / sdot on the periodic orbit, step length L and touchdown
     height from the kinematics: max over gaits of |L/T - v| (m/s) and |z_sw(1) - h| (m)."""
@@ -306,7 +306,8 @@ def _walk(name, params, gait, n_steps, period, x0=None):
         return ex.submit(_walk_here, name, params, gait.name, n_steps, period, x0).result()
 
 
-@check("ionmpc.r9_friction_ratio_symbolic_plant", tolerance=0.9 + 1e-6, unit="-")
+@check("ionmpc.r9_friction_ratio_symbolic_plant", tolerance=0.9 + 1e-6, unit="-",
+       equations=("(A.12)", "(A.17.1)", "(A.17.2)"))
 def ionmpc_r9_friction_ratio():
     """R9 (Fig A.6) on the symbolic plant: 10 cm ascent at 0.75 m/s from a perturbed start (hip +0.05 rad,
     velocities +15 %), 3 steps, mu = 0.9, torque limit 150 N m.  Value: worst |lam_x / lam_z| at the stance foot

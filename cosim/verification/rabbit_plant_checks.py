@@ -17,7 +17,8 @@ R8_GAITS = ("flat_v050", "flat_v075", "ascent_h100p0mm_v050", "ascent_h100p0mm_v
             "descent_h100p0mm_v075", "ascent_h050p0mm_v050", "descent_h050p0mm_v075")
 
 
-@check("rabbit.r8_plant_walks_ten_steps", tolerance=0, unit="runs", slow=True)
+@check("rabbit.r8_plant_walks_ten_steps", tolerance=0, unit="runs", slow=True,
+       equations=("(A.10)-(A.11)", "(A.12)", "Sect. A.6"))
 def r8_plant_walks_ten_steps():
     """R8: each gait with IO-L (1 kHz) and with IO-NMPC (N = 10, 5 ms, real-time iteration) walks 10 steps on
     ``plant_rabbit.fmu`` on its stairs: 8 gaits by default (flat at both speeds, the 10 cm ascent and descent at
@@ -79,7 +80,7 @@ def r10_swing_height_plant():
         "iol_min_height_m": low["iol"], "issue_bound_0p08_met": min(low.values()) >= 0.08}
 
 
-@check("ionmpc.r9_friction_ratio_plant", tolerance=0.9 + 1e-3, unit="-")
+@check("ionmpc.r9_friction_ratio_plant", tolerance=0.9 + 1e-3, unit="-", equations=("(A.12)", "(A.17.1)", "(A.17.2)"))
 def r9_friction_ratio_plant():
     """R9 (Fig A.6) on ``plant_rabbit.fmu``: 10 cm ascent at 0.75 m/s from a perturbed start (swing hip
     +0.05 rad, velocities +15 %), 3 steps, 150 N m torque limit, controllers told mu = 0.9.  The plant's friction
