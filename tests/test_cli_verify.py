@@ -57,3 +57,37 @@ def test_verify_full_does_not_outlive_the_command(monkeypatch):
     monkeypatch.delenv(registry.FULL_ENV, raising=False)
     assert main(["verify", "-k", "swing.boundary_values", "--full", "-q"]) == 0
     assert registry.FULL_ENV not in os.environ
+
+
+def test_verify_list_prints_tolerance_tier_and_equations_and_keeps_the_filters(monkeypatch, capsys):
+    fast, slow, soft = "zz.list_fast", "zz.list_slow", "zz.list_software"
+    monkeypatch.setitem(registry._CHECKS, fast, registry.Check(
+        fast, 1e-12, "rel", "<=", lambda: 0.0, equations=("(3.10)", "(4.12)")))
+    monkeypatch.setitem(registry._CHECKS, slow, registry.Check(
+        slow, 0.5, "-", ">=", lambda: 0.0, slow=True, equations=("Fig. 3.5",)))
+    monkeypatch.setitem(registry._CHECKS, soft, registry.Check(soft, 0, "problems", "<=", lambda: 0.0))
+    assert main(["verify", "--list", "-k", "zz.list_"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split() for line in lines] == [
+        [fast, "<=", "1e-12", "rel", "quick", "(3.10),", "(4.12)"],
+        [slow, ">=", "0.5", "-", "slow", "Fig.", "3.5"],
+        [soft, "<=", "0", "problems", "quick", "software"]]
+    assert main(["verify", "--list", "--quick", "-k", "zz.list_"]) == 0
+    assert slow not in capsys.readouterr().out
+
+
+def test_verify_by_equation_prints_the_index_in_thesis_order(monkeypatch, capsys):
+    a, b, soft = "zz.index_a", "zz.index_b", "zz.index_software"
+    monkeypatch.setitem(registry._CHECKS, a, registry.Check(a, 1.0, "-", "<=", lambda: 0.0,
+                                                            equations=("(3.12)", "(A.3)")))
+    monkeypatch.setitem(registry._CHECKS, b, registry.Check(b, 1.0, "-", "<=", lambda: 0.0,
+                                                            equations=("(3.9)", "(3.12)")))
+    monkeypatch.setitem(registry._CHECKS, soft, registry.Check(soft, 1.0, "-", "<=", lambda: 0.0))
+    assert main(["verify", "--by-equation", "-k", "zz.index_"]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "(3.9)", f"    {b}", "(3.12)", f"    {a}", f"    {b}", "(A.3)", f"    {a}", "software", f"    {soft}"]
+
+
+def test_verify_list_covers_every_registered_check(capsys):
+    assert main(["verify", "--list"]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == len(registry.all_checks())

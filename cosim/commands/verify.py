@@ -12,7 +12,12 @@ def register(sub) -> None:
     p.add_argument("--json", metavar="FILE", help="also write the results as a JSON list of objects with keys "
                                                   "name, value, tolerance, unit, passed")
     p.add_argument("-k", "--filter", metavar="TEXT", help="run only checks whose name contains TEXT")
-    p.add_argument("--list", action="store_true", help="list the check names and exit")
+    p.add_argument("--list", action="store_true",
+                   help="list the checks (name, tolerance, unit, tier, the thesis equations each verifies) and exit")
+    p.add_argument("--by-equation", action="store_true",
+                   help="list the index from thesis equation (figure, table, section) to the checks verifying it, "
+                        "in thesis order, then the software checks, and exit (docs/verification.md is this index "
+                        "with the docstrings)")
     p.add_argument("--quick", action="store_true",
                    help="leave out the slow checks (long plant runs, minutes each): the main job's tier")
     p.add_argument("--full", action="store_true",
@@ -28,6 +33,29 @@ def progress_line(i: int, n: int, r) -> str:
     width = len(str(n))
     return (f"[{i:>{width}}/{n}] {verdict:<5} {r.name}  {r.value:.3e} ({'<=' if r.compare_le else '>='} "
             f"{r.tolerance:.1e} {r.unit})  {r.seconds:.1f} s")
+
+
+def list_lines(checks) -> list[str]:
+    """One aligned line per check: name, bar (``<= 1e-12``), unit, tier (quick or slow), thesis references
+    (``software`` when it verifies none)."""
+    rows = [(c.name, f"{c.compare} {c.tolerance:g}", c.unit, "slow" if c.slow else "quick",
+             ", ".join(c.equations) or "software") for c in checks]
+    widths = [max((len(row[i]) for row in rows), default=0) for i in range(4)]
+    return ["  ".join([*(cell.ljust(w) for cell, w in zip(row, widths)), row[4]]) for row in rows]
+
+
+def index_lines(checks) -> list[str]:
+    """The index from thesis reference to checks: each reference in thesis order, its checks indented below;
+    last ``software``, the checks that verify no thesis reference."""
+    from cosim.verification.registry import index_by_reference
+
+    lines = []
+    for reference, verifying in index_by_reference(checks):
+        lines += [reference, *(f"    {c.name}" for c in verifying)]
+    software = [c for c in checks if not c.equations]
+    if software:
+        lines += ["software", *(f"    {c.name}" for c in software)]
+    return lines
 
 
 def format_table(results) -> str:
@@ -62,9 +90,9 @@ def _run(args, all_checks, run_check) -> int:
 
     checks = [c for c in all_checks() if (not args.filter or args.filter in c.name)
               and not (args.quick and c.slow)]
-    if args.list:
-        for c in checks:
-            print(f"{c.name}  (tolerance {c.tolerance:g} {c.unit}{', slow' if c.slow else ''})")
+    if args.list or args.by_equation:
+        for line in index_lines(checks) if args.by_equation else list_lines(checks):
+            print(line)
         return 0
     results = []
     started = time.perf_counter()
