@@ -1,7 +1,10 @@
-"""The index from thesis equation to check: reference parsing, registration errors."""
+"""The index from thesis equation to check: reference parsing, registration errors, docs/verification.md."""
+import re
+
 import pytest
 
-from cosim.verification import registry
+from cosim.verification import all_checks, registry
+from cosim.verification.docs import PAGE, render
 from cosim.verification.registry import parse_reference, parse_references, reference_chapter, thesis_order
 
 
@@ -74,3 +77,24 @@ def test_check_names_itself_and_the_bad_entry(monkeypatch, equations, doc, error
     with pytest.raises(error, match=message):
         registry.check("zz.bad", tolerance=1.0, equations=equations)(bad)
     assert "zz.bad" not in registry._CHECKS
+
+
+def test_every_cited_equation_indexes_the_check():
+    """Each equation, figure, table and section a check's docstring cites (found by plain regexes, independent
+    of the parser; ranges are the parser's own test) lists the check in the index under that reference."""
+    index = {ref: {c.name for c in checks} for ref, checks in registry.index_by_reference(all_checks())}
+    cited, missing = 0, []
+    for c in all_checks():
+        refs = re.findall(r"\([2-5AB]\.\d+(?:\.\d+)?\)", c.doc)
+        refs += [f"Fig. {n}" for n in re.findall(r"\bFig\.? ([1-5AB]\.\d+[a-z]?)", c.doc)]
+        refs += [f"Table {n}" for n in re.findall(r"\bTable ([2-5AB]\.\d+)", c.doc)]
+        refs += [f"Sect. {n}" for n in re.findall(r"\bSect\. ([1-6AB](?:\.\d+)*)", c.doc)]
+        cited += len(refs)
+        missing += [(c.name, ref) for ref in refs if c.name not in index.get(ref, ())]
+    assert cited >= 30, "the docstrings cite far fewer references than they did: is the regex broken?"
+    assert not missing
+
+
+def test_docs_page_is_generated_from_the_registry():
+    assert PAGE.read_text() == render(all_checks()), \
+        "docs/verification.md is stale: regenerate it with `python -m cosim.verification.docs`"
