@@ -150,7 +150,8 @@ _KIND_DOCS = {
     "validate": "problems reported by ``fmpy.validation.validate_fmu``.",
     "exports": "FMI 2.0 functions missing from, plus other symbols in, the binary's dynamic table.",
     "rebuild_from_sources": "output values that differ bitwise between the shipped binary and one rebuilt from "
-                            "the FMU's own ``sources/`` (fmpy's CMake project), over 200 random runs.",
+                            "the FMU's own ``sources/`` (fmpy's CMake project), over 200 random runs (fewer where "
+                            "the declaration sets ``check_cases``).",
     "matches_reference": "``max |fmu - ref| / max(1, |ref|)`` over 1000 random runs (fewer where the declaration "
                          "sets ``check_cases``, e.g. the 3D plants) against the Python reference the declaration "
                          "names.",
