@@ -3,14 +3,15 @@
 A scenario is a TOML file (see ``docs/scenarios.md``) with the tables ``[scenario]``, ``[components.<name>]``,
 ``[[connections]]``, ``[terrain]``, ``[[schedule]]``, ``[[stop]]``, ``[logging]``, ``[signals]``,
 ``[[events]]`` and ``[metrics]``. :func:`load_scenario` checks everything that can be checked without opening
-an FMU (keys, types, ranges, names); :mod:`cosim.wiring` checks variables, causalities and types against the
-FMUs' model descriptions. Every error is a :class:`ScenarioError` naming the file, the key and what was
-expected.
+an FMU (keys, types, ranges, names) and expands each connection group into single connections from the names
+in the FMUs' model descriptions; :mod:`cosim.wiring` checks variables, causalities and types against them.
+Every error is a :class:`ScenarioError` naming the file, the key and what was expected.
 """
 from __future__ import annotations
 
 import copy
 import difflib
+import fnmatch
 import math
 import os
 import tomllib
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cli import UserError
+from .component import read_fmu
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 SCENARIO_DIR = PACKAGE_DIR / "scenarios"
@@ -93,6 +95,14 @@ SCHEMA_CONNECTION = {
     "to": ("signal", True, REQUIRED, "destination 'component.input'"),
     "gain": ("float", False, 1.0, "the input receives gain * output + offset (Real only)"),
     "offset": ("float", False, 0.0, "see gain (Real only)"),
+}
+SCHEMA_CONNECTION_GROUP = {
+    "from": ("str", True, REQUIRED, "source component name (or 'terrain'): the entry is a connection group"),
+    "to": ("str", True, REQUIRED, "destination component name"),
+    "match": ("str", False, "*", "fnmatch pattern selecting the source's outputs by name (default: all)"),
+    "rename": ("table", False, {}, "source output = 'destination input', for the names that differ"),
+    "gain": ("float", False, 1.0, "gain of every connection of the group (Real only)"),
+    "offset": ("float", False, 0.0, "offset of every connection of the group (Real only)"),
 }
 SCHEMA_TERRAIN = {
     "probe_x": ("signal", False, None, "signal giving the x where terrain.* outputs are evaluated"),
@@ -179,6 +189,8 @@ class Scenario:
     source: Path
     overrides: list[str] = field(default_factory=list)
     raw: dict = field(default_factory=dict, repr=False)  #: the document before validation (for re-loading)
+    #: per entry of ``data["connections"]``: the key of the file's entry it came from (a group gives several)
+    connection_keys: list[str] = field(default_factory=list, repr=False)
 
     @property
     def name(self) -> str:
@@ -324,6 +336,57 @@ def _check_signal_syntax(chk: _Checker, key: str, name: str, aliases: dict | Non
         chk.fail(key, f"expected 'component.variable'{extra}, got {name!r}")
 
 
+def is_connection_group(entry) -> bool:
+    """A ``[[connections]]`` entry whose ``from`` is a bare component name (no ``.variable``) is a group."""
+    return isinstance(entry, dict) and isinstance(entry.get("from"), str) and "." not in entry["from"]
+
+
+def _connection_entries(chk: _Checker, entries, names: list[str]) -> list[dict]:
+    """Check the ``[[connections]]`` entries, single connections and groups, against the component names."""
+    if entries is None:
+        return []
+    if not isinstance(entries, list):
+        chk.fail("connections", f"expected an array of tables ([[connections]]), got {_type_name(entries)} "
+                                f"{entries!r}")
+    out = []
+    for i, entry in enumerate(entries):
+        key = f"connections[{i}]"
+        if is_connection_group(entry):
+            g = chk.table(key, entry, SCHEMA_CONNECTION_GROUP)
+            if g["from"] not in names and g["from"] != "terrain":
+                chk.fail(f"{key}.from", f"unknown component {g['from']!r}"
+                                        f"{_choices(g['from'], names + ['terrain'], 'Sources')}")
+            if "." in g["to"]:
+                chk.fail(f"{key}.to", f"expected a component name (a group connects 'from' = {g['from']!r} to a "
+                                      f"component over matching names), got {g['to']!r}")
+            if g["to"] == "terrain":
+                chk.fail(f"{key}.to", "the terrain is a source; it has no inputs")
+            if g["to"] not in names:
+                chk.fail(f"{key}.to", f"unknown component {g['to']!r}{_choices(g['to'], names, 'Components')}")
+            for src, dst in g["rename"].items():
+                chk.value(f"{key}.rename.{src}", "str", dst)
+            out.append(g)
+            continue
+        for k in ("match", "rename"):
+            if isinstance(entry, dict) and k in entry:
+                chk.fail(f"{key}.{k}", f"'{k}' belongs to a connection group, whose 'from' and 'to' are component "
+                                       f"names; this entry connects the single variable {entry.get('from')!r}")
+        c = chk.table(key, entry, SCHEMA_CONNECTION)
+        for end in ("from", "to"):
+            _check_signal_syntax(chk, f"{key}.{end}", c[end])
+            comp, var = split_signal(c[end])
+            if comp == "terrain":
+                if end == "to":
+                    chk.fail(f"{key}.to", "the terrain is a source; it has no inputs")
+                if var not in TERRAIN_OUTPUTS:
+                    chk.fail(f"{key}.from", f"terrain has no output {var!r}"
+                                            f"{_choices(var, TERRAIN_OUTPUTS, 'Terrain outputs')}")
+            elif comp not in names:
+                chk.fail(f"{key}.{end}", f"unknown component {comp!r}{_choices(comp, names, 'Components')}")
+        out.append(c)
+    return out
+
+
 def validate(raw: dict, source: Path) -> dict:
     """Check ``raw`` (a parsed TOML document) against the schema; return the resolved document."""
     chk = _Checker(source)
@@ -399,25 +462,7 @@ def validate(raw: dict, source: Path) -> dict:
         _check_signal_syntax(chk, f"signals.{a}", t["signal"])
         doc["signals"][a] = t
 
-    doc["connections"] = chk.array_of_tables("connections", raw.get("connections"), SCHEMA_CONNECTION)
-    for i, c in enumerate(doc["connections"]):
-        for end in ("from", "to"):
-            _check_signal_syntax(chk, f"connections[{i}].{end}", c[end])
-            comp, var = split_signal(c[end])
-            if comp == "terrain":
-                if end == "to":
-                    chk.fail(f"connections[{i}].to", "the terrain is a source; it has no inputs")
-                if var not in TERRAIN_OUTPUTS:
-                    chk.fail(f"connections[{i}].from", f"terrain has no output {var!r}"
-                                                       f"{_choices(var, TERRAIN_OUTPUTS, 'Terrain outputs')}")
-            elif comp not in names:
-                chk.fail(f"connections[{i}].{end}", f"unknown component {comp!r}{_choices(comp, names, 'Components')}")
-    seen: dict[str, int] = {}
-    for i, c in enumerate(doc["connections"]):
-        if c["to"] in seen:
-            chk.fail(f"connections[{i}].to", f"input {c['to']!r} is already driven by connections"
-                                             f"[{seen[c['to']]}]; an input takes one connection")
-        seen[c["to"]] = i
+    doc["connections"] = _connection_entries(chk, raw.get("connections"), names)
 
     terrain = raw.get("terrain", {})
     t = chk.table("terrain", terrain, SCHEMA_TERRAIN)
@@ -461,9 +506,6 @@ def validate(raw: dict, source: Path) -> dict:
             _check_signal_syntax(chk, f"schedule[{i}].set", s["set"])
             if comp not in names:
                 chk.fail(f"schedule[{i}].set", f"unknown component {comp!r}{_choices(comp, names, 'Components')}")
-            if s["set"] in seen:
-                chk.fail(f"schedule[{i}].set", f"input {s['set']!r} is driven by connections[{seen[s['set']]}]"
-                                               "; a scheduled value would be overwritten every step")
         # an entry after stop_time is not an error: a run shortened by --set stop_time simply never reaches it
 
     doc["stop"] = chk.array_of_tables("stop", raw.get("stop"), SCHEMA_STOP)
@@ -493,6 +535,79 @@ def validate(raw: dict, source: Path) -> dict:
             chk.fail(f"events[{i}].value", "expected 'value' exactly when on = 'equals'")
     doc["metrics"] = chk.table("metrics", raw.get("metrics", {}), SCHEMA_METRICS)
     return doc
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Connection groups: expanded into single connections from the FMUs' variable names
+def _variables_by_causality(chk: _Checker, components: dict, name: str, causality: str) -> list[str]:
+    try:
+        info = read_fmu(Path(components[name]["fmu"]))
+    except ValueError as exc:
+        chk.fail(f"components.{name}.fmu", str(exc))
+    return [n for n, v in info.variables.items() if v.causality == causality]
+
+
+def _group_pairs(chk: _Checker, key: str, group: dict, components: dict) -> list[tuple[str, str]]:
+    """The (source output, destination input) name pairs one group connects, in the source's variable order."""
+    src, dst, pattern = group["from"], group["to"], group["match"]
+    outputs = (list(TERRAIN_OUTPUTS) if src == "terrain"
+               else _variables_by_causality(chk, components, src, "output"))
+    inputs = _variables_by_causality(chk, components, dst, "input")
+    selected = [o for o in outputs if fnmatch.fnmatchcase(o, pattern)]
+    for o, i in group["rename"].items():
+        if o not in selected:
+            chk.fail(f"{key}.rename.{o}", f"'{src}' has no output {o!r} matching {pattern!r}"
+                                         f"{_choices(o, selected, f'Its outputs matching {pattern!r}')}")
+        if i not in inputs:
+            chk.fail(f"{key}.rename.{o}", f"'{dst}' has no input {i!r}{_choices(i, inputs, 'Its inputs')}")
+    pairs, driven_by = [], {}
+    for o in selected:
+        i = group["rename"].get(o, o)
+        if i not in inputs:
+            continue
+        if i in driven_by:
+            chk.fail(key, f"ambiguous group: outputs '{src}.{driven_by[i]}' and '{src}.{o}' both match the input "
+                          f"'{dst}.{i}'; narrow 'match' or change 'rename'")
+        driven_by[i] = o
+        pairs.append((o, i))
+    if not pairs:
+        chk.fail(key, f"the group {src} -> {dst} matches nothing: no output of '{src}' matching {pattern!r} "
+                      f"has an input of the same name (or its 'rename') in '{dst}'. Outputs matching: "
+                      f"{', '.join(selected) or 'none'}; inputs of '{dst}': {', '.join(inputs) or 'none'}")
+    return pairs
+
+
+def expand_connections(doc: dict, source: Path) -> tuple[list[dict], list[str]]:
+    """The document's connections with every group replaced by its single connections, and for each the key of
+    the entry it came from (``connections[i]``), for error messages. FMU paths must be resolved."""
+    chk = _Checker(source)
+    connections, keys = [], []
+    for i, entry in enumerate(doc["connections"]):
+        key = f"connections[{i}]"
+        if not is_connection_group(entry):
+            connections.append(entry)
+            keys.append(key)
+            continue
+        for o, inp in _group_pairs(chk, key, entry, doc["components"]):
+            connections.append({"from": f"{entry['from']}.{o}", "to": f"{entry['to']}.{inp}",
+                                "gain": entry["gain"], "offset": entry["offset"]})
+            keys.append(key)
+    return connections, keys
+
+
+def _check_driven_inputs(doc: dict, keys: list[str], source: Path) -> None:
+    """Each input takes one connection, and a scheduled input is not driven by one."""
+    chk = _Checker(source)
+    driven: dict[str, str] = {}
+    for c, key in zip(doc["connections"], keys):
+        if c["to"] in driven:
+            chk.fail(f"{key}.to", f"input {c['to']!r} is already driven by {driven[c['to']]}; an input takes one "
+                                  "connection")
+        driven[c["to"]] = key
+    for i, s in enumerate(doc["schedule"]):
+        if s["set"] in driven:
+            chk.fail(f"schedule[{i}].set", f"input {s['set']!r} is driven by {driven[s['set']]}; a scheduled "
+                                           "value would be overwritten every step")
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -644,7 +759,9 @@ def load_scenario(scenario, sets=(), controllers=()) -> Scenario:
         c["fmu"] = str(resolve_fmu(fmu, None, f"--controller {role}", source))
         raw["components"][roles[role]]["fmu"] = c["fmu"]  # so that re-loading keeps the swap
         overrides.append(f"controller {role}={c['fmu']}")
-    return Scenario(doc, source, overrides, raw)
+    doc["connections"], keys = expand_connections(doc, source)
+    _check_driven_inputs(doc, keys, source)
+    return Scenario(doc, source, overrides, raw, keys)
 
 
 def _split_override(s, flag: str, form: str, source) -> tuple[str, object]:

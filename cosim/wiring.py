@@ -185,34 +185,31 @@ def build_plan(scenario: Scenario, infos: dict | None = None) -> Plan:
 
     # connections
     conns = []
-    for i, c in enumerate(sc.data["connections"]):
-        src = R.readable(f"connections[{i}].from", c["from"])
+    for c, key in zip(sc.data["connections"], sc.connection_keys):  # key: the file's entry, a group's too
+        src = R.readable(f"{key}.from", c["from"])
         scomp, svar, stype = src
         if scomp != "terrain":
             v = infos[scomp].variables[svar]
             if v.causality != "output":
-                raise sc.err(f"connections[{i}].from", f"'{c['from']}' has causality {v.causality!r}; "
-                                                        "expected an output")
+                raise sc.err(f"{key}.from", f"'{c['from']}' has causality {v.causality!r}; expected an output")
         dcomp, dvar = split_signal(c["to"])
-        dv = R.variable(f"connections[{i}].to", dcomp, dvar)
+        dv = R.variable(f"{key}.to", dcomp, dvar)
         if dv.causality != "input":
-            raise sc.err(f"connections[{i}].to", f"'{c['to']}' has causality {dv.causality!r}; expected an input")
+            raise sc.err(f"{key}.to", f"'{c['to']}' has causality {dv.causality!r}; expected an input")
         if dv.type not in NUMERIC:
-            raise sc.err(f"connections[{i}].to", f"'{c['to']}' is of type {dv.type}; the master routes Real, "
-                                                 "Integer and Boolean")
+            raise sc.err(f"{key}.to", f"'{c['to']}' is of type {dv.type}; the master routes Real, Integer and "
+                                      "Boolean")
         dtype = _vtype(dv)
         if stype != dtype:
-            raise sc.err(f"connections[{i}]", f"type mismatch: '{c['from']}' is {stype} but '{c['to']}' is "
-                                              f"{dtype}")
+            raise sc.err(key, f"type mismatch: '{c['from']}' is {stype} but '{c['to']}' is {dtype}")
         if dtype != "Real" and (c["gain"] != 1.0 or c["offset"] != 0.0):
-            raise sc.err(f"connections[{i}].gain", f"gain and offset apply to Real connections; '{c['to']}' is "
-                                                   f"{dtype}")
+            raise sc.err(f"{key}.gain", f"gain and offset apply to Real connections; '{c['to']}' is {dtype}")
         gain, offset = c["gain"], c["offset"]
         if scomp != "terrain" and dtype == "Real":
             try:
                 f, o, _ = unit_conversion(infos[scomp], infos[scomp].variables[svar], infos[dcomp], dv)
             except ValueError as exc:
-                raise sc.err(f"connections[{i}]", f"'{c['from']}' -> '{c['to']}': {exc}") from None
+                raise sc.err(key, f"'{c['from']}' -> '{c['to']}': {exc}") from None
             # the unit conversion first, then the scenario's gain and offset
             gain, offset = gain * f, gain * o + offset
         conns.append((src, comps[dcomp], dv, gain, offset))

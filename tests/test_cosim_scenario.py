@@ -1,5 +1,6 @@
 """Scenario files: schema errors name the file, the key and what was expected; overrides; FMU resolution."""
 import copy
+import re
 from pathlib import Path
 
 import pytest
@@ -143,13 +144,121 @@ def test_reloading_a_loaded_scenario_keeps_its_overrides():
     assert copy.deepcopy(again.data) == again.data
 
 
+ALIP_TO_CONTROLLER = ["x_c", "y_c", "L_x", "L_y", "t_in_step", "stance"]  # alip_model outputs = alip_1step inputs
+
+
+def group_doc(*entries):
+    d = base_doc()
+    d["connections"] = list(entries)
+    return d
+
+
+def connected(sc):
+    return [(c["from"], c["to"]) for c in sc.data["connections"]]
+
+
+def error_of(doc, **kwargs) -> str:
+    with pytest.raises(ScenarioError) as info:
+        build_plan(load_scenario(doc, **kwargs))
+    return str(info.value)
+
+
+@needs_fmus
+def test_a_group_connects_every_output_to_the_input_of_the_same_name():
+    sc = load_scenario(group_doc({"from": "alip", "to": "controller"}, {"from": "controller", "to": "alip"}))
+    assert connected(sc) == ([(f"alip.{v}", f"controller.{v}") for v in ALIP_TO_CONTROLLER]
+                             + [("controller.u_x", "alip.u_x"), ("controller.u_y", "alip.u_y")])
+    assert all(c["gain"] == 1.0 and c["offset"] == 0.0 for c in sc.data["connections"])
+    assert sc.connection_keys == ["connections[0]"] * 6 + ["connections[1]"] * 2
+    build_plan(sc)
+
+
+@needs_fmus
+def test_a_group_expands_to_the_same_plan_as_its_single_connections():
+    singles = load_scenario(group_doc(*[{"from": f"alip.{v}", "to": f"controller.{v}"} for v in ALIP_TO_CONTROLLER]))
+    group = load_scenario(group_doc({"from": "alip", "to": "controller"}))
+    assert group.data == singles.data
+    a, b = build_plan(singles), build_plan(group)
+    assert a.signal_index == b.signal_index and a.log_names == b.log_names
+    assert [v.name for v in a.components["controller"].inputs] == [v.name for v in b.components["controller"].inputs]
+
+
+@needs_fmus
+def test_match_selects_names_rename_maps_them_and_singles_mix_with_groups():
+    sc = load_scenario(group_doc({"from": "alip", "to": "controller", "match": "L_*"},
+                                 {"from": "alip", "to": "controller", "match": "p_st_x", "rename": {"p_st_x": "x_c"}},
+                                 {"from": "terrain", "to": "controller", "gain": 0.5},
+                                 {"from": "controller.u_x", "to": "alip.u_x"}))
+    assert connected(sc) == [("alip.L_x", "controller.L_x"), ("alip.L_y", "controller.L_y"),
+                             ("alip.p_st_x", "controller.x_c"), ("terrain.k_x", "controller.k_x"),
+                             ("terrain.k_y", "controller.k_y"), ("terrain.mu", "controller.mu"),
+                             ("controller.u_x", "alip.u_x")]
+    assert [c["gain"] for c in sc.data["connections"][3:6]] == [0.5, 0.5, 0.5]
+    build_plan(sc)
+
+
+@needs_fmus
+def test_an_override_of_a_group_applies_to_its_every_connection():
+    sc = load_scenario(group_doc({"from": "terrain", "to": "controller", "match": "k_*"}),
+                       sets=["connections.0.gain=0"])
+    assert [(c["to"], c["gain"]) for c in sc.data["connections"]] == [("controller.k_x", 0.0),
+                                                                       ("controller.k_y", 0.0)]
+
+
+@needs_fmus
+@pytest.mark.parametrize("entries, expected", [
+    ([{"from": "alip", "to": "controller", "match": "q_*"}],
+     r"<scenario>: key 'connections\[0\]': the group alip -> controller matches nothing: no output of 'alip' "
+     r"matching 'q_\*' has an input of the same name \(or its 'rename'\) in 'controller'. Outputs matching: none; "
+     r"inputs of 'controller': x_c, y_c, L_x"),
+    ([{"from": "controller", "to": "alip", "match": "status"}],
+     r"key 'connections\[0\]': the group controller -> alip matches nothing: .* Outputs matching: status; inputs "
+     r"of 'alip': u_x, u_y, k_x, k_y"),
+    ([{"from": "alip", "to": "controller", "rename": {"Lx": "L_x"}}],
+     r"key 'connections\[0\].rename.Lx': 'alip' has no output 'Lx' matching '\*'; did you mean 'L_x'"),
+    ([{"from": "alip", "to": "controller", "match": "L_*", "rename": {"x_c": "x_c"}}],
+     r"key 'connections\[0\].rename.x_c': 'alip' has no output 'x_c' matching 'L_\*'. Its outputs matching "
+     r"'L_\*': L_x, L_y"),
+    ([{"from": "alip", "to": "controller", "rename": {"L_x": "Lx"}}],
+     r"key 'connections\[0\].rename.L_x': 'controller' has no input 'Lx'; did you mean 'L_x'"),
+    ([{"from": "alip", "to": "controller", "rename": {"p_st_x": "x_c"}}],
+     r"key 'connections\[0\]': ambiguous group: outputs 'alip.x_c' and 'alip.p_st_x' both match the input "
+     r"'controller.x_c'"),
+    ([{"from": "alip", "to": "controller"}, {"from": "alip.p_st_x", "to": "controller.x_c"}],
+     r"key 'connections\[1\].to': input 'controller.x_c' is already driven by connections\[0\]"),
+    ([{"from": "alip", "to": "controller"}, {"from": "alip", "to": "controller", "match": "L_y"}],
+     r"key 'connections\[1\].to': input 'controller.L_y' is already driven by connections\[0\]"),
+    ([{"from": "alp", "to": "controller"}],
+     r"key 'connections\[0\].from': unknown component 'alp'; did you mean 'alip'"),
+    ([{"from": "alip", "to": "controller.x_c"}],
+     r"key 'connections\[0\].to': expected a component name \(a group connects 'from' = 'alip' to a component"),
+    ([{"from": "alip", "to": "terrain"}], r"key 'connections\[0\].to': the terrain is a source"),
+    ([{"from": "alip", "to": "controller", "rename": {"x_c": 1}}],
+     r"key 'connections\[0\].rename.x_c': expected a string, got an integer 1"),
+    ([{"from": "alip.x_c", "to": "controller.x_c", "match": "*"}],
+     r"key 'connections\[0\].match': 'match' belongs to a connection group, whose 'from' and 'to' are component "
+     r"names; this entry connects the single variable 'alip.x_c'"),
+    ([{"from": "alip", "to": "controller", "match": "stance", "gain": 2.0}],
+     r"key 'connections\[0\].gain': gain and offset apply to Real connections; 'controller.stance' is Integer"),
+])
+def test_group_errors_name_the_file_the_entry_and_the_variables(entries, expected):
+    assert re.search(expected, error_of(group_doc(*entries))), error_of(group_doc(*entries))
+
+
+@needs_fmus
+def test_scheduling_an_input_driven_by_a_group_names_the_group():
+    d = group_doc({"from": "controller", "to": "alip"})
+    d["schedule"] = [{"time": 0.5, "set": "alip.u_y", "value": 0.1}]
+    assert "key 'schedule[0].set': input 'alip.u_y' is driven by connections[0]" in error_of(d)
+
+
 def test_every_schema_key_is_documented_in_the_scenario_reference():
     from cosim import scenario as s
 
     doc = (ROOT / "docs" / "scenarios.md").read_text()
     tables = {"scenario": s.SCHEMA_SCENARIO, "components.<name>": s.SCHEMA_COMPONENT,
-              "connections": s.SCHEMA_CONNECTION, "terrain": s.SCHEMA_TERRAIN, "schedule": s.SCHEMA_SCHEDULE,
-              "stop": s.SCHEMA_STOP, "logging": s.SCHEMA_LOGGING, "events": s.SCHEMA_EVENT,
+              "connections": s.SCHEMA_CONNECTION | s.SCHEMA_CONNECTION_GROUP, "terrain": s.SCHEMA_TERRAIN,
+              "schedule": s.SCHEMA_SCHEDULE, "stop": s.SCHEMA_STOP, "logging": s.SCHEMA_LOGGING, "events": s.SCHEMA_EVENT,
               "metrics": s.SCHEMA_METRICS, "terrain.patches": s.SCHEMA_PATCH, "signals": s.SCHEMA_DERIVED}
     missing = [f"{t}.{k}" for t, schema in tables.items() for k in schema if f"`{k}`" not in doc]
     assert not missing, f"undocumented keys in docs/scenarios.md: {missing}"
