@@ -106,13 +106,15 @@ def scenario_text(gait: Gait, controller: str, rabbit: RabbitModel | None = None
         "parameters = { " + ", ".join(f"{k} = {_fmt(v)}" for k, v in ctrl.items()) + " }",
         "",
     ]
-    for n in COORDINATES:
-        for p in ("q", "qd"):
-            lines += ["[[connections]]", f'from = "plant.{p}_{n}"', f'to = "controller.{p}_{n}"']
-    lines += ["[[connections]]", 'from = "plant.stance"', 'to = "controller.stance"']
-    for j in JOINTS:
-        lines += ["[[connections]]", f'from = "controller.tau_{j}"', f'to = "plant.tau_{j}"']
     lines += [
+        "# connection groups (docs/scenarios.md): every output of `from` drives the input of the same name of `to`",
+        "# (the plant's q_*, qd_* and stance to the controller, the controller's tau_* to the plant)",
+        "[[connections]]",
+        'from = "plant"',
+        'to = "controller"',
+        "[[connections]]",
+        'from = "controller"',
+        'to = "plant"',
         "",
         "[signals]",
         'x = "plant.q_x"',
@@ -147,8 +149,46 @@ def scenario_text(gait: Gait, controller: str, rabbit: RabbitModel | None = None
     return "\n".join(lines)
 
 
+def generated_scenarios(rabbit: RabbitModel | None = None) -> dict[str, str]:
+    """Every generated scenario: file name -> TOML text (R8 per gait and controller, R9, R10).
+
+    Parameters
+    ----------
+    rabbit : RabbitModel, optional
+        The model whose kinematics place the initial state (default: ``models/robots/rabbit.toml``).
+
+    Returns
+    -------
+    dict of str to str
+    """
+    rabbit = rabbit or RabbitModel.from_toml()
+    lib = load_library()
+    files = {}
+    for name, g in lib.items():
+        for c in CONTROLLERS:
+            files[f"rabbit_stairs_{name}_{c}.toml"] = scenario_text(g, c, rabbit)
+    # R9 (Fig A.6): 10 cm ascent at 0.75 m/s from a perturbed start on ground with mu = 0.9, 150 N m limit;
+    # IO-NMPC at 1 kHz with dt = 1 ms: the friction demand peaks within the last few ms before each touchdown,
+    # where the (A.17.1) rows at 5 ms nodes miss it (see docs/rabbit_control.md)
+    g = lib["ascent_h100p0mm_v075"]
+    limits = {"iol": {"tau_max": 150.0}, "ionmpc": {"mu": 0.9, "u_max": 150.0, "dt": R9_DT}}
+    for c in CONTROLLERS:
+        files[f"rabbit_stairs_r9_friction_{c}.toml"] = scenario_text(
+            g, c, rabbit, n_steps=3, plant_extra={"mu": 0.9}, controller_extra=limits[c], perturb=True,
+            title="R9", logging_interval=0.001, controller_step=R9_DT if c == "ionmpc" else None)
+    # R10 (Fig A.7): flat ground at 0.5 m/s; IO-NMPC with the (A.18) swing-foot bound z_min = 0.22 m for
+    # s in [0.45, 0.6] (the gait's own swing foot is at 0.205 m there, so the bound binds), N = 20
+    g = lib["flat_v050"]
+    swing = {"iol": {}, "ionmpc": {"N": 20, "swing_constraint": 1, "z_min": R10_Z_MIN,
+                                   "s_lo": R10_WINDOW[0], "s_hi": R10_WINDOW[1]}}
+    for c in CONTROLLERS:
+        files[f"rabbit_flat_r10_swing_{c}.toml"] = scenario_text(g, c, rabbit, n_steps=3, controller_extra=swing[c],
+                                                                 title="R10", logging_interval=0.001)
+    return files
+
+
 def main(argv=None) -> int:
-    """Write every R8 scenario file.
+    """Write every generated scenario file.
 
     Parameters
     ----------
@@ -158,35 +198,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(SCENARIO_DIR))
     args = ap.parse_args(argv)
-    rabbit = RabbitModel.from_toml()
     out = Path(args.out)
-    lib = load_library()
-    for name, g in lib.items():
-        for c in CONTROLLERS:
-            p = out / f"rabbit_stairs_{name}_{c}.toml"
-            p.write_text(scenario_text(g, c, rabbit))
-            print(p)
-    # R9 (Fig A.6): 10 cm ascent at 0.75 m/s from a perturbed start on ground with mu = 0.9, 150 N m limit;
-    # IO-NMPC at 1 kHz with dt = 1 ms: the friction demand peaks within the last few ms before each touchdown,
-    # where the (A.17.1) rows at 5 ms nodes miss it (see docs/rabbit_control.md)
-    g = lib["ascent_h100p0mm_v075"]
-    limits = {"iol": {"tau_max": 150.0}, "ionmpc": {"mu": 0.9, "u_max": 150.0, "dt": R9_DT}}
-    for c in CONTROLLERS:
-        p = out / f"rabbit_stairs_r9_friction_{c}.toml"
-        p.write_text(scenario_text(g, c, rabbit, n_steps=3, plant_extra={"mu": 0.9},
-                                   controller_extra=limits[c], perturb=True, title="R9",
-                                   logging_interval=0.001, controller_step=R9_DT if c == "ionmpc" else None))
-        print(p)
-    # R10 (Fig A.7): flat ground at 0.5 m/s; IO-NMPC with the (A.18) swing-foot bound z_min = 0.22 m for
-    # s in [0.45, 0.6] (the gait's own swing foot is at 0.205 m there, so the bound binds), N = 20
-    g = lib["flat_v050"]
-    swing = {"iol": {}, "ionmpc": {"N": 20, "swing_constraint": 1, "z_min": R10_Z_MIN,
-                                   "s_lo": R10_WINDOW[0], "s_hi": R10_WINDOW[1]}}
-    for c in CONTROLLERS:
-        p = out / f"rabbit_flat_r10_swing_{c}.toml"
-        p.write_text(scenario_text(g, c, rabbit, n_steps=3, controller_extra=swing[c], title="R10",
-                                   logging_interval=0.001))
-        print(p)
+    for name, text in generated_scenarios().items():
+        (out / name).write_text(text)
+        print(out / name)
     return 0
 
 

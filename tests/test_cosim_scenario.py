@@ -252,6 +252,15 @@ def test_scheduling_an_input_driven_by_a_group_names_the_group():
     assert "key 'schedule[0].set': input 'alip.u_y' is driven by connections[0]" in error_of(d)
 
 
+def test_every_generated_scenario_file_equals_its_generators_output():
+    from controllers.rabbit_scenarios import SCENARIO_DIR, generated_scenarios
+
+    files = generated_scenarios()
+    assert len(files) == 32
+    stale = [name for name, text in files.items() if (SCENARIO_DIR / name).read_text() != text]
+    assert not stale, f"regenerate with `python -m controllers.rabbit_scenarios`: {stale}"
+
+
 def test_every_schema_key_is_documented_in_the_scenario_reference():
     from cosim import scenario as s
 
