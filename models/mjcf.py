@@ -2,10 +2,9 @@
 
 The project's robot files are the single description of RABBIT, Cassie and Digit: the C++ plant builds its
 Simbody system from them (``plant/robot.py``) and this module writes the same tree as an MJCF, so MuJoCo (PyPI
-``mujoco``, a test dependency) can serve as an independent reference for the plant. The reader here accepts
-every key of ``docs/robots.md`` (the plant's keys plus the 3D keys Cassie and Digit need: ``joint_quat_wxyz``,
-``joint_type = "ball"``, ``joint_range``, ``joint_damping``, ``joint_frictionloss``, actuator ``torque_limit``
-and ``speed_limit``, contact ``radius``, loop ``kind``/``length``, ``[reference_pose]``, ``[source.*]``).
+``mujoco``, a test dependency) can serve as an independent reference for the plant. Both read the files with
+:func:`models.robot_file.read_robot_file` (here also as ``load_robot_data``), which checks every key of
+``docs/robots.md``; its data classes (:class:`RobotData`, :class:`Body`, ...) are re-exported here.
 
 Frames (all lengths in m, angles in rad). The child body frame of a joint with coordinate ``q`` is
 
@@ -30,416 +29,23 @@ are ``connect`` equalities between two sites, ``distance`` loops a spatial tendo
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
+from .robot_file import (BASE_COORDINATES, JOINT_NQ, QUAT_NORM_TOL, ROBOTS_DIR, Actuator, Body, Contact, Loop,
+                         RobotData, RobotFileError, Spring, read_robot_file, resolve_path, unit_vector)
 
-#: Joint types and their numbers of position coordinates (nq) and speeds (nv).
-JOINT_NQ = {"revolute": 1, "prismatic": 1, "ball": 4, "fixed": 0}
-#: Base coordinate names, plant order, per ``[base] type``.
-BASE_COORDINATES = {"planar": ["x", "z", "pitch"], "fixed": [], "free": ["qw", "qx", "qy", "qz", "x", "y", "z"]}
-#: A joint quaternion whose norm is farther than this from 1 is an error (published digits are rounded to ~1e-6).
-QUAT_NORM_TOL = 1e-5
+__all__ = ["BASE_COORDINATES", "JOINT_NQ", "QUAT_NORM_TOL", "ROBOTS_DIR", "Actuator", "Body", "Contact", "Loop",
+           "RobotData", "RobotDataError", "Spring", "axis_angle_matrix", "body_com", "forward_kinematics",
+           "load_mujoco", "load_robot_data", "loop_closure_residuals", "quat_to_matrix", "reference_qpos",
+           "resolve_path", "standing_pose", "to_mjcf", "write_mjcf"]
 
-
-class RobotDataError(ValueError):
-    """A robot description file is malformed; the message names the file, the table and key, expected and got."""
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# Data classes (read-only views of one robot file)
-
-
-@dataclass(frozen=True)
-class Body:
-    """One rigid body and the joint to its parent (see the module docstring for the frame convention).
-
-    ``origin`` (3,) m; ``quat`` (4,) unit (w, x, y, z); ``axis`` (3,) unit, child frame; ``range`` (2,) rad or
-    None; ``damping`` N m s/rad; ``frictionloss`` N m; ``mass`` kg; ``com`` (3,) m; ``inertia`` (3,) and
-    ``products`` (3,) kg m^2 (xy, xz, yz tensor elements, about the CoM).
-    """
-
-    name: str
-    parent: str
-    joint: str
-    joint_type: str
-    origin: np.ndarray
-    quat: np.ndarray
-    axis: np.ndarray
-    range: tuple[float, float] | None
-    damping: float
-    frictionloss: float
-    mass: float
-    com: np.ndarray
-    inertia: np.ndarray
-    products: np.ndarray
-
-    def inertia_matrix(self) -> np.ndarray:
-        """Central inertia tensor (3 x 3, kg m^2, body axes)."""
-        (ixx, iyy, izz), (ixy, ixz, iyz) = self.inertia, self.products
-        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-
-
-@dataclass(frozen=True)
-class Actuator:
-    """A joint-side actuator: ``gear_ratio`` (-), ``rotor_inertia`` (kg m^2, motor side), ``torque_limit`` (N m,
-    joint side, symmetric, None = unlimited), ``speed_limit`` (rad/s, joint side, None = not given)."""
-
-    joint: str
-    gear_ratio: float
-    rotor_inertia: float
-    torque_limit: float | None
-    speed_limit: float | None
-
-    @property
-    def armature(self) -> float:
-        """Reflected rotor inertia ``rotor_inertia * gear_ratio**2`` (kg m^2, joint side)."""
-        return self.rotor_inertia * self.gear_ratio ** 2
-
-
-@dataclass(frozen=True)
-class Contact:
-    """A contact sphere of ``radius`` (m) centred at ``pos`` (m, body frame) on ``body``."""
-
-    name: str
-    body: str
-    pos: np.ndarray
-    radius: float
-
-
-@dataclass(frozen=True)
-class Spring:
-    """Joint spring-damper ``tau = -stiffness (q - rest) - damping qdot``."""
-
-    joint: str
-    stiffness: float
-    rest: float
-    damping: float
-
-
-@dataclass(frozen=True)
-class Loop:
-    """Loop closure: ``kind = "point"``: point_a on body_a coincides with point_b on body_b (3 equations);
-    ``kind = "distance"``: the two points stay ``length`` apart (1 equation, a massless rod)."""
-
-    name: str
-    kind: str
-    body_a: str
-    point_a: np.ndarray
-    body_b: str
-    point_b: np.ndarray
-    length: float | None
-
-
-@dataclass(frozen=True)
-class RobotData:
-    """Everything of one robot file that the MJCF and the kinematics need (``source`` is the file path)."""
-
-    name: str
-    source: str
-    kind: str
-    gravity: float
-    base_body: str
-    base_type: str
-    coordinates: list[str]
-    bodies: list[Body]
-    actuators: list[Actuator] = field(default_factory=list)
-    contacts: list[Contact] = field(default_factory=list)
-    springs: list[Spring] = field(default_factory=list)
-    loops: list[Loop] = field(default_factory=list)
-    reflected_inertia: bool = False
-    reference_base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    reference_base_quat: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
-    reference_joints: dict[str, float] = field(default_factory=dict)
-    sources: dict[str, dict] = field(default_factory=dict)
-
-    @property
-    def total_mass(self) -> float:
-        """Sum of the body masses (kg)."""
-        return float(math.fsum(b.mass for b in self.bodies))
-
-    def body(self, name: str) -> Body:
-        for b in self.bodies:
-            if b.name == name:
-                return b
-        raise KeyError(f"{self.source}: no body '{name}'. Valid names: {[b.name for b in self.bodies]}")
-
-    def body_of_joint(self, joint: str) -> Body:
-        for b in self.bodies[1:]:
-            if b.joint == joint:
-                return b
-        raise KeyError(f"{self.source}: no joint '{joint}'. Valid names: {[b.joint for b in self.joints]}")
-
-    @property
-    def joints(self) -> list[Body]:
-        """The bodies with a moving joint (revolute, prismatic, ball), in file order."""
-        return [b for b in self.bodies[1:] if JOINT_NQ[b.joint_type] > 0]
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# Reader
-
-
-class _Table:
-    """Typed access to one TOML table; every key must be read, unknown keys are errors."""
-
-    def __init__(self, data, where: str, source: str):
-        if not isinstance(data, dict):
-            raise RobotDataError(f"{source}: {where}: expected a table, got {type(data).__name__}")
-        self.data, self.where, self.source, self.used = data, where, source, set()
-
-    def err(self, key, expected, got) -> RobotDataError:
-        return RobotDataError(f"{self.source}: {self.where}: key '{key}': expected {expected}, got {got!r}")
-
-    def get(self, key, kind, default=..., check=None, expected=None):
-        self.used.add(key)
-        if key not in self.data:
-            if default is ...:
-                raise RobotDataError(f"{self.source}: {self.where}: missing key '{key}' (expected {expected or kind})")
-            return default
-        v = self.data[key]
-
-        def num(x):
-            return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-        if kind == "number":
-            ok, exp = num(v), "a finite number"
-            v = float(v) if ok else v
-        elif kind.startswith("vec"):
-            n = int(kind[3:])
-            ok, exp = isinstance(v, list) and len(v) == n and all(num(c) for c in v), f"a list of {n} finite numbers"
-            v = np.array(v, dtype=float) if ok else v
-        elif kind == "str":
-            ok, exp = isinstance(v, str) and v != "", "a non-empty string"
-        elif kind == "bool":
-            ok, exp = isinstance(v, bool), "true or false"
-        elif kind == "list":
-            ok, exp = isinstance(v, list), "a list"
-        elif kind == "table":
-            ok, exp = isinstance(v, dict), "a table"
-        else:  # pragma: no cover
-            raise AssertionError(kind)
-        if not ok or (check is not None and not check(v)):
-            raise self.err(key, expected or exp, v.tolist() if isinstance(v, np.ndarray) else v)
-        return v
-
-    def finish(self):
-        extra = sorted(set(self.data) - self.used)
-        if extra:
-            raise RobotDataError(f"{self.source}: {self.where}: unknown key(s) {extra}; valid: {sorted(self.used)}")
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v)
-
-
-def _tables(doc, key, src) -> list:
-    v = doc.get(key, [])
-    if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
-        raise RobotDataError(f"{src}: key '{key}': expected an array of tables [[{key}]], got {type(v).__name__}")
-    return v
-
-
-def resolve_path(robot) -> Path:
-    """``"cassie"`` -> ``models/robots/cassie.toml``; a path is returned as is."""
-    p = Path(robot)
-    if p.suffix == ".toml" or p.exists():
-        return p
-    return ROBOTS_DIR / f"{robot}.toml"
-
-
-def load_robot_data(robot) -> RobotData:
-    """Read and check a robot file (``models/robots/<robot>.toml`` or a path).
-
-    Raises
-    ------
-    RobotDataError
-        Naming the file, the table and key, what was expected and what was found.
-    """
-    path = resolve_path(robot)
-    src = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        known = sorted(p.stem for p in ROBOTS_DIR.glob("*.toml"))
-        raise RobotDataError(f"{src}: cannot read the file ({exc.strerror}); robots in {ROBOTS_DIR}: {known}") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise RobotDataError(f"{src}: not valid TOML: {exc}") from None
-    known = {"meta", "base", "body", "actuator", "contact", "spring", "loop", "options", "reference_pose", "source"}
-    extra = sorted(set(doc) - known)
-    if extra:
-        raise RobotDataError(f"{src}: unknown top-level key(s) {extra}; valid: {sorted(known)}")
-    if "meta" not in doc:
-        raise RobotDataError(f"{src}: missing table [meta]")
-    meta = _Table(doc["meta"], "[meta]", src)
-    name = meta.get("name", "str")
-    kind = meta.get("kind", "str", "planar", lambda v: v in ("planar", "3d"), "'planar' or '3d'")
-    gravity = meta.get("gravity", "number", 9.81, lambda v: v >= 0, "a number >= 0 (m/s^2)")
-    coords = meta.get("coordinates", "list", None)
-    meta.finish()
-    if "base" not in doc:
-        raise RobotDataError(f"{src}: missing table [base]")
-    base = _Table(doc["base"], "[base]", src)
-    base_body = base.get("body", "str")
-    base_type = base.get("type", "str", check=lambda v: v in BASE_COORDINATES,
-                         expected="one of 'planar', 'fixed', 'free'")
-    base.finish()
-
-    bodies: list[Body] = []
-    names = ["world"]
-    raw_bodies = _tables(doc, "body", src)
-    if not raw_bodies:
-        raise RobotDataError(f"{src}: missing [[body]] tables (at least one is required)")
-    for k, t in enumerate(raw_bodies):
-        tb = _Table(t, f"[[body]] #{k + 1} ('{t.get('name', '?')}')", src)
-        bname = tb.get("name", "str")
-        parent = tb.get("parent", "str")
-        if bname in names:
-            raise tb.err("name", "a unique body name", bname)
-        if parent not in names:
-            raise tb.err("parent", f"'world' or a body listed before it {names}", parent)
-        if (parent == "world") != (k == 0):
-            raise tb.err("parent", "'world' for the first body only", parent)
-        if k == 0 and bname != base_body:
-            raise RobotDataError(f"{src}: [base] key 'body': expected the first body '{bname}', got '{base_body}'")
-        joint, jtype, origin = "", "free", np.zeros(3)
-        quat, axis, rng, damping, friction = np.array([1.0, 0, 0, 0]), np.array([0.0, 1, 0]), None, 0.0, 0.0
-        if k > 0:
-            joint = tb.get("joint", "str")
-            jtype = tb.get("joint_type", "str", "revolute", lambda v: v in JOINT_NQ,
-                           f"one of {sorted(JOINT_NQ)}")
-            origin = tb.get("joint_origin", "vec3", np.zeros(3))
-            quat = tb.get("joint_quat_wxyz", "vec4", np.array([1.0, 0, 0, 0]),
-                          lambda v: abs(np.linalg.norm(v) - 1.0) <= QUAT_NORM_TOL,
-                          f"a unit quaternion [w, x, y, z] (norm within {QUAT_NORM_TOL} of 1)")
-            quat = _unit(quat)
-            axis = _unit(tb.get("joint_axis", "vec3", np.array([0.0, 1, 0]), lambda v: np.linalg.norm(v) > 0,
-                                "a non-zero 3-vector"))
-            r = tb.get("joint_range", "vec2", None, lambda v: v[0] < v[1], "[lower, upper] with lower < upper (rad)")
-            rng = None if r is None else (float(r[0]), float(r[1]))
-            if rng is not None and jtype not in ("revolute", "prismatic"):
-                raise tb.err("joint_range", "no range on a ball or fixed joint", rng)
-            damping = tb.get("joint_damping", "number", 0.0, lambda v: v >= 0, "a number >= 0 (N m s/rad)")
-            friction = tb.get("joint_frictionloss", "number", 0.0, lambda v: v >= 0, "a number >= 0 (N m)")
-        mass = tb.get("mass", "number", check=lambda v: v >= 0, expected="a number >= 0 (kg)")
-        com = tb.get("com", "vec3", np.zeros(3))
-        iyy = tb.get("inertia_yy", "number", None, lambda v: v >= 0, "a number >= 0 (kg m^2)")
-        inertia = tb.get("inertia", "vec3", None, lambda v: v.min() >= 0, "[ixx, iyy, izz] >= 0 (kg m^2)")
-        products = tb.get("inertia_products", "vec3", np.zeros(3))
-        tb.get("length", "number", 0.0)  # informational (RABBIT)
-        tb.finish()
-        if inertia is None:
-            if iyy is None:
-                raise RobotDataError(f"{src}: {tb.where}: missing key 'inertia' ([ixx, iyy, izz]) or 'inertia_yy'")
-            if kind != "planar":
-                raise tb.err("inertia_yy", "'inertia' = [ixx, iyy, izz] for a 3d robot", iyy)
-            inertia = np.array([iyy, iyy, iyy])
-        b = Body(bname, parent, joint, jtype, origin, quat, axis, rng, damping, friction, mass, com, inertia, products)
-        if mass > 0:
-            ev = np.linalg.eigvalsh(b.inertia_matrix())
-            if ev.min() <= 0 or 2 * ev.max() > ev.sum() * (1 + 1e-9):
-                raise RobotDataError(f"{src}: {tb.where}: keys 'inertia', 'inertia_products': expected a positive "
-                                     f"definite central inertia satisfying the triangle inequality, got principal "
-                                     f"moments {ev.tolist()}")
-        bodies.append(b)
-        names.append(bname)
-
-    moving = [b for b in bodies[1:] if JOINT_NQ[b.joint_type] > 0]
-    expected = list(BASE_COORDINATES[base_type])
-    for b in moving:
-        expected += [b.joint] if JOINT_NQ[b.joint_type] == 1 else [f"{b.joint}:{c}" for c in ("qw", "qx", "qy", "qz")]
-    if coords is not None and list(coords) != expected:
-        raise RobotDataError(f"{src}: [meta] key 'coordinates': expected {expected} (base, then joints in body "
-                             f"order; a ball joint j as j:qw, j:qx, j:qy, j:qz), got {coords}")
-    one_dof = [b.joint for b in moving if JOINT_NQ[b.joint_type] == 1]
-
-    def joint_of(tb, key):
-        j = tb.get(key, "str")
-        if j not in one_dof:
-            raise tb.err(key, f"one of the 1-DoF joints {one_dof}", j)
-        return j
-
-    def body_of(tb, key):
-        return tb.get(key, "str", check=lambda v: v in names[1:], expected=f"one of the bodies {names[1:]}")
-
-    actuators = []
-    for k, t in enumerate(_tables(doc, "actuator", src)):
-        tb = _Table(t, f"[[actuator]] #{k + 1}", src)
-        a = Actuator(joint_of(tb, "joint"),
-                     tb.get("gear_ratio", "number", 1.0, lambda v: v > 0, "a number > 0"),
-                     tb.get("rotor_inertia", "number", 0.0, lambda v: v >= 0, "a number >= 0 (kg m^2)"),
-                     tb.get("torque_limit", "number", None, lambda v: v > 0, "a number > 0 (N m, joint side)"),
-                     tb.get("speed_limit", "number", None, lambda v: v > 0, "a number > 0 (rad/s, joint side)"))
-        tb.finish()
-        if a.joint in [x.joint for x in actuators]:
-            raise tb.err("joint", "at most one actuator per joint", a.joint)
-        actuators.append(a)
-    contacts = []
-    for k, t in enumerate(_tables(doc, "contact", src)):
-        tb = _Table(t, f"[[contact]] #{k + 1}", src)
-        c = Contact(tb.get("name", "str"), body_of(tb, "body"), tb.get("pos", "vec3", np.zeros(3)),
-                    tb.get("radius", "number", 0.0, lambda v: v >= 0, "a number >= 0 (m)"))
-        for key, kind_, d in (("restitution", "number", 0.0), ("bilateral", "bool", False),
-                              ("enabled", "bool", True), ("release_on_impact", "bool", False)):
-            tb.get(key, kind_, d)  # plant options, not part of the MJCF
-        tb.finish()
-        contacts.append(c)
-    springs = []
-    for k, t in enumerate(_tables(doc, "spring", src)):
-        tb = _Table(t, f"[[spring]] #{k + 1}", src)
-        s = Spring(joint_of(tb, "joint"),
-                   tb.get("stiffness", "number", check=lambda v: v >= 0, expected="a number >= 0"),
-                   tb.get("rest", "number", 0.0),
-                   tb.get("damping", "number", 0.0, lambda v: v >= 0, "a number >= 0"))
-        tb.finish()
-        if s.joint in [x.joint for x in springs]:
-            raise tb.err("joint", "at most one spring per joint", s.joint)
-        if next(b for b in moving if b.joint == s.joint).damping and s.damping:
-            raise tb.err("damping", f"no spring damping on '{s.joint}', which has joint_damping (give the joint's "
-                         f"damping in one place)", s.damping)
-        springs.append(s)
-    loops = []
-    for k, t in enumerate(_tables(doc, "loop", src)):
-        tb = _Table(t, f"[[loop]] #{k + 1}", src)
-        lname = tb.get("name", "str")
-        lkind = tb.get("kind", "str", "point", lambda v: v in ("point", "distance"), "'point' or 'distance'")
-        ba, pa = body_of(tb, "body_a"), tb.get("point_a", "vec3", np.zeros(3))
-        bb, pb = body_of(tb, "body_b"), tb.get("point_b", "vec3", np.zeros(3))
-        length = tb.get("length", "number", None, lambda v: v > 0, "a number > 0 (m)")
-        tb.finish()
-        if (lkind == "distance") != (length is not None):
-            raise tb.err("length", "a length for kind = 'distance' and none for kind = 'point'", length)
-        if ba == bb:
-            raise tb.err("body_b", "a body other than body_a", bb)
-        loops.append(Loop(lname, lkind, ba, pa, bb, pb, length))
-    opts = _Table(doc.get("options", {}), "[options]", src)
-    reflected = opts.get("reflected_inertia", "bool", False)
-    for key in ("joint_stop_stiffness", "joint_stop_damping"):  # the plant's stop law; the MJCF's limits (limits=True)
-        opts.get(key, "number", 0.0)                            # use MuJoCo's own soft limit constraint
-    opts.get("joint_stops", "bool", False)
-    opts.finish()
-    rp = _Table(doc.get("reference_pose", {}), "[reference_pose]", src)
-    rpos = rp.get("base_position", "vec3", np.zeros(3))
-    rquat = _unit(rp.get("base_quat_wxyz", "vec4", np.array([1.0, 0, 0, 0]),
-                         lambda v: abs(np.linalg.norm(v) - 1) <= QUAT_NORM_TOL, "a unit quaternion [w, x, y, z]"))
-    rjoints = rp.get("joints", "table", {})
-    rp.finish()
-    for j, v in rjoints.items():
-        if j not in one_dof or not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
-            raise RobotDataError(f"{src}: [reference_pose.joints] key '{j}': expected one of the 1-DoF joints "
-                                 f"{one_dof} = a finite angle (rad), got {v!r}")
-    sources = doc.get("source", {})
-    if not isinstance(sources, dict) or not all(isinstance(v, dict) for v in sources.values()):
-        raise RobotDataError(f"{src}: key 'source': expected tables [source.<id>] (repo, path, commit, kind)")
-    return RobotData(name, src, kind, gravity, base_body, base_type, expected, bodies, actuators, contacts, springs,
-                     loops, reflected, rpos, rquat, {j: float(v) for j, v in rjoints.items()}, dict(sources))
+#: The reader's error under its earlier name here.
+RobotDataError = RobotFileError
+#: The reader (``models/robot_file.py``) under its earlier name here.
+load_robot_data = read_robot_file
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -448,7 +54,7 @@ def load_robot_data(robot) -> RobotData:
 
 def quat_to_matrix(q) -> np.ndarray:
     """Rotation matrix (3 x 3) of a quaternion (w, x, y, z), normalised first."""
-    w, x, y, z = _unit(np.asarray(q, dtype=float))
+    w, x, y, z = unit_vector(np.asarray(q, dtype=float))
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
@@ -456,7 +62,7 @@ def quat_to_matrix(q) -> np.ndarray:
 
 def axis_angle_matrix(axis, angle: float) -> np.ndarray:
     """Rodrigues' formula: rotation by ``angle`` (rad) about the unit ``axis``."""
-    a = _unit(np.asarray(axis, dtype=float))
+    a = unit_vector(np.asarray(axis, dtype=float))
     K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
     return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
@@ -568,7 +174,7 @@ def to_mjcf(robot, *, loops: bool = True, armature: bool = True, damping: bool =
     """
     data = robot if isinstance(robot, RobotData) else load_robot_data(robot)
     if data.kind != "3d" or data.base_type != "free":
-        raise RobotDataError(f"{data.source}: to_mjcf needs kind = '3d' and a free base, got kind = '{data.kind}', "
+        raise RobotFileError(f"{data.source}: to_mjcf needs kind = '3d' and a free base, got kind = '{data.kind}', "
                              f"base type '{data.base_type}'")
     acts = {a.joint: a for a in data.actuators}
     spr = {s.joint: s for s in data.springs}
@@ -677,7 +283,7 @@ def reference_qpos(data: RobotData, joints=None, base_position=None, base_quat=N
     qj = dict(data.reference_joints)
     qj.update(joints or {})
     p = data.reference_base_position if base_position is None else np.asarray(base_position, float)
-    qb = data.reference_base_quat if base_quat is None else _unit(np.asarray(base_quat, float))
+    qb = data.reference_base_quat if base_quat is None else unit_vector(np.asarray(base_quat, float))
     out = list(p) + list(qb)
     for b in data.joints:
         out += [1.0, 0.0, 0.0, 0.0] if b.joint_type == "ball" else [qj.get(b.joint, 0.0)]
@@ -710,7 +316,7 @@ def _rotvec_quat(r) -> np.ndarray:
     r = np.asarray(r, dtype=float)
     th = float(np.linalg.norm(r))
     if th < 1e-12:  # first order; exact to rounding at this size
-        return _unit(np.concatenate([[1.0], 0.5 * r]))
+        return unit_vector(np.concatenate([[1.0], 0.5 * r]))
     return np.concatenate([[math.cos(th / 2)], math.sin(th / 2) * r / th])
 
 
@@ -812,6 +418,6 @@ def standing_pose(data: RobotData, fixed: dict[str, float], solve: list[str],
     outside = {j: qj[j] for j in solve if data.body_of_joint(j).range is not None
                and not data.body_of_joint(j).range[0] <= qj[j] <= data.body_of_joint(j).range[1]}
     if outside:
-        raise RobotDataError(f"{data.source}: standing_pose: joints {outside} (rad) outside their joint_range; "
+        raise RobotFileError(f"{data.source}: standing_pose: joints {outside} (rad) outside their joint_range; "
                              f"give first guesses in another assembly branch")
     return qj, qb, np.array([0.0, 0.0, -bottom]), worst

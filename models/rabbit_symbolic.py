@@ -39,7 +39,6 @@ Example
 """
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -47,6 +46,8 @@ from typing import Mapping
 
 import casadi as ca
 import numpy as np
+
+from .robot_file import RobotFileError, read_robot_file
 
 __all__ = [
     "NQ",
@@ -93,8 +94,8 @@ class DimensionError(ValueError):
     """An argument has the wrong shape."""
 
 
-class RabbitParameterError(ValueError):
-    """The robot description file is missing a key or holds an invalid value."""
+#: The robot description file is missing a key or holds an invalid value (the reader's error, by its name here).
+RabbitParameterError = RobotFileError
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -200,82 +201,35 @@ class RabbitParameters:
         Raises
         ------
         RabbitParameterError
-            If a key is missing, the coordinates differ from :data:`COORDINATES`, or a value is invalid.
+            (:class:`models.robot_file.RobotFileError`) If a key is missing or invalid, the coordinates differ
+            from :data:`COORDINATES`, a mass is not positive or the contacts are not right_foot and left_foot.
         """
-        path = Path(path)
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
+        data = read_robot_file(path)
+        src = data.source
+        if tuple(data.coordinates) != COORDINATES:
+            raise RobotFileError(f"{src}: [meta] key 'coordinates': expected {list(COORDINATES)} (the RABBIT "
+                                 f"model's coordinates: a planar base, then the four joints), got {data.coordinates}")
 
-        def need(table, key, where):
-            if key not in table:
-                raise RabbitParameterError(f"{path}: missing key '{key}' in {where}")
-            return table[key]
-
-        meta = need(data, "meta", "the file")
-        coords = tuple(need(meta, "coordinates", "[meta]"))
-        if coords != COORDINATES:
-            raise RabbitParameterError(
-                f"{path}: [meta].coordinates expected {list(COORDINATES)} but found {list(coords)}")
-        gravity = float(need(meta, "gravity", "[meta]"))
-
-        def xz(vec, key, where):
-            if len(vec) != 3:
-                raise RabbitParameterError(f"{path}: {where}.{key} expected 3 numbers but found {vec!r}")
+        def xz(vec) -> tuple[float, float]:
             return (float(vec[0]), float(vec[2]))   # the y component does not enter planar dynamics
 
         bodies = []
-        known = {"world"}
-        for i, tb in enumerate(need(data, "body", "the file")):
-            where = f"[[body]] #{i}"
-            name = need(tb, "name", where)
-            parent = need(tb, "parent", where)
-            if parent not in known:
-                raise RabbitParameterError(
-                    f"{path}: {where} '{name}' has parent '{parent}' not defined before it; known: {sorted(known)}")
-            joint = tb.get("joint") if parent != "world" else None
-            if parent != "world" and joint not in COORDINATES[3:]:
-                raise RabbitParameterError(
-                    f"{path}: {where}.joint expected one of {list(COORDINATES[3:])} but found {joint!r}")
-            mass = float(need(tb, "mass", where))
-            inertia = float(need(tb, "inertia_yy", where))
-            if not (mass > 0.0 and inertia >= 0.0):
-                raise RabbitParameterError(f"{path}: {where} '{name}' needs mass > 0 and inertia_yy >= 0")
-            bodies.append(Body(
-                name=name, parent=parent, joint=joint,
-                joint_origin=xz(tb.get("joint_origin", [0.0, 0.0, 0.0]), "joint_origin", where),
-                mass=mass, com=xz(need(tb, "com", where), "com", where), inertia_yy=inertia))
-            known.add(name)
-        if bodies[0].parent != "world" or sum(b.parent == "world" for b in bodies) != 1:
-            raise RabbitParameterError(f"{path}: exactly one body, the first, must have parent 'world'")
-        if sorted(b.joint for b in bodies[1:]) != sorted(COORDINATES[3:]):
-            raise RabbitParameterError(f"{path}: the joints must be exactly {list(COORDINATES[3:])}")
-
-        contacts = {}
-        for i, tc in enumerate(need(data, "contact", "the file")):
-            where = f"[[contact]] #{i}"
-            cname = need(tc, "name", where)
-            leg = cname.removesuffix("_foot")
-            if leg not in LEGS:
-                raise RabbitParameterError(
-                    f"{path}: {where}.name expected one of ['right_foot', 'left_foot'] but found {cname!r}")
-            contacts[leg] = (need(tc, "body", where), xz(need(tc, "pos", where), "pos", where))
-        if set(contacts) != set(LEGS):
-            raise RabbitParameterError(f"{path}: expected contacts right_foot and left_foot, found {sorted(contacts)}")
-
+        for i, b in enumerate(data.bodies):
+            if not b.mass > 0.0:
+                raise RobotFileError(f"{src}: [[body]] #{i + 1} ('{b.name}'): key 'mass': expected a number > 0 (kg) "
+                                     f"for the RABBIT model, got {b.mass!r}")
+            bodies.append(Body(name=b.name, parent=b.parent, joint=b.joint or None, joint_origin=xz(b.origin),
+                               mass=b.mass, com=xz(b.com), inertia_yy=float(b.inertia[1])))
+        feet = sorted(c.name for c in data.contacts)
+        if feet != sorted(f"{leg}_foot" for leg in LEGS):
+            raise RobotFileError(f"{src}: [[contact]] key 'name': expected the contacts right_foot and left_foot "
+                                 f"(one each), got {feet}")
+        contacts = {c.name.removesuffix("_foot"): (c.body, xz(c.pos)) for c in data.contacts}
         reflected = {j: 0.0 for j in ACTUATED_JOINTS}
-        for i, ta in enumerate(data.get("actuator", [])):
-            where = f"[[actuator]] #{i}"
-            j = need(ta, "joint", where)
-            if j not in reflected:
-                raise RabbitParameterError(
-                    f"{path}: {where}.joint expected one of {list(ACTUATED_JOINTS)} but found {j!r}")
-            reflected[j] = float(need(ta, "rotor_inertia", where)) * float(need(ta, "gear_ratio", where)) ** 2
-
-        params = cls(gravity=gravity, bodies=tuple(bodies), contacts=MappingProxyType(contacts),
-                     reflected_inertia=MappingProxyType(reflected))
-        for leg, (bname, _) in contacts.items():
-            params.body(bname)
-        return params
+        for act in data.actuators:
+            reflected[act.joint] = act.armature
+        return cls(gravity=data.gravity, bodies=tuple(bodies), contacts=MappingProxyType(contacts),
+                   reflected_inertia=MappingProxyType(reflected))
 
 
 def reset_matrix() -> np.ndarray:

@@ -1,129 +1,28 @@
 """Robot and terrain description files (TOML) -> the flat specs of the C++ core.
 
-Every key is checked here, once; a malformed file raises :class:`RobotFileError` (a ``ValueError``) whose
-message names the file, the table and key, what was expected and what was found.
+Robot files are read and checked by :func:`models.robot_file.read_robot_file`, once for every model built from
+them; :func:`load_robot` converts its result into a ``RobotSpec``. Terrain tables are checked here with the same
+table reader. A malformed file raises :class:`RobotFileError` (a ``ValueError``) whose message names the file,
+the table and key, what was expected and what was found.
 """
 from __future__ import annotations
 
-import math
-import os
-import tomllib
 from pathlib import Path
+
+from models.robot_file import ROBOTS_DIR, RobotData, RobotFileError, Table, read_robot_file, read_toml
 
 from . import _plant
 
-ROBOTS_DIR = Path(__file__).resolve().parent.parent / "models" / "robots"
-
-
-class RobotFileError(ValueError):
-    """A robot or terrain description is malformed (the message names file, key, expected and actual)."""
-
-
-class _Table:
-    """Typed, path-aware access to one TOML table; unknown keys are errors too."""
-
-    def __init__(self, data: dict, where: str, source: str):
-        self.data, self.where, self.source = data, where, source
-        self.used: set[str] = set()
-
-    def _err(self, key: str, expected: str, got) -> RobotFileError:
-        return RobotFileError(f"{self.source}: {self.where}: key '{key}': expected {expected}, got {got!r}")
-
-    def get(self, key, kind, default=..., check=None, expected=None):
-        self.used.add(key)
-        if key not in self.data:
-            if default is ...:
-                raise RobotFileError(f"{self.source}: {self.where}: missing key '{key}' (expected {expected or kind})")
-            return default
-        v = self.data[key]
-        if kind == "number":
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            v = float(v) if ok else v
-            exp = expected or "a finite number"
-        elif kind == "vec3":
-            ok = (isinstance(v, list) and len(v) == 3
-                  and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v))
-            v = [float(c) for c in v] if ok else v
-            exp = expected or "a list of 3 finite numbers"
-        elif kind == "str":
-            ok, exp = isinstance(v, str) and v != "", expected or "a non-empty string"
-        elif kind == "bool":
-            ok, exp = isinstance(v, bool), expected or "true or false"
-        elif kind == "int":
-            ok, exp = isinstance(v, int) and not isinstance(v, bool), expected or "an integer"
-        elif kind == "list":
-            ok, exp = isinstance(v, list), expected or "a list"
-        else:  # pragma: no cover
-            raise AssertionError(kind)
-        if not ok or (check is not None and not check(v)):
-            raise self._err(key, exp, v)
-        return v
-
-    def finish(self):
-        extra = sorted(set(self.data) - self.used)
-        if extra:
-            raise RobotFileError(f"{self.source}: {self.where}: unknown key(s) {extra}; valid: {sorted(self.used)}")
-
-
-def _tables(doc: dict, key: str, source: str, required: bool = False) -> list[dict]:
-    v = doc.get(key, [])
-    if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
-        raise RobotFileError(f"{source}: key '{key}': expected an array of tables [[{key}]], got {type(v).__name__}")
-    if required and not v:
-        raise RobotFileError(f"{source}: missing [[{key}]] tables (at least one is required)")
-    return v
-
-
-def _read(path) -> tuple[dict, str]:
-    p = Path(path)
-    if not p.suffix and not p.exists():
-        p = ROBOTS_DIR / f"{path}.toml"
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise RobotFileError(f"{p}: cannot read the file ({exc.strerror})") from None
-    try:
-        return tomllib.loads(text), str(p)
-    except tomllib.TOMLDecodeError as exc:
-        raise RobotFileError(f"{p}: not valid TOML: {exc}") from None
-
-
-def _positive(v):
-    return v > 0
-
-
-def _nonneg(v):
-    return v >= 0
-
-
-def _unit_quat(v):
-    return (len(v) == 4 and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
-                                for c in v) and abs(math.sqrt(sum(c * c for c in v)) - 1.0) <= 1e-5)
-
-
-def _reference_pose(doc: dict, src: str) -> dict:
-    t = doc.get("reference_pose", {})
-    if not isinstance(t, dict):
-        raise RobotFileError(f"{src}: key 'reference_pose': expected a table [reference_pose]")
-    tb = _Table(t, "[reference_pose]", src)
-    pos = tb.get("base_position", "vec3", [0.0, 0.0, 0.0])
-    quat = tb.get("base_quat_wxyz", "list", [1.0, 0.0, 0.0, 0.0], _unit_quat,
-                  "a unit quaternion [w, x, y, z] (norm within 1e-5 of 1)")
-    joints = t.get("joints", {})
-    tb.used.add("joints")
-    tb.finish()
-    if not isinstance(joints, dict) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in joints.values()):
-        raise RobotFileError(f"{src}: [reference_pose] key 'joints': expected a table of joint name = angle (rad)")
-    nrm = math.sqrt(sum(c * c for c in quat))
-    return {"base_position": [float(c) for c in pos], "base_quat_wxyz": [float(c) / nrm for c in quat],
-            "joints": {k: float(v) for k, v in joints.items()}}
+__all__ = ["ROBOTS_DIR", "RobotFileError", "load_robot", "reference_configuration", "reference_pose",
+           "terrain_spec", "write_flat_spec"]
 
 
 def reference_pose(path) -> dict:
     """The file's ``[reference_pose]`` (base_position, base_quat_wxyz, joints by name; defaults 0 / identity)."""
-    doc, src = _read(path)
-    return _reference_pose(doc, src)
+    data = read_robot_file(path)
+    return {"base_position": [float(c) for c in data.reference_base_position],
+            "base_quat_wxyz": [float(c) for c in data.reference_base_quat],
+            "joints": dict(data.reference_joints)}
 
 
 def reference_configuration(path, coordinate_names) -> list[float]:
@@ -145,6 +44,72 @@ def reference_configuration(path, coordinate_names) -> list[float]:
     return q
 
 
+def _vec(v) -> list[float]:
+    return [float(c) for c in v]
+
+
+def robot_spec(data: RobotData, reflected_inertia: bool | None = None,
+               joint_stops: bool | None = None) -> "_plant.RobotSpec":
+    """The ``RobotSpec`` of a read robot file; ``reflected_inertia`` and ``joint_stops`` as in :func:`load_robot`."""
+    spec = _plant.RobotSpec()
+    spec.source = data.source
+    spec.name = data.name
+    spec.gravity = data.gravity
+    spec.base_type = data.base_type
+    bodies = []
+    for k, body in enumerate(data.bodies):
+        b = _plant.BodySpec()
+        b.name, b.parent = body.name, body.parent
+        if k > 0:  # the base body keeps the spec's joint defaults
+            b.joint, b.joint_type = body.joint, body.joint_type
+            b.joint_origin, b.joint_quat, b.joint_axis = _vec(body.origin), _vec(body.quat), _vec(body.axis)
+            if body.range is not None:
+                b.has_range, b.range_lo, b.range_hi = True, body.range[0], body.range[1]
+            b.damping, b.frictionloss = body.damping, body.frictionloss
+        b.mass, b.com = body.mass, _vec(body.com)
+        b.inertia_diag, b.inertia_offdiag = _vec(body.inertia), _vec(body.products)
+        bodies.append(b)
+    spec.bodies = bodies
+    actuators = []
+    for act in data.actuators:
+        a = _plant.ActuatorSpec()
+        a.joint, a.gear_ratio, a.rotor_inertia = act.joint, act.gear_ratio, act.rotor_inertia
+        a.torque_limit = act.torque_limit or 0.0  # 0: unlimited
+        a.speed_limit = act.speed_limit or 0.0
+        actuators.append(a)
+    spec.actuators = actuators
+    contacts = []
+    for con in data.contacts:
+        c = _plant.ContactSpec()
+        c.name, c.body, c.pos, c.radius = con.name, con.body, _vec(con.pos), con.radius
+        c.restitution, c.bilateral, c.enabled = con.restitution, con.bilateral, con.enabled
+        c.release_on_impact, c.ignore_scuffing = con.release_on_impact, con.ignore_scuffing
+        contacts.append(c)
+    spec.contacts = contacts
+    springs = []
+    for spr in data.springs:
+        s = _plant.SpringSpec()
+        s.joint, s.stiffness, s.rest, s.damping = spr.joint, spr.stiffness, spr.rest, spr.damping
+        springs.append(s)
+    spec.springs = springs
+    loops = []
+    for loop in data.loops:
+        lp = _plant.LoopSpec()
+        lp.name, lp.kind, lp.length = loop.name, loop.kind, loop.length or 0.0
+        lp.body_a, lp.point_a = loop.body_a, _vec(loop.point_a)
+        lp.body_b, lp.point_b = loop.body_b, _vec(loop.point_b)
+        loops.append(lp)
+    spec.loops = loops
+    spec.reflected_inertia = data.reflected_inertia if reflected_inertia is None else bool(reflected_inertia)
+    on = data.joint_stops if joint_stops is None else bool(joint_stops)
+    if on and not data.joint_stop_stiffness > 0:
+        raise RobotFileError(f"{data.source}: [options]: joint_stops requested but joint_stop_stiffness is not "
+                             "given (> 0)")
+    spec.joint_stop_stiffness, spec.joint_stop_damping = ((data.joint_stop_stiffness, data.joint_stop_damping)
+                                                          if on else (0.0, 0.0))
+    return spec
+
+
 def load_robot(path, reflected_inertia: bool | None = None, joint_stops: bool | None = None) -> "_plant.RobotSpec":
     """Read a robot description (``models/robots/<name>.toml`` or a path) into a ``RobotSpec``.
 
@@ -159,191 +124,15 @@ def load_robot(path, reflected_inertia: bool | None = None, joint_stops: bool | 
         Joint stops at the ``joint_range`` bounds with the file's ``[options] joint_stop_stiffness`` and
         ``joint_stop_damping``; default: the file's ``[options] joint_stops`` (true when a stiffness > 0 is given).
     """
-    doc, src = _read(path)
-    spec = _plant.RobotSpec()
-    spec.source = src
-    known = {"meta", "base", "body", "actuator", "contact", "spring", "loop", "options", "reference_pose", "source"}
-    extra = sorted(set(doc) - known)
-    if extra:
-        raise RobotFileError(f"{src}: unknown top-level key(s) {extra}; valid: {sorted(known)}")
-    if not isinstance(doc.get("meta"), dict):
-        raise RobotFileError(f"{src}: missing table [meta]")
-    meta = _Table(doc["meta"], "[meta]", src)
-    spec.name = meta.get("name", "str")
-    kind = meta.get("kind", "str", "planar", lambda v: v in ("planar", "3d"), "'planar' or '3d'")
-    spec.gravity = meta.get("gravity", "number", 9.81, _nonneg, "a number >= 0 (m/s^2)")
-    coords = meta.get("coordinates", "list", None)
-    meta.finish()
-    if not isinstance(doc.get("base"), dict):
-        raise RobotFileError(f"{src}: missing table [base]")
-    base = _Table(doc["base"], "[base]", src)
-    base_body = base.get("body", "str")
-    spec.base_type = base.get("type", "str", check=lambda v: v in ("planar", "fixed", "free"),
-                              expected="one of 'planar', 'fixed', 'free'")
-    base.finish()
-    ref = _reference_pose(doc, src)  # checked here; read by reference_pose()
-    sources = doc.get("source", {})
-    if not isinstance(sources, dict) or not all(isinstance(v, dict) for v in sources.values()):
-        raise RobotFileError(f"{src}: key 'source': expected tables [source.<id>] (provenance, ignored)")
-    if kind == "planar" and spec.base_type == "free":
-        raise RobotFileError(f"{src}: [base] key 'type': a planar robot cannot have a 'free' base")
-    bodies = []
-    names = ["world"]
-    for k, t in enumerate(_tables(doc, "body", src, required=True)):
-        name = t.get("name", f"#{k + 1}")
-        tb = _Table(t, f"[[body]] #{k + 1} ('{name}')", src)
-        b = _plant.BodySpec()
-        b.name = tb.get("name", "str")
-        b.parent = tb.get("parent", "str")
-        if b.parent not in names:
-            raise tb._err("parent", f"'world' or a body listed before it {names}", b.parent)
-        if b.name in names:
-            raise tb._err("name", "a unique body name", b.name)
-        is_base = b.parent == "world"
-        if is_base != (k == 0):
-            raise tb._err("parent", "'world' for the first body only", b.parent)
-        if is_base and b.name != base_body:
-            raise RobotFileError(f"{src}: [base] key 'body': expected the first body '{b.name}', got '{base_body}'")
-        if not is_base:
-            b.joint = tb.get("joint", "str")
-            b.joint_type = tb.get("joint_type", "str", "revolute",
-                                  lambda v: v in ("revolute", "prismatic", "ball", "fixed"),
-                                  "one of 'revolute', 'prismatic', 'ball', 'fixed'")
-            if b.joint_type == "ball" and kind == "planar":
-                raise tb._err("joint_type", "not 'ball' in a planar robot", b.joint_type)
-            b.joint_origin = tb.get("joint_origin", "vec3", [0.0, 0.0, 0.0])
-            quat = tb.get("joint_quat_wxyz", "list", [1.0, 0.0, 0.0, 0.0], _unit_quat,
-                          "a unit quaternion [w, x, y, z] (norm within 1e-5 of 1)")
-            nrm = math.sqrt(sum(c * c for c in quat))
-            b.joint_quat = [float(c) / nrm for c in quat]
-            b.joint_axis = tb.get("joint_axis", "vec3", [0.0, 1.0, 0.0],
-                                  lambda v: math.hypot(*v) > 0, "a non-zero 3-vector (child frame)")
-            one_dof = b.joint_type in ("revolute", "prismatic")
-            rng = tb.get("joint_range", "list", None,
-                         lambda v: (len(v) == 2 and all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                                                        and math.isfinite(c) for c in v) and v[0] <= v[1]),
-                         "[lower, upper] with lower <= upper")
-            if rng is not None:
-                if not one_dof:
-                    raise tb._err("joint_range", "no range on a ball or fixed joint", rng)
-                b.has_range, b.range_lo, b.range_hi = True, float(rng[0]), float(rng[1])
-            b.damping = tb.get("joint_damping", "number", 0.0, _nonneg, "a number >= 0 (N m s/rad)")
-            b.frictionloss = tb.get("joint_frictionloss", "number", 0.0, _nonneg, "a number >= 0 (N m)")
-            if b.joint_type == "fixed" and (b.damping or b.frictionloss):
-                raise tb._err("joint_damping", "no damping or friction on a fixed joint", b.damping or b.frictionloss)
-        b.mass = tb.get("mass", "number", check=_nonneg, expected="a number >= 0 (kg)")
-        b.com = tb.get("com", "vec3", [0.0, 0.0, 0.0])
-        iyy = tb.get("inertia_yy", "number", None, _nonneg, "a number >= 0 (kg m^2)")
-        inertia = tb.get("inertia", "vec3", None, lambda v: min(v) >= 0, "[ixx, iyy, izz] >= 0 (kg m^2)")
-        products = tb.get("inertia_products", "vec3", [0.0, 0.0, 0.0])
-        tb.get("length", "number", 0.0)  # informational
-        tb.finish()
-        if inertia is None and iyy is None:
-            raise RobotFileError(f"{src}: {tb.where}: missing key 'inertia' ([ixx, iyy, izz]) or 'inertia_yy'")
-        if inertia is None:
-            if kind != "planar":
-                raise tb._err("inertia_yy", "'inertia' = [ixx, iyy, izz] for a 3d robot", iyy)
-            inertia = [iyy, iyy, iyy]  # only iyy acts in planar motion; ixx = izz = iyy keeps it a valid inertia
-        b.inertia_diag = inertia
-        b.inertia_offdiag = products
-        bodies.append(b)
-        names.append(b.name)
-    spec.bodies = bodies
-    joints = [b.joint for b in bodies[1:]]
-    one_dof_joints = [b.joint for b in bodies[1:] if b.joint_type in ("revolute", "prismatic")]
-    bad = sorted(set(ref["joints"]) - set(one_dof_joints))
-    if bad:
-        raise RobotFileError(f"{src}: [reference_pose.joints]: unknown 1-DoF joint(s) {bad}; valid: {one_dof_joints}")
-    if coords is not None:
-        base_names = {"planar": ["x", "z", "pitch"], "fixed": [],
-                      "free": ["qw", "qx", "qy", "qz", "x", "y", "z"]}[spec.base_type]
-        expected = list(base_names)
-        for b in bodies[1:]:
-            if b.joint_type == "ball":
-                expected += [f"{b.joint}:{c}" for c in ("qw", "qx", "qy", "qz")]
-            elif b.joint_type != "fixed":
-                expected.append(b.joint)
-        if list(coords) != expected:
-            raise RobotFileError(f"{src}: [meta] key 'coordinates': expected {expected} (base, then joints in body "
-                                 f"order), got {coords}")
+    return robot_spec(read_robot_file(path), reflected_inertia, joint_stops)
 
-    def joint_check(tb, key):
-        j = tb.get(key, "str")
-        if j not in one_dof_joints:
-            raise tb._err(key, f"one of the joints {one_dof_joints} (1-DoF joints only)", j)
-        return j
 
-    acts = []
-    for k, t in enumerate(_tables(doc, "actuator", src)):
-        tb = _Table(t, f"[[actuator]] #{k + 1}", src)
-        a = _plant.ActuatorSpec()
-        a.joint = joint_check(tb, "joint")
-        a.gear_ratio = tb.get("gear_ratio", "number", 1.0, _positive, "a number > 0")
-        a.rotor_inertia = tb.get("rotor_inertia", "number", 0.0, _nonneg, "a number >= 0 (kg m^2)")
-        a.torque_limit = tb.get("torque_limit", "number", 0.0, _positive, "a number > 0 (N m, joint side)")
-        a.speed_limit = tb.get("speed_limit", "number", 0.0, _positive, "a number > 0 (rad/s, joint side)")
-        tb.finish()
-        acts.append(a)
-    spec.actuators = acts
-    contacts = []
-    for k, t in enumerate(_tables(doc, "contact", src)):
-        tb = _Table(t, f"[[contact]] #{k + 1}", src)
-        c = _plant.ContactSpec()
-        c.name = tb.get("name", "str")
-        c.body = tb.get("body", "str", check=lambda v: v in names[1:], expected=f"one of the bodies {names[1:]}")
-        c.pos = tb.get("pos", "vec3", [0.0, 0.0, 0.0])
-        c.radius = tb.get("radius", "number", 0.0, _nonneg, "a number >= 0 (m)")
-        c.restitution = tb.get("restitution", "number", 0.0, lambda v: 0 <= v <= 1, "a number in [0, 1]")
-        c.bilateral = tb.get("bilateral", "bool", False)
-        c.enabled = tb.get("enabled", "bool", True)
-        c.release_on_impact = tb.get("release_on_impact", "bool", False)
-        c.ignore_scuffing = tb.get("ignore_scuffing", "bool", False)
-        tb.finish()
-        contacts.append(c)
-    spec.contacts = contacts
-    springs = []
-    for k, t in enumerate(_tables(doc, "spring", src)):
-        tb = _Table(t, f"[[spring]] #{k + 1}", src)
-        s = _plant.SpringSpec()
-        s.joint = joint_check(tb, "joint")
-        s.stiffness = tb.get("stiffness", "number", check=_nonneg, expected="a number >= 0")
-        s.rest = tb.get("rest", "number", 0.0)
-        s.damping = tb.get("damping", "number", 0.0, _nonneg, "a number >= 0")
-        tb.finish()
-        if next(b for b in bodies[1:] if b.joint == s.joint).damping:
-            raise tb._err("joint", "a joint without joint_damping (a spring joint's damping is its [[spring]] "
-                                   "damping, never both)", s.joint)
-        springs.append(s)
-    spec.springs = springs
-    loops = []
-    for k, t in enumerate(_tables(doc, "loop", src)):
-        tb = _Table(t, f"[[loop]] #{k + 1}", src)
-        lp = _plant.LoopSpec()
-        lp.name = tb.get("name", "str")
-        for side in ("a", "b"):
-            setattr(lp, f"body_{side}", tb.get(f"body_{side}", "str", check=lambda v: v in names[1:],
-                                               expected=f"one of the bodies {names[1:]}"))
-            setattr(lp, f"point_{side}", tb.get(f"point_{side}", "vec3", [0.0, 0.0, 0.0]))
-        lp.kind = tb.get("kind", "str", "point", lambda v: v in ("point", "distance"), "'point' or 'distance'")
-        length = tb.get("length", "number", None, _positive, "a number > 0 (m)")
-        if (length is None) == (lp.kind == "distance"):
-            raise tb._err("length", "a length for (and only for) kind = 'distance'", length)
-        lp.length = length or 0.0
-        tb.finish()
-        loops.append(lp)
-    spec.loops = loops
-    opts = _Table(doc.get("options", {}), "[options]", src)
-    ri = opts.get("reflected_inertia", "bool", False)
-    ks = opts.get("joint_stop_stiffness", "number", 0.0, _nonneg, "a number >= 0 (N m/rad; 0 = no joint stops)")
-    cs = opts.get("joint_stop_damping", "number", 0.0, _nonneg, "a number >= 0 (N m s/rad)")
-    stops = opts.get("joint_stops", "bool", ks > 0)
-    opts.finish()
-    spec.reflected_inertia = ri if reflected_inertia is None else bool(reflected_inertia)
-    on = stops if joint_stops is None else bool(joint_stops)
-    if on and not ks > 0:
-        raise RobotFileError(f"{src}: [options]: joint_stops requested but joint_stop_stiffness is not given (> 0)")
-    spec.joint_stop_stiffness, spec.joint_stop_damping = (ks, cs) if on else (0.0, 0.0)
-    return spec
+def _positive(v):
+    return v > 0
+
+
+def _nonneg(v):
+    return v >= 0
 
 
 def _patch(x_min=-1e300, x_max=1e300, z0=0.0, k_x=0.0, k_y=0.0, mu=1.0):
@@ -369,11 +158,11 @@ def terrain_spec(terrain=None) -> "_plant.TerrainSpec":
     elif isinstance(terrain, dict):
         data = terrain.get("terrain", terrain)
     else:
-        doc, src = _read(terrain)
+        doc, src = read_toml(terrain)
         if not isinstance(doc.get("terrain"), dict):
             raise RobotFileError(f"{src}: missing table [terrain]")
         data = doc["terrain"]
-    tb = _Table(data, "[terrain]", src)
+    tb = Table(data, "[terrain]", src)
     kind = tb.get("kind", "str", "flat", lambda v: v in ("flat", "slope", "stairs", "patches"),
                   "one of 'flat', 'slope', 'stairs', 'patches'")
     mu = tb.get("mu", "number", 1.0, _nonneg, "a number >= 0")
@@ -397,7 +186,7 @@ def terrain_spec(terrain=None) -> "_plant.TerrainSpec":
                                   z0=h + sgn * (i + 1) * rise, mu=mu))
     else:
         for k, t in enumerate(tb.get("patch", "list")):
-            pt = _Table(t, f"[[terrain.patch]] #{k + 1}", src)
+            pt = Table(t, f"[[terrain.patch]] #{k + 1}", src)
             patches.append(_patch(pt.get("x_min", "number", -1e300), pt.get("x_max", "number", 1e300),
                                   pt.get("z0", "number", 0.0), pt.get("k_x", "number", 0.0),
                                   pt.get("k_y", "number", 0.0), pt.get("mu", "number", mu, _nonneg, "a number >= 0")))
@@ -406,7 +195,7 @@ def terrain_spec(terrain=None) -> "_plant.TerrainSpec":
             raise RobotFileError(f"{src}: [terrain] key 'patch': expected at least one [[terrain.patch]]")
     changes = []
     for k, t in enumerate(tb.get("friction_change", "list", [])):
-        ft = _Table(t, f"[[terrain.friction_change]] #{k + 1}", src)
+        ft = Table(t, f"[[terrain.friction_change]] #{k + 1}", src)
         f = _plant.FrictionChangeSpec()
         f.time = ft.get("time", "number", check=_nonneg, expected="a time >= 0 (s)")
         f.mu = ft.get("mu", "number", check=_nonneg, expected="a number >= 0")

@@ -76,14 +76,16 @@ def test_loader_rejects_bad_new_keys(tmp_path):
         plant.load_robot(_toy(tmp_path, "joint_quat_wxyz = [1.0, 0.1, 0.0, 0.0]\n"))
     with pytest.raises(plant.RobotFileError, match="joint_range.*no range on a ball"):
         plant.load_robot(_toy(tmp_path, 'joint_type = "ball"\njoint_range = [-1.0, 1.0]\n'))
-    with pytest.raises(plant.RobotFileError, match="joint_range.*lower <= upper"):
+    with pytest.raises(plant.RobotFileError, match="joint_range.*lower < upper"):
         plant.load_robot(_toy(tmp_path, "joint_range = [1.0, -1.0]\n"))
     with pytest.raises(plant.RobotFileError, match="never both"):
         plant.load_robot(_toy(tmp_path, "joint_damping = 1.0\n", '[[spring]]\njoint = "j"\nstiffness = 1.0\n'))
     loop = '[[loop]]\nname = "l"\nbody_a = "b"\nbody_b = "b"\npoint_b = [0.0, 0.0, 1.0]\n'
-    with pytest.raises(plant.RobotFileError, match=r"length.*\(and only for\) kind = 'distance'"):
+    with pytest.raises(plant.RobotFileError, match=r"length.*a length for kind = 'distance' and none for kind = "
+                                                  r"'point'"):
         plant.load_robot(_toy(tmp_path, "", loop + "length = 1.0\n"))
-    with pytest.raises(plant.RobotFileError, match=r"length.*\(and only for\) kind = 'distance'"):
+    with pytest.raises(plant.RobotFileError, match=r"length.*a length for kind = 'distance' and none for kind = "
+                                                  r"'point'"):
         plant.load_robot(_toy(tmp_path, "", loop + 'kind = "distance"\n'))
     with pytest.raises(plant.RobotFileError, match="torque_limit"):
         plant.load_robot(_toy(tmp_path, "", '[[actuator]]\njoint = "j"\ntorque_limit = -1.0\n'))

@@ -17,6 +17,21 @@ def test_negative_mass_names_file_body_and_key():
         plant.load_robot(DATA / "bad_mass.toml")
 
 
+def test_every_loader_of_a_robot_file_raises_the_one_error_naming_file_and_key(tmp_path):
+    from models import mjcf, robot_file
+    from models.rabbit_symbolic import DEFAULT_TOML, RabbitParameterError, RabbitParameters
+
+    bad = tmp_path / "rabbit.toml"
+    bad.write_text(DEFAULT_TOML.read_text().replace("mass = 6.8", "mass = -6.8", 1))
+    assert plant.RobotFileError is robot_file.RobotFileError is mjcf.RobotDataError is RabbitParameterError
+    messages = []
+    for load in (plant.load_robot, mjcf.load_robot_data, RabbitParameters.from_toml):
+        with pytest.raises(robot_file.RobotFileError) as info:
+            load(bad)
+        messages.append(str(info.value))
+    assert messages == [f"{bad}: [[body]] #2 ('right_femur'): key 'mass': expected a number >= 0 (kg), got -6.8"] * 3
+
+
 def test_missing_key_is_named(tmp_path):
     f = tmp_path / "r.toml"
     f.write_text('[meta]\nname = "r"\n[base]\nbody = "b"\ntype = "planar"\n[[body]]\nname = "b"\nparent = "world"\n'
@@ -40,7 +55,8 @@ def test_bad_parent_and_joint_are_named(tmp_path):
     with pytest.raises(plant.RobotFileError, match=r"key 'parent': expected 'world' or a body listed before it"):
         plant.load_robot(f)
     f.write_text(base + '[[actuator]]\njoint = "knee"\n')
-    with pytest.raises(plant.RobotFileError, match=r"\[\[actuator\]\] #1: key 'joint': expected one of the joints"):
+    with pytest.raises(plant.RobotFileError,
+                       match=r"\[\[actuator\]\] #1: key 'joint': expected one of the 1-DoF joints"):
         plant.load_robot(f)
 
 

@@ -539,10 +539,20 @@ def test_bad_description_file_names_the_key(tmp_path):
     text = DEFAULT_TOML.read_text()
     bad = tmp_path / "rabbit.toml"
     bad.write_text(text.replace("inertia_yy = 0.47", "inertia = 0.47", 1))
-    with pytest.raises(RabbitParameterError, match=r"missing key 'inertia_yy' in \[\[body\]\] #1"):
+    with pytest.raises(RabbitParameterError,
+                       match=r"\[\[body\]\] #2 \('right_femur'\): key 'inertia': expected \[ixx, iyy, izz\]"):
         RabbitParameters.from_toml(bad)
     bad.write_text(text.replace('"left_knee"]', '"knee"]', 1))
-    with pytest.raises(RabbitParameterError, match=r"\[meta\].coordinates expected"):
+    with pytest.raises(RabbitParameterError, match=r"\[meta\] key 'coordinates': expected"):
+        RabbitParameters.from_toml(bad)
+    bad.write_text(text.replace('name = "left_foot"', 'name = "left_toe"', 1))
+    with pytest.raises(RabbitParameterError, match=r"rabbit\.toml: \[\[contact\]\] key 'name': expected the contacts "
+                                                   r"right_foot and left_foot \(one each\), got \['left_toe', "
+                                                   r"'right_foot'\]"):
+        RabbitParameters.from_toml(bad)
+    bad.write_text(text.replace("mass = 3.2", "mass = 0.0", 1))
+    with pytest.raises(RabbitParameterError, match=r"\[\[body\]\] #3 \('right_tibia'\): key 'mass': expected a number "
+                                                   r"> 0 \(kg\) for the RABBIT model, got 0\.0"):
         RabbitParameters.from_toml(bad)
 
 
