@@ -66,7 +66,8 @@ def pd_gains(settling_time: float, damping: float = 1.0) -> tuple[float, float]:
 
 
 def gait_parameters(gait: Gait) -> np.ndarray:
-    """``[vec(alpha) (column-major), theta_begin, theta_end]``, length :data:`N_GAIT`.
+    """The gait's :meth:`models.hzd.Gait.parameter_vector` ``[vec(alpha) (column-major), theta_begin,
+    theta_end]``, length :data:`N_GAIT`, for a gait of the degree the controllers take.
 
     Parameters
     ----------
@@ -79,7 +80,7 @@ def gait_parameters(gait: Gait) -> np.ndarray:
     """
     if gait.degree != DEGREE:
         raise ValueError(f"gait {gait.name!r} has Bezier degree {gait.degree}; the controllers use {DEGREE}")
-    return np.concatenate([gait.alpha.ravel(order="F"), [gait.theta_begin, gait.theta_end]])
+    return gait.parameter_vector()
 
 
 def _unpack(gp):

@@ -235,6 +235,11 @@ class Gait:
     def degree(self) -> int:
         return self.alpha.shape[1] - 1
 
+    def parameter_vector(self) -> np.ndarray:
+        """The gait as the controllers' parameter vector ``[vec(alpha) (column-major), theta_begin, theta_end]``,
+        length ``4 (degree + 1) + 2``."""
+        return np.concatenate([self.alpha.ravel(order="F"), [self.theta_begin, self.theta_end]])
+
     def phase(self, q5) -> float:
         """Phase (A.7) of a pinned configuration.
 
