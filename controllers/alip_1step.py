@@ -13,7 +13,7 @@ is its numpy reference.
        C\,\exp(A T_s)\,(\hat x^- + B(k, \hat v)\,u) = L^{des},\qquad C = [0_{2\times2}\; I_2],
 
    a 2x2 linear system solved in closed form (Cramer). :math:`B` is the slope-aware impact map (4.12) with the
-   ALIP velocity :math:`\hat v` of :func:`controllers.alip_casadi.alip_velocity` at :math:`\hat x^-`; for
+   ALIP velocity :math:`\hat v` of :func:`models.alip_casadi.alip_velocity` at :math:`\hat x^-`; for
    :math:`k_x = k_y = 0` it is exactly (3.12) and the solution reduces to the closed form of [8]
    (:func:`models.alip.one_step_foot_placement`). The thesis's 1-step baseline ignores the slope: wire
    ``k_x = k_y = 0``.
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from . import alip_casadi as ac
+from models import alip_casadi as ac
 
 
 def foot_placement_expr(x, t_in_step, sigma, k_x, k_y, v_x_des, v_y_des, m, z_H, T_s, W, g):

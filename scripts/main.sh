@@ -26,7 +26,7 @@ for s in rabbit_stairs_ascent_h050p0mm_v050_ionmpc rabbit_stairs_ascent_h050p0mm
   step "$COSIM" run "$s" --out "$OUT/$s"
 done
 step "$COSIM" sweep cosim/scenarios/sweeps/alip_mpc_horizon.toml --out "$OUT/alip_mpc_horizon"
-step "$ROOT/.venv/bin/python" -m controllers.rabbit_plots --out "$OUT/appendix_a" --results "$OUT"
+step "$ROOT/.venv/bin/python" -m experiments.rabbit_plots --out "$OUT/appendix_a" --results "$OUT"
 step "$COSIM" verify --json "$OUT/verify.json"
 echo
 echo "main: results in $OUT/ (each run: timeseries.csv, events.csv, metrics.json, plots/)"

@@ -253,12 +253,12 @@ def test_scheduling_an_input_driven_by_a_group_names_the_group():
 
 
 def test_every_generated_scenario_file_equals_its_generators_output():
-    from controllers.rabbit_scenarios import SCENARIO_DIR, generated_scenarios
+    from experiments.rabbit_scenarios import SCENARIO_DIR, generated_scenarios
 
     files = generated_scenarios()
     assert len(files) == 32
     stale = [name for name, text in files.items() if (SCENARIO_DIR / name).read_text() != text]
-    assert not stale, f"regenerate with `python -m controllers.rabbit_scenarios`: {stale}"
+    assert not stale, f"regenerate with `python -m experiments.rabbit_scenarios`: {stale}"
 
 
 def test_every_schema_key_is_documented_in_the_scenario_reference():

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from controllers.alip_mpc import MpcInput
-from controllers.alip_mpc_fmu import MpcFmu, fmu_params
+from fmus.alip_mpc_fmu import MpcFmu, fmu_params
 from fmus.toolchain.harness import FMURunError
 
 

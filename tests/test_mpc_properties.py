@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from controllers import alip_mpc_c
+from fmus import alip_mpc_c
 from controllers.alip_mpc import MpcInput, config_vector, load_config, preset_function
 from controllers.alip_mpc_reference import AlipMpcReference
 from models import alip

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from controllers import alip_mpc_c
+from fmus import alip_mpc_c
 
 daqp = pytest.importorskip("daqp")
 

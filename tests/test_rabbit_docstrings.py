@@ -7,8 +7,8 @@ import pytest
 import controllers.rabbit_iol as iol
 import controllers.rabbit_iol_reference as iol_ref
 import controllers.rabbit_ionmpc as ionmpc
-import controllers.rabbit_scenarios as scenarios
-import controllers.rabbit_sim as sim
+import cosim.verification.rabbit_sim as sim
+import experiments.rabbit_scenarios as scenarios
 import models.hzd as hzd
 
 MODULES = (hzd, iol, iol_ref, ionmpc, scenarios, sim)

@@ -6,7 +6,7 @@ import scipy.linalg
 from controllers.rabbit_iol import IOLController, gait_parameters
 from controllers.rabbit_ionmpc import (IONMPC, NMPCSettings, ipopt_reference, qp_interior_point, stage_functions,
                                        terminal_weight)
-from controllers.rabbit_sim import simulate_sampled
+from cosim.verification.rabbit_sim import simulate_sampled
 from models.hzd import load_gait
 from models.rabbit_symbolic import RabbitModel
 

@@ -24,7 +24,7 @@ def _inputs(N_s: int):
 
 
 def _bench(N_s: int) -> Samples:
-    from controllers import alip_mpc_c
+    from fmus import alip_mpc_c
     from controllers.alip_mpc import load_config
     from controllers.alip_mpc_reference import AlipMpcReference
 
@@ -57,7 +57,7 @@ def _daqp_bench(N_s: int) -> Samples:
     as the C core (two samples per step), with the same two-phase slack policy; baseline: our C core."""
     import daqp
 
-    from controllers import alip_mpc_c
+    from fmus import alip_mpc_c
     from controllers.alip_mpc import load_config
     from controllers.alip_mpc_reference import AlipMpcReference
 

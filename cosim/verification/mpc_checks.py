@@ -37,7 +37,7 @@ def _sample():
     """500 random feasible cases (reference status 0 or 1) over both robots (their own forms and impact maps)
     and N_s = 2, 4, 8: the FMU's and the reference's results. Shared by the matching, KKT and status checks (computed once per process)."""
     from controllers.alip_mpc import load_config
-    from controllers.alip_mpc_fmu import MpcFmu, fmu_params
+    from fmus.alip_mpc_fmu import MpcFmu, fmu_params
     from controllers.alip_mpc_reference import AlipMpcReference
 
     rng = np.random.default_rng(SEED)
@@ -143,7 +143,7 @@ def unconstrained_equals_lqr_fmu():
     Bellman's principle, exact because (4.6)'s running cost is the DARE's stage cost. (With the N_s-periodic
     terminal cost the running and terminal costs are not consistent and the move differs; see details.)"""
     from controllers.alip_mpc import MpcInput, load_config
-    from controllers.alip_mpc_fmu import MpcFmu, fmu_params
+    from fmus.alip_mpc_fmu import MpcFmu, fmu_params
     from models import alip, dare
 
     rng = np.random.default_rng(SEED + 1)
@@ -188,7 +188,7 @@ def infeasible_reports_status():
     status 2 only when the reference's slack problem is infeasible too. Conversely every status 0 answer of the
     500 random cases must satisfy all hard constraints (1e-9 m). Value: the number of violations of these rules."""
     from controllers.alip_mpc import MpcInput, load_config
-    from controllers.alip_mpc_fmu import MpcFmu, fmu_params
+    from fmus.alip_mpc_fmu import MpcFmu, fmu_params
     from controllers.alip_mpc_reference import AlipMpcReference
     from models import alip
 
@@ -280,7 +280,7 @@ def closed_loop_recursive_feasibility():
     degrees (incline, decline, lateral, combined) with a velocity command that changes every 25 steps: Cassie
     (form (3.16), N_s = 4, 100 Hz) and Digit (form (4.6), (4.12), N_s = 4, 50 Hz). Value: MPC solves that were
     infeasible (status 2); details: slack solves (status 1) and the worst realised violation of the bounds."""
-    from controllers.alip_mpc_sim import bound_violations, run_closed_loop
+    from cosim.verification.alip_mpc_sim import bound_violations, run_closed_loop
     from models.alip import load_alip_params
 
     terrain, deg = feasibility_terrain()
@@ -304,7 +304,7 @@ MU_LOW = 0.2
 
 
 def _friction_drop_log(N_s: int, n_steps: int, v_x: float, slope_deg: float):
-    from controllers.alip_mpc_sim import run_closed_loop
+    from cosim.verification.alip_mpc_sim import run_closed_loop
     from models.alip import load_alip_params
 
     p = load_alip_params("cassie")
@@ -328,7 +328,7 @@ def friction_drop(N_s: int, n_steps: int = 60, v_x: float = 0.7, slope_deg: floa
     """Cassie walking forward at ``v_x`` down a ``slope_deg`` incline (mu = 1); at t = 10.1 s the controller
     learns that mu drops to 0.2 from the step at the end of its horizon on (step index k_a + N_s, k_a the step
     in progress at 10.1 s), which is also where the plant's ground changes."""
-    from controllers.alip_mpc_sim import bound_violations
+    from cosim.verification.alip_mpc_sim import bound_violations
 
     log, terrain, k_a = _friction_drop_log(N_s, n_steps, v_x, slope_deg)
     v = bound_violations(log, "cassie", terrain, math.inf, steps=set(range(k_a + N_s, n_steps + 1)))

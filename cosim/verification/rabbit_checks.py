@@ -281,7 +281,7 @@ class _FmuController:
 
 
 def _walk_here(name, params, gait_name, n_steps, period, x0=None):
-    from controllers.rabbit_sim import simulate_sampled
+    from cosim.verification.rabbit_sim import simulate_sampled
     from models.hzd import load_gait
 
     ctrl = _FmuController(name, params, period)

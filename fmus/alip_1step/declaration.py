@@ -116,7 +116,7 @@ Positions are not regulated and no constraints are imposed. `mu` is accepted for
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    codegen_sources=("controllers/alip_casadi.py", "controllers/alip_1step.py"),
+    codegen_sources=("models/alip_casadi.py", "controllers/alip_1step.py"),
     step_size=4e-3,
     lifecycle_inputs={"x_c": 0.05, "L_y": 10.0, "L_x": -2.0, "t_in_step": 0.1, "v_x_des": 0.5},
 )

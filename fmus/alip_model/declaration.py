@@ -15,7 +15,7 @@ OUTPUTS = STATE + ("t_in_step", "stance", "impact_count", "p_st_x", "p_st_y", "p
 def casadi_functions():
     import casadi as ca
 
-    from controllers import alip_casadi as ac
+    from models import alip_casadi as ac
 
     x = ca.SX.sym("x", 4)
     dt = ca.SX.sym("dt")
@@ -95,7 +95,7 @@ FMU = FMUDeclaration(
     description="3D-ALIP hybrid reduced plant: flow (3.10) in closed form, impact (3.11) with (3.12)/(4.12) every T_s",
     doc=r"""
 State `x = [x_c, y_c, L_x, L_y]` about the stance contact. Between impacts the state flows by (3.10) in closed
-form, `x(t + dt) = exp(A dt) x(t)` (`controllers.alip_casadi.transition`). Impacts happen at
+form, `x(t + dt) = exp(A dt) x(t)` (`models.alip_casadi.transition`). Impacts happen at
 `t_k = t_start + (T_s - t_in_step0) + k T_s` (computed from the index, no accumulated drift), at their exact
 time even inside a communication step: `fmi2DoStep` flows to `t_k`, applies the reset (3.11)
 `x+ = x- + B u` with the foot placement `u = (u_x, u_y)` latched from the inputs of that communication step,
@@ -148,7 +148,7 @@ each impact, so the CoM position is `p_st + (x_c, y_c, .)`. Reference: `models.a
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    codegen_sources=("controllers/alip_casadi.py",),
+    codegen_sources=("models/alip_casadi.py",),
     step_size=5e-4,
     lifecycle_inputs={"x_c0": 0.05, "L_y0": 10.0, "L_x0": -2.0, "u_x": 0.1, "u_y": -0.2},
 )

@@ -13,7 +13,7 @@ INPUTS = STATE + ("u_x", "u_y", "k_x", "k_y", "v_x_eos", "v_y_eos", "v_z_eos")
 def casadi_functions():
     import casadi as ca
 
-    from controllers import alip_casadi as ac
+    from models import alip_casadi as ac
 
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u", 2)
@@ -89,6 +89,6 @@ Reference: `models.alip.apply_impact` with `impact_B_312` / `impact_B_412`.
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    codegen_sources=("controllers/alip_casadi.py",),
+    codegen_sources=("models/alip_casadi.py",),
     step_size=1e-3,
 )

@@ -1,6 +1,6 @@
 """Figures of thesis Appendix A from co-simulation runs on the Simbody plant ``plant_rabbit.fmu``.
 
-``python -m controllers.rabbit_plots [--out DIR] [--results DIR]`` writes
+``python -m experiments.rabbit_plots [--out DIR] [--results DIR]`` writes
 
 * ``fig_a5_states_controls.png``: joint angles and torques of IO-NMPC on the 5 cm / 0.5 m/s ascent, 10 steps
   (scenario ``rabbit_stairs_ascent_h050p0mm_v050_ionmpc``);
@@ -13,7 +13,7 @@
 * ``fig_a4_climb.gif``: stick-figure animation of the 5 cm ascent (stance leg red, swing leg blue).
 
 Bundled runs already written by ``cosim run <scenario> --out <results>/<scenario>`` (the main job) are read from
-``--results``; the others run here, each in a fresh process (``controllers.rabbit_plant_runs``).
+``--results``; the others run here, each in a fresh process (``cosim.verification.rabbit_plant_runs``).
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ MU_DEMAND = 5.0      # plant friction of the friction-demand runs
 
 
 def _runs(results: Path | None):
-    from controllers.rabbit_plant_runs import load_run, run_scenarios
+    from cosim.verification.rabbit_plant_runs import load_run, run_scenarios
 
     runs, jobs = {}, []
     for name in (A5, *R9, *R10):
@@ -58,8 +58,8 @@ def make_figures(out: Path, results: Path | None = None) -> list[Path]:
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from controllers.rabbit_plant_runs import coordinates, phase, slip_samples, swing_height
-    from controllers.rabbit_scenarios import R10_WINDOW, R10_Z_MIN
+    from cosim.verification.rabbit_plant_runs import coordinates, phase, slip_samples, swing_height
+    from experiments.rabbit_scenarios import R10_WINDOW, R10_Z_MIN
     from models.hzd import load_gait
     from models.rabbit_symbolic import RabbitModel
 
@@ -160,7 +160,7 @@ def make_figures(out: Path, results: Path | None = None) -> list[Path]:
 
 
 def main(argv=None) -> int:
-    """Command line: ``python -m controllers.rabbit_plots --out DIR [--results DIR]``."""
+    """Command line: ``python -m experiments.rabbit_plots --out DIR [--results DIR]``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/rabbit_appendix_a", help="output folder")
     ap.add_argument("--results", default=None,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .alip_mpc import N_MAX, SLACK_KINDS, MpcInput, MpcResult
+from controllers.alip_mpc import N_MAX, SLACK_KINDS, MpcInput, MpcResult
 
 OUTPUTS = (["u_x", "u_y", "status", "iterations", "objective"]
            + [f"slack_{k}" for k in SLACK_KINDS]

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .alip_mpc import N_MAX, AlipMpcConfig, MpcInput, MpcResult, config_vector
+from controllers.alip_mpc import N_MAX, AlipMpcConfig, MpcInput, MpcResult, config_vector
 
-QP_DIR = Path(__file__).resolve().parents[1] / "fmus" / "alip_mpc"
+QP_DIR = Path(__file__).resolve().parent / "alip_mpc"
 SOURCES = ("alip_mpc_qp.c", "alip_mpc_core.c", "alip_mpc_flat.c")
 IN_LEN, OUT_LEN = 35, 69
 _LIB = None

@@ -15,8 +15,8 @@ import numpy as np
 from models import alip
 from models.alip import load_alip_params
 
-from .alip_mpc import N_MAX, MpcInput
-from .alip_mpc_fmu import MpcFmu, fmu_params
+from controllers.alip_mpc import N_MAX, MpcInput
+from fmus.alip_mpc_fmu import MpcFmu, fmu_params
 
 
 @dataclass
