@@ -285,3 +285,32 @@ class LandingController:
             events.extend(p.advance(t_end, stop_on=["impact", "liftoff", "stick_to_slip", "slip_to_stick"],
                                     defer_settle=True))
         return events
+
+
+# The stance LQR of the drop landings about the flat-ground equilibrium. Weights per speed: pelvis (orientation
+# and position), actuated joints, springs (velocities: 1/100 of these); torques 1/tau_max^2 scaled.
+LANDING_WEIGHTS = {"pelvis": 1e4, "actuated": 1e2, "springs": 1e2, "torque": 1e2}
+LANDING_FORCE_FLOOR = 5.0  # N per sticking point kept by the safety filter
+
+
+def landing_controller(p, robot: str, eq, q_free):
+    """The landing controller of the plant ``p`` of ``robot``: the free-fall joint PD law about ``q_free`` in
+    flight (:func:`controllers.standing_pd.standing_controller`), the stance LQR about ``eq`` (linearised on a
+    second plant of the same robot and terrain, every contact point in stick) through the contact safety filter
+    once a point is down."""
+    import plant
+
+    from .standing_pd import standing_controller
+    model = plant.Plant(robot, terrain=p.terrain)
+    stance = StanceModel(model, eq.q, eq.tau, p.contact_names)
+    sn = p.core.speed_names
+    w = LANDING_WEIGHTS
+    wq = np.full(p.core.nu, 1e-6)
+    wq[[sn.index(k) for k in ("wx", "wy", "wz", "vx", "vy", "vz")]] = w["pelvis"]
+    wq[[sn.index(j) for j in p.actuated_joints]] = w["actuated"]
+    wq[[sn.index(s.joint) for s in p.spec.springs]] = w["springs"]
+    limit = np.array([a.torque_limit for a in p.spec.actuators])
+    lqr = StanceLQR(stance, wq, wq / 100.0, w["torque"] / limit ** 2)
+    safety = ContactSafetyFilter(p, 1.0 / limit ** 2, f_min=LANDING_FORCE_FLOOR)
+    anchors = {c: p.contact_position(c, eq.q) for c in p.contact_names}
+    return LandingController(p, lqr, safety, standing_controller(p, robot, eq, q_unloaded=q_free), anchors)

@@ -17,8 +17,8 @@ allow to the kinematic standing pose (soft, least squares). The unknowns are q, 
 contact forces lambda_c (world frame, at the contact sphere centres) and the loop multipliers lambda_L.
 
 :class:`StandingController` is the joint PD law ``tau = tau* + kp (q* - q) - kd qdot`` about that equilibrium
-(q*, tau*), clipped to the torque limits, with Cassie's pelvis pitch and roll terms of
-``cosim/benchmarks/robots_bench.py`` measured from the equilibrium's orientation.
+(q*, tau*), clipped to the torque limits, with Cassie's pelvis pitch and roll terms (gains in
+``controllers/standing_pd.py``) measured from the equilibrium's orientation.
 """
 from __future__ import annotations
 
@@ -248,7 +248,7 @@ class StandingController:
         self.roll_idx = np.array([p.actuated_joints.index(j) for j in roll_joints], dtype=int)
         if self.roll_gain and len(self.roll_idx) != 2:
             raise ValueError("StandingController: roll_joints must name two actuators (left, right)")
-        self.pitch0, self.roll0 = (_pitch_roll(np.asarray(eq.q)[self.iquat:self.iquat + 4])
+        self.pitch0, self.roll0 = (pitch_roll(np.asarray(eq.q)[self.iquat:self.iquat + 4])
                                    if self.iquat is not None else (0.0, 0.0))
 
     def load_fraction(self) -> float:
@@ -263,8 +263,8 @@ class StandingController:
         tau = s * self.tau_ff + self.kp * (target - q[self.iq]) - self.kd * u[self.iu]
         if (self.pitch_gain or self.roll_gain) and self.iquat is not None:
             quat = q[self.iquat:self.iquat + 4]
-            pitch, roll = _pitch_roll(quat)
-            wb = _quat_matrix(quat).T @ u[self.iw:self.iw + 3]  # body-frame angular velocity
+            pitch, roll = pitch_roll(quat)
+            wb = quat_matrix(quat).T @ u[self.iw:self.iw + 3]  # body-frame angular velocity
             # balance acts through the ground: with the load share s (in the air the PD holds the pose alone)
             if self.pitch_gain:
                 tau[self.pitch_idx] += s * self.pitch_gain * (pitch - self.pitch0 + 0.1 * wb[1])
@@ -280,14 +280,16 @@ class StandingController:
         return p.advance(p.t + dt)
 
 
-def _pitch_roll(quat):
+def pitch_roll(quat):
+    """(pitch, roll) of a base quaternion (w, x, y, z), rad: the rotation about y, then about x."""
     w, x, y, z = quat
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     return pitch, roll
 
 
-def _quat_matrix(qt):
+def quat_matrix(qt):
+    """The rotation matrix (3 x 3) of a unit quaternion (w, x, y, z)."""
     w, x, y, z = qt
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],

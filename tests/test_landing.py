@@ -6,9 +6,9 @@ import pytest
 
 pytest.importorskip("plant._plant")
 import plant  # noqa: E402
-from controllers.landing import ContactSafetyFilter, StanceLQR, StanceModel  # noqa: E402
+from controllers.landing import ContactSafetyFilter, StanceLQR, StanceModel, landing_controller  # noqa: E402
 from controllers.standing import loop_closures  # noqa: E402
-from cosim.verification.plant_3d_contact_checks import equilibrium, landing_controller, standing_guess  # noqa: E402
+from cosim.verification.plant_3d_contact_checks import equilibrium, standing_guess  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -88,7 +88,7 @@ def test_loops_are_not_satisfied_away_from_the_reference_pose():
 
 @pytest.mark.parametrize("robot", ["cassie", "digit"])
 def test_standing_pose_closes_loops_and_flattens_the_feet(robot):
-    from cosim.benchmarks.robots_bench import STANDING
+    from controllers.standing_pd import STANDING
 
     cfg = STANDING[robot]
     data = mjcf.load_robot_data(robot)

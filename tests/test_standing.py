@@ -5,7 +5,8 @@ import pytest
 
 pytest.importorskip("plant._plant")
 from controllers.standing import StandingController  # noqa: E402
-from cosim.verification.plant_3d_contact_checks import equilibrium, standing_controller, standing_guess  # noqa: E402
+from controllers.standing_pd import standing_controller  # noqa: E402
+from cosim.verification.plant_3d_contact_checks import equilibrium, standing_guess  # noqa: E402
 
 
 @pytest.fixture(scope="module")

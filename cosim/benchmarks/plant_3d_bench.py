@@ -17,9 +17,9 @@ from cosim.benchmarks.registry import Samples, benchmark, time_call
 def _standing_plant(robot: str):
     """The plant at the reference pose with the feet lowered onto the ground and every contact in stick."""
     import plant
-    from cosim.verification.plant_3d_checks import _reference_state
+    from cosim.verification.plant_3d_checks import reference_state
     p = plant.Plant(robot)
-    q, u = _reference_state(p, robot)
+    q, u = reference_state(p, robot)
     iz = p.core.coordinate_names.index("z")
     low = min(p.core.station_position(q, p.core.body_index(c.body), np.array(c.pos))[2] - c.radius
               for c in p.spec.contacts)
@@ -29,11 +29,11 @@ def _standing_plant(robot: str):
 
 
 def _eval_samples(robot: str, n: int = 200, repeats: int = 10) -> Samples:
-    from cosim.benchmarks.robots_bench import _step_samples
+    from cosim.benchmarks.robots_bench import step_samples
     p = _standing_plant(robot)
     values = time_call(lambda: p.core.eval_rhs(n), repeats=repeats, scale=1e6 / n)
     return Samples(values, baseline=f"mujoco mj_step, {robot} MJCF standing (0.5 ms step)",
-                   baseline_values=_step_samples(robot))
+                   baseline_values=step_samples(robot))
 
 
 @benchmark("plant.cassie_dynamics_eval", unit="us")
@@ -52,11 +52,12 @@ def digit_dynamics_eval():
 
 def _plant_standing_factor(robot: str, duration: float) -> float:
     """Simulated seconds per wall second of the plant standing under the joint PD law of ``robots_bench`` (same
-    gains and limits) about its static standing equilibrium (plant_3d_contact_checks.standing_controller; torques
+    gains and limits) about its static standing equilibrium (controllers.standing_pd.standing_controller; torques
     recomputed every 1 ms)."""
     import time
 
-    from cosim.verification.plant_3d_contact_checks import CONTROL_DT, equilibrium, standing_controller
+    from controllers.standing_pd import CONTROL_DT, standing_controller
+    from cosim.verification.plant_3d_contact_checks import equilibrium
     p, eq = equilibrium(robot, 0.0, 1.0)
     ctl = standing_controller(p, robot, eq)
     p.set_torques(eq.tau)
@@ -68,7 +69,7 @@ def _plant_standing_factor(robot: str, duration: float) -> float:
         ctl.step(CONTROL_DT)
         wall += time.perf_counter() - t0
         depth = max(depth, -min(p.contact_position(c)[2] - s.radius for c, s in zip(p.contact_names, p.spec.contacts)))
-    if not p.q[iz] > 0.7 or depth > 1e-3:  # as _step_samples: a fallen robot is not a standing benchmark
+    if not p.q[iz] > 0.7 or depth > 1e-3:  # as step_samples: a fallen robot is not a standing benchmark
         raise RuntimeError(f"{robot} did not stand in the plant during the benchmark (base height {p.q[iz]:.3f} m, "
                            f"deepest contact point {depth:.4f} m below the ground)")
     return p.t / wall

@@ -3,10 +3,11 @@ plant's ``plant.cassie_*`` / ``plant.digit_*`` benchmarks (same robot files, sam
 
 The robot starts in the standing pose of :func:`models.mjcf.standing_pose` (loops closed, soles flat, CoM over
 the feet), 2 mm above flat ground, loops as MuJoCo equalities, armature on, and is held by a joint PD law on
-every actuator (joint-side torques clipped to ``torque_limit``). Cassie needs two balance terms on top: its
-blade feet give no pitch support through the leaf springs (the ankle stiffness seen by the pelvis is below
-m g h), so the foot motors get a pelvis-pitch term; its legs are vertical springs too soft for the roll
-stiffness m g h on a 0.27 m stance, so the knees get a differential pelvis-roll term. With them both robots
+every actuator (joint-side torques clipped to ``torque_limit``; gains and pose inputs in
+``controllers/standing_pd.py``). Cassie needs two balance terms on top: its blade feet give no pitch support
+through the leaf springs (the ankle stiffness seen by the pelvis is below m g h), so the foot motors get a
+pelvis-pitch term; its legs are vertical springs too soft for the roll stiffness m g h on a 0.27 m stance, so
+the knees get a differential pelvis-roll term. With them both robots
 stand 10 s in MuJoCo (checked by tests/test_robots_mujoco.py over a shorter window). Only ``mujoco.mj_step``
 is timed; the PD law runs in Python between steps.
 """
@@ -17,48 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.standing_pd import STANDING, gain_for
 from models import mjcf
 
 from .registry import Samples, benchmark
-
-#: Standing-pose inputs per robot: held joints (rad), joints to solve, mirrored pairs, first guesses, feet.
-STANDING = {
-    "cassie": dict(
-        fixed={"left-knee": -1.2, "right-knee": -1.2},
-        solve=[f"{s}-{j}" for s in ("left", "right")
-               for j in ("hip-pitch", "tarsus", "foot-crank", "plantar-rod", "foot")],
-        mirror=[("left-hip-pitch", "right-hip-pitch", 1.0)],
-        guess={f"{s}-{j}": v for s in ("left", "right") for j, v in
-               (("hip-pitch", 0.5), ("tarsus", 1.4), ("foot-crank", -1.5), ("plantar-rod", 1.5), ("foot", -1.6))},
-        feet=[["left-toe", "left-heel"], ["right-toe", "right-heel"]],
-        # joint PD gains (N m/rad, N m s/rad) by joint-name suffix; pelvis-pitch gain on the foot motors (N m/rad)
-        kp={"hip-roll": 1200.0, "hip-yaw": 1200.0, "hip-pitch": 1200.0, "knee": 1200.0, "foot": 300.0},
-        kd={"hip-roll": 17.0, "hip-yaw": 17.0, "hip-pitch": 17.0, "knee": 17.0, "foot": 7.0},
-        pitch_gain=-1500.0, roll_gain=-1000.0),
-    "digit": dict(
-        # hip roll +-21.5 deg undoes the roll of the hip-roll frame (digit.toml: euler x 21.49994484 deg), so the
-        # legs stand vertical, the feet under the hips; at 0 the feet are 0.45 m out and holding the splayed stance
-        # needs 192 N m of hip roll torque (limit 113 N m) in the plant's static equilibrium.
-        fixed={"left-knee": 0.4, "right-knee": -0.4, "left-hip-roll": 0.3752, "right-hip-roll": -0.3752},
-        solve=[f"{s}-{j}" for s in ("left", "right")
-               for j in ("hip-pitch", "tarsus", "toe-pitch", "toe-roll", "toe-a", "toe-b")],
-        mirror=[(f"left-{j}", f"right-{j}", -1.0) for j in ("hip-pitch", "tarsus", "toe-pitch", "toe-roll")],
-        guess={},
-        feet=[[f"{s}-sole-{k}" for k in range(1, 5)] for s in ("left", "right")],
-        kp={"hip-roll": 3000.0, "hip-yaw": 1000.0, "hip-pitch": 3000.0, "knee": 3000.0, "toe-a": 1500.0,
-            "toe-b": 1500.0, "shoulder-roll": 200.0, "shoulder-pitch": 200.0, "shoulder-yaw": 100.0, "elbow": 100.0},
-        kd={"hip-roll": 40.0, "hip-yaw": 15.0, "hip-pitch": 40.0, "knee": 40.0, "toe-a": 10.0, "toe-b": 10.0,
-            "shoulder-roll": 4.0, "shoulder-pitch": 4.0, "shoulder-yaw": 2.0, "elbow": 2.0},
-        pitch_gain=0.0, roll_gain=0.0),
-}
-
-
-def _suffix(joint: str, table: dict) -> float:
-    for k, v in table.items():
-        if joint.endswith(k):
-            return v
-    raise KeyError(f"no gain for joint '{joint}'; gains are given for {sorted(table)}")
-
 
 @dataclass
 class StandingSim:
@@ -128,8 +91,8 @@ def standing_sim(robot: str, drop: float = 0.002, **mjcf_options) -> StandingSim
     ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, a.joint) for a in data.actuators]
     qadr = np.array([m.jnt_qposadr[i] for i in ids])
     vadr = np.array([m.jnt_dofadr[i] for i in ids])
-    kp = np.array([_suffix(a.joint, cfg["kp"]) for a in data.actuators])
-    kd = np.array([_suffix(a.joint, cfg["kd"]) for a in data.actuators])
+    kp = np.array([gain_for(a.joint, cfg["kp"]) for a in data.actuators])
+    kd = np.array([gain_for(a.joint, cfg["kd"]) for a in data.actuators])
     limit = np.array([a.torque_limit or np.inf for a in data.actuators])
     feet = np.array([k for k, a in enumerate(data.actuators) if a.joint.endswith("-foot")], dtype=int)
     knees = np.array([[a.joint for a in data.actuators].index(f"{s}-knee") for s in ("left", "right")])
@@ -137,7 +100,7 @@ def standing_sim(robot: str, drop: float = 0.002, **mjcf_options) -> StandingSim
                        knees, cfg["roll_gain"])
 
 
-def _step_samples(robot: str, settle: int = 400, samples: int = 10, steps: int = 160) -> list[float]:
+def step_samples(robot: str, settle: int = 400, samples: int = 10, steps: int = 160) -> list[float]:
     sim = standing_sim(robot)
     sim.run(settle)
     out = [sim.run(steps) / steps * 1e6 for _ in range(samples)]
@@ -151,11 +114,11 @@ def _step_samples(robot: str, settle: int = 400, samples: int = 10, steps: int =
 def cassie_step():
     """One ``mj_step`` (0.5 ms) of the generated Cassie MJCF (4 loop equalities, 4 contact spheres) standing
     under PD, over 0.8 s after 0.2 s of settling."""
-    return Samples(_step_samples("cassie"))
+    return Samples(step_samples("cassie"))
 
 
 @benchmark("mujoco.digit_step", unit="us")
 def digit_step():
     """One ``mj_step`` (0.5 ms) of the generated Digit MJCF (6 loop equalities, 8 sole corners) standing under
     PD, over 0.8 s after 0.2 s of settling."""
-    return Samples(_step_samples("digit"))
+    return Samples(step_samples("digit"))

@@ -196,7 +196,7 @@ def digit_dynamics_vs_mujoco():
                          **{f"no_rods_{k}": v for k, v in d2.items()}}
 
 
-def _reference_state(p, name: str):
+def reference_state(p, name: str):
     """(q, u = 0) of the file's [reference_pose] in plant coordinates."""
     _, _, robot = _plant()
     return np.array(robot.reference_configuration(name, p.core.coordinate_names)), np.zeros(p.core.nu)
@@ -270,7 +270,7 @@ def _loop_errors(p, q, u=None, udot=None):
 def _settled(name: str, **options):
     """The air plant at its reference pose, after 1 s of PD hold (Baumgarte closes the published-digit gap)."""
     p = _air_plant(name, **options)
-    q0, u0 = _reference_state(p, name)
+    q0, u0 = reference_state(p, name)
     gap0 = max(_loop_errors(p, q0))
     p.set_state(q0, u0)
     _pd_motion(p, q0, 1.0, 0.01, amp=0.0)

@@ -2,17 +2,17 @@
 invariants of ``plant_checks.py`` at single-point and flat-footed touchdowns of the 3D robots.
 
 Standing starts at the robot's static equilibrium on its terrain (:func:`equilibrium`, from
-``controllers/standing.py``) and holds it with the joint PD gains of ``cosim/benchmarks/robots_bench.py`` about
-that equilibrium plus its torques as feedforward (:func:`standing_controller`; balance terms: ``PLANT_BALANCE``),
-torques recomputed every control step (1 ms, held in between: CVODE restarts at every step). The impact checks
-use the kinematic standing pose of robots_bench (:func:`standing_state`: loops closed, soles flat, CoM over the
-feet); :class:`StandingPD` is robots_bench's own PD law on the plant.
+``controllers/standing.py``) and holds it with the joint PD gains of ``controllers/standing_pd.py`` (the MuJoCo
+benchmark's) about that equilibrium plus its torques as feedforward (``standing_pd.standing_controller``; balance
+terms: ``standing_pd.PLANT_BALANCE``), torques recomputed every control step (1 ms, held in between: CVODE
+restarts at every step). The impact checks use the kinematic standing pose of ``standing_pd.STANDING``
+(:func:`standing_state`: loops closed, soles flat, CoM over the feet).
 
 * ``plant.cassie.standing_equilibrium``: the plant's accelerations at the equilibrium (flat and 5 degrees).
 * ``plant.{cassie,digit}.stands_10s``: 10 s on flat ground and on a 5 degree slope, mu = 0.8; value = the number
   of violated conditions (no fall, no slip, friction ratio below mu, no contact event after the start).
 * ``plant.{cassie,digit}.drop_landing``: dropped from 5 cm, mu = 1, under the landing controller of
-  ``controllers/landing.py`` (:func:`landing_controller`); value = the number of violated conditions (both feet
+  ``controllers/landing.py`` (``landing.landing_controller``); value = the number of violated conditions (both feet
   land on all their points, no slip, mechanical energy never increases across an impact, at rest by the end).
 * ``plant.{cassie,digit}.impact.*``: one contact point of the standing robot strikes the ground while the
   others are in the air (single-point touchdown, sticking impact at mu = 10): new contact velocity zero,
@@ -25,22 +25,18 @@ import math
 
 import numpy as np
 
+from controllers.landing import landing_controller
+from controllers.standing_pd import CONTROL_DT, STANDING, standing_controller
+
 from .plant_checks import impulse_cone_violation
 from .registry import check
 
-CONTROL_DT = 1e-3  # s, PD torques recomputed and held over each step
-
-
-def _standing_config(robot: str) -> dict:
-    from cosim.benchmarks.robots_bench import STANDING
-    return STANDING[robot]
-
 
 def standing_state(p, robot: str, height: float = 0.0):
-    """(q, u = 0) of the plant ``p`` in the standing pose of ``robots_bench`` (the MuJoCo side's pose), with
+    """(q, u = 0) of the plant ``p`` in the kinematic standing pose of ``STANDING`` (the MuJoCo side's pose), with
     the lowest contact sphere ``height`` m above the flat ground z = 0."""
     from models import mjcf
-    cfg = _standing_config(robot)
+    cfg = STANDING[robot]
     data = mjcf.load_robot_data(robot)
     qj, qb, base, _ = mjcf.standing_pose(data, cfg["fixed"], cfg["solve"], cfg["feet"], cfg["mirror"],
                                          guess=cfg["guess"])
@@ -61,48 +57,6 @@ def standing_state(p, robot: str, height: float = 0.0):
               for c in p.spec.contacts)
     q[iz] += height - low
     return q, np.zeros(p.core.nu)
-
-
-class StandingPD:
-    """The joint PD law of ``robots_bench.StandingSim`` on the plant: ``tau = kp (q_ref - q) - kd qdot`` on every
-    actuated joint (clipped to ``torque_limit``), plus Cassie's pelvis-pitch term on the foot motors and
-    differential pelvis-roll term on the knees."""
-
-    def __init__(self, p, robot: str, q_ref):
-        from cosim.benchmarks.robots_bench import _suffix
-        cfg = _standing_config(robot)
-        names, snames = p.core.coordinate_names, p.core.speed_names
-        self.p = p
-        self.iq = np.array([names.index(j) for j in p.actuated_joints])
-        self.iu = np.array([snames.index(j) for j in p.actuated_joints])
-        self.target = np.asarray(q_ref)[self.iq].copy()
-        self.kp = np.array([_suffix(j, cfg["kp"]) for j in p.actuated_joints])
-        self.kd = np.array([_suffix(j, cfg["kd"]) for j in p.actuated_joints])
-        self.limit = np.array([a.torque_limit if a.torque_limit > 0 else np.inf for a in p.spec.actuators])
-        self.feet = np.array([k for k, j in enumerate(p.actuated_joints) if j.endswith("-foot")], dtype=int)
-        self.knees = np.array([p.actuated_joints.index(f"{s}-knee") for s in ("left", "right")])
-        self.pitch_gain, self.roll_gain = cfg["pitch_gain"], cfg["roll_gain"]
-        self.iquat = names.index("qw")
-        self.iw = snames.index("wx")
-
-    def torques(self, q, u):
-        from controllers.standing import _pitch_roll, _quat_matrix
-        tau = self.kp * (self.target - q[self.iq]) - self.kd * u[self.iu]
-        quat = q[self.iquat:self.iquat + 4]
-        pitch, roll = _pitch_roll(quat)
-        wb = _quat_matrix(quat).T @ u[self.iw:self.iw + 3]  # body-frame rate, as MuJoCo
-        if self.pitch_gain:
-            tau[self.feet] += self.pitch_gain * (pitch + 0.1 * wb[1])
-        if self.roll_gain:
-            t = self.roll_gain * (roll + 0.1 * wb[0])
-            tau[self.knees] += (t, -t)
-        return np.clip(tau, -self.limit, self.limit)
-
-    def step(self, dt: float = CONTROL_DT):
-        """Recompute the torques at the current state, hold them over ``dt``; returns the events."""
-        p = self.p
-        p.set_torques(self.torques(np.asarray(p.core.q), np.asarray(p.core.u)))
-        return p.advance(p.t + dt)
 
 
 # ------------------------------------------------------------------------------------------- single-point impacts
@@ -298,12 +252,11 @@ for _robot in ("cassie", "digit"):
 # ------------------------------------------------------------------------------------------- landing and standing
 # Standing starts at the static equilibrium of the robot on its terrain (controllers/standing.py: loops closed,
 # soles on the terrain, springs deflected by the load, the load centred between toe and heel) and holds it with
-# the joint PD law of robots_bench about that equilibrium plus its torques as feedforward. The pelvis-pitch term
-# that robots_bench gives MuJoCo's Cassie (-1500 N m/rad on the foot motors) is left out on this plant: with rigid
-# contacts it makes the closed loop unstable (measured: kinetic energy growing from 1e-23 J to 1 J within 1.2 s of
-# standing on the 5 degree slope; MuJoCo's compliant, damped contact hides it); the pelvis-roll term is kept.
-PLANT_BALANCE = {"cassie": dict(pitch_gain=0.0, roll_gain=-1000.0), "digit": dict(pitch_gain=0.0, roll_gain=0.0)}
-
+# the joint PD law of controllers/standing_pd.py about that equilibrium plus its torques as feedforward. The
+# pelvis-pitch term that the MuJoCo benchmark gives its Cassie (-1500 N m/rad on the foot motors) is left out
+# on this plant: with rigid contacts it makes the closed loop unstable (measured: kinetic energy growing from
+# 1e-23 J to 1 J within 1.2 s of standing on the 5 degree slope; MuJoCo's compliant, damped contact hides it);
+# the pelvis-roll term is kept.
 REST_KE = 1e-3  # J: "at rest" below this kinetic energy
 
 
@@ -328,54 +281,12 @@ def standing_guess(p, robot: str, slope_deg: float = 0.0):
     return q
 
 
-def standing_controller(p, robot: str, eq, q_unloaded=None):
-    """The joint PD law of robots_bench (same gains and limits) about the equilibrium ``eq`` with its torques as
-    feedforward, and the balance terms of PLANT_BALANCE; with ``q_unloaded`` the feedforward and the targets follow
-    the share of the weight on the ground (a drop: PD about the free-fall pose in the air)."""
-    from controllers.standing import StandingController
-    from cosim.benchmarks.robots_bench import _suffix
-    cfg, bal = _standing_config(robot), PLANT_BALANCE[robot]
-    kp = [_suffix(j, cfg["kp"]) for j in p.actuated_joints]
-    kd = [_suffix(j, cfg["kd"]) for j in p.actuated_joints]
-    feet = [j for j in p.actuated_joints if j.endswith("-foot")]
-    knees = ("left-knee", "right-knee") if bal["roll_gain"] else ()
-    return StandingController(p, eq, kp, kd, bal["pitch_gain"], feet, bal["roll_gain"], knees,
-                              load_scaled=q_unloaded is not None, q_unloaded=q_unloaded)
-
-
 def equilibrium(robot: str, slope_deg: float = 0.0, mu: float = 0.8):
     """(plant, static equilibrium) of ``robot`` standing on flat ground or a slope."""
     import plant
     from controllers.standing import static_equilibrium
     p = plant.Plant(robot, terrain=_terrain(slope_deg, mu))
-    return p, static_equilibrium(p, standing_guess(p, robot, slope_deg), _standing_config(robot)["feet"])
-
-
-# Landing: the stance LQR of controllers/landing.py about the flat-ground equilibrium. Weights per speed: pelvis
-# (orientation and position), actuated joints, springs (velocities: 1/100 of these); torques 1/tau_max^2 scaled.
-LANDING_WEIGHTS = {"pelvis": 1e4, "actuated": 1e2, "springs": 1e2, "torque": 1e2}
-LANDING_FORCE_FLOOR = 5.0  # N per sticking point kept by the safety filter
-
-
-def landing_controller(p, robot: str, eq, q_free):
-    """The landing controller of ``controllers/landing.py`` for plant ``p``: the free-fall joint PD law about
-    ``q_free`` in flight, the stance LQR about ``eq`` (linearised on a second plant of the same robot and terrain,
-    every contact point in stick) through the contact safety filter once a point is down."""
-    import plant
-    from controllers.landing import ContactSafetyFilter, LandingController, StanceLQR, StanceModel
-    model = plant.Plant(robot, terrain=p.terrain)
-    stance = StanceModel(model, eq.q, eq.tau, p.contact_names)
-    sn = p.core.speed_names
-    w = LANDING_WEIGHTS
-    wq = np.full(p.core.nu, 1e-6)
-    wq[[sn.index(k) for k in ("wx", "wy", "wz", "vx", "vy", "vz")]] = w["pelvis"]
-    wq[[sn.index(j) for j in p.actuated_joints]] = w["actuated"]
-    wq[[sn.index(s.joint) for s in p.spec.springs]] = w["springs"]
-    limit = np.array([a.torque_limit for a in p.spec.actuators])
-    lqr = StanceLQR(stance, wq, wq / 100.0, w["torque"] / limit ** 2)
-    safety = ContactSafetyFilter(p, 1.0 / limit ** 2, f_min=LANDING_FORCE_FLOOR)
-    anchors = {c: p.contact_position(c, eq.q) for c in p.contact_names}
-    return LandingController(p, lqr, safety, standing_controller(p, robot, eq, q_unloaded=q_free), anchors)
+    return p, static_equilibrium(p, standing_guess(p, robot, slope_deg), STANDING[robot]["feet"])
 
 
 def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float = 0.0, mu: float = 1.0,
@@ -397,7 +308,7 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float
     p.set_torques(ctl.torques(q0, np.zeros(p.core.nu)) if drop == 0 else ctl.flight.torques(q0, np.zeros(p.core.nu)))
     p.set_state(q0, np.zeros(p.core.nu), modes=None if drop > 0 else {c: "stick" for c in p.contact_names})
     p.core.clear_event_log()
-    feet = _standing_config(robot)["feet"]
+    feet = STANDING[robot]["feet"]
     iz = p.core.coordinate_names.index("z")
     z0, zmin, ratio, t_rest, all_down = q0[iz], q0[iz], 0.0, None, None
     t0 = time.perf_counter()
