@@ -69,6 +69,8 @@ __all__ = [
     "load_gait",
     "load_library",
     "ZeroDynamics",
+    "constraint_surface",
+    "zero_dynamics_terms",
     "GaitError",
 ]
 
@@ -345,8 +347,23 @@ def load_library() -> dict[str, Gait]:
 # --------------------------------------------------------------------------------------------------------------
 # Zero dynamics of a given gait, for accurate (cvodes) verification
 # --------------------------------------------------------------------------------------------------------------
-def _surface(alpha, th_b, th_e, s):
-    """Phi, Phi', Phi'' (CasADi or numpy), stance-relative pinned order."""
+def constraint_surface(alpha, th_b, th_e, s):
+    """The pinned configuration on the virtual constraints at phase ``s``, and its first two phase derivatives.
+
+    Parameters
+    ----------
+    alpha : casadi.DM or casadi.SX, shape (4, M+1)
+        Bezier coefficients of the actuated joints (A.6), rad.
+    th_b, th_e : float or casadi.SX
+        Phase variable at the start and the end of the step (A.7), rad.
+    s : float or casadi.SX
+        Phase in [0, 1].
+
+    Returns
+    -------
+    (Phi, Phi', Phi'') : tuple of casadi vectors, shape (5,)
+        Stance-relative pinned order ``[pitch, st_hip, st_knee, sw_hip, sw_knee]``, rad (per unit phase).
+    """
     dth = th_e - th_b
     hd, dhd, ddhd = bezier(alpha, s), bezier_ds(alpha, s), bezier_dds(alpha, s)
     phi = ca.vertcat(th_b + s * dth - hd[0] - 0.5 * hd[1], hd)
@@ -355,8 +372,21 @@ def _surface(alpha, th_b, th_e, s):
     return phi, dphi, ddphi
 
 
-def _zero_dynamics_terms(pinned: PinnedRabbitModel, phi, dphi, ddphi):
-    """a(s), b(s) of d(xi)/ds = -2 (a xi + b), and the pieces needed for u(s)."""
+def zero_dynamics_terms(pinned: PinnedRabbitModel, phi, dphi, ddphi):
+    """a(s), b(s) of the zero dynamics d(xi)/ds = -2 (a xi + b), and the pieces needed for u(s).
+
+    Parameters
+    ----------
+    pinned : PinnedRabbitModel
+        The stance-pinned model.
+    phi, dphi, ddphi : casadi vectors, shape (5,)
+        The surface and its phase derivatives (:func:`constraint_surface`).
+
+    Returns
+    -------
+    (a, b, D, cv, G)
+        The coefficients a and b, and the mass matrix, Coriolis vector and gravity vector on the surface.
+    """
     D = pinned.D_fun(phi)
     cv = pinned.Cdq_fun(phi, dphi)          # C5(Phi, Phi') Phi' ; C5 dq is quadratic in dq
     G = pinned.G_fun(phi)
@@ -383,8 +413,8 @@ class ZeroDynamics:
         self.pinned = self.rabbit.pinned("right")
         s = ca.SX.sym("s")
         xi = ca.SX.sym("xi")
-        phi, dphi, ddphi = _surface(ca.DM(gait.alpha), gait.theta_begin, gait.theta_end, s)
-        a, b, *_ = _zero_dynamics_terms(self.pinned, phi, dphi, ddphi)
+        phi, dphi, ddphi = constraint_surface(ca.DM(gait.alpha), gait.theta_begin, gait.theta_end, s)
+        a, b, *_ = zero_dynamics_terms(self.pinned, phi, dphi, ddphi)
         self._int = ca.integrator("zd", "cvodes", {"x": xi, "t": s, "ode": -2 * (a * xi + b)}, 0.0, 1.0,
                                   {"abstol": tol, "reltol": tol})
         self._dphi_fun = ca.Function("dphi", [s], [dphi])
@@ -500,8 +530,8 @@ class GaitOptimizer:
         terms = []
         for j in range(n_pts):
             s = j / (2 * K)
-            phi, dphi, ddphi = _surface(alpha, th_b, th_e, s)
-            a, b, D, cv, G = _zero_dynamics_terms(self.pinned, phi, dphi, ddphi)
+            phi, dphi, ddphi = constraint_surface(alpha, th_b, th_e, s)
+            a, b, D, cv, G = zero_dynamics_terms(self.pinned, phi, dphi, ddphi)
             a_s.append(a)
             b_s.append(b)
             terms.append((phi, dphi, ddphi, D, cv, G, a, b))

@@ -85,14 +85,14 @@ def gait_speed_and_touchdown():
     height from the kinematics: max over gaits of |L/T - v| (m/s) and |z_sw(1) - h| (m)."""
     import casadi as ca
 
-    from models.hzd import ZeroDynamics, _surface, _zero_dynamics_terms
+    from models.hzd import ZeroDynamics, constraint_surface, zero_dynamics_terms
 
     details, worst = {}, 0.0
     for name, g in _library().items():
         zd = ZeroDynamics(g)
         s, xi, t = ca.SX.sym("s"), ca.SX.sym("xi"), ca.SX.sym("t")
-        ph, dph, ddph = _surface(ca.DM(g.alpha), g.theta_begin, g.theta_end, s)
-        a, b, *_ = _zero_dynamics_terms(zd.pinned, ph, dph, ddph)
+        ph, dph, ddph = constraint_surface(ca.DM(g.alpha), g.theta_begin, g.theta_end, s)
+        a, b, *_ = zero_dynamics_terms(zd.pinned, ph, dph, ddph)
         F = ca.integrator("T", "cvodes", {"x": ca.vertcat(xi, t), "t": s,
                                           "ode": ca.vertcat(-2 * (a * xi + b), 1 / ca.sqrt(xi))},
                           0.0, 1.0, {"abstol": 1e-12, "reltol": 1e-12})
