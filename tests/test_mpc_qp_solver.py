@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controllers import alip_mpc_c
+from fmus import alip_mpc_c
 
 daqp = pytest.importorskip("daqp")
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from controllers.alip_mpc import MpcInput
-from controllers.alip_mpc_fmu import OUTPUTS, MpcFmu, fmu_params, input_values
+from fmus.alip_mpc_fmu import OUTPUTS, MpcFmu, fmu_params, input_values
 from cosim.master import Master
 from cosim.scenario import SCENARIO_DIR, load_scenario
 

@@ -24,7 +24,7 @@ def _inputs(N_s: int):
 
 
 def _bench(N_s: int) -> Samples:
-    from controllers import alip_mpc_c
+    from fmus import alip_mpc_c
     from controllers.alip_mpc import load_config
     from controllers.alip_mpc_reference import AlipMpcReference
 
@@ -78,7 +78,7 @@ def _daqp_times(cfg, inputs) -> list:
 
 def _daqp_bench(N_s: int) -> Samples:
     """DAQP on the closed-loop problems of ``_bench``; baseline: our C core."""
-    from controllers import alip_mpc_c
+    from fmus import alip_mpc_c
     from controllers.alip_mpc import load_config
 
     cfg = load_config("cassie", N_s=N_s, impact_map="4.12")
@@ -136,7 +136,7 @@ def _path_cases():
 
 
 def _path_bench(path: str, warm: bool) -> Samples:
-    from controllers import alip_mpc_c
+    from fmus import alip_mpc_c
 
     cfg, cases = _path_cases()
     inputs = [inp for _, inp in cases[path]]
