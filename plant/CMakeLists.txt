@@ -26,7 +26,9 @@ if(NOT SUNDIALS_cvode_A)
   message(FATAL_ERROR "plant: static SUNDIALS libraries (libsundials_cvode.a, ...) not found; install libsundials-dev")
 endif()
 
-add_library(plant_core STATIC src/model.cpp src/hybrid.cpp)
+# The hybrid core, one file per job (docs/plant.md "Source layout").
+add_library(plant_core STATIC src/model.cpp src/hybrid.cpp src/terrain.cpp src/cvode_glue.cpp src/contact_forces.cpp
+                              src/modes.cpp src/events.cpp src/impact_map.cpp src/snapshot.cpp)
 target_include_directories(plant_core PUBLIC src ${SUNDIALS_INCLUDE_DIR})
 target_include_directories(plant_core SYSTEM PUBLIC ${Simbody_INCLUDE_DIR})
 target_link_libraries(plant_core PUBLIC ${Simbody_LIBRARIES} Eigen3::Eigen)

@@ -27,9 +27,11 @@ SUNDIALS_LIBS = tuple(f"/usr/lib/x86_64-linux-gnu/libsundials_{lib}.a" for lib i
     "cvode", "nvecserial", "sunlinsoldense", "sunmatrixdense", "sunnonlinsolfixedpoint", "sunnonlinsolnewton",
     "generic"))
 CXX_SOURCES = ("fmus/plant_common/plant_model.cpp", "fmus/plant_common/plant_glue.cpp", "plant/src/plant_c.cpp",
-               "plant/src/hybrid.cpp", "plant/src/model.cpp")
+               "plant/src/hybrid.cpp", "plant/src/terrain.cpp", "plant/src/cvode_glue.cpp",
+               "plant/src/contact_forces.cpp", "plant/src/modes.cpp", "plant/src/events.cpp",
+               "plant/src/impact_map.cpp", "plant/src/snapshot.cpp", "plant/src/model.cpp")
 CXX_HEADERS = ("fmus/plant_common/plant_glue.h", "plant/src/plant_c.h", "plant/src/hybrid.hpp",
-               "plant/src/model.hpp", "plant/src/spec.hpp")
+               "plant/src/cvode_glue.hpp", "plant/src/model.hpp", "plant/src/spec.hpp")
 INCLUDE_DIRS = ("/usr/include/simbody", "/usr/include/eigen3")
 CODEGEN_SOURCES = ("plant/src", "plant/robot.py", "fmus/plant_common")
 MODE_CODE = {"free": 0, "stick": 1, "slip": 2}

@@ -1,0 +1,104 @@
+// CVODE glue of HybridPlant: the integrator's set-up (init_cvode, reinit_cvode), the C trampolines and the
+// callbacks it calls (rhs: xdot = [qdot(q, u); udot] of the constrained dynamics; cvode_message), eval_rhs.
+// The root functions are in events.cpp, the dynamics in contact_forces.cpp.
+#include "cvode_glue.hpp"
+
+#include <algorithm>
+
+namespace plant {
+
+// ---------------------------------------------------------------------------------------------- CVODE
+namespace {
+int cv_rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* ud) {
+  return static_cast<HybridPlant*>(ud)->rhs(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot));
+}
+int cv_roots(sunrealtype t, N_Vector y, sunrealtype* g, void* ud) {
+  return static_cast<HybridPlant*>(ud)->roots(t, N_VGetArrayPointer(y), g);
+}
+#if SUNDIALS_VERSION_MAJOR < 7
+void cv_err(int code, const char*, const char* function, char* msg, void* ud) {
+  static_cast<HybridPlant*>(ud)->cvode_message(code, function, msg);
+}
+#endif
+}  // namespace
+
+void HybridPlant::init_cvode() {
+  cv_.reset(new Cvode);
+  const int n = model_.nq() + model_.nu();
+#if SUNDIALS_VERSION_MAJOR >= 7
+  if (SUNContext_Create(SUN_COMM_NULL, &cv_->ctx) != 0) throw std::runtime_error("SUNContext_Create failed");
+#else
+  if (SUNContext_Create(nullptr, &cv_->ctx) != 0) throw std::runtime_error("SUNContext_Create failed");
+#endif
+  cv_->y = N_VNew_Serial(n, cv_->ctx);
+  std::copy(x_.data(), x_.data() + n, N_VGetArrayPointer(cv_->y));
+  const bool bdf = opt_.method == "bdf";
+  if (!bdf && opt_.method != "adams")
+    throw std::invalid_argument("options: method '" + opt_.method + "' unknown; valid: adams, bdf");
+  cv_->mem = CVodeCreate(bdf ? CV_BDF : CV_ADAMS, cv_->ctx);
+  if (!cv_->mem) throw std::runtime_error("CVodeCreate failed");
+  cv_check(CVodeInit(cv_->mem, cv_rhs, t_, cv_->y), "CVodeInit");
+  cv_check(CVodeSetUserData(cv_->mem, this), "CVodeSetUserData");
+#if SUNDIALS_VERSION_MAJOR < 7
+  // CVODE's messages go to the event log (warnings) or the exception text (errors), never to stderr.
+  cv_check(CVodeSetErrHandlerFn(cv_->mem, cv_err, this), "CVodeSetErrHandlerFn");
+#endif
+  cv_check(CVodeSStolerances(cv_->mem, opt_.rtol, opt_.atol), "CVodeSStolerances");
+  if (bdf) {
+    cv_->A = SUNDenseMatrix(n, n, cv_->ctx);
+    cv_->LS = SUNLinSol_Dense(cv_->y, cv_->A, cv_->ctx);
+    cv_check(CVodeSetLinearSolver(cv_->mem, cv_->LS, cv_->A), "CVodeSetLinearSolver");
+  } else {
+    cv_->NLS = SUNNonlinSol_FixedPoint(cv_->y, 0, cv_->ctx);  // Adams: functional iteration, no Jacobian
+    cv_check(CVodeSetNonlinearSolver(cv_->mem, cv_->NLS), "CVodeSetNonlinearSolver");
+  }
+  cv_check(CVodeSetMaxNumSteps(cv_->mem, opt_.max_num_steps), "CVodeSetMaxNumSteps");
+  if (opt_.max_step > 0) cv_check(CVodeSetMaxStep(cv_->mem, opt_.max_step), "CVodeSetMaxStep");
+  const int nr = 2 * num_contacts();
+  if (nr > 0) {
+    cv_check(CVodeRootInit(cv_->mem, nr, cv_roots), "CVodeRootInit");
+    std::vector<int> dir(nr, -1);  // every guard: positive while valid, event when it becomes <= 0
+    cv_check(CVodeSetRootDirection(cv_->mem, dir.data()), "CVodeSetRootDirection");
+  }
+}
+
+void HybridPlant::reinit_cvode() {
+  const int n = model_.nq() + model_.nu();
+  std::copy(x_.data(), x_.data() + n, N_VGetArrayPointer(cv_->y));
+  cv_check(CVodeReInit(cv_->mem, t_, cv_->y), "CVodeReInit");
+}
+
+int HybridPlant::rhs(double t, const double* x, double* xdot) {
+  try {
+    ++nrhs_;
+    load(t, x);
+    Dynamics d = solve(t, modes());
+    const int nq = model_.nq(), nu = model_.nu();
+    Eigen::Map<VectorXd>(xdot, nq) = model_.qdot(model_.u());
+    Eigen::Map<VectorXd>(xdot + nq, nu) = d.udot;
+    if (!d.udot.allFinite()) { cb_error_ = "non-finite accelerations"; return 1; }
+    return 0;
+  } catch (const std::exception& e) {
+    cb_error_ = e.what();
+    return -1;
+  }
+}
+
+void HybridPlant::cvode_message(int code, const char* function, const char* msg) {
+  std::string m = std::string(function ? function : "CVODE") + ": " + (msg ? msg : "");
+  if (code < 0) {
+    cb_error_ = cb_error_.empty() ? m : cb_error_ + "; " + m;
+    return;
+  }
+  if (n_warnings_++ < 10) log(t_, "warning", -1, 0, m);
+}
+
+VectorXd HybridPlant::eval_rhs(int n) {
+  VectorXd xdot(x_.size());
+  for (int k = 0; k < n; ++k)
+    if (rhs(t_, x_.data(), xdot.data()) != 0) throw std::runtime_error("rhs failed: " + cb_error_);
+  load(t_, x_.data());
+  return xdot;
+}
+
+}  // namespace plant

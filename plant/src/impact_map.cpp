@@ -1,0 +1,273 @@
+// Impact map: the inelastic impact (A.3) generalised to any set of contacts, with restitution, slipping and
+// frictionless impacts and releases (impact_map, which does not change the plant), and its application at a
+// touchdown (apply_impact: Zeno detection, post-impact modes, energy log).
+#include "hybrid.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace plant {
+
+// ---------------------------------------------------------------------------------------------- impacts
+// (A.3) generalised: with D = D(q^-) and the rows A of the constrained directions of the set S,
+//   [ D  -F^T ] [ u^+ ]   [ D u^-  ]
+//   [ A   0   ] [ P   ] = [ v^+_S  ]       v^+ = -e v^-_n on normal rows, 0 on tangential rows,
+// solved as (A D^-1 F^T) P = v^+ - A u^-,  u^+ = u^- + D^-1 F^T P.  S starts with the impacting points and the
+// points in contact (unless they are released by assumption (iv)); then, one change at a time:
+//   pulling impulse P_n < 0 -> release the point; sticking impulse outside the cone |P_t| > mu P_n -> slipping
+//   impact (P_t = -mu P_n s, s = -P_t/|P_t|); a touching point left out that would penetrate -> add it.
+ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const std::vector<int>& impacting,
+                                     const std::vector<Mode>& pre, const std::vector<double>& e_eff) {
+  const int nc = num_contacts(), nu = model_.nu();
+  const bool planar = model_.planar();
+  const int ntan = planar ? 1 : 2;
+  model_.set_state(q, u);
+  const MatrixXd M = model_.mass_matrix();
+  Eigen::LLT<MatrixXd> llt(M);
+  MatrixXd J; VectorXd Jdotu, pos, vel;
+  model_.stations(cbody_, cpos_, J, Jdotu, pos, vel);
+  std::vector<Vector3d> n(nc), t1(nc), t2(nc);
+  std::vector<double> gap(nc), mu(nc), vn(nc);
+  for (int i = 0; i < nc; ++i) {
+    const Vector3d p = pos.segment<3>(3 * i);
+    int patch = (pre[i] == Mode::Stick) ? cs_[i].patch : terrain_.patch_at(p[0], p[1]);
+    terrain_.frame(patch, planar, n[i], t1[i], t2[i]);
+    gap[i] = (terrain_.gap(patch, planar, p) - crad_[i]);
+    mu[i] = terrain_.mu(patch);
+    vn[i] = n[i].dot(vel.segment<3>(3 * i));
+  }
+  std::vector<char> inS(nc, 0), isImp(nc, 0);
+  std::vector<Mode> im(nc, Mode::Free);
+  std::vector<Vector3d> sdir(nc, Vector3d::Zero());
+  std::vector<int> readded(nc, 0);
+  for (int i : impacting) { inS[i] = 1; isImp[i] = 1; im[i] = Mode::Stick; }
+  for (int i = 0; i < nc; ++i) {
+    if (!enabled_[i] || isImp[i]) continue;
+    const ContactSpec& c = model_.spec().contacts[i];
+    if (c.bilateral || (pre[i] != Mode::Free && !c.release_on_impact)) { inS[i] = 1; im[i] = Mode::Stick; }
+  }
+  ImpactResult R;
+  R.impulse.assign(nc, Vector3d::Zero());
+  VectorXd up = u;
+  MatrixXd JL; VectorXd bL, pL, vL;
+  if (!lbody_.empty()) model_.stations(lbody_, lpos_, JL, bL, pL, vL);
+  for (int it = 0; it < 4 * nc + 8; ++it) {
+    R.iterations = it + 1;
+    std::vector<Eigen::RowVectorXd> Ar, Fr;
+    std::vector<double> tgt;
+    std::vector<std::pair<int, int>> owner;
+    for (int i = 0; i < nc; ++i) {
+      if (!inS[i]) continue;
+      const auto Ji = J.middleRows(3 * i, 3);
+      const double target_n = isImp[i] ? -std::max(e_eff[i], 0.0) * vn[i] : 0.0;
+      if (im[i] == Mode::Stick) {
+        const Vector3d dirs[3] = {n[i], t1[i], t2[i]};
+        for (int k = 0; k <= ntan; ++k) {
+          Eigen::RowVectorXd r = dirs[k].transpose() * Ji;
+          Ar.push_back(r); Fr.push_back(r);
+          tgt.push_back(k == 0 ? target_n : 0.0);
+          owner.emplace_back(i, k);
+        }
+      } else {
+        Ar.push_back(n[i].transpose() * Ji);
+        Fr.push_back((n[i] - mu[i] * sdir[i]).transpose() * Ji);
+        tgt.push_back(target_n);
+        owner.emplace_back(i, 0);
+      }
+    }
+    for (size_t l = 0; l < lbody_.size() / 2; ++l)
+      for (int k = 0; k < 3; ++k) {
+        if (planar && k == 1) continue;
+        Eigen::RowVectorXd r = JL.row(int(6 * l) + k) - JL.row(int(6 * l) + 3 + k);
+        Ar.push_back(r); Fr.push_back(r); tgt.push_back(0.0); owner.emplace_back(-1, k);
+      }
+    const int m = int(Ar.size());
+    std::vector<double> Pn(nc, 0.0);
+    std::vector<Eigen::Vector2d> Pt(nc, Eigen::Vector2d::Zero());
+    up = u;
+    if (m > 0) {
+      MatrixXd A(m, nu), F(m, nu);
+      VectorXd bb(m);
+      for (int r = 0; r < m; ++r) { A.row(r) = Ar[r]; F.row(r) = Fr[r]; bb[r] = tgt[r]; }
+      MatrixXd MinvFt = llt.solve(F.transpose());
+      VectorXd P = (A * MinvFt).completeOrthogonalDecomposition().solve(bb - A * u);
+      up = u + MinvFt * P;
+      for (int r = 0; r < m; ++r) {
+        const int i = owner[r].first, k = owner[r].second;
+        if (i < 0) continue;
+        if (k == 0) Pn[i] = P[r]; else Pt[i][k - 1] = P[r];
+      }
+      std::vector<Vector3d> pc(nc);
+      std::vector<Mode> gm(nc, Mode::Free);
+      for (int i = 0; i < nc; ++i) {
+        pc[i] = pos.segment<3>(3 * i);
+        if (inS[i]) gm[i] = im[i];
+      }
+      redistribute_groups(pc, n, t1, t2, sticking_groups(gm), Pn, Pt);
+    }
+    double scale = 1e-300;
+    for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
+    const double tol = 1e-10 * scale;
+    // Pulling impulses: release the most negative point that is not impacting; an impacting (approaching)
+    // point is never released (it would sink): it tries a slipping impact, then a frictionless one.
+    int worst = -1; double wv = 0;
+    for (int i = 0; i < nc; ++i)
+      if (inS[i] && !isImp[i] && !model_.spec().contacts[i].bilateral && !(e_eff[i] < 0) && Pn[i] < -tol &&
+          Pn[i] < wv) {
+        worst = i; wv = Pn[i];
+      }
+    if (worst < 0)
+      for (int i = 0; i < nc; ++i)
+        if (inS[i] && isImp[i] && !(e_eff[i] < 0) && Pn[i] < -tol && Pn[i] < wv) {  // (Zeno points are kept)
+          worst = i; wv = Pn[i];
+        }
+    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Slip && sdir[worst].norm() > 0) {
+      sdir[worst].setZero();  // frictionless impact: the impulse is along n only, P_n > 0
+      continue;
+    }
+    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Slip) worst = -1;  // frictionless and still pulling:
+                                                                            // keep this solution (not expected)
+    if (worst >= 0 && isImp[worst] && e_eff[worst] > -2 && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
+      // an approaching point whose sticking impulse would pull: try the slipping impact first
+      const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
+      im[worst] = Mode::Slip;
+      sdir[worst] = -ft.normalized();
+      continue;
+    }
+    if (worst >= 0) {  // pulling impulse: release and solve again
+      inS[worst] = 0; im[worst] = Mode::Free;
+      R.released.push_back(worst);
+      continue;
+    }
+    wv = 0;
+    for (int i = 0; i < nc; ++i) {
+      if (!inS[i] || im[i] != Mode::Stick || model_.spec().contacts[i].bilateral) continue;
+      if (isImp[i] && e_eff[i] <= -2) continue;  // Painleve resolution: sticking impact forced
+      const double ex = Pt[i].norm() - mu[i] * Pn[i];
+      if (ex > tol && ex > wv) { worst = i; wv = ex; }
+    }
+    if (worst >= 0) {  // impulse outside the cone: slipping impact on the cone boundary
+      const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
+      im[worst] = Mode::Slip;
+      sdir[worst] = -ft.normalized();
+      continue;
+    }
+    for (int i = 0; i < nc; ++i) {  // a touching point left out must not penetrate
+      if (inS[i] || !enabled_[i] || !cs_[i].armed || model_.spec().contacts[i].release_on_impact) continue;
+      // A point released for a pulling impulse may be driven into the terrain by the releases that followed
+      // (several points on one body: a sole's corners); it is taken back, at most twice (no cycling).
+      const auto rel = std::find(R.released.begin(), R.released.end(), i);
+      if (rel != R.released.end() && readded[i] >= 2) continue;
+      const double vnp = n[i].dot(J.middleRows(3 * i, 3) * up);
+      if (std::abs(gap[i]) <= opt_.gap_tol && vnp < -opt_.vel_tol) {
+        worst = i;
+        if (rel != R.released.end()) { R.released.erase(rel); ++readded[i]; }
+        break;
+      }
+    }
+    if (worst >= 0) { inS[worst] = 1; im[worst] = Mode::Stick; continue; }
+    // Converged: impulses and post-impact modes.
+    R.u_plus = up;
+    R.impact_mode = im;
+    R.post_mode.assign(nc, Mode::Free);
+    for (int i = 0; i < nc; ++i) {
+      if (!inS[i]) continue;
+      R.impulse[i] = (im[i] == Mode::Stick) ? Vector3d(Pn[i] * n[i] + Pt[i][0] * t1[i] + Pt[i][1] * t2[i])
+                                            : Vector3d(Pn[i] * (n[i] - mu[i] * sdir[i]));
+      const Vector3d vp = J.middleRows(3 * i, 3) * up;
+      const double vnp = n[i].dot(vp);
+      if (isImp[i] && e_eff[i] > 0 && vnp > opt_.vel_tol) { R.post_mode[i] = Mode::Free; continue; }  // rebound
+      const Vector3d vt = vp - n[i] * vnp;
+      R.post_mode[i] = (im[i] == Mode::Slip && vt.norm() > opt_.vel_tol) ? Mode::Slip : Mode::Stick;
+    }
+    return R;
+  }
+  throw std::runtime_error("impact map: the contact set did not converge");
+}
+
+void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced) {
+  const int nc = num_contacts();
+  load(t, x_.data());
+  const VectorXd q = model_.q(), u = model_.u();
+  std::vector<double> e(nc, 0.0);
+  bool zeno = false;
+  MatrixXd J; VectorXd Jdotu, pos, vel;
+  model_.stations(cbody_, cpos_, J, Jdotu, pos, vel);
+  for (int i : touching) {
+    ContactState& c = cs_[i];
+    const Vector3d p = pos.segment<3>(3 * i);
+    c.patch = terrain_.patch_at(p[0], p[1]);
+    Vector3d n, t1, t2;
+    terrain_.frame(c.patch, model_.planar(), n, t1, t2);
+    const double vn = n.dot(vel.segment<3>(3 * i));
+    log(t, "touchdown", i, -vn);
+    // Zeno: an impact slower than zeno_speed, or too many impacts of this point in zeno_window, is made
+    // plastic, so the chattering sequence ends in sustained contact instead of an infinite series.
+    c.impact_times.push_back(t);
+    while (!c.impact_times.empty() && c.impact_times.front() < t - opt_.zeno_window) c.impact_times.pop_front();
+    e[i] = model_.spec().contacts[i].restitution;
+    const bool slow = -vn < opt_.zeno_speed && e[i] > 0;
+    if (slow || int(c.impact_times.size()) >= opt_.zeno_count) {
+      std::ostringstream s;
+      s << "chattering contact: impact speed " << -vn << " m/s, " << c.impact_times.size()
+        << " impacts in the window; sustained contact from here";
+      log(t, "zeno", i, -vn, s.str());
+      e[i] = -1;  // plastic, and kept in contact by the impact map
+      zeno = true;
+    }
+  }
+  // A chattering sequence (possibly rocking between several points): the points already in contact are
+  // kept too, so the sequence ends in sustained multi-point contact instead of alternating releases.
+  if (zeno)
+    for (int i = 0; i < nc; ++i)
+      if (cs_[i].mode != Mode::Free) e[i] = -1;
+  for (int i : forced) e[i] = -2;  // sticking impact without the cone check (Painleve resolution)
+  const double T_minus = model_.kinetic_energy();
+  ImpactResult R = impact_map(q, u, touching, modes(), e);
+  ++impacts_;
+  x_.tail(model_.nu()) = R.u_plus;
+  load(t, x_.data());
+  impact_energy_.push_back({t, T_minus, model_.kinetic_energy()});
+  model_.stations(cbody_, cpos_, J, Jdotu, pos, vel);
+  for (int i = 0; i < nc; ++i) {
+    const bool was = cs_[i].mode != Mode::Free;
+    if (R.impact_mode[i] != Mode::Free) log(t, "impact", i, R.impulse[i].norm(), std::string("impulse mode ") + mode_name(R.impact_mode[i]));
+    if (std::find(R.released.begin(), R.released.end(), i) != R.released.end())
+      log(t, "release", i, 0, "pulling impulse: released");
+    const Mode pm = R.post_mode[i];
+    if (pm == Mode::Stick) {
+      stick_at(i, Dynamics());
+    } else if (pm == Mode::Slip) {
+      Vector3d n, t1, t2;
+      terrain_.frame(cs_[i].patch, model_.planar(), n, t1, t2);
+      const Vector3d v = vel.segment<3>(3 * i);
+      cs_[i].mode = Mode::Slip;
+      cs_[i].slip_dir = (v - n * n.dot(v)).normalized();
+    } else {
+      if (was && !model_.spec().contacts[i].bilateral) {
+        Vector3d n, t1, t2;
+        terrain_.frame(cs_[i].patch, model_.planar(), n, t1, t2);
+        const double vnp = n.dot(vel.segment<3>(3 * i));
+        cs_[i].mode = Mode::Free;
+        // Released while moving into the terrain (assumption (iv)): disarm until it comes out again.
+        cs_[i].armed = vnp >= -opt_.vel_tol && !model_.spec().contacts[i].ignore_scuffing;
+        cs_[i].rising = cs_[i].armed;
+        cs_[i].gap_ref = (terrain_.gap(cs_[i].patch, model_.planar(), pos.segment<3>(3 * i)) - crad_[i]);
+        if (!cs_[i].armed)
+          log(t, "disarm", i, vnp, model_.spec().contacts[i].ignore_scuffing
+                                       ? "released; terrain ignored until it passes the stance point"
+                                       : "released point moves into the terrain; ignored until it leaves");
+        else log(t, "liftoff", i, vnp, "released by the impact");
+      }
+      if (std::find(touching.begin(), touching.end(), i) != touching.end()) {  // rebound
+        cs_[i].mode = Mode::Free;
+        cs_[i].armed = true;
+        cs_[i].rising = true;
+        cs_[i].gap_ref = (terrain_.gap(cs_[i].patch, model_.planar(), pos.segment<3>(3 * i)) - crad_[i]);
+      }
+    }
+  }
+}
+
+}  // namespace plant
