@@ -168,7 +168,7 @@ class HybridPlant {
 
   /// The complete hybrid state as plain doubles (time, q, u, held torques and pushes, per-contact mode,
   /// arming, anchor, slip direction, patch, gap_ref, terrain friction, counters): restore() of it continues
-  /// bit-identically. Layout: see serialize() in hybrid.cpp; the size depends only on the model.
+  /// bit-identically. Layout: see serialize() in snapshot.cpp; the size depends only on the model.
   std::vector<double> serialize() const;
   void deserialize(const std::vector<double>& data);
 
@@ -196,7 +196,7 @@ class HybridPlant {
   /// Points in stick that may share the load of their body with other sticking points (no slipping point on it).
   std::vector<char> sticking_groups(const std::vector<Mode>& modes) const;
   /// Redistributes the normal and tangential multipliers (forces or impulses) of sticking points on one body
-  /// within the null space of the body wrench (see hybrid.cpp, "indeterminate sets").
+  /// within the null space of the body wrench (see contact_forces.cpp, "indeterminate sets").
   void redistribute_groups(const std::vector<Vector3d>& p, const std::vector<Vector3d>& n,
                            const std::vector<Vector3d>& t1, const std::vector<Vector3d>& t2,
                            const std::vector<char>& sticking, std::vector<double>& N,
