@@ -34,7 +34,8 @@ def test_non_finite_torque_is_refused_and_instance_recovers(session, bad):
 
 
 def test_integrator_failure_reports_time_and_keeps_importer_alive(session):
-    session.start({"rtol": 1e-12, "atol": 1e-14}, {"tau_right_hip": 1e6, "tau_left_knee": -1e6})
+    # the step budget is lowered so that the failure comes after 2000 steps, not the default 500000
+    session.start({"rtol": 1e-12, "atol": 1e-14, "max_num_steps": 2000}, {"tau_right_hip": 1e6, "tau_left_knee": -1e6})
     with pytest.raises(FMURunError) as exc:
         for _ in range(20):
             session.step(0.05)
@@ -44,6 +45,14 @@ def test_integrator_failure_reports_time_and_keeps_importer_alive(session):
     session.start({})
     session.step(0.01)
     assert session.get(["impact_count"])["impact_count"] == 0
+
+
+def test_a_step_budget_below_one_is_refused_with_its_name(session):
+    with pytest.raises(FMURunError):
+        session.start({"max_num_steps": 0})
+    assert any("max_num_steps" in m[2] for m in session.messages[-3:])
+    session.start({})
+    session.step(0.01)
 
 
 def test_fmu_state_restore_continues_bit_identically(session):

@@ -83,6 +83,8 @@ def terrain_parameters(k_y: bool) -> list:
              min=0.0, max=100.0),
         Real("rtol", "parameter", "CVODE relative tolerance", "1", start=1e-8, min=1e-14, max=1e-2),
         Real("atol", "parameter", "CVODE absolute tolerance", "1", start=1e-9, min=1e-16, max=1.0),
+        Integer("max_num_steps", "parameter", "integrator steps allowed in one fmi2DoStep (more: the step fails "
+                "with fmi2Error and a message naming the time reached)", start=500000, min=1, max=2147483647),
     ]
 
 
@@ -225,7 +227,8 @@ def reference(decl, robot: str, case: Case) -> list[dict]:
     import plant
 
     terrain, v = terrain_dict(decl, case.params)
-    p = plant.Plant(robot, terrain=terrain, rtol=float(v["rtol"]), atol=float(v["atol"]))
+    p = plant.Plant(robot, terrain=terrain, rtol=float(v["rtol"]), atol=float(v["atol"]),
+                    max_num_steps=int(v.get("max_num_steps", 500000)))
     inputs = {x.name: x.start for x in decl.variables if x.causality == "input"}
     declared = [x.name for x in decl.variables if x.causality == "output"]
     p.set_state([v[f"q0_{sanitise(c)}"] for c in p.coordinate_names],

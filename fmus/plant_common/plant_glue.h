@@ -31,6 +31,7 @@ typedef struct {
     double start_x, mu;         /* first riser (m), friction coefficient */
     double fc_time, fc_mu;      /* friction change at fc_time (s) to fc_mu; fc_time < 0: none */
     double rtol, atol;          /* CVODE tolerances */
+    long max_num_steps;         /* integrator steps allowed in one advance (one fmi2DoStep) */
 } PgTerrain;
 
 typedef struct {

@@ -3,7 +3,7 @@
 // Robot-independent: the FMU's variables are found by name in the generated variable table, from the plant's
 // own coordinate, speed, actuator and contact names (sanitised: '-' and ':' become '_'):
 //   parameters  terrain_kind k_x [k_y] rise run count direction start_x mu friction_change_time
-//               friction_change_mu rtol atol, q0_<coordinate>, qd0_<speed>          (all required but k_y)
+//               friction_change_mu rtol atol max_num_steps, q0_<coordinate>, qd0_<speed>  (all required but k_y)
 //   inputs      tau_<actuated joint> (required), F_push_x [F_push_y] F_push_z (base body origin, world)
 //   outputs     q_<coordinate>, qd_<speed>, com_{x,y,z}, com_v{x,y,z}, stance, n_contacts, p_st_{x,y,z},
 //               com_rel_{x,y,z}, L_{x,y,z}, mode_<contact>, F_n_<contact>, F_t_<contact> (= F_t1),
@@ -37,7 +37,7 @@ struct Bindings {
   bool done = false;
   // parameters
   int terrain_kind = -1, k_x = -1, k_y = -1, rise = -1, run = -1, count = -1, direction = -1, start_x = -1,
-      mu = -1, fc_time = -1, fc_mu = -1, rtol = -1, atol = -1;
+      mu = -1, fc_time = -1, fc_mu = -1, rtol = -1, atol = -1, max_num_steps = -1;
   std::vector<int> q0, qd0;
   // inputs
   std::vector<int> tau;
@@ -106,6 +106,7 @@ fmi2Status bind_fixed(ModelInstance* inst) {
   b.rise = need("rise"); b.run = need("run"); b.count = need("count"); b.direction = need("direction");
   b.start_x = need("start_x"); b.mu = need("mu"); b.fc_time = need("friction_change_time");
   b.fc_mu = need("friction_change_mu"); b.rtol = need("rtol"); b.atol = need("atol");
+  b.max_num_steps = need("max_num_steps");
   b.push[0] = need("F_push_x"); b.push[1] = find_var("F_push_y"); b.push[2] = need("F_push_z");
   if (!need.names.empty()) {
     fmu_log(inst, fmi2Error, "logStatusError", "the FMU lacks the plant variables %s", need.names.c_str());
@@ -200,6 +201,7 @@ PgTerrain terrain_of(ModelInstance* inst) {
   t.fc_mu = get_value(inst, b.fc_mu);
   t.rtol = get_value(inst, b.rtol);
   t.atol = get_value(inst, b.atol);
+  t.max_num_steps = long(get_value(inst, b.max_num_steps));
   return t;
 }
 
@@ -331,6 +333,10 @@ fmi2Status model_exit_initialization(ModelInstance* inst) {
   }
   if (t.atol <= 0 || t.rtol <= 0) {
     fmu_log(inst, fmi2Error, "logStatusError", "rtol and atol must be > 0, got %g, %g", t.rtol, t.atol);
+    return fmi2Error;
+  }
+  if (t.max_num_steps < 1) {
+    fmu_log(inst, fmi2Error, "logStatusError", "max_num_steps must be >= 1, got %ld", t.max_num_steps);
     return fmi2Error;
   }
   fmi2Status s = create_plant(inst);
