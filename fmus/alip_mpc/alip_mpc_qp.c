@@ -18,13 +18,15 @@
 /* w->J[i][j] etc. with a fixed row stride NM */
 #define AT(M, i, j) ((M)[(i) * NM + (j)])
 
-/* H = L L^T and J = L^{-T}. The trailing nd variables have a diagonal, uncoupled block: their L and J are
- * diagonal and the dense work is only on the leading (n - nd) block. */
+/* H = L L^T and J = L^{-T} on the leading nc = n - nd variables (the coupled block). The trailing nd variables
+ * have a diagonal, uncoupled Hessian block: they enter the factorisation only when a constraint first involves
+ * one of them (activate()); until then each sits at its unconstrained minimiser -g_k / H_kk, which no active
+ * constraint moves. J is kept in reduced coordinates: row k belongs to variable w->var[k], k < w->ne. */
 static int cholesky(AlipMpcQpWork *w, int n, int nd, const double *H)
 {
     int nc = n - nd;
-    for (int i = 0; i < n; ++i)
-        for (int j = 0; j < n; ++j) AT(w->L, i, j) = AT(w->J, i, j) = 0.0;
+    for (int j = nc; j < n; ++j)
+        if (!(H[j * n + j] > 0.0)) return -1;
     for (int j = 0; j < nc; ++j) {
         double s = H[j * n + j];
         for (int k = 0; k < j; ++k) s -= AT(w->L, j, k) * AT(w->L, j, k);
@@ -37,48 +39,65 @@ static int cholesky(AlipMpcQpWork *w, int n, int nd, const double *H)
             AT(w->L, i, j) = t / ljj;
         }
     }
-    for (int j = nc; j < n; ++j) {
-        if (!(H[j * n + j] > 0.0)) return -1;
-        AT(w->L, j, j) = sqrt(H[j * n + j]);
-        AT(w->J, j, j) = 1.0 / AT(w->L, j, j);
-    }
     /* J = L^{-T}: column j of L^{-1} by forward substitution, stored transposed (J upper triangular). */
-    for (int j = 0; j < nc; ++j)
+    for (int j = 0; j < nc; ++j) {
+        for (int i = 0; i < j; ++i) AT(w->J, j, i) = 0.0;
         for (int i = j; i < nc; ++i) {
             double t = (i == j) ? 1.0 : 0.0;
             for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(w->J, j, k);
             AT(w->J, j, i) = t / AT(w->L, i, i);
         }
+    }
+    for (int k = 0; k < n; ++k) {
+        w->var[k] = k;
+        w->pos[k] = k < nc ? k : -1;
+    }
+    w->ne = nc;
+    w->nd = nd;
     return 0;
 }
 
-/* d = J^T v */
-static void jt_times(const AlipMpcQpWork *w, int n, const double *v, double *d)
+/* Bring diagonal variable e into the factorisation: a new row and column of J, the column a null-space direction
+ * of the active normals (which do not involve e); R, the active set and x are unchanged. This is exactly the
+ * factorisation of the full problem restricted to the variables involved so far. */
+static void activate(AlipMpcQpWork *w, int n, const double *H, int e)
 {
-    for (int k = 0; k < n; ++k) d[k] = 0.0;
-    for (int i = 0; i < n; ++i) {
+    int r = w->ne++;
+    for (int k = 0; k < r; ++k) AT(w->J, k, r) = AT(w->J, r, k) = 0.0;
+    AT(w->J, r, r) = 1.0 / sqrt(H[e * n + e]);
+    w->var[r] = e;
+    w->pos[e] = r;
+}
+
+/* d = J^T v for a v in reduced coordinates with non-zero entries only at v_idx[0..nv-1] */
+static void jt_times(const AlipMpcQpWork *w, const double *v, const int *v_idx, int nv, double *d)
+{
+    int ne = w->ne;
+    for (int k = 0; k < ne; ++k) d[k] = 0.0;
+    for (int q = 0; q < nv; ++q) {
+        int i = v_idx[q];
         double vi = v[i];
         if (vi == 0.0) continue;
         const double *Ji = &w->J[i * NM];
-        for (int k = 0; k < n; ++k) d[k] += Ji[k] * vi;
+        for (int k = 0; k < ne; ++k) d[k] += Ji[k] * vi;
     }
 }
 
-/* The normal n with d = J^T n is linearly independent of the iq active normals iff its part d[iq..n-1] outside
- * their span is non-zero; numerically, iff |d[iq..n-1]| > QP_DEP |d| (relative, so invariant to the scaling of
+/* The normal n with d = J^T n is linearly independent of the iq active normals iff its part d[iq..ne-1] outside
+ * their span is non-zero; numerically, iff |d[iq..ne-1]| > QP_DEP |d| (relative, so invariant to the scaling of
  * the row). This is the only dependence test: the primal step, the warm start and add_constraint all use it,
  * so a constraint the step has decided to add can always be added (the rotations below preserve that norm,
  * and it becomes the new diagonal entry of R). */
-static int independent(const double *d, int iq, int n)
+static int independent(const double *d, int iq, int ne)
 {
     double dd = 0.0, dd2 = 0.0;
-    for (int k = 0; k < n; ++k) dd += d[k] * d[k];
-    for (int k = iq; k < n; ++k) dd2 += d[k] * d[k];
+    for (int k = 0; k < ne; ++k) dd += d[k] * d[k];
+    for (int k = iq; k < ne; ++k) dd2 += d[k] * d[k];
     return dd2 > QP_DEP * QP_DEP * dd;
 }
 
 /* Givens rotation of columns a and b of J that moves d[b] into d[a] (d[b] = 0); the caller has d[b] != 0. */
-static void rotate_columns(AlipMpcQpWork *w, int n, double *d, int a, int b)
+static void rotate_columns(AlipMpcQpWork *w, double *d, int a, int b)
 {
     double cc = d[a], ss = d[b], h = hypot(cc, ss);
     d[b] = 0.0;
@@ -92,7 +111,7 @@ static void rotate_columns(AlipMpcQpWork *w, int n, double *d, int a, int b)
         d[a] = h;
     }
     double xny = ss / (1.0 + cc);
-    for (int k = 0; k < n; ++k) {
+    for (int k = 0; k < w->ne; ++k) {
         double t1 = AT(w->J, k, a), t2 = AT(w->J, k, b);
         AT(w->J, k, a) = t1 * cc + t2 * ss;
         AT(w->J, k, b) = xny * (t1 + AT(w->J, k, a)) - t2;
@@ -100,19 +119,18 @@ static void rotate_columns(AlipMpcQpWork *w, int n, double *d, int a, int b)
 }
 
 /* Append an independent constraint (see independent()) with d = J^T n: rotate the non-zero entries of
- * d[iq..n-1] onto one (columns of J follow; zero entries, e.g. of slack columns no active row has touched, cost
- * nothing), move it to column iq (the order of the columns iq..n-1, a basis of the null space of the active
- * normals, is free), and append the new R column. */
-static void add_constraint(AlipMpcQpWork *w, int n, double *d)
+ * d[iq..ne-1] onto one (columns of J follow; zero entries cost nothing), move it to column iq (the order of the
+ * columns iq..ne-1, a basis of the null space of the active normals, is free), and append the new R column. */
+static void add_constraint(AlipMpcQpWork *w, double *d)
 {
-    int iq = w->iq, q = -1;                         /* q: lowest index with d[q] != 0 seen so far */
-    for (int j = n - 1; j >= iq; --j) {
+    int iq = w->iq, q = -1, ne = w->ne;             /* q: lowest index with d[q] != 0 seen so far */
+    for (int j = ne - 1; j >= iq; --j) {
         if (d[j] == 0.0) continue;
-        if (q >= 0) rotate_columns(w, n, d, j, q);
+        if (q >= 0) rotate_columns(w, d, j, q);
         q = j;
     }
     if (q > iq) {
-        for (int k = 0; k < n; ++k) {
+        for (int k = 0; k < ne; ++k) {
             double t = AT(w->J, k, iq);
             AT(w->J, k, iq) = AT(w->J, k, q);
             AT(w->J, k, q) = t;
@@ -125,13 +143,13 @@ static void add_constraint(AlipMpcQpWork *w, int n, double *d)
 }
 
 /* Remove active constraint at position l; the candidate slot iq (A, u) moves down with the others. */
-static void delete_constraint(AlipMpcQpWork *w, int n, int l)
+static void delete_constraint(AlipMpcQpWork *w, int l)
 {
-    int iq = w->iq;
+    int iq = w->iq, ne = w->ne;
     for (int i = l; i < iq - 1; ++i) {
         w->A[i] = w->A[i + 1];
         w->u[i] = w->u[i + 1];
-        for (int j = 0; j < n; ++j) AT(w->R, j, i) = AT(w->R, j, i + 1);
+        for (int j = 0; j < iq; ++j) AT(w->R, j, i) = AT(w->R, j, i + 1);
     }
     w->A[iq - 1] = w->A[iq];
     w->u[iq - 1] = w->u[iq];
@@ -158,7 +176,7 @@ static void delete_constraint(AlipMpcQpWork *w, int n, int l)
             AT(w->R, j, k) = t1 * cc + t2 * ss;
             AT(w->R, j + 1, k) = xny * (t1 + AT(w->R, j, k)) - t2;
         }
-        for (int k = 0; k < n; ++k) {
+        for (int k = 0; k < ne; ++k) {
             double t1 = AT(w->J, k, j), t2 = AT(w->J, k, j + 1);
             AT(w->J, k, j) = t1 * cc + t2 * ss;
             AT(w->J, k, j + 1) = xny * (AT(w->J, k, j) + t1) - t2;
@@ -205,42 +223,66 @@ static void r_solves(const AlipMpcQpWork *w, const double *rhs, double *v, doubl
     }
 }
 
+/* The normal n = -C_i of row i in reduced coordinates (np_, non-zero entries listed in idx; returns their
+ * count), bringing the row's diagonal variable into the factorisation if it is not there yet. */
+static int row_normal(AlipMpcQpWork *w, int n, const double *H, const double *C, int i, const RowShape *rs, int *idx)
+{
+    const double *Ci = &C[i * n];
+    int nc = n - w->nd, np = rs->prefix[i], e = rs->extra[i], nv = 0;
+    for (int k = nc; k < np; ++k)
+        if (w->pos[k] < 0) activate(w, n, H, k);
+    if (e >= 0 && w->pos[e] < 0) activate(w, n, H, e);
+    for (int k = 0; k < w->ne; ++k) w->np_[k] = 0.0;
+    for (int k = 0; k < np; ++k) {
+        w->np_[w->pos[k]] = -Ci[k];
+        idx[nv++] = w->pos[k];
+    }
+    if (e >= 0) {
+        w->np_[w->pos[e]] = -Ci[e];
+        idx[nv++] = w->pos[e];
+    }
+    return nv;
+}
+
 int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const double *g, const double *C,
                       const double *b, const AlipMpcQpStructure *st, double *x, const int *warm, int n_warm,
                       int max_iter, int *active, int *n_active, int *iters)
 {
     unsigned char is_active[ALIP_MPC_QP_MMAX];
     double rhs[NM + 1], v[NM + 1], y[NM + 1];
+    int idx[NM];
     RowShape rs;
     int it = 0, status = ALIP_MPC_QP_OPTIMAL;
     *n_active = 0;
     *iters = 0;
     if (n < 1 || n > NM || m < 0 || m > ALIP_MPC_QP_MMAX) return ALIP_MPC_QP_NOT_PD;
-    int nd = st ? st->n_diag : 0;
+    int nd = st ? st->n_diag : 0, nc = n - (st ? st->n_diag : 0);
     if (nd < 0 || nd > n) return ALIP_MPC_QP_NOT_PD;
     if (cholesky(w, n, nd, H) != 0) return ALIP_MPC_QP_NOT_PD;
     row_shape(st, n, m, &rs);
     memset(is_active, 0, (size_t)m);
     w->iq = 0;
-    /* unconstrained minimiser x_u = -H^{-1} g = -J J^T g */
-    jt_times(w, n, g, w->d);
-    for (int i = 0; i < n; ++i) {
+    /* unconstrained minimiser x_u = -H^{-1} g: -J J^T g on the coupled block, -g_k / H_kk on the diagonal one */
+    for (int k = 0; k < nc; ++k) idx[k] = k;
+    jt_times(w, g, idx, nc, w->d);
+    for (int i = 0; i < nc; ++i) {
         double s = 0.0;
-        for (int k = i; k < n; ++k) s += AT(w->J, i, k) * w->d[k];
+        for (int k = i; k < nc; ++k) s += AT(w->J, i, k) * w->d[k];
         w->xu[i] = -s;
-        x[i] = -s;
     }
+    for (int i = nc; i < n; ++i) w->xu[i] = -g[i] / H[i * n + i];
+    memcpy(x, w->xu, (size_t)n * sizeof(double));
 
     /* ---- warm start: factorise the given working set, drop negative multipliers, jump to its minimiser --- */
     if (warm != NULL && n_warm > 0) {
         for (int q = 0; q < n_warm && w->iq < n; ++q) {
             int i = warm[q];
             if (i < 0 || i >= m || is_active[i]) continue;
-            for (int k = 0; k < n; ++k) w->np_[k] = -C[i * n + k];
-            jt_times(w, n, w->np_, w->d);
-            if (!independent(w->d, w->iq, n)) continue;
+            int nv = row_normal(w, n, H, C, i, &rs, idx);
+            jt_times(w, w->np_, idx, nv, w->d);
+            if (!independent(w->d, w->iq, w->ne)) continue;
             w->A[w->iq] = i;
-            add_constraint(w, n, w->d);
+            add_constraint(w, w->d);
             is_active[i] = 1;
         }
         for (;;) {
@@ -258,13 +300,14 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             is_active[w->A[worst]] = 0;
             w->A[w->iq] = -1;
             w->u[w->iq] = 0.0;
-            delete_constraint(w, n, worst);
+            delete_constraint(w, worst);
         }
         if (w->iq > 0) {
-            for (int i = 0; i < n; ++i) {
-                double s = w->xu[i];
+            for (int i = 0; i < w->ne; ++i) {
+                int vi = w->var[i];
+                double s = w->xu[vi];
                 for (int k = 0; k < w->iq; ++k) s += AT(w->J, i, k) * v[k];
-                x[i] = s;
+                x[vi] = s;
             }
             for (int k = 0; k < w->iq; ++k) w->u[k] = y[k];
         }
@@ -287,7 +330,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             status = ALIP_MPC_QP_MAXITER;
             break;
         }
-        for (int k = 0; k < n; ++k) w->np_[k] = -C[ip * n + k];
+        int nv = row_normal(w, n, H, C, ip, &rs, idx);
         w->A[w->iq] = ip;
         w->u[w->iq] = 0.0;
         double ss = smin;
@@ -296,16 +339,16 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
                 status = ALIP_MPC_QP_MAXITER;
                 goto done;
             }
-            int iq = w->iq;
-            jt_times(w, n, w->np_, w->d);
+            int iq = w->iq, ne = w->ne;
+            jt_times(w, w->np_, idx, nv, w->d);
             double zn = 0.0;
-            for (int i = 0; i < n; ++i) w->z[i] = 0.0;      /* primal direction z = J_2 d_2 */
-            for (int k = iq; k < n; ++k) {
+            for (int i = 0; i < ne; ++i) w->z[i] = 0.0;     /* primal direction z = J_2 d_2 */
+            for (int k = iq; k < ne; ++k) {
                 double dk = w->d[k];
                 if (dk == 0.0) continue;
-                for (int i = 0; i < n; ++i) w->z[i] += AT(w->J, i, k) * dk;
+                for (int i = 0; i < ne; ++i) w->z[i] += AT(w->J, i, k) * dk;
             }
-            for (int i = 0; i < n; ++i) zn += w->z[i] * w->np_[i];
+            for (int q = 0; q < nv; ++q) zn += w->z[idx[q]] * w->np_[idx[q]];
             for (int k = iq - 1; k >= 0; --k) {             /* dual direction r = R^{-1} d_1 */
                 double s = w->d[k];
                 for (int j = k + 1; j < iq; ++j) s -= AT(w->R, k, j) * w->r[j];
@@ -318,7 +361,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
                     t1 = w->u[k] / w->r[k];
                     l = k;
                 }
-            int dependent = !independent(w->d, iq, n) || !(zn > 0.0);
+            int dependent = !independent(w->d, iq, ne) || !(zn > 0.0);
             if (!dependent) t2 = -ss / zn;
             double t = t1 < t2 ? t1 : t2;
             if (isinf(t)) {                                  /* no primal or dual step: infeasible */
@@ -329,17 +372,17 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             w->u[iq] += t;
             if (isinf(t2)) {                                 /* dual step only, then drop the blocking one */
                 is_active[w->A[l]] = 0;
-                delete_constraint(w, n, l);
+                delete_constraint(w, l);
                 continue;
             }
-            for (int i = 0; i < n; ++i) x[i] += t * w->z[i];
+            for (int i = 0; i < ne; ++i) x[w->var[i]] += t * w->z[i];
             if (t == t2) {                                   /* full step: the candidate becomes active */
-                add_constraint(w, n, w->d);
+                add_constraint(w, w->d);
                 is_active[ip] = 1;
                 break;
             }
             is_active[w->A[l]] = 0;                          /* partial step: drop the blocking constraint */
-            delete_constraint(w, n, l);
+            delete_constraint(w, l);
             ss = row_slack(C, b, n, ip, x, &rs);
         }
     }

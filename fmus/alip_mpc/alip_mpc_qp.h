@@ -24,19 +24,24 @@
 enum { ALIP_MPC_QP_OPTIMAL = 0, ALIP_MPC_QP_INFEASIBLE = 1, ALIP_MPC_QP_MAXITER = 2, ALIP_MPC_QP_NOT_PD = 3 };
 
 typedef struct {
-    double L[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX];  /* Cholesky factor of H (row-major, lower) */
-    double J[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX];  /* L^{-T} Q (row-major), Q orthogonal from the updates */
+    double L[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX];  /* Cholesky factor of the coupled block of H (row-major, lower) */
+    double J[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX];  /* L^{-T} Q (row-major, rows in the order var), Q orthogonal */
     double R[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX];  /* upper triangle of J^T N_active (row-major) */
     double d[ALIP_MPC_QP_NMAX], z[ALIP_MPC_QP_NMAX], r[ALIP_MPC_QP_NMAX], np_[ALIP_MPC_QP_NMAX];
     double xu[ALIP_MPC_QP_NMAX];                    /* unconstrained minimiser */
     double u[ALIP_MPC_QP_NMAX + 1];                 /* multipliers of the active constraints (>= 0) */
     int A[ALIP_MPC_QP_NMAX + 1];                    /* indices of the active constraints */
     int iq;                                         /* number of active constraints */
+    int nd, ne;                                     /* diagonal variables; variables in the factorisation */
+    int var[ALIP_MPC_QP_NMAX];                      /* row k < ne of J belongs to variable var[k] */
+    int pos[ALIP_MPC_QP_NMAX];                      /* row of J of a variable (-1: not in the factorisation) */
 } AlipMpcQpWork;
 
 /* Optional sparsity the solver exploits (NULL: dense). The trailing n_diag variables have a diagonal, uncoupled
  * Hessian block (slacks); row i of C is zero outside its first row_prefix[i] columns and the column
- * row_extra[i] (-1: none). */
+ * row_extra[i] (-1: none). Entries of H and C outside that structure are not read. A diagonal variable enters the
+ * factorisation only when a constraint that involves it is first considered, so the columns of slacks that no
+ * such constraint touches cost nothing. */
 typedef struct {
     int n_diag;
     const int *row_prefix;
