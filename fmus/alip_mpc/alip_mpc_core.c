@@ -401,11 +401,12 @@ static void build_cost_u(AlipMpcWork *w)
         for (int bq = 0; bq < a; ++bq) w->Hu[a * nu + bq] = w->Hu[bq * nu + a];
 }
 
-/* H (n x n) and h of the QP: the foot-placement block Hu, hu, then the (4.13) slack penalties S lambda^2. */
+/* H (n x n) and h of the QP: the foot-placement block Hu, hu, then the (4.13) slack penalties S lambda^2 on the
+ * diagonal. The zero off-diagonal entries of the slack block are not written: the QP does not read them
+ * (AlipMpcQpStructure). */
 static void build_cost(AlipMpcWork *w, int n)
 {
     int N = w->cfg.N_s, nu = 2 * N;
-    memset(w->H, 0, (size_t)n * n * sizeof(double));
     memset(w->h, 0, (size_t)n * sizeof(double));
     for (int a = 0; a < nu; ++a) {
         memcpy(&w->H[a * n], &w->Hu[a * nu], (size_t)nu * sizeof(double));
@@ -424,8 +425,7 @@ typedef struct { const double *cst; double coef[2][NU_MAX]; } Point;
 static int add_row(AlipMpcWork *w, int n, int m, const double *coef_u, double sign, int scol, double rhs, int prefix)
 {
     double *row = &w->C[m * n];
-    memset(row, 0, (size_t)n * sizeof(double));
-    for (int q = 0; q < prefix; ++q) row[q] = sign * coef_u[q];   /* zero beyond the prefix */
+    for (int q = 0; q < prefix; ++q) row[q] = sign * coef_u[q];   /* zero beyond the prefix: not written, not read */
     if (scol >= 0) row[scol] = -1.0;
     w->b[m] = rhs;
     w->row_prefix[m] = prefix;   /* rows of horizon step j involve only u_0 .. u_j */
@@ -483,7 +483,6 @@ static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int 
             for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
                 double *row = &w->C[m * n];
                 int q = slack_column(N, j, k);
-                for (int i = 0; i < n; ++i) row[i] = 0.0;
                 row[q] = 1.0;
                 w->row_prefix[m] = 0;
                 w->row_extra[m] = q;
