@@ -18,6 +18,14 @@
 /* w->J[i][j] etc. with a fixed row stride NM */
 #define AT(M, i, j) ((M)[(i) * NM + (j)])
 
+/* sqrt(a^2 + b^2): libm's hypot only where the plain formula would overflow or underflow (|a|, |b| beyond about
+ * 1e154 or all below 1e-154), a quarter of the cost of the Givens rotations otherwise. */
+static double norm2(double a, double b)
+{
+    double h = sqrt(a * a + b * b);
+    return (h > 1e-150 && h < 1e150) ? h : hypot(a, b);
+}
+
 /* H = L L^T and J = L^{-T} on the leading nc = n - nd variables (the coupled block). The trailing nd variables
  * have a diagonal, uncoupled Hessian block: they enter the factorisation only when a constraint first involves
  * one of them (activate()); until then each sits at its unconstrained minimiser -g_k / H_kk, which no active
@@ -99,7 +107,7 @@ static int independent(const double *d, int iq, int ne)
 /* Givens rotation of columns a and b of J that moves d[b] into d[a] (d[b] = 0); the caller has d[b] != 0. */
 static void rotate_columns(AlipMpcQpWork *w, double *d, int a, int b)
 {
-    double cc = d[a], ss = d[b], h = hypot(cc, ss);
+    double cc = d[a], ss = d[b], h = norm2(cc, ss);
     d[b] = 0.0;
     ss /= h;
     cc /= h;
@@ -159,7 +167,7 @@ static void delete_constraint(AlipMpcQpWork *w, int l)
     w->iq = --iq;
     for (int j = l; j < iq; ++j) {
         if (AT(w->R, j + 1, j) == 0.0) continue;    /* R is already triangular in this column */
-        double cc = AT(w->R, j, j), ss = AT(w->R, j + 1, j), h = hypot(cc, ss);
+        double cc = AT(w->R, j, j), ss = AT(w->R, j + 1, j), h = norm2(cc, ss);
         cc /= h;
         ss /= h;
         AT(w->R, j + 1, j) = 0.0;
