@@ -216,6 +216,7 @@ void alip_mpc_input_from_vector(const double *v, AlipMpcInput *in)
 int alip_mpc_init(AlipMpcWork *w, const AlipMpcConfig *cfg, char *msg, size_t len)
 {
     memset(w, 0, sizeof *w);
+    w->fac.nc = -1;
     w->cfg = *cfg;
     const AlipMpcConfig *c = &w->cfg;
     if (!(c->m > 0 && c->z_H > 0 && c->T_s > 0 && c->g > 0 && c->W >= 0)) {
@@ -546,7 +547,7 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
     build_cost(w, n);
     int m = build_constraints(w, in, n, soft);
     int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
-    AlipMpcQpStructure st = {nd, w->row_prefix, w->row_extra};
+    AlipMpcQpStructure st = {nd, w->row_prefix, w->row_extra, w->fac.nc == 2 * N ? &w->fac : NULL};
     int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, seed, n_seed, c->max_iter,
                                  w->active, &na, &it);
     *iters += it;
@@ -584,6 +585,12 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
     build_cost_u(w);
+    /* The factor of Hu serves both phases, and later calls while Hu is bit for bit the same: always with (3.12),
+     * whose impact matrices, hence Hu, do not depend on the inputs. */
+    if (w->fac.nc != nu || memcmp(w->Hu, w->Hu_factored, (size_t)nu * nu * sizeof(double)) != 0) {
+        memcpy(w->Hu_factored, w->Hu, (size_t)nu * nu * sizeof(double));
+        alip_mpc_qp_factor(&w->qp, &w->fac, nu, w->Hu, nu);   /* not positive definite: fac.nc = -1 */
+    }
     if (c->slack_policy == 0) {
         code = solve_phase(w, in, 0, c->warm_start ? w->warm_hard : NULL, c->warm_start ? w->n_warm_hard : 0,
                            &iters);

@@ -76,6 +76,8 @@ typedef struct {
     double H[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX], h[ALIP_MPC_QP_NMAX];
     double C[ALIP_MPC_QP_MMAX * ALIP_MPC_QP_NMAX], b[ALIP_MPC_QP_MMAX];
     int row_prefix[ALIP_MPC_QP_MMAX], row_extra[ALIP_MPC_QP_MMAX];  /* sparsity of C (AlipMpcQpStructure) */
+    double Hu_factored[4 * ALIP_MPC_NMAX * ALIP_MPC_NMAX];  /* the Hu that fac factorises (fac.nc = -1: none) */
+    AlipMpcQpFactor fac;             /* kept across calls: Hu depends on the inputs only through (4.12) */
     int n_active;                                    /* size of `active` after the last phase */
     double z[ALIP_MPC_QP_NMAX];
     int active[ALIP_MPC_QP_NMAX];

@@ -26,35 +26,55 @@ static double norm2(double a, double b)
     return (h > 1e-150 && h < 1e150) ? h : hypot(a, b);
 }
 
-/* H = L L^T and J = L^{-T} on the leading nc = n - nd variables (the coupled block). The trailing nd variables
- * have a diagonal, uncoupled Hessian block: they enter the factorisation only when a constraint first involves
- * one of them (activate()); until then each sits at its unconstrained minimiser -g_k / H_kk, which no active
- * constraint moves. J is kept in reduced coordinates: row k belongs to variable w->var[k], k < w->ne. */
-static int cholesky(AlipMpcQpWork *w, int n, int nd, const double *H)
+/* Hc = L L^T (nc x nc, row stride ldh; L in w->L) and J = L^{-T} (upper triangular, row stride NM). */
+static int factor_block(AlipMpcQpWork *w, const double *Hc, int ldh, int nc, double *J)
 {
-    int nc = n - nd;
-    for (int j = nc; j < n; ++j)
-        if (!(H[j * n + j] > 0.0)) return -1;
     for (int j = 0; j < nc; ++j) {
-        double s = H[j * n + j];
+        double s = Hc[j * ldh + j];
         for (int k = 0; k < j; ++k) s -= AT(w->L, j, k) * AT(w->L, j, k);
         if (!(s > 0.0)) return -1;
         double ljj = sqrt(s);
         AT(w->L, j, j) = ljj;
         for (int i = j + 1; i < nc; ++i) {
-            double t = H[i * n + j];
+            double t = Hc[i * ldh + j];
             for (int k = 0; k < j; ++k) t -= AT(w->L, i, k) * AT(w->L, j, k);
             AT(w->L, i, j) = t / ljj;
         }
     }
-    /* J = L^{-T}: column j of L^{-1} by forward substitution, stored transposed (J upper triangular). */
+    /* column j of L^{-1} by forward substitution, stored transposed */
     for (int j = 0; j < nc; ++j) {
-        for (int i = 0; i < j; ++i) AT(w->J, j, i) = 0.0;
+        for (int i = 0; i < j; ++i) AT(J, j, i) = 0.0;
         for (int i = j; i < nc; ++i) {
             double t = (i == j) ? 1.0 : 0.0;
-            for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(w->J, j, k);
-            AT(w->J, j, i) = t / AT(w->L, i, i);
+            for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(J, j, k);
+            AT(J, j, i) = t / AT(w->L, i, i);
         }
+    }
+    return 0;
+}
+
+int alip_mpc_qp_factor(AlipMpcQpWork *w, AlipMpcQpFactor *f, int nc, const double *Hc, int ldh)
+{
+    f->nc = -1;
+    if (nc < 1 || nc > NM || factor_block(w, Hc, ldh, nc, f->J0) != 0) return -1;
+    f->nc = nc;
+    return 0;
+}
+
+/* The factorisation J = L^{-T} of H on the leading nc = n - nd variables (the coupled block; from the cached factor
+ * when one is given). The trailing nd variables have a diagonal, uncoupled Hessian block: they enter the
+ * factorisation only when a constraint first involves one of them (activate()); until then each sits at its
+ * unconstrained minimiser -g_k / H_kk, which no active constraint moves. J is kept in reduced coordinates: row k
+ * belongs to variable w->var[k], k < w->ne. */
+static int cholesky(AlipMpcQpWork *w, int n, int nd, const double *H, const AlipMpcQpFactor *f)
+{
+    int nc = n - nd;
+    for (int j = nc; j < n; ++j)
+        if (!(H[j * n + j] > 0.0)) return -1;
+    if (f && f->nc == nc) {
+        for (int j = 0; j < nc; ++j) memcpy(&AT(w->J, j, 0), &AT(f->J0, j, 0), (size_t)nc * sizeof(double));
+    } else if (factor_block(w, H, n, nc, w->J) != 0) {
+        return -1;
     }
     for (int k = 0; k < n; ++k) {
         w->var[k] = k;
@@ -266,12 +286,12 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
     if (n < 1 || n > NM || m < 0 || m > ALIP_MPC_QP_MMAX) return ALIP_MPC_QP_NOT_PD;
     int nd = st ? st->n_diag : 0, nc = n - (st ? st->n_diag : 0);
     if (nd < 0 || nd > n) return ALIP_MPC_QP_NOT_PD;
-    if (cholesky(w, n, nd, H) != 0) return ALIP_MPC_QP_NOT_PD;
+    if (cholesky(w, n, nd, H, st ? st->factor : NULL) != 0) return ALIP_MPC_QP_NOT_PD;
     row_shape(st, n, m, &rs);
     memset(is_active, 0, (size_t)m);
     w->iq = 0;
     /* unconstrained minimiser x_u = -H^{-1} g: -J J^T g on the coupled block, -g_k / H_kk on the diagonal one */
-    for (int k = 0; k < nc; ++k) idx[k] = k;
+    for (int k = 0; k < NM; ++k) idx[k] = k;
     jt_times(w, g, idx, nc, w->d);
     for (int i = 0; i < nc; ++i) {
         double s = 0.0;

@@ -37,6 +37,13 @@ typedef struct {
     int pos[ALIP_MPC_QP_NMAX];                      /* row of J of a variable (-1: not in the factorisation) */
 } AlipMpcQpWork;
 
+/* J_0 = L^{-T} of the leading nc x nc (coupled) block of H = L L^T (row stride ALIP_MPC_QP_NMAX, upper triangular):
+ * computed once by alip_mpc_qp_factor and reused by every solve whose coupled block is that matrix. */
+typedef struct {
+    int nc;                                         /* size of the block; -1: none */
+    double J0[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX];
+} AlipMpcQpFactor;
+
 /* Optional sparsity the solver exploits (NULL: dense). The trailing n_diag variables have a diagonal, uncoupled
  * Hessian block (slacks); row i of C is zero outside its first row_prefix[i] columns and the column
  * row_extra[i] (-1: none). Entries of H and C outside that structure are not read. A diagonal variable enters the
@@ -46,7 +53,12 @@ typedef struct {
     int n_diag;
     const int *row_prefix;
     const int *row_extra;
+    const AlipMpcQpFactor *factor;  /* NULL, or the factor of H's coupled block (then that block is not read) */
 } AlipMpcQpStructure;
+
+/* Factorise the nc x nc matrix Hc (row stride ldh) into f (w is scratch). Returns 0, or -1 (f->nc = -1) if Hc is
+ * not positive definite. */
+ALIP_MPC_HIDDEN int alip_mpc_qp_factor(AlipMpcQpWork *w, AlipMpcQpFactor *f, int nc, const double *Hc, int ldh);
 
 /* Solve. C is m x n row-major. x (n) receives the solution. warm (n_warm indices, may be NULL) is the initial
  * working set. On return active[0..*n_active-1] holds the final active set (room for n entries), *iters the

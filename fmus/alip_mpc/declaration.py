@@ -14,7 +14,7 @@ UNIT = {"x_c": "m", "y_c": "m", "L_x": "kg.m2/s", "L_y": "kg.m2/s"}
 ROBOTS = ("cassie", "digit")
 SLACK_OUT = ("slack_x_com", "slack_slip_x", "slack_slip_y", "slack_fp_x", "slack_fp_y")
 _README = Path(__file__).with_name("README.md")
-WORK_DOUBLES = 24576   # >= sizeof(AlipMpcWork) / 8 (checked at compile time in model.c)
+WORK_DOUBLES = 28672   # >= sizeof(AlipMpcWork) / 8 (checked at compile time in model.c)
 
 
 def casadi_functions():
