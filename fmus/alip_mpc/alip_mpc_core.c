@@ -357,13 +357,13 @@ static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in)
 /* Column of the slack of kind k at horizon step j in the slack problem (4.13): after the 2 N_s foot placements. */
 static int slack_column(int N, int j, int k) { return 2 * N + ALIP_MPC_NSLACK * j + k; }
 
-/* Hessian Hu (nu x nu, row stride nu) and gradient hu of (3.16)/(4.6) in the foot placements, once per solve
- * (the same in the hard and the slack problem). */
-static void build_cost_u(AlipMpcWork *w)
+/* Hessian Hu (nu x nu, row stride nu; only if with_H) and gradient hu of (3.16)/(4.6) in the foot placements, once
+ * per solve (the same in the hard and the slack problem). */
+static void build_cost_u(AlipMpcWork *w, int with_H)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nu = 2 * N;
-    memset(w->Hu, 0, (size_t)nu * nu * sizeof(double));
+    if (with_H) memset(w->Hu, 0, (size_t)nu * nu * sizeof(double));
     memset(w->hu, 0, (size_t)nu * sizeof(double));
     for (int j = 1; j <= N; ++j) {
         const double *Wt = j < N ? c->Q : w->P;
@@ -373,7 +373,7 @@ static void build_cost_u(AlipMpcWork *w)
         for (int r = 0; r < 4; ++r) {
             We[r] = 0.0;
             for (int s = 0; s < 4; ++s) We[r] += Wt[4 * r + s] * e[s];
-            for (int q = 0; q < nq; ++q) {
+            for (int q = 0; q < nq && with_H; ++q) {
                 double acc = 0.0;
                 for (int s = 0; s < 4; ++s) acc += Wt[4 * r + s] * w->G[j][s][q];
                 WG[r][q] = acc;
@@ -383,7 +383,7 @@ static void build_cost_u(AlipMpcWork *w)
             double ga = 0.0;
             for (int r = 0; r < 4; ++r) ga += w->G[j][r][a] * We[r];
             w->hu[a] += 2.0 * ga;
-            for (int bq = a; bq < nq; ++bq) {
+            for (int bq = a; bq < nq && with_H; ++bq) {
                 double acc = 0.0;
                 for (int r = 0; r < 4; ++r) acc += w->G[j][r][a] * WG[r][bq];
                 w->Hu[a * nu + bq] += 2.0 * acc;
@@ -394,11 +394,11 @@ static void build_cost_u(AlipMpcWork *w)
         for (int j = 0; j < N; ++j)
             for (int a = 0; a < 2; ++a) {
                 for (int bq = 0; bq < 2; ++bq) {
-                    if (bq >= a) w->Hu[(2 * j + a) * nu + 2 * j + bq] += 2.0 * c->R[2 * a + bq];
+                    if (bq >= a && with_H) w->Hu[(2 * j + a) * nu + 2 * j + bq] += 2.0 * c->R[2 * a + bq];
                     w->hu[2 * j + a] -= 2.0 * c->R[2 * a + bq] * w->uper[j][bq];
                 }
             }
-    for (int a = 0; a < nu; ++a)                             /* symmetric fill */
+    for (int a = 0; a < nu && with_H; ++a)                   /* symmetric fill */
         for (int bq = 0; bq < a; ++bq) w->Hu[a * nu + bq] = w->Hu[bq * nu + a];
 }
 
@@ -584,10 +584,12 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     int N = c->N_s, nu = 2 * N, iters = 0, code = ALIP_MPC_QP_INFEASIBLE, soft = 0, solves = 0;
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
-    build_cost_u(w);
-    /* The factor of Hu serves both phases, and later calls while Hu is bit for bit the same: always with (3.12),
-     * whose impact matrices, hence Hu, do not depend on the inputs. */
-    if (w->fac.nc != nu || memcmp(w->Hu, w->Hu_factored, (size_t)nu * nu * sizeof(double)) != 0) {
+    /* The factor of Hu serves both phases, and later calls while Hu is bit for bit the same. With (3.12) the impact
+     * matrices, hence G and Hu, do not depend on the inputs: Hu and its factor from the first call are kept (only
+     * the gradient hu is built per call). */
+    int hu_kept = c->impact_map == ALIP_MPC_IMPACT_312 && w->fac.nc == nu;
+    build_cost_u(w, !hu_kept);
+    if (!hu_kept && (w->fac.nc != nu || memcmp(w->Hu, w->Hu_factored, (size_t)nu * nu * sizeof(double)) != 0)) {
         memcpy(w->Hu_factored, w->Hu, (size_t)nu * nu * sizeof(double));
         alip_mpc_qp_factor(&w->qp, &w->fac, nu, w->Hu, nu);   /* not positive definite: fac.nc = -1 */
     }
