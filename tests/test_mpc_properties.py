@@ -160,3 +160,40 @@ def test_endpoint_samples_give_the_sampled_solution(robot, soft):
             n_active += int(np.any(lam != 0))
             np.testing.assert_allclose(ze, zf, rtol=0, atol=1e-9)
     assert n_active >= 3   # the comparison must include solutions with active constraints
+
+
+def test_carried_over_infeasibility_proof_is_used_only_when_the_hard_problem_is_infeasible():
+    """A warm call after a hard-infeasible one skips the hard solve when the last proof's rows still prove
+    infeasibility on the new rows (Farkas, alip_mpc_core.c proof_holds). Every skipped call must have an infeasible
+    hard problem (HiGHS on the reference's endpoint problem), including calls moved towards feasible states."""
+    from scipy.optimize import linprog
+
+    from cosim.verification.mpc_checks import _slack_family_input
+
+    cfg = load_config("cassie", N_s=4, impact_map="4.12")
+    ref = AlipMpcReference(cfg.with_(dt=cfg.p.T_s))
+    rng = np.random.default_rng(16)
+
+    def hard_infeasible(inp):
+        qp, _ = ref.build(inp, soft=False, endpoints_only=True)
+        up, lo = np.isfinite(qp.hi), np.isfinite(qp.lo)
+        r = linprog(np.zeros(qp.A.shape[1]), A_ub=np.vstack([qp.A[up], -qp.A[lo]]),
+                    b_ub=np.concatenate([qp.hi[up], -qp.lo[lo]]), bounds=[(None, None)] * qp.A.shape[1],
+                    method="highs")
+        return r.status == 2
+
+    seq = []
+    while len(seq) < 2 * 120:
+        a = _slack_family_input(rng, cfg.p, cfg.N_s)
+        if not hard_infeasible(a):
+            continue
+        o = _near_orbit(rng, cfg.p, cfg.N_s)
+        lam = rng.uniform(0.0, 0.1) if len(seq) % 4 else rng.uniform(0.0, 1.0)   # a little or far towards o
+        b = MpcInput(x=(1 - lam) * a.x + lam * o.x, t_in_step=a.t_in_step, stance=a.stance, v_x_des=a.v_x_des,
+                     v_y_des=a.v_y_des, k_x=a.k_x, k_y=a.k_y, mu=a.mu, terrain=a.terrain)
+        seq += [a, b]
+    res, _ = alip_mpc_c.run(cfg, seq, warm_start=True)
+    skipped = [k for k in range(1, len(seq), 2) if res[k].qp_solves == 1 and res[k].slack_columns > 0]
+    assert len(skipped) > 10                                # the proof is used
+    assert all(hard_infeasible(seq[k]) for k in skipped)
+    assert any(res[k].status == 0 for k in range(1, len(seq), 2))   # and feasible calls are among the tested

@@ -540,12 +540,13 @@ static double max_violation(const AlipMpcWork *w, int n, int m, const double *z)
 
 /* Solve one phase from the working set seed[0..n_seed-1] (NULL: cold); returns the QP code (optimal only if
  * also verified feasible). */
-static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const int *seed, int n_seed, int *iters)
+static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const int *seed, int n_seed, int *iters,
+                       int m_built)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nd = soft ? ALIP_MPC_NSLACK * N : 0, n = 2 * N + nd, na = 0, it = 0;
     build_cost(w, n);
-    int m = build_constraints(w, in, n, soft);
+    int m = m_built > 0 ? m_built : build_constraints(w, in, n, soft);   /* m_built: rows already in C, b */
     int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
     AlipMpcQpStructure st = {nd, w->row_prefix, w->row_extra, w->fac.nc == 2 * N ? &w->fac : NULL};
     int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, seed, n_seed, c->max_iter,
@@ -558,6 +559,7 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
          * likely infeasible in the same way) */
         memcpy(warm, w->active, (size_t)na * sizeof(int));
         *nw = na;
+        if (code == ALIP_MPC_QP_INFEASIBLE && na == n) warm[(*nw)++] = w->active[na];   /* full-rank proof */
     } else {
         *nw = 0;
     }
@@ -578,6 +580,63 @@ static int soft_row(const AlipMpcWork *w, int r)
     return base + 2 + t;
 }
 
+/* Does the last call's infeasibility proof of the hard problem still hold on this call's rows (C, b of the hard
+ * layout, n = 2 N_s)? P[0..n-1] are the proof's active rows, P[n] its violated row. Farkas: with y_{P_n} = 1 and
+ * y_{P_0..n-1} >= 0 solving sum_k y_k C_{P_k} = -C_{P_n} (LU with partial pivoting), the combination of the rows
+ * reads r u <= y'b with a residual r ~ 0. Every feasible u lies in the foot-placement box (those rows are in the
+ * problem), where r u >= -sum_k |r_k| U_k; so y'b + sum_k |r_k| U_k < -1e-9 m (1 + sum y) proves that no u
+ * satisfies C u <= b, rigorously up to the rounding of that sum. Returns 1 if proven; 0 sends the call to the hard
+ * solve. */
+static int proof_holds(const AlipMpcWork *w, int n, int m, const int *P)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    double M[NU_MAX][NU_MAX + 1], y[NU_MAX];
+    int perm[NU_MAX];
+    for (int k = 0; k <= n; ++k)
+        if (P[k] < 0 || P[k] >= m) return 0;
+    for (int i = 0; i < n; ++i) {                            /* M = [C_P0' ... C_Pn-1' | -C_Pn'] */
+        for (int k = 0; k <= n; ++k) {
+            int r = P[k];
+            M[i][k] = i < w->row_prefix[r] ? w->C[r * n + i] : 0.0;
+        }
+        M[i][n] = -M[i][n];
+        perm[i] = i;
+    }
+    for (int col = 0; col < n; ++col) {                      /* Gaussian elimination, partial pivoting */
+        int p = col;
+        for (int i = col + 1; i < n; ++i)
+            if (fabs(M[perm[i]][col]) > fabs(M[perm[p]][col])) p = i;
+        int t = perm[col];
+        perm[col] = perm[p];
+        perm[p] = t;
+        double piv = M[perm[col]][col];
+        if (piv == 0.0) return 0;
+        for (int i = col + 1; i < n; ++i) {
+            double f = M[perm[i]][col] / piv;
+            for (int k = col; k <= n; ++k) M[perm[i]][k] -= f * M[perm[col]][k];
+        }
+    }
+    for (int k = n - 1; k >= 0; --k) {
+        double s = M[perm[k]][n];
+        for (int j = k + 1; j < n; ++j) s -= M[perm[k]][j] * y[j];
+        y[k] = s / M[perm[k]][k];
+        if (!(y[k] >= 0.0)) return 0;
+    }
+    double yb = w->b[P[n]], ysum = 1.0;
+    for (int k = 0; k < n; ++k) {
+        yb += y[k] * w->b[P[k]];
+        ysum += y[k];
+    }
+    double ux = fmax(fabs(c->u_x_min), fabs(c->u_x_max)), uy = fmax(fabs(c->u_y_min), fabs(c->u_y_max));
+    for (int i = 0; i < n; ++i) {                            /* residual r_i = C_Pn,i + sum_k y_k C_Pk,i */
+        double r = i < w->row_prefix[P[n]] ? w->C[P[n] * n + i] : 0.0;
+        for (int k = 0; k < n; ++k)
+            if (i < w->row_prefix[P[k]]) r += y[k] * w->C[P[k] * n + i];
+        yb += fabs(r) * (i % 2 ? uy : ux);
+    }
+    return yb < -1e-9 * ysum;
+}
+
 int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
 {
     const AlipMpcConfig *c = &w->cfg;
@@ -594,9 +653,22 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         alip_mpc_qp_factor(&w->qp, &w->fac, nu, w->Hu, nu);   /* not positive definite: fac.nc = -1 */
     }
     if (c->slack_policy == 0) {
-        code = solve_phase(w, in, 0, c->warm_start ? w->warm_hard : NULL, c->warm_start ? w->n_warm_hard : 0,
-                           &iters);
-        solves++;
+        /* Warm after a hard-infeasible call: if its proof holds on this call's rows, the hard problem is
+         * infeasible without a solve (the slack problem below then decides between status 1 and 2). */
+        int m_hard = 0;
+        if (c->warm_start && w->n_warm_hard == nu + 1) {
+            m_hard = build_constraints(w, in, nu, 0);
+            if (proof_holds(w, nu, m_hard, w->warm_hard)) {
+                w->n_active = nu;                            /* the proof's rows seed the slack problem */
+                memcpy(w->active, w->warm_hard, (size_t)nu * sizeof(int));
+                m_hard = -1;
+            }
+        }
+        if (m_hard >= 0) {
+            code = solve_phase(w, in, 0, c->warm_start ? w->warm_hard : NULL, c->warm_start ? w->n_warm_hard : 0,
+                               &iters, m_hard);
+            solves++;
+        }
     }
     if (code != ALIP_MPC_QP_OPTIMAL) {
         /* The slack problem (4.13) with every slack (5 per step): it alone decides between status 1 and 2.
@@ -612,7 +684,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
             n_seed = w->n_active;
             for (int k = 0; k < n_seed; ++k) seed[k] = soft_row(w, w->active[k]);
         }
-        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, &iters);
+        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, &iters, 0);
         solves++;
     }
     out->qp_code = code;

@@ -64,7 +64,8 @@ typedef struct {
     double ell;                      /* 1/s */
     double Abar[16];                 /* exp(A T_s) */
     double P[16];                    /* terminal cost Q_f / Q_term */
-    int warm_hard[ALIP_MPC_QP_NMAX], n_warm_hard;   /* previous active sets (warm start) */
+    int warm_hard[ALIP_MPC_QP_NMAX], n_warm_hard;   /* previous active sets (warm start); 2 N_s + 1 hard rows:
+                                                     * a full-rank infeasibility proof, its violated row last */
     int warm_soft[ALIP_MPC_QP_NMAX], n_warm_soft;
     /* problem data of the current call */
     double c[ALIP_MPC_NMAX + 1][4];                       /* constant part of pre-impact states */
@@ -80,7 +81,7 @@ typedef struct {
     AlipMpcQpFactor fac;             /* kept across calls: Hu depends on the inputs only through (4.12) */
     int n_active;                                    /* size of `active` after the last phase */
     double z[ALIP_MPC_QP_NMAX];
-    int active[ALIP_MPC_QP_NMAX];
+    int active[ALIP_MPC_QP_NMAX + 1];
     AlipMpcQpWork qp;
 } AlipMpcWork;
 

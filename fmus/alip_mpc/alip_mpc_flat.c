@@ -60,6 +60,6 @@ static AlipMpcQpWork qp_work;
 int alip_mpc_flat_qp(int n, int m, const double *H, const double *g, const double *C, const double *b, double *x,
                      int *iters, int *n_active)
 {
-    int active[ALIP_MPC_QP_NMAX];
+    int active[ALIP_MPC_QP_NMAX + 1];
     return alip_mpc_qp_solve(&qp_work, n, m, H, g, C, b, NULL, x, NULL, 0, 1000, active, n_active, iters);
 }

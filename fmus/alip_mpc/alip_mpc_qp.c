@@ -418,5 +418,6 @@ done:
     *iters = it;
     *n_active = w->iq;
     for (int k = 0; k < w->iq; ++k) active[k] = w->A[k];
+    if (status == ALIP_MPC_QP_INFEASIBLE) active[w->iq] = w->A[w->iq];   /* the candidate: the violated row */
     return status;
 }

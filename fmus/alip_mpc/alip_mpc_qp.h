@@ -61,8 +61,10 @@ typedef struct {
 ALIP_MPC_HIDDEN int alip_mpc_qp_factor(AlipMpcQpWork *w, AlipMpcQpFactor *f, int nc, const double *Hc, int ldh);
 
 /* Solve. C is m x n row-major. x (n) receives the solution. warm (n_warm indices, may be NULL) is the initial
- * working set. On return active[0..*n_active-1] holds the final active set (room for n entries), *iters the
- * number of constraints added or removed. Returns one of the ALIP_MPC_QP_* codes. */
+ * working set. On return active[0..*n_active-1] holds the final active set (room for n + 1 entries), *iters the
+ * number of constraints added or removed; on ALIP_MPC_QP_INFEASIBLE active[*n_active] is the violated row whose
+ * normal is a non-positive combination of the active ones (with them, the infeasibility proof). Returns one of the
+ * ALIP_MPC_QP_* codes. */
 ALIP_MPC_HIDDEN int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const double *g,
                                       const double *C, const double *b, const AlipMpcQpStructure *st, double *x,
                                       const int *warm, int n_warm, int max_iter, int *active, int *n_active,
