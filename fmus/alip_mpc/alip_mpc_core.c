@@ -216,6 +216,7 @@ void alip_mpc_input_from_vector(const double *v, AlipMpcInput *in)
 int alip_mpc_init(AlipMpcWork *w, const AlipMpcConfig *cfg, char *msg, size_t len)
 {
     memset(w, 0, sizeof *w);
+    w->fac.nc = -1;
     w->cfg = *cfg;
     const AlipMpcConfig *c = &w->cfg;
     if (!(c->m > 0 && c->z_H > 0 && c->T_s > 0 && c->g > 0 && c->W >= 0)) {
@@ -356,13 +357,13 @@ static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in)
 /* Column of the slack of kind k at horizon step j in the slack problem (4.13): after the 2 N_s foot placements. */
 static int slack_column(int N, int j, int k) { return 2 * N + ALIP_MPC_NSLACK * j + k; }
 
-/* Hessian Hu (nu x nu, row stride nu) and gradient hu of (3.16)/(4.6) in the foot placements, once per solve
- * (the same in the hard and the slack problem). */
-static void build_cost_u(AlipMpcWork *w)
+/* Hessian Hu (nu x nu, row stride nu; only if with_H) and gradient hu of (3.16)/(4.6) in the foot placements, once
+ * per solve (the same in the hard and the slack problem). */
+static void build_cost_u(AlipMpcWork *w, int with_H)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nu = 2 * N;
-    memset(w->Hu, 0, (size_t)nu * nu * sizeof(double));
+    if (with_H) memset(w->Hu, 0, (size_t)nu * nu * sizeof(double));
     memset(w->hu, 0, (size_t)nu * sizeof(double));
     for (int j = 1; j <= N; ++j) {
         const double *Wt = j < N ? c->Q : w->P;
@@ -372,7 +373,7 @@ static void build_cost_u(AlipMpcWork *w)
         for (int r = 0; r < 4; ++r) {
             We[r] = 0.0;
             for (int s = 0; s < 4; ++s) We[r] += Wt[4 * r + s] * e[s];
-            for (int q = 0; q < nq; ++q) {
+            for (int q = 0; q < nq && with_H; ++q) {
                 double acc = 0.0;
                 for (int s = 0; s < 4; ++s) acc += Wt[4 * r + s] * w->G[j][s][q];
                 WG[r][q] = acc;
@@ -382,7 +383,7 @@ static void build_cost_u(AlipMpcWork *w)
             double ga = 0.0;
             for (int r = 0; r < 4; ++r) ga += w->G[j][r][a] * We[r];
             w->hu[a] += 2.0 * ga;
-            for (int bq = a; bq < nq; ++bq) {
+            for (int bq = a; bq < nq && with_H; ++bq) {
                 double acc = 0.0;
                 for (int r = 0; r < 4; ++r) acc += w->G[j][r][a] * WG[r][bq];
                 w->Hu[a * nu + bq] += 2.0 * acc;
@@ -393,19 +394,20 @@ static void build_cost_u(AlipMpcWork *w)
         for (int j = 0; j < N; ++j)
             for (int a = 0; a < 2; ++a) {
                 for (int bq = 0; bq < 2; ++bq) {
-                    if (bq >= a) w->Hu[(2 * j + a) * nu + 2 * j + bq] += 2.0 * c->R[2 * a + bq];
+                    if (bq >= a && with_H) w->Hu[(2 * j + a) * nu + 2 * j + bq] += 2.0 * c->R[2 * a + bq];
                     w->hu[2 * j + a] -= 2.0 * c->R[2 * a + bq] * w->uper[j][bq];
                 }
             }
-    for (int a = 0; a < nu; ++a)                             /* symmetric fill */
+    for (int a = 0; a < nu && with_H; ++a)                   /* symmetric fill */
         for (int bq = 0; bq < a; ++bq) w->Hu[a * nu + bq] = w->Hu[bq * nu + a];
 }
 
-/* H (n x n) and h of the QP: the foot-placement block Hu, hu, then the (4.13) slack penalties S lambda^2. */
+/* H (n x n) and h of the QP: the foot-placement block Hu, hu, then the (4.13) slack penalties S lambda^2 on the
+ * diagonal. The zero off-diagonal entries of the slack block are not written: the QP does not read them
+ * (AlipMpcQpStructure). */
 static void build_cost(AlipMpcWork *w, int n)
 {
     int N = w->cfg.N_s, nu = 2 * N;
-    memset(w->H, 0, (size_t)n * n * sizeof(double));
     memset(w->h, 0, (size_t)n * sizeof(double));
     for (int a = 0; a < nu; ++a) {
         memcpy(&w->H[a * n], &w->Hu[a * nu], (size_t)nu * sizeof(double));
@@ -424,8 +426,7 @@ typedef struct { const double *cst; double coef[2][NU_MAX]; } Point;
 static int add_row(AlipMpcWork *w, int n, int m, const double *coef_u, double sign, int scol, double rhs, int prefix)
 {
     double *row = &w->C[m * n];
-    memset(row, 0, (size_t)n * sizeof(double));
-    for (int q = 0; q < prefix; ++q) row[q] = sign * coef_u[q];   /* zero beyond the prefix */
+    for (int q = 0; q < prefix; ++q) row[q] = sign * coef_u[q];   /* zero beyond the prefix: not written, not read */
     if (scol >= 0) row[scol] = -1.0;
     w->b[m] = rhs;
     w->row_prefix[m] = prefix;   /* rows of horizon step j involve only u_0 .. u_j */
@@ -483,7 +484,6 @@ static int build_constraints(AlipMpcWork *w, const AlipMpcInput *in, int n, int 
             for (int k = 0; k < ALIP_MPC_NSLACK; ++k) {
                 double *row = &w->C[m * n];
                 int q = slack_column(N, j, k);
-                for (int i = 0; i < n; ++i) row[i] = 0.0;
                 row[q] = 1.0;
                 w->row_prefix[m] = 0;
                 w->row_extra[m] = q;
@@ -540,14 +540,15 @@ static double max_violation(const AlipMpcWork *w, int n, int m, const double *z)
 
 /* Solve one phase from the working set seed[0..n_seed-1] (NULL: cold); returns the QP code (optimal only if
  * also verified feasible). */
-static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const int *seed, int n_seed, int *iters)
+static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const int *seed, int n_seed, int *iters,
+                       int m_built)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nd = soft ? ALIP_MPC_NSLACK * N : 0, n = 2 * N + nd, na = 0, it = 0;
     build_cost(w, n);
-    int m = build_constraints(w, in, n, soft);
+    int m = m_built > 0 ? m_built : build_constraints(w, in, n, soft);   /* m_built: rows already in C, b */
     int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
-    AlipMpcQpStructure st = {nd, w->row_prefix, w->row_extra};
+    AlipMpcQpStructure st = {nd, w->row_prefix, w->row_extra, w->fac.nc == 2 * N ? &w->fac : NULL};
     int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, seed, n_seed, c->max_iter,
                                  w->active, &na, &it);
     *iters += it;
@@ -558,6 +559,7 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
          * likely infeasible in the same way) */
         memcpy(warm, w->active, (size_t)na * sizeof(int));
         *nw = na;
+        if (code == ALIP_MPC_QP_INFEASIBLE && na == n) warm[(*nw)++] = w->active[na];   /* full-rank proof */
     } else {
         *nw = 0;
     }
@@ -578,17 +580,95 @@ static int soft_row(const AlipMpcWork *w, int r)
     return base + 2 + t;
 }
 
+/* Does the last call's infeasibility proof of the hard problem still hold on this call's rows (C, b of the hard
+ * layout, n = 2 N_s)? P[0..n-1] are the proof's active rows, P[n] its violated row. Farkas: with y_{P_n} = 1 and
+ * y_{P_0..n-1} >= 0 solving sum_k y_k C_{P_k} = -C_{P_n} (LU with partial pivoting), the combination of the rows
+ * reads r u <= y'b with a residual r ~ 0. Every feasible u lies in the foot-placement box (those rows are in the
+ * problem), where r u >= -sum_k |r_k| U_k; so y'b + sum_k |r_k| U_k < -1e-9 m (1 + sum y) proves that no u
+ * satisfies C u <= b, rigorously up to the rounding of that sum. Returns 1 if proven; 0 sends the call to the hard
+ * solve. */
+static int proof_holds(const AlipMpcWork *w, int n, int m, const int *P)
+{
+    const AlipMpcConfig *c = &w->cfg;
+    double M[NU_MAX][NU_MAX + 1], y[NU_MAX];
+    int perm[NU_MAX];
+    for (int k = 0; k <= n; ++k)
+        if (P[k] < 0 || P[k] >= m) return 0;
+    for (int i = 0; i < n; ++i) {                            /* M = [C_P0' ... C_Pn-1' | -C_Pn'] */
+        for (int k = 0; k <= n; ++k) {
+            int r = P[k];
+            M[i][k] = i < w->row_prefix[r] ? w->C[r * n + i] : 0.0;
+        }
+        M[i][n] = -M[i][n];
+        perm[i] = i;
+    }
+    for (int col = 0; col < n; ++col) {                      /* Gaussian elimination, partial pivoting */
+        int p = col;
+        for (int i = col + 1; i < n; ++i)
+            if (fabs(M[perm[i]][col]) > fabs(M[perm[p]][col])) p = i;
+        int t = perm[col];
+        perm[col] = perm[p];
+        perm[p] = t;
+        double piv = M[perm[col]][col];
+        if (piv == 0.0) return 0;
+        for (int i = col + 1; i < n; ++i) {
+            double f = M[perm[i]][col] / piv;
+            for (int k = col; k <= n; ++k) M[perm[i]][k] -= f * M[perm[col]][k];
+        }
+    }
+    for (int k = n - 1; k >= 0; --k) {
+        double s = M[perm[k]][n];
+        for (int j = k + 1; j < n; ++j) s -= M[perm[k]][j] * y[j];
+        y[k] = s / M[perm[k]][k];
+        if (!(y[k] >= 0.0)) return 0;
+    }
+    double yb = w->b[P[n]], ysum = 1.0;
+    for (int k = 0; k < n; ++k) {
+        yb += y[k] * w->b[P[k]];
+        ysum += y[k];
+    }
+    double ux = fmax(fabs(c->u_x_min), fabs(c->u_x_max)), uy = fmax(fabs(c->u_y_min), fabs(c->u_y_max));
+    for (int i = 0; i < n; ++i) {                            /* residual r_i = C_Pn,i + sum_k y_k C_Pk,i */
+        double r = i < w->row_prefix[P[n]] ? w->C[P[n] * n + i] : 0.0;
+        for (int k = 0; k < n; ++k)
+            if (i < w->row_prefix[P[k]]) r += y[k] * w->C[P[k] * n + i];
+        yb += fabs(r) * (i % 2 ? uy : ux);
+    }
+    return yb < -1e-9 * ysum;
+}
+
 int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nu = 2 * N, iters = 0, code = ALIP_MPC_QP_INFEASIBLE, soft = 0, solves = 0;
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
-    build_cost_u(w);
+    /* The factor of Hu serves both phases, and later calls while Hu is bit for bit the same. With (3.12) the impact
+     * matrices, hence G and Hu, do not depend on the inputs: Hu and its factor from the first call are kept (only
+     * the gradient hu is built per call). */
+    int hu_kept = c->impact_map == ALIP_MPC_IMPACT_312 && w->fac.nc == nu;
+    build_cost_u(w, !hu_kept);
+    if (!hu_kept && (w->fac.nc != nu || memcmp(w->Hu, w->Hu_factored, (size_t)nu * nu * sizeof(double)) != 0)) {
+        memcpy(w->Hu_factored, w->Hu, (size_t)nu * nu * sizeof(double));
+        alip_mpc_qp_factor(&w->qp, &w->fac, nu, w->Hu, nu);   /* not positive definite: fac.nc = -1 */
+    }
     if (c->slack_policy == 0) {
-        code = solve_phase(w, in, 0, c->warm_start ? w->warm_hard : NULL, c->warm_start ? w->n_warm_hard : 0,
-                           &iters);
-        solves++;
+        /* Warm after a hard-infeasible call: if its proof holds on this call's rows, the hard problem is
+         * infeasible without a solve (the slack problem below then decides between status 1 and 2). */
+        int m_hard = 0;
+        if (c->warm_start && w->n_warm_hard == nu + 1) {
+            m_hard = build_constraints(w, in, nu, 0);
+            if (proof_holds(w, nu, m_hard, w->warm_hard)) {
+                w->n_active = nu;                            /* the proof's rows seed the slack problem */
+                memcpy(w->active, w->warm_hard, (size_t)nu * sizeof(int));
+                m_hard = -1;
+            }
+        }
+        if (m_hard >= 0) {
+            code = solve_phase(w, in, 0, c->warm_start ? w->warm_hard : NULL, c->warm_start ? w->n_warm_hard : 0,
+                               &iters, m_hard);
+            solves++;
+        }
     }
     if (code != ALIP_MPC_QP_OPTIMAL) {
         /* The slack problem (4.13) with every slack (5 per step): it alone decides between status 1 and 2.
@@ -604,7 +684,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
             n_seed = w->n_active;
             for (int k = 0; k < n_seed; ++k) seed[k] = soft_row(w, w->active[k]);
         }
-        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, &iters);
+        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, &iters, 0);
         solves++;
     }
     out->qp_code = code;
