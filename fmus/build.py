@@ -345,7 +345,7 @@ def build(names: list[str] | None = None, force: bool = False, quiet: bool = Fal
     from concurrent.futures import ProcessPoolExecutor
 
     # the C++ (plant) FMUs take longest: start them first so that both cores stay busy to the end
-    names = sorted(names, key=lambda n: (not load_declaration(n).cxx_sources, n))
+    names = sorted(names, key=lambda n: (not _has_cxx_sources(n), n))
     jobs = min(build_jobs(), len(names))
     if jobs <= 1:
         results = [(n, _build_reporting(n, force, quiet)) for n in names]
@@ -371,6 +371,14 @@ def build(names: list[str] | None = None, force: bool = False, quiet: bool = Fal
     if failures:
         raise BuildError(f"{len(failures)} FMU(s) failed to build:\n" + "\n".join(failures))
     return paths
+
+
+def _has_cxx_sources(name: str) -> bool:
+    """Whether the FMU compiles C++ (a declaration that does not load counts as not: its build reports why)."""
+    try:
+        return bool(load_declaration(name).cxx_sources)
+    except Exception:  # reported by the build itself
+        return False
 
 
 def _build_reporting(name: str, force: bool, quiet: bool) -> tuple[Path | None, str | None]:

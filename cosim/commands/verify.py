@@ -31,7 +31,7 @@ def progress_line(i: int, n: int, r) -> str:
     """``[  3/120] PASS  name  value (<= tolerance unit)  1.2 s`` for one finished check."""
     verdict = "ERROR" if r.error else ("PASS" if r.passed else "FAIL")
     width = len(str(n))
-    return (f"[{i:>{width}}/{n}] {verdict:<5} {r.name}  {r.value:.3e} ({'<=' if r.compare_le else '>='} "
+    return (f"[{i:>{width}}/{n}] {verdict:<5} {r.name}  {r.value:.3e} ({r.compare} "
             f"{r.tolerance:.1e} {r.unit})  {r.seconds:.1f} s")
 
 

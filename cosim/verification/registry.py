@@ -79,10 +79,6 @@ class CheckResult:
     error: str | None = None
     compare: str = "<="
 
-    @property
-    def compare_le(self) -> bool:
-        return self.compare == "<="
-
     def as_json(self) -> dict:
         value = self.value if math.isfinite(self.value) else None
         out = {"name": self.name, "value": value, "tolerance": self.tolerance, "unit": self.unit,
