@@ -1,0 +1,119 @@
+"""The symbolic kinematics of models/kinematics.py against the plant (Simbody) at random states.
+
+The plant computes the same quantities independently (Simbody's mobilisers built by plant/src/model.cpp), so
+agreement to round-off at random states checks the frame conventions of docs/plant.md "3D robots" (joint
+quaternions, axes in the child frame, ball speeds in F, free-base speeds in the world). Tolerances are absolute
+unless stated: positions 1e-12 m (values ~1 m, round-off ~1e-15), velocities and Jacobian entries 1e-10.
+"""
+import numpy as np
+import pytest
+
+import plant
+from models.kinematics import Kinematics
+
+ROBOTS = ["rabbit", "cassie", "digit", "digit_no_rods"]
+N_STATES = 20
+POSITION_TOL = 1e-12  # m
+JACOBIAN_TOL = 1e-10  # m/s per unit speed, or rad/s per unit speed
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request):
+    return Kinematics(request.param), plant.Plant(request.param)
+
+
+def random_states(k: Kinematics, n=N_STATES, seed=0):
+    """(q, u) pairs: joints uniform in [-1.5, 1.5] rad, unit quaternions uniform on the sphere, base origin in a
+    1 m box, speeds standard normal (rad/s, m/s)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        q = rng.uniform(-1.5, 1.5, k.nq)
+        for i, name in enumerate(k.coordinate_names):
+            if name == "qw" or name.endswith(":qw"):
+                v = rng.normal(size=4)
+                q[i:i + 4] = v / np.linalg.norm(v)
+        out.append((q, rng.normal(size=k.nu)))
+    return out
+
+
+def evaluate(f, q, u=None):
+    args = {"q": q} if u is None or "u" not in f.name_in() else {"q": q, "u": u}
+    return {n: np.array(v) for n, v in f(**args).items()}
+
+
+def test_coordinate_and_speed_names_are_the_plants(robot):
+    k, p = robot
+    assert (k.nq, k.nu) == (p.nq, p.nu)
+    assert k.coordinate_names == p.coordinate_names
+    assert k.speed_names == list(p.core.speed_names)
+
+
+def test_contact_positions_and_jacobians_equal_the_plant(robot):
+    k, p = robot
+    names = [c.name for c in k.data.contacts]
+    f = k.function("contacts", {**{f"p_{n}": k.contact_position(n) for n in names},
+                                **{f"J_{n}": k.contact_jacobian(n) for n in names}})
+    worst_p = worst_J = 0.0
+    for q, _ in random_states(k):
+        out = evaluate(f, q)
+        for n in names:
+            worst_p = max(worst_p, np.abs(out[f"p_{n}"].ravel() - p.contact_position(n, q)).max())
+            worst_J = max(worst_J, np.abs(out[f"J_{n}"] - p.contact_jacobian(n, q)).max())
+    assert worst_p <= POSITION_TOL
+    assert worst_J <= JACOBIAN_TOL
+
+
+def test_body_rotations_origins_and_velocities_equal_the_plant(robot):
+    """Every body frame: R_WB and origin vs Simbody's, and (Jw u, J_origin u) vs its body velocity (world)."""
+    k, p = robot
+    outs = {}
+    for b in k.body_names:
+        outs.update({f"R_{b}": k.rotation(b), f"o_{b}": k.position(b),
+                     f"w_{b}": k.angular_velocity_jacobian(b) @ k.u, f"v_{b}": k.point_jacobian(b) @ k.u})
+    f = k.function("frames", outs)
+    worst_pose = worst_vel = 0.0
+    for q, u in random_states(k):
+        out = evaluate(f, q, u)
+        for b, (R, o, w, v) in zip(k.body_names, p.core.body_frames(q, u)):
+            worst_pose = max(worst_pose, np.abs(out[f"R_{b}"] - R).max(), np.abs(out[f"o_{b}"].ravel() - o).max())
+            worst_vel = max(worst_vel, np.abs(out[f"w_{b}"].ravel() - w).max(),
+                            np.abs(out[f"v_{b}"].ravel() - v).max())
+    assert worst_pose <= POSITION_TOL
+    assert worst_vel <= JACOBIAN_TOL
+
+
+def test_com_and_com_velocity_equal_the_plant(robot):
+    k, p = robot
+    f = k.function("com", {"com": k.com(), "J": k.com_jacobian()})
+    worst_c = worst_v = 0.0
+    for q, u in random_states(k):
+        out = evaluate(f, q)
+        worst_c = max(worst_c, np.abs(out["com"].ravel() - p.com(q, u)).max())
+        worst_v = max(worst_v, np.abs(out["J"] @ u - p.com_velocity(q, u)).max())
+    assert worst_c <= POSITION_TOL
+    assert worst_v <= JACOBIAN_TOL
+
+
+def test_rotation_of_a_non_unit_quaternion_is_that_of_the_normalised_one():
+    """Simbody normalises the quaternion it is given; so do the expressions (to round-off, 1e-14)."""
+    k, p = Kinematics("cassie"), plant.Plant("cassie")
+    f = k.function("pelvis_toe", {"R": k.rotation("pelvis"), "toe": k.contact_position("left-toe")})
+    for q, _ in random_states(k, 5, seed=1):
+        unit = evaluate(f, q)
+        q_scaled = q.copy()
+        q_scaled[0:4] *= 1.3
+        scaled = evaluate(f, q_scaled)
+        assert np.abs(scaled["R"] - unit["R"]).max() <= 1e-14
+        assert np.abs(scaled["toe"].ravel() - p.contact_position("left-toe", q_scaled)).max() <= POSITION_TOL
+
+
+def test_unknown_names_are_refused_with_the_valid_ones():
+    k = Kinematics("cassie")
+    with pytest.raises(KeyError, match="no body 'left-ankle'.*Valid names: .*'left-foot'"):
+        k.position("left-ankle")
+    with pytest.raises(KeyError, match="no contact 'left_toe'.*Valid names: .*'left-toe'"):
+        k.contact_point("left_toe")
+    k.function("f", {"a": k.com()})
+    with pytest.raises(ValueError, match="'f' already exists with outputs \\['a'\\], got \\['b'\\]"):
+        k.function("f", {"b": k.com()})
