@@ -40,7 +40,7 @@ import numpy as np
 
 from .robot_file import BASE_COORDINATES, JOINT_NQ, RobotData, read_robot_file
 
-__all__ = ["Kinematics", "quaternion_rate", "rotation_of_quaternion"]
+__all__ = ["Kinematics", "quaternion_rate", "rotation_of_quaternion", "skew"]
 
 #: Speed names of each base type, plant order.
 BASE_SPEEDS = {"free": ["wx", "wy", "wz", "vx", "vy", "vz"], "planar": ["x", "z", "pitch"], "fixed": []}
@@ -65,7 +65,8 @@ def quaternion_rate(Q, w) -> ca.SX:
     return 0.5 * ca.vertcat(-ca.dot(w, v), q0 * w + ca.cross(w, v))
 
 
-def _skew(v) -> ca.SX:
+def skew(v) -> ca.SX:
+    """The cross-product matrix (3 x 3 SX) of a 3-vector: skew(a) b = a x b."""
     return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
 
 
@@ -115,9 +116,8 @@ class Kinematics:
         self.body_names = [b.name for b in d.bodies]
         self._functions: dict[str, ca.Function] = {}
         # Per body: world rotation R (3x3), origin p (3), angular velocity Jacobian Jw and origin velocity
-        # Jacobian Jo (3 x nu), and, for the ball joints, (first coordinate, first speed, R_WF) for qdot.
+        # Jacobian Jo (3 x nu).
         self._frames: dict[str, tuple[ca.SX, ca.SX, ca.SX, ca.SX]] = {}
-        self._balls: list[tuple[int, int, ca.SX]] = []
         self._build()
 
     # ------------------------------------------------------------------------------------------ the tree
@@ -150,10 +150,9 @@ class Kinematics:
             elif b.joint_type == "ball":
                 R, p = RF @ rotation_of_quaternion(q[iq:iq + 4]), pp + Rp @ o
                 Jw = Jwp + ca.horzcat(ca.SX(3, iu), RF, ca.SX(3, n - iu - 3))
-                self._balls.append((iq, iu, RF))
             else:  # fixed
                 R, p = RF, pp + Rp @ o
-            Jo = Jop - _skew(p - pp) @ Jwp  # the parent's rotation carries the child origin
+            Jo = Jop - skew(p - pp) @ Jwp  # the parent's rotation carries the child origin
             if b.joint_type == "prismatic":
                 Jo = Jo + _column(n, iu, RF @ b.axis)
             iq += JOINT_NQ[b.joint_type]
@@ -179,7 +178,7 @@ class Kinematics:
     def point_jacobian(self, body: str, point=(0.0, 0.0, 0.0)) -> ca.SX:
         """J (3 x nu): the world velocity of the body-fixed ``point`` is J u."""
         R, _, Jw, Jo = self._frame(body)
-        return Jo - _skew(R @ ca.DM(np.asarray(point, float))) @ Jw
+        return Jo - skew(R @ ca.DM(np.asarray(point, float))) @ Jw
 
     def angular_velocity_jacobian(self, body: str) -> ca.SX:
         """Jw (3 x nu): the body's angular velocity in the world is Jw u."""
@@ -237,3 +236,65 @@ class Kinematics:
         f = ca.Function(name, list(inputs.values()), exprs, list(inputs), list(outputs))
         self._functions[name] = f
         return f
+
+    def angular_momentum(self, about=(0.0, 0.0, 0.0)) -> ca.SX:
+        r"""Angular momentum (3, kg m^2/s, world) of the whole robot about the world point ``about`` (3: numbers
+        or SX), a function of ``q`` and ``u``:
+
+        .. math:: L = \sum_i (c_i - a) \times m_i \dot c_i + R_i I_i R_i^T \omega_i
+
+        with the bodies' central inertias :math:`I_i` (body axes) and no rotor inertia, as the plant's
+        ``angular_momentum``.
+        """
+        a = ca.vertcat(*[about[i] for i in range(3)])
+        L = ca.SX.zeros(3)
+        for b in self.data.bodies:
+            R = self.rotation(b.name)
+            c = self.position(b.name, b.com)
+            v = self.point_jacobian(b.name, b.com) @ self.u
+            w = self.angular_velocity_jacobian(b.name) @ self.u
+            L += b.mass * ca.cross(c - a, v) + R @ (ca.DM(b.inertia_matrix()) @ (R.T @ w))
+        return L
+
+    # ------------------------------------------------------------------------------------------ loops
+    def loop_residuals(self) -> ca.SX:
+        """The closed-chain equations of the ``[[loop]]`` tables, in file order, as the plant writes them:
+        ``point``: p_a - p_b (3 rows, m); ``distance``: |p_a - p_b| - length (1 row, m). Zero when closed."""
+        rows = []
+        for lp in self.data.loops:
+            d = self.position(lp.body_a, lp.point_a) - self.position(lp.body_b, lp.point_b)
+            rows.append(d if lp.kind == "point" else ca.norm_2(d) - lp.length)
+        return ca.vertcat(*rows) if rows else ca.SX(0, 1)
+
+    def loop_jacobian(self) -> ca.SX:
+        """The rows of :meth:`loop_residuals` differentiated along the motion: d/dt residuals = J u (rows x nu);
+        a distance row is e^T (J_a - J_b) with e the unit vector from p_b to p_a."""
+        rows = []
+        for lp in self.data.loops:
+            J = self.point_jacobian(lp.body_a, lp.point_a) - self.point_jacobian(lp.body_b, lp.point_b)
+            if lp.kind == "distance":
+                d = self.position(lp.body_a, lp.point_a) - self.position(lp.body_b, lp.point_b)
+                J = (d / ca.norm_2(d)).T @ J
+            rows.append(J)
+        return ca.vertcat(*rows) if rows else ca.SX(0, self.nu)
+
+    # ------------------------------------------------------------------------------------------ qdot
+    def qdot(self, q=None, u=None) -> ca.SX:
+        r"""The coordinate rates :math:`\dot q = N(q) u` (nq): the free base's quaternion and the ball joints'
+        quaternions by :func:`quaternion_rate`, every other coordinate at its speed. ``q``, ``u`` default to
+        ``k.q``, ``k.u``."""
+        q = self.q if q is None else q
+        u = self.u if u is None else u
+        if self.data.base_type == "free":
+            rates = [quaternion_rate(q[0:4], u[0:3]), u[3:6]]
+        else:
+            rates = [u[0:len(BASE_SPEEDS[self.data.base_type])]]
+        iq, iu = len(BASE_COORDINATES[self.data.base_type]), len(BASE_SPEEDS[self.data.base_type])
+        for b in self.data.joints:
+            if b.joint_type == "ball":
+                rates.append(quaternion_rate(q[iq:iq + 4], u[iu:iu + 3]))
+                iq, iu = iq + 4, iu + 3
+            else:
+                rates.append(u[iu])
+                iq, iu = iq + 1, iu + 1
+        return ca.vertcat(*rates)

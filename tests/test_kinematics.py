@@ -5,11 +5,13 @@ agreement to round-off at random states checks the frame conventions of docs/pla
 quaternions, axes in the child frame, ball speeds in F, free-base speeds in the world). Tolerances are absolute
 unless stated: positions 1e-12 m (values ~1 m, round-off ~1e-15), velocities and Jacobian entries 1e-10.
 """
+import casadi as ca
 import numpy as np
 import pytest
 
 import plant
-from models.kinematics import Kinematics
+from models.kinematics import Kinematics, skew
+from plant.robot import reference_configuration
 
 ROBOTS = ["rabbit", "cassie", "digit", "digit_no_rods"]
 N_STATES = 20
@@ -117,3 +119,95 @@ def test_unknown_names_are_refused_with_the_valid_ones():
     k.function("f", {"a": k.com()})
     with pytest.raises(ValueError, match="'f' already exists with outputs \\['a'\\], got \\['b'\\]"):
         k.function("f", {"b": k.com()})
+
+
+def test_angular_momentum_about_a_random_point_equals_the_plant(robot):
+    """Both sum (c_i - a) x m_i v_i + R_i I_i R_i^T w_i (no rotor inertia); 1e-9 relative to |L|."""
+    k, p = robot
+    about = ca.SX.sym("a", 3)
+    f = k.function("L", {"L": k.angular_momentum(about)}, {"q": k.q, "u": k.u, "a": about})
+    rng = np.random.default_rng(2)
+    worst = 0.0
+    for q, u in random_states(k):
+        a = rng.uniform(-1, 1, 3)
+        ref = p.angular_momentum(a, q, u)
+        worst = max(worst, np.linalg.norm(np.array(f(q, u, a)).ravel() - ref) / np.linalg.norm(ref))
+    assert worst <= 1e-9
+
+
+def test_loop_residuals_and_jacobians_equal_the_plants_station_kinematics(robot):
+    """Point rows p_a - p_b and distance rows |p_a - p_b| - L from the plant's station positions (1e-12 m);
+    the Jacobian rows J_a - J_b, e^T (J_a - J_b) from its station Jacobians (1e-10)."""
+    k, p = robot
+    if not k.data.loops:
+        pytest.skip(f"{k.data.name} has no [[loop]]")
+    f = k.function("loops", {"r": k.loop_residuals(), "J": k.loop_jacobian()})
+    worst_r = worst_J = 0.0
+    for q, _ in random_states(k):
+        out = evaluate(f, q)
+        r, J = [], []
+        for lp in k.data.loops:
+            ia, ib = p.core.body_index(lp.body_a), p.core.body_index(lp.body_b)
+            d = p.core.station_position(q, ia, lp.point_a) - p.core.station_position(q, ib, lp.point_b)
+            Jd = p.core.station_jacobian(q, ia, lp.point_a) - p.core.station_jacobian(q, ib, lp.point_b)
+            if lp.kind == "point":
+                r.append(d)
+                J.append(Jd)
+            else:
+                r.append([np.linalg.norm(d) - lp.length])
+                J.append((d / np.linalg.norm(d)) @ Jd)
+        worst_r = max(worst_r, np.abs(out["r"].ravel() - np.concatenate(r)).max())
+        worst_J = max(worst_J, np.abs(out["J"] - np.vstack(J)).max())
+    assert worst_r <= POSITION_TOL
+    assert worst_J <= JACOBIAN_TOL
+
+
+@pytest.mark.parametrize("name,gap", [("cassie", 1e-6), ("digit", 1e-6), ("digit_no_rods", 1e-6)])
+def test_loops_close_at_the_reference_pose(name, gap):
+    """The files' loop points were derived at [reference_pose] from 6-9 published digits: gaps 4.6e-7 m
+    (Cassie), 6.6e-7 m (Digit) (docs/robots.md), so the bar is 1e-6 m."""
+    k = Kinematics(name)
+    q = reference_configuration(k.data.source, k.coordinate_names)
+    r = np.array(k.function("r", {"r": k.loop_residuals()})(q)).ravel()
+    assert r.size > 0 and np.abs(r).max() <= gap
+
+
+def central_difference(f, q, qd, h):
+    """d/dt f(q(t)) along q' = qd, by central differences of step h (s)."""
+    return (np.array(f(q + h * qd)) - np.array(f(q - h * qd))) / (2 * h)
+
+
+FD_STEP = 1e-6  # s; truncation ~h^2 |q'|^3 ~ 1e-11, round-off ~1e-16 / h = 1e-10
+FD_TOL = 1e-6  # relative to max(1, |J u|)
+
+
+def test_qdot_makes_position_rates_equal_point_jacobian_times_u(robot):
+    """d/dt of every body's origin and rotation along q + qdot(q, u) dt equals (J u, skew(Jw u) R), and of the
+    loop residuals their Jacobian times u: checks qdot (quaternion rates of the free base and the ball joints)
+    against the speeds the Jacobians are built on."""
+    k, p = robot
+    bodies = k.body_names
+    pose = ca.vertcat(*[ca.vertcat(k.position(b), ca.vec(k.rotation(b))) for b in bodies], k.loop_residuals())
+    rate = ca.vertcat(*[ca.vertcat(k.point_jacobian(b) @ k.u,
+                                   ca.vec(skew(k.angular_velocity_jacobian(b) @ k.u) @ k.rotation(b)))
+                        for b in bodies], k.loop_jacobian() @ k.u)
+    f_pose = k.function("pose", {"pose": pose})
+    f_rate = k.function("rate", {"rate": rate, "qdot": k.qdot()})
+    worst = 0.0
+    for q, u in random_states(k):
+        out = evaluate(f_rate, q, u)
+        fd = central_difference(lambda x: f_pose(x), q, out["qdot"].ravel(), FD_STEP)
+        worst = max(worst, np.abs(fd.ravel() - out["rate"].ravel()).max() / max(1.0, np.abs(out["rate"]).max()))
+    assert worst <= FD_TOL
+
+
+def test_qdot_keeps_quaternions_unit(robot):
+    """Q . Qdot = 0 for the base and every ball quaternion (to 1e-15 per unit speed)."""
+    k, p = robot
+    qd = k.function("qd", {"qdot": k.qdot()})
+    idx = [i for i, n in enumerate(k.coordinate_names) if n == "qw" or n.endswith(":qw")]
+    for q, u in random_states(k, 5):
+        rates = np.array(qd(q, u)).ravel()
+        for i in idx:
+            assert abs(q[i:i + 4] @ rates[i:i + 4]) <= 1e-15 * np.abs(u).max()
+
