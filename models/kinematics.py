@@ -298,3 +298,19 @@ class Kinematics:
                 rates.append(u[iu])
                 iq, iu = iq + 1, iu + 1
         return ca.vertcat(*rates)
+
+    def generate_c(self, functions, directory, prefix: str) -> tuple[Path, Path]:
+        """Generate C for ``functions`` (from :meth:`function`): one file ``<directory>/<prefix>.c`` and its
+        header ``<prefix>.h``, each function ``f`` as ``<prefix>_<f>`` with CasADi's calling convention
+        (``int <prefix>_<f>(const double **arg, double **res, long long int *iw, double *w, int mem)``, work
+        sizes from ``<prefix>_<f>_work``; dense column-major inputs and outputs in the function's order).
+        Plain C99 with ``libm``: no Python or CasADi at run time. Returns the paths (.c, .h)."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        cg = ca.CodeGenerator(f"{prefix}.c", {"with_header": True, "casadi_real": "double",
+                                               "casadi_int": "long long int"})
+        for f in functions:
+            sx_in = f.sx_in()
+            cg.add(ca.Function(f"{prefix}_{f.name()}", sx_in, f.call(sx_in), f.name_in(), f.name_out()))
+        cg.generate(str(directory) + "/")
+        return directory / f"{prefix}.c", directory / f"{prefix}.h"

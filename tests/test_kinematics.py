@@ -11,6 +11,7 @@ import pytest
 
 import plant
 from models.kinematics import Kinematics, skew
+from models.kinematics_c import CompiledKinematics
 from plant.robot import reference_configuration
 
 ROBOTS = ["rabbit", "cassie", "digit", "digit_no_rods"]
@@ -211,3 +212,37 @@ def test_qdot_keeps_quaternions_unit(robot):
         for i in idx:
             assert abs(q[i:i + 4] @ rates[i:i + 4]) <= 1e-15 * np.abs(u).max()
 
+
+
+C_TOL = 1e-12  # |C - CasADi| / max(1, |CasADi|): the same operations in C99 doubles (-O2, no fast-math)
+
+
+def test_generated_c_equals_the_casadi_functions(tmp_path):
+    """Cassie's contact points, CoM, angular momentum about a given point, loops and qdot generated into one C
+    file, compiled with cc -O2 -shared (no Python in the library) and called through ctypes."""
+    k = Kinematics("cassie")
+    about = ca.SX.sym("about", 3)
+    names = [c.name for c in k.data.contacts]
+    functions = [
+        k.function("contacts", {"p": ca.horzcat(*[k.contact_position(n) for n in names]),
+                                "J": ca.vertcat(*[k.contact_jacobian(n) for n in names])}),
+        k.function("com", {"com": k.com(), "J_com": k.com_jacobian()}),
+        k.function("momentum", {"L": k.angular_momentum(about)}, {"q": k.q, "u": k.u, "about": about}),
+        k.function("loops", {"r": k.loop_residuals(), "J": k.loop_jacobian()}),
+        k.function("qdot", {"qdot": k.qdot()}),
+    ]
+    c_file, header = k.generate_c(functions, tmp_path, "cassie_kin")
+    assert "cassie_kin_momentum(const casadi_real** arg" in header.read_text()
+    lib = CompiledKinematics(c_file, "cassie_kin", functions)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for q, u in random_states(k):
+        a = rng.uniform(-1, 1, 3)
+        for f in functions:
+            inputs = {"q": q, "u": u, "about": a}
+            args = [inputs[n] for n in f.name_in()]
+            ref = [np.array(v) for v in f(*args)] if f.n_out() > 1 else [np.array(f(*args))]
+            for c, r in zip(lib(f.name(), *args), ref):
+                assert c.shape == r.shape
+                worst = max(worst, (np.abs(c - r) / np.maximum(1.0, np.abs(r))).max())
+    assert worst <= C_TOL
