@@ -38,12 +38,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .mjcf import quat_to_matrix
 from .robot_file import BASE_COORDINATES, JOINT_NQ, RobotData, read_robot_file
 
 __all__ = ["Kinematics", "quaternion_rate", "rotation_of_quaternion", "skew"]
 
 #: Speed names of each base type, plant order.
 BASE_SPEEDS = {"free": ["wx", "wy", "wz", "vx", "vy", "vz"], "planar": ["x", "z", "pitch"], "fixed": []}
+#: Joint types and their numbers of speeds (nu).
+JOINT_NU = {"revolute": 1, "prismatic": 1, "ball": 3, "fixed": 0}
 
 
 def rotation_of_quaternion(Q) -> ca.SX:
@@ -74,10 +77,6 @@ def _axis_rotation(axis: np.ndarray, angle) -> ca.SX:
     """Rodrigues' formula, numeric unit ``axis``, symbolic ``angle``."""
     K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     return ca.DM.eye(3) + ca.sin(angle) * ca.DM(K) + (1 - ca.cos(angle)) * ca.DM(K @ K)
-
-
-def _numeric_rotation(quat: np.ndarray) -> ca.DM:
-    return ca.DM(ca.evalf(rotation_of_quaternion(ca.DM(quat))))
 
 
 def _column(n: int, k: int, v) -> ca.SX:
@@ -139,7 +138,7 @@ class Kinematics:
         self._frames[base.name] = (R, p, Jw, Jo)
         for b in d.bodies[1:]:
             Rp, pp, Jwp, Jop = self._frames[b.parent]
-            RF = Rp @ _numeric_rotation(b.quat)  # the joint's parent-side frame F in the world (R_WP R_0)
+            RF = Rp @ ca.DM(quat_to_matrix(b.quat))  # the joint's parent-side frame F in the world (R_WP R_0)
             o = b.origin
             Jw = Jwp
             if b.joint_type == "revolute":
@@ -156,7 +155,7 @@ class Kinematics:
             if b.joint_type == "prismatic":
                 Jo = Jo + _column(n, iu, RF @ b.axis)
             iq += JOINT_NQ[b.joint_type]
-            iu += {"ball": 3, "fixed": 0}.get(b.joint_type, 1)
+            iu += JOINT_NU[b.joint_type]
             self._frames[b.name] = (R, p, Jw, Jo)
 
     def _frame(self, body: str):
@@ -291,12 +290,8 @@ class Kinematics:
             rates = [u[0:len(BASE_SPEEDS[self.data.base_type])]]
         iq, iu = len(BASE_COORDINATES[self.data.base_type]), len(BASE_SPEEDS[self.data.base_type])
         for b in self.data.joints:
-            if b.joint_type == "ball":
-                rates.append(quaternion_rate(q[iq:iq + 4], u[iu:iu + 3]))
-                iq, iu = iq + 4, iu + 3
-            else:
-                rates.append(u[iu])
-                iq, iu = iq + 1, iu + 1
+            rates.append(quaternion_rate(q[iq:iq + 4], u[iu:iu + 3]) if b.joint_type == "ball" else u[iu])
+            iq, iu = iq + JOINT_NQ[b.joint_type], iu + JOINT_NU[b.joint_type]
         return ca.vertcat(*rates)
 
     def generate_c(self, functions, directory, prefix: str) -> tuple[Path, Path]:

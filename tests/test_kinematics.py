@@ -5,6 +5,8 @@ agreement to round-off at random states checks the frame conventions of docs/pla
 quaternions, axes in the child frame, ball speeds in F, free-base speeds in the world). Tolerances are absolute
 unless stated: positions 1e-12 m (values ~1 m, round-off ~1e-15), velocities and Jacobian entries 1e-10.
 """
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -14,13 +16,16 @@ from models.kinematics import Kinematics, skew
 from models.kinematics_c import CompiledKinematics
 from plant.robot import reference_configuration
 
-ROBOTS = ["rabbit", "cassie", "digit", "digit_no_rods"]
+DATA = Path(__file__).resolve().parent / "data"
+#: The robot files, a fixed-base planar closed chain and a free-base chain with every joint type (prismatic too).
+ROBOTS = ["rabbit", "cassie", "digit", "digit_no_rods", str(DATA / "plant" / "four_bar.toml"),
+          str(DATA / "kinematics" / "every_joint.toml")]
 N_STATES = 20
 POSITION_TOL = 1e-12  # m
 JACOBIAN_TOL = 1e-10  # m/s per unit speed, or rad/s per unit speed
 
 
-@pytest.fixture(scope="module", params=ROBOTS)
+@pytest.fixture(scope="module", params=ROBOTS, ids=lambda r: Path(r).stem)
 def robot(request):
     return Kinematics(request.param), plant.Plant(request.param)
 
