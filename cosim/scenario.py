@@ -88,6 +88,9 @@ SCHEMA_COMPONENT = {
     "step": ("pos_float", False, None, "communication step of this component (s), an integer multiple of "
                                        "scenario.step (default: scenario.step)"),
     "parameters": ("table", False, {}, "start values of parameters, inputs and states, by variable name"),
+    "terrain_parameters": ("bool", False, False, "a plant FMU whose terrain is [terrain]: its parameters "
+                                                 "terrain_kind = 3, n_patches and patch_<i>_* are set from "
+                                                 "[terrain].patches"),
     "description": ("str", False, "", "free text"),
 }
 SCHEMA_CONNECTION = {
@@ -341,6 +344,35 @@ def is_connection_group(entry) -> bool:
     return isinstance(entry, dict) and isinstance(entry.get("from"), str) and "." not in entry["from"]
 
 
+PLANT_MAX_PATCHES = 8      # n_patches of the plant FMUs (fmus/plant_common/plant_fmu.py MAX_PATCHES)
+PLANT_UNBOUNDED = 1e300    # their "no bound" (an infinite [terrain] range becomes this)
+
+
+def _set_plant_terrain(chk, name: str, c: dict, patches: list) -> None:
+    """The plant FMU parameters of ``[terrain].patches`` (terrain_kind 3), added to component ``name``."""
+    taken = [k for k in c["parameters"] if k in ("terrain_kind", "n_patches") or k.startswith("patch_")]
+    if taken:
+        chk.fail(f"components.{name}.parameters.{taken[0]}", "is set from [terrain] because the component has "
+                                                             "terrain_parameters = true; remove one of them")
+    if len(patches) > PLANT_MAX_PATCHES:
+        chk.fail("terrain.patches", f"a plant with terrain_parameters takes at most {PLANT_MAX_PATCHES} patches, "
+                                    f"got {len(patches)}")
+
+    def bound(v):
+        return max(-PLANT_UNBOUNDED, min(PLANT_UNBOUNDED, float(v)))
+
+    c["parameters"]["terrain_kind"] = 3
+    c["parameters"]["n_patches"] = len(patches)
+    for i, p in enumerate(patches):
+        c["parameters"].update({f"patch_{i}_x_min": bound(p["x"][0]), f"patch_{i}_x_max": bound(p["x"][1]),
+                                f"patch_{i}_z_0": p["z_0"], f"patch_{i}_k_x": p["k_x"], f"patch_{i}_mu": p["mu"]})
+        # the lateral keys only where used: a planar plant (RABBIT) has none, and an unknown one is an error there
+        if math.isfinite(p["y"][0]) or math.isfinite(p["y"][1]):
+            c["parameters"].update({f"patch_{i}_y_min": bound(p["y"][0]), f"patch_{i}_y_max": bound(p["y"][1])})
+        if p["k_y"] != 0.0:
+            c["parameters"][f"patch_{i}_k_y"] = p["k_y"]
+
+
 def _connection_entries(chk: _Checker, entries, names: list[str]) -> list[dict]:
     """Check the ``[[connections]]`` entries, single connections and groups, against the component names."""
     if entries is None:
@@ -486,10 +518,18 @@ def validate(raw: dict, source: Path) -> dict:
         if t[k] is not None:
             _check_signal_syntax(chk, f"terrain.{k}", t[k], doc["signals"])
     doc["terrain"] = t
+    for name, c in doc["components"].items():
+        if c["terrain_parameters"]:
+            _set_plant_terrain(chk, name, c, patches)
 
     doc["schedule"] = chk.array_of_tables("schedule", raw.get("schedule"), SCHEMA_SCHEDULE)
     for i, s in enumerate(doc["schedule"]):
         comp, var = split_signal(s["set"])
+        if comp == "terrain" and var.startswith("patches") and any(
+                c["terrain_parameters"] for c in doc["components"].values()):
+            chk.fail(f"schedule[{i}].set", f"{s['set']!r} cannot change a plant whose terrain_parameters come "
+                                           "from [terrain] (its terrain is fixed at initialisation); use the "
+                                           "plant's friction_change_time / friction_change_mu parameters")
         if comp == "terrain":
             if var == "mu":
                 pass

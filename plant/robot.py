@@ -147,7 +147,7 @@ def terrain_spec(terrain=None) -> "_plant.TerrainSpec":
     Kinds: ``flat`` (``height``), ``slope`` (``k_x``, ``k_y``: z = height + k_x x + k_y y), ``stairs``
     (``rise``, ``run``, ``count``, ``direction`` up/down, ``start_x``: flat before ``start_x``, ``count`` treads
     of depth ``run``, each ``rise`` higher (up) or lower (down), flat after), ``patches`` (explicit
-    ``[[terrain.patch]]`` with x_min, x_max, z0, k_x, k_y, mu). Every kind takes ``mu`` and
+    ``[[terrain.patch]]`` with x_min, x_max, y_min, y_max, z0, k_x, k_y, mu). Every kind takes ``mu`` and
     ``[[terrain.friction_change]]`` entries (``time``, ``mu``, optional ``patch`` index).
     """
     if isinstance(terrain, _plant.TerrainSpec):
@@ -187,9 +187,12 @@ def terrain_spec(terrain=None) -> "_plant.TerrainSpec":
     else:
         for k, t in enumerate(tb.get("patch", "list")):
             pt = Table(t, f"[[terrain.patch]] #{k + 1}", src)
-            patches.append(_patch(pt.get("x_min", "number", -1e300), pt.get("x_max", "number", 1e300),
-                                  pt.get("z0", "number", 0.0), pt.get("k_x", "number", 0.0),
-                                  pt.get("k_y", "number", 0.0), pt.get("mu", "number", mu, _nonneg, "a number >= 0")))
+            patch = _patch(pt.get("x_min", "number", -1e300), pt.get("x_max", "number", 1e300),
+                           pt.get("z0", "number", 0.0), pt.get("k_x", "number", 0.0),
+                           pt.get("k_y", "number", 0.0), pt.get("mu", "number", mu, _nonneg, "a number >= 0"))
+            patch.y_min = pt.get("y_min", "number", -1e300)
+            patch.y_max = pt.get("y_max", "number", 1e300)
+            patches.append(patch)
             pt.finish()
         if not patches:
             raise RobotFileError(f"{src}: [terrain] key 'patch': expected at least one [[terrain.patch]]")

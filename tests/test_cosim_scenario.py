@@ -298,3 +298,41 @@ def test_unit_conversion_uses_the_fmus_unit_definitions():
     assert unit_conversion(info(rad), var("rad"), info(rad), var(None))[:2] == (1.0, 0.0)
     with pytest.raises(ValueError, match="'deg' and 'K' have different dimensions"):
         unit_conversion(info(deg), var("deg"), info(kelvin), var("K"))
+
+
+def plant_terrain_doc(**component):
+    """A scenario with a plant FMU component whose terrain comes from [terrain]: incline to flat, a slippery patch."""
+    return {"scenario": {"stop_time": 0.01, "step": 0.001},
+            "components": {"plant": {"fmu": str(FMUS / "plant_cassie.fmu"), "terrain_parameters": True,
+                                     **component}},
+            "terrain": {"patches": [{"x": [-1e9, 2.0], "angle_x_deg": 5.0},
+                                    {"x": [2.0, 4.0], "y": [-0.5, 0.5], "z_0": 2.0 * 0.08748866352592401,
+                                     "mu": 0.2}]}}
+
+
+@pytest.mark.skipif(not (FMUS / "plant_cassie.fmu").is_file(), reason="FMUs not built (cosim fmus build)")
+def test_terrain_parameters_give_the_plant_the_scenarios_patches():
+    sc = load_scenario(plant_terrain_doc())
+    got = sc.data["components"]["plant"]["parameters"]
+    assert got["terrain_kind"] == 3 and got["n_patches"] == 2
+    assert got["patch_0_k_x"] == pytest.approx(0.08748866352592401, abs=1e-15)   # tan 5 deg
+    assert got["patch_0_x_min"] == -1e9 and got["patch_0_x_max"] == 2.0
+    assert "patch_0_y_min" not in got and "patch_0_k_y" not in got           # lateral keys only where used
+    assert (got["patch_1_y_min"], got["patch_1_y_max"], got["patch_1_mu"]) == (-0.5, 0.5, 0.2)
+    assert got["patch_1_z_0"] == pytest.approx(0.17497732705184802, abs=1e-15)
+
+
+@pytest.mark.skipif(not (FMUS / "plant_cassie.fmu").is_file(), reason="FMUs not built (cosim fmus build)")
+@pytest.mark.parametrize("change, expected", [
+    (lambda d: d["components"]["plant"]["parameters"].update(terrain_kind=1),
+     r"components.plant.parameters.terrain_kind.*terrain_parameters = true"),
+    (lambda d: d["terrain"]["patches"].extend([{"z_0": 0.0}] * 7),
+     r"terrain.patches.*at most 8 patches, got 9"),
+    (lambda d: d.update(schedule=[{"time": 0.005, "set": "terrain.patches.1.mu", "value": 0.1}]),
+     r"schedule\[0\].set.*fixed at initialisation"),
+])
+def test_terrain_parameters_conflicts_name_the_key(change, expected):
+    d = plant_terrain_doc(parameters={})
+    change(d)
+    with pytest.raises(ScenarioError, match=expected):
+        load_scenario(d)

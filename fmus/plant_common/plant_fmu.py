@@ -63,12 +63,37 @@ def sanitise(name: str) -> str:
     return name.replace("-", "_").replace(":", "_")
 
 
+MAX_PATCHES = 8   # PG_MAX_PATCHES of plant_glue.h
+UNBOUNDED = 1e300  # the patch bound meaning "no bound" (as plant.robot.terrain_spec)
+
+
+def patch_parameters(k_y: bool) -> list:
+    """Parameters of terrain_kind 3: ``n_patches`` and per patch i < MAX_PATCHES its box, plane and friction.
+
+    Patch i is ``z = z_0 + k_x x + k_y y`` over ``[x_min, x_max) x [y_min, y_max)`` with friction ``mu``; the first
+    patch containing a point wins and the last used one extends beyond every box (plant/src/terrain.cpp). Planar
+    robots (``k_y`` false) see the section y = 0 and have no y bounds and no k_y.
+    """
+    out = [Integer("n_patches", "parameter", "number of terrain patches used (terrain_kind 3)", start=1, min=1,
+                   max=MAX_PATCHES)]
+    for i in range(MAX_PATCHES):
+        keys = [("x_min", -UNBOUNDED, "m"), ("x_max", UNBOUNDED, "m")]
+        if k_y:
+            keys += [("y_min", -UNBOUNDED, "m"), ("y_max", UNBOUNDED, "m")]
+        keys += [("z_0", 0.0, "m"), ("k_x", 0.0, "1")] + ([("k_y", 0.0, "1")] if k_y else []) + [("mu", 1.0, "1")]
+        for key, start, unit in keys:
+            extra = dict(min=0.0, max=100.0) if key == "mu" else (dict(min=-1.0, max=1.0) if key[0] == "k" else {})
+            out.append(Real(f"patch_{i}_{key}", "parameter", f"terrain patch {i}: {key} (terrain_kind 3)", unit,
+                            start=start, **extra))
+    return out
+
+
 def terrain_parameters(k_y: bool) -> list:
     """Terrain, friction change and CVODE tolerance parameters (``k_y``: the lateral slope too, 3D robots)."""
     slope = "slope z = k_x x + k_y y" if k_y else "slope z = k_x x"
     return [
-        Integer("terrain_kind", "parameter", f"terrain: 0 flat, 1 {slope}, 2 stairs", start=0, min=0, max=2,
-                allowed=(0, 1, 2)),
+        Integer("terrain_kind", "parameter", f"terrain: 0 flat, 1 {slope}, 2 stairs, 3 patches", start=0, min=0,
+                max=3, allowed=(0, 1, 2, 3)),
         Real("k_x", "parameter", "slope dz/dx (terrain_kind 1)", "1", start=0.0, min=-1.0, max=1.0),
         *([Real("k_y", "parameter", "slope dz/dy (terrain_kind 1)", "1", start=0.0, min=-1.0, max=1.0)]
           if k_y else []),
@@ -85,6 +110,7 @@ def terrain_parameters(k_y: bool) -> list:
         Real("atol", "parameter", "CVODE absolute tolerance", "1", start=1e-9, min=1e-16, max=1.0),
         Integer("max_num_steps", "parameter", "integrator steps allowed in one fmi2DoStep (more: the step fails "
                 "with fmi2Error and a message naming the time reached)", start=500000, min=1, max=2147483647),
+        *patch_parameters(k_y),
     ]
 
 
@@ -150,12 +176,16 @@ def robot_variables(robot: str, q0, what: str) -> list:
 
 # ---- Python reference ----------------------------------------------------------------------------------
 
+_PATCH_DEFAULT = {"x_min": -UNBOUNDED, "x_max": UNBOUNDED, "y_min": -UNBOUNDED, "y_max": UNBOUNDED, "z0": 0.0,
+                  "k_x": 0.0, "k_y": 0.0, "mu": 1.0}
+
+
 def terrain_dict(decl, p: dict) -> tuple[dict, dict]:
     """The ``plant.Plant`` terrain of the FMU parameters ``p`` (defaults from the declaration), and all values."""
     v = {x.name: x.start for x in decl.variables if x.causality == "parameter"}
     v.update(p)
     kind = int(v["terrain_kind"])
-    t = {"kind": ("flat", "slope", "stairs")[kind], "mu": float(v["mu"])}
+    t = {"kind": ("flat", "slope", "stairs", "patches")[kind], "mu": float(v["mu"])}
     if kind == 1:
         t["k_x"] = float(v["k_x"])
         if "k_y" in v:
@@ -163,6 +193,10 @@ def terrain_dict(decl, p: dict) -> tuple[dict, dict]:
     elif kind == 2:
         t.update(rise=float(v["rise"]), run=float(v["run"]), count=int(v["count"]),
                  direction="up" if int(v["direction"]) > 0 else "down", start_x=float(v["start_x"]))
+    elif kind == 3:
+        keys = ("x_min", "x_max", "y_min", "y_max", "z0", "k_x", "k_y", "mu")
+        t["patch"] = [{k: float(v.get(f"patch_{i}_{'z_0' if k == 'z0' else k}", _PATCH_DEFAULT[k])) for k in keys}
+                      for i in range(int(v["n_patches"]))]
     if float(v["friction_change_time"]) >= 0:
         t["friction_change"] = [{"time": float(v["friction_change_time"]), "mu": float(v["friction_change_mu"])}]
     return t, v
@@ -172,12 +206,20 @@ def _side(name: str) -> int:
     return -1 if name.startswith("right") else (1 if name.startswith("left") else 0)
 
 
-def python_outputs(p, held: int, k_x: float, k_y: float) -> tuple[dict, int]:
+def _terrain_frame(p, point) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Terrain frame of the patch below ``point`` (plant/src Terrain::frame): n = (-k_x, -k_y, 1)/|.|,
+    t1 = (1, 0, k_x)/|.|, t2 = n x t1 (a planar robot sees k_y = 0)."""
+    pl = p.terrain_plane(point)
+    k_x, k_y = pl["k_x"], pl["k_y"]
+    n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(k_x * k_x + k_y * k_y + 1.0)
+    t1 = np.array([1.0, 0.0, k_x]) / math.sqrt(1.0 + k_x * k_x)
+    return n, t1, np.cross(n, t1)
+
+
+def python_outputs(p, held: int) -> tuple[dict, int]:
     """Every plant FMU output computed from a ``plant.Plant`` (independently of the C++ glue), and the stance foot
-    to hold (``held``: the previous one, 0 at initialisation). Terrain normal n = (-k_x, -k_y, 1)/|.| (planar
-    robots: k_y = 0; stairs: 0, 0), tangent t1 = (1, 0, k_x)/|.|, t2 = n x t1 (plant/src Terrain::frame)."""
-    if p.core.coordinate_names[:3] == ["x", "z", "pitch"]:
-        k_y = 0.0  # a planar robot sees the section y = 0
+    to hold (``held``: the previous one, 0 at initialisation). Forces are resolved in the terrain frame of the
+    patch below each contact point (:func:`_terrain_frame`)."""
     out = {f"q_{sanitise(c)}": float(x) for c, x in zip(p.coordinate_names, p.q)}
     out.update({f"qd_{sanitise(c)}": float(x) for c, x in zip(p.core.speed_names, p.u)})
     com, vc = p.com(), p.com_velocity()
@@ -186,10 +228,8 @@ def python_outputs(p, held: int, k_x: float, k_y: float) -> tuple[dict, int]:
     modes = p.modes()
     forces = p.contact_forces()
     names = p.contact_names
-    n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(k_x * k_x + k_y * k_y + 1.0)
-    t1 = np.array([1.0, 0.0, k_x]) / math.sqrt(1.0 + k_x * k_x)
-    t2 = np.cross(n, t1)
-    ground = {c: p.contact_position(c) - p.spec.contacts[i].radius * n for i, c in enumerate(names)}
+    frames = {c: _terrain_frame(p, p.contact_position(c)) for c in names}
+    ground = {c: p.contact_position(c) - p.spec.contacts[i].radius * frames[c][0] for i, c in enumerate(names)}
 
     def in_contact(side):
         return any(_side(c) == side and modes[c] != "free" for c in names)
@@ -211,6 +251,7 @@ def python_outputs(p, held: int, k_x: float, k_y: float) -> tuple[dict, int]:
     ratio = 0.0
     for c in names:
         s = sanitise(c)
+        n, t1, t2 = frames[c]
         fn, ft1, ft2 = float(forces[c] @ n), float(forces[c] @ t1), float(forces[c] @ t2)
         out[f"mode_{s}"] = MODE_CODE[modes[c]]
         out[f"F_n_{s}"], out[f"F_t_{s}"], out[f"F_t1_{s}"], out[f"F_t2_{s}"] = fn, ft1, ft1, ft2
@@ -233,19 +274,29 @@ def reference(decl, robot: str, case: Case) -> list[dict]:
     declared = [x.name for x in decl.variables if x.causality == "output"]
     p.set_state([v[f"q0_{sanitise(c)}"] for c in p.coordinate_names],
                 [v[f"qd0_{sanitise(c)}"] for c in p.core.speed_names], t=case.start_time)
-    slope = int(v["terrain_kind"]) == 1
-    k_x = float(v["k_x"]) if slope else 0.0
-    k_y = float(v.get("k_y", 0.0)) if slope else 0.0
     out = []
-    _, held = python_outputs(p, 0, k_x, k_y)  # the FMU's outputs at initialisation choose the first stance
+    _, held = python_outputs(p, 0)  # the FMU's outputs at initialisation choose the first stance
     for k, inp in enumerate(case.inputs):
         inputs.update(inp)
         p.set_torques([inputs[f"tau_{sanitise(j)}"] for j in p.actuated_joints])
         p.push(p.body_names[0], [inputs["F_push_x"], inputs.get("F_push_y", 0.0), inputs["F_push_z"]])
         p.advance(case.start_time + k * case.h + case.h)
-        row, held = python_outputs(p, held, k_x, k_y)
+        row, held = python_outputs(p, held)
         out.append({name: row[name] for name in declared})
     return out
+
+
+def _case_plane(params: dict, x) -> tuple[float, float, float]:
+    """(k_x, k_y, z_0) of the terrain below point ``x`` for the terrain parameters ``params`` (flat, slope, the
+    patches of terrain_kind 3; stairs are flat below the drop's contact points)."""
+    if params.get("terrain_kind") == 3:
+        for i in range(int(params["n_patches"])):
+            v = {k: params.get(f"patch_{i}_{k}", _PATCH_DEFAULT["z0" if k == "z_0" else k])
+                 for k in ("x_min", "x_max", "y_min", "y_max", "z_0", "k_x", "k_y")}
+            last = i == int(params["n_patches"]) - 1
+            if last or (v["x_min"] <= x[0] < v["x_max"] and v["y_min"] <= x[1] < v["y_max"]):
+                return v["k_x"], v["k_y"], v["z_0"]
+    return params.get("k_x", 0.0), params.get("k_y", 0.0), 0.0
 
 
 def random_drops(rng, n: int, decl, robot: str, q0, torque: float = 20.0) -> list[Case]:
@@ -259,7 +310,7 @@ def random_drops(rng, n: int, decl, robot: str, q0, torque: float = 20.0) -> lis
     has_y = any(v.name == "k_y" for v in decl.variables)
     cases = []
     for _ in range(n):
-        kind = int(rng.integers(0, 3))
+        kind = int(rng.integers(0, 4))
         params = {"terrain_kind": kind, "mu": float(rng.uniform(0.4, 1.5)),
                   "rtol": float(10 ** rng.uniform(-9, -7)), "atol": 1e-9}
         # tilt: a small rotation about a random horizontal axis, composed with the standing orientation
@@ -289,14 +340,28 @@ def random_drops(rng, n: int, decl, robot: str, q0, torque: float = 20.0) -> lis
             params.update(rise=float(rng.uniform(0.02, 0.08)), run=float(rng.uniform(0.2, 0.4)),
                           count=int(rng.integers(1, 5)), direction=int(rng.choice([-1, 1])),
                           start_x=float(rng.uniform(0.3, 0.6)))
-        # base height: the lowest contact ground point 0-4 mm above the terrain (gap along its normal)
-        k_x, k_y = params.get("k_x", 0.0), params.get("k_y", 0.0)
+        elif kind == 3:
+            # two patches meeting along y = y_split under the base (one foot on each, different slopes and
+            # friction); continuous there, so no riser; the second extends beyond its box
+            ys, k_x = params["q0_y"], float(rng.uniform(-0.1, 0.1))
+            params["n_patches"] = 2
+            for i, y_box in enumerate(((ys, UNBOUNDED), (-UNBOUNDED, ys))):
+                k_y = float(rng.uniform(-0.1, 0.1)) if has_y else 0.0
+                params.update({f"patch_{i}_k_x": k_x, f"patch_{i}_z_0": -k_y * ys, f"patch_{i}_mu":
+                               float(rng.uniform(0.3, 1.2))})
+                if has_y:
+                    params.update({f"patch_{i}_y_min": y_box[0], f"patch_{i}_y_max": y_box[1],
+                                   f"patch_{i}_k_y": k_y})
+        # base height: the lowest contact ground point 0-4 mm above the terrain (gap along its patch's normal)
         q = np.array(q0, float)
         for i, c in enumerate(qn):
             q[i] = params.get(f"q0_{sanitise(c)}", q[i])
-        nrm = math.sqrt(1.0 + k_x * k_x + k_y * k_y)
-        gap = min((x[2] - k_x * x[0] - k_y * x[1]) / nrm - p.spec.contacts[i].radius
-                  for i, x in enumerate(p.contact_position(c, q) for c in p.contact_names))
+        gaps = []
+        for i, x in enumerate(p.contact_position(c, q) for c in p.contact_names):
+            k_x, k_y, z_0 = _case_plane(params, x)
+            nrm = math.sqrt(1.0 + k_x * k_x + k_y * k_y)
+            gaps.append(((x[2] - z_0 - k_x * x[0] - k_y * x[1]) / nrm - p.spec.contacts[i].radius, nrm))
+        gap, nrm = min(gaps)
         params["q0_z"] = float(q[qn.index("z")] + (float(rng.uniform(0.0, 0.004)) - gap) * nrm)
         if rng.random() < 0.3:
             params.update(friction_change_time=float(rng.uniform(0.0, 0.005)),
@@ -331,7 +396,11 @@ actuators and contact points, with `-` and `:` of those names written `_`.
   at the robot file's torque limits), and a force `F_push_x, F_push_y, F_push_z` (N, world frame) on the
   origin of the base body `{base}`. Non-finite inputs are refused with `fmi2Error` by the generic layer.
 - **Parameters:** terrain `terrain_kind` 0 flat / 1 slope `z = k_x x + k_y y` / 2 stairs along x (`rise`, `run`,
-  `count`, `direction` +1 up / -1 down, `start_x`), friction `mu`, one friction change (`friction_change_time`
+  `count`, `direction` +1 up / -1 down, `start_x`) / 3 patches (`n_patches` <= 8, patch `i` is
+  `z = patch_i_z_0 + patch_i_k_x x + patch_i_k_y y` over `[patch_i_x_min, patch_i_x_max) x [patch_i_y_min,
+  patch_i_y_max)` with friction `patch_i_mu`; the first containing patch wins and the last used one extends beyond
+  every box; a scenario component with `terrain_parameters = true` gets them from `[terrain].patches`), friction
+  `mu` (kinds 0-2), one friction change (`friction_change_time`
   >= 0, to `friction_change_mu`; negative: none), CVODE `rtol`/`atol`, initial state `q0_<coordinate>` and
   `qd0_<speed>`. Coordinates: base quaternion `qw, qx, qy, qz` (world from base; normalised by the plant) and
   base origin `x, y, z` (m, world), then the joints in body order (ball joints: `<joint>_qw .. _qz`). Speeds:

@@ -40,7 +40,7 @@ void copy_error(const std::string& msg, char* err, int err_size) {
   }
 }
 
-// The same patches as plant.robot.terrain_spec for kinds flat, slope and stairs (height 0).
+// The same patches as plant.robot.terrain_spec for kinds flat, slope, stairs (height 0) and patches.
 std::string terrain_records(const PgTerrain& t) {
   std::string s;
   auto patch = [&](double x_min, double x_max, double z0, double k_x, double k_y = 0.0) {
@@ -51,6 +51,12 @@ std::string terrain_records(const PgTerrain& t) {
     patch(-1e300, 1e300, 0.0, 0.0);
   } else if (t.kind == 1) {
     patch(-1e300, 1e300, 0.0, t.k_x, t.k_y);
+  } else if (t.kind == 3) {
+    for (int i = 0; i < t.n_patches && i < PG_MAX_PATCHES; ++i) {
+      const PgPatch& p = t.patch[i];
+      s += "patch " + num(p.x_min) + " " + num(p.x_max) + " " + num(p.y_min) + " " + num(p.y_max) + " " +
+           num(p.z_0) + " " + num(p.k_x) + " " + num(p.k_y) + " " + num(p.mu) + "\n";
+    }
   } else {
     const double sgn = t.direction >= 0 ? 1.0 : -1.0;
     patch(-1e300, t.start_x, 0.0, 0.0);

@@ -23,13 +23,21 @@ extern "C" {
 #endif
 
 #define PG_MAX_CONTACTS 16
+#define PG_MAX_PATCHES 8   /* terrain_kind 3: at most this many patches */
+
+/* One terrain patch z = z_0 + k_x x + k_y y over [x_min, x_max) x [y_min, y_max), friction mu. */
+typedef struct {
+    double x_min, x_max, y_min, y_max, z_0, k_x, k_y, mu;
+} PgPatch;
 
 typedef struct {
-    int kind;                   /* 0 flat, 1 slope, 2 stairs */
+    int kind;                   /* 0 flat, 1 slope, 2 stairs, 3 patches */
     double k_x, k_y, rise, run; /* slope z = k_x x + k_y y (1), stair rise and tread depth (m) */
     int count, direction;       /* number of steps, +1 up / -1 down */
     double start_x, mu;         /* first riser (m), friction coefficient */
     double fc_time, fc_mu;      /* friction change at fc_time (s) to fc_mu; fc_time < 0: none */
+    int n_patches;              /* kind 3: patches used (first containing patch wins; the last extends) */
+    PgPatch patch[PG_MAX_PATCHES];
     double rtol, atol;          /* CVODE tolerances */
     long max_num_steps;         /* integrator steps allowed in one advance (one fmi2DoStep) */
 } PgTerrain;

@@ -4,6 +4,7 @@
 // own coordinate, speed, actuator and contact names (sanitised: '-' and ':' become '_'):
 //   parameters  terrain_kind k_x [k_y] rise run count direction start_x mu friction_change_time
 //               friction_change_mu rtol atol max_num_steps, q0_<coordinate>, qd0_<speed>  (all required but k_y)
+//               n_patches, patch_<i>_{x_min,x_max,y_min,y_max,z_0,k_x,k_y,mu}, i < 8 (terrain_kind 3; optional)
 //   inputs      tau_<actuated joint> (required), F_push_x [F_push_y] F_push_z (base body origin, world)
 //   outputs     q_<coordinate>, qd_<speed>, com_{x,y,z}, com_v{x,y,z}, stance, n_contacts, p_st_{x,y,z},
 //               com_rel_{x,y,z}, L_{x,y,z}, mode_<contact>, F_n_<contact>, F_t_<contact> (= F_t1),
@@ -19,6 +20,7 @@ extern "C" {
 #include "fmu_instance.h"
 }
 
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -32,12 +34,15 @@ extern "C" FMU_HIDDEN const char plant_fmu_spec_file[];  // model.c: the resourc
 namespace {
 
 constexpr int EVENT_BUF = 16384;
+constexpr const char* PATCH_KEYS[8] = {"x_min", "x_max", "y_min", "y_max", "z_0", "k_x", "k_y", "mu"};
 
 struct Bindings {
   bool done = false;
   // parameters
   int terrain_kind = -1, k_x = -1, k_y = -1, rise = -1, run = -1, count = -1, direction = -1, start_x = -1,
       mu = -1, fc_time = -1, fc_mu = -1, rtol = -1, atol = -1, max_num_steps = -1;
+  int n_patches = -1;                    // terrain_kind 3 (-1: the FMU has no patch parameters)
+  int patch[PG_MAX_PATCHES][8];          // patch_<i>_<PATCH_KEYS[k]> (-1: not declared, planar: no y keys)
   std::vector<int> q0, qd0;
   // inputs
   std::vector<int> tau;
@@ -107,6 +112,9 @@ fmi2Status bind_fixed(ModelInstance* inst) {
   b.start_x = need("start_x"); b.mu = need("mu"); b.fc_time = need("friction_change_time");
   b.fc_mu = need("friction_change_mu"); b.rtol = need("rtol"); b.atol = need("atol");
   b.max_num_steps = need("max_num_steps");
+  b.n_patches = find_var("n_patches");
+  for (int i = 0; i < PG_MAX_PATCHES; ++i)
+    for (int k = 0; k < 8; ++k) b.patch[i][k] = find_var("patch_" + std::to_string(i) + "_" + PATCH_KEYS[k]);
   b.push[0] = need("F_push_x"); b.push[1] = find_var("F_push_y"); b.push[2] = need("F_push_z");
   if (!need.names.empty()) {
     fmu_log(inst, fmi2Error, "logStatusError", "the FMU lacks the plant variables %s", need.names.c_str());
@@ -184,6 +192,14 @@ const char* uri_path(const char* uri) {
   return uri;
 }
 
+// Patch parameter of terrain_kind 3 (variable patch_<i>_<key>), or its default when the FMU does not declare it
+// (planar robots have no y bounds and no k_y).
+double patch_value(ModelInstance* inst, int i, int k) {
+  static const double DEFAULTS[8] = {-1e300, 1e300, -1e300, 1e300, 0.0, 0.0, 0.0, 1.0};
+  const int vr = PF(inst)->vars.patch[i][k];
+  return vr >= 0 ? get_value(inst, vr) : DEFAULTS[k];
+}
+
 PgTerrain terrain_of(ModelInstance* inst) {
   const Bindings& b = PF(inst)->vars;
   PgTerrain t;
@@ -202,6 +218,14 @@ PgTerrain terrain_of(ModelInstance* inst) {
   t.rtol = get_value(inst, b.rtol);
   t.atol = get_value(inst, b.atol);
   t.max_num_steps = long(get_value(inst, b.max_num_steps));
+  if (t.kind == 3 && b.n_patches >= 0) {
+    t.n_patches = int(get_value(inst, b.n_patches));
+    for (int i = 0; i < t.n_patches && i < PG_MAX_PATCHES; ++i) {
+      PgPatch& p = t.patch[i];
+      double* v[8] = {&p.x_min, &p.x_max, &p.y_min, &p.y_max, &p.z_0, &p.k_x, &p.k_y, &p.mu};
+      for (int k = 0; k < 8; ++k) *v[k] = patch_value(inst, i, k);
+    }
+  }
   return t;
 }
 
@@ -330,6 +354,26 @@ fmi2Status model_exit_initialization(ModelInstance* inst) {
     fmu_log(inst, fmi2Error, "logStatusError", "stairs need rise > 0 and run > 0, got rise = %g, run = %g",
             t.rise, t.run);
     return fmi2Error;
+  }
+  if (t.kind == 3) {
+    if (PF(inst)->vars.n_patches < 0 || t.n_patches < 1 || t.n_patches > PG_MAX_PATCHES) {
+      fmu_log(inst, fmi2Error, "logStatusError", "terrain_kind 3 (patches) needs n_patches in 1..%d, got %d",
+              PG_MAX_PATCHES, t.n_patches);
+      return fmi2Error;
+    }
+    for (int i = 0; i < t.n_patches; ++i) {
+      const PgPatch& p = t.patch[i];
+      if (!(p.x_min < p.x_max) || !(p.y_min < p.y_max)) {
+        fmu_log(inst, fmi2Error, "logStatusError", "patch_%d: expected x_min < x_max and y_min < y_max, got "
+                "[%g, %g] x [%g, %g]", i, p.x_min, p.x_max, p.y_min, p.y_max);
+        return fmi2Error;
+      }
+      if (!std::isfinite(p.z_0) || !std::isfinite(p.k_x) || !std::isfinite(p.k_y) || !(p.mu >= 0)) {
+        fmu_log(inst, fmi2Error, "logStatusError", "patch_%d: expected finite z_0, k_x, k_y and mu >= 0, got "
+                "z_0 = %g, k_x = %g, k_y = %g, mu = %g", i, p.z_0, p.k_x, p.k_y, p.mu);
+        return fmi2Error;
+      }
+    }
   }
   if (t.atol <= 0 || t.rtol <= 0) {
     fmu_log(inst, fmi2Error, "logStatusError", "rtol and atol must be > 0, got %g, %g", t.rtol, t.atol);
