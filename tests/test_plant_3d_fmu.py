@@ -62,3 +62,26 @@ def test_fmu_state_restore_continues_bit_identically(session):
         again.append(session.get(names))
     fmu.freeFMUstate(state)
     assert first == again
+
+
+def test_libcosim_and_fmpy_give_the_same_bits_at_the_same_communication_points():
+    """libcosim's clock counts nanoseconds: its third 3 ms step of this recorded slope case is 0.0029999999999999992 s
+    (9e6/1e9 - 6e6/1e9), so the plant integrates to a time one ulp away from fmpy's t + 0.003 and the outputs
+    differ by 8.7e-12. Driven at libcosim's communication points, fmpy gives the same bits."""
+    import json
+    from pathlib import Path
+
+    from fmus.toolchain.spec import Case
+
+    d = json.loads((Path(__file__).parent / "data" / "plant" / "cassie_libcosim_clock_case.json").read_text())
+    decl, path = build.load_declaration("plant_cassie"), build.ensure_built("plant_cassie")
+    case = Case(d["params"], d["inputs"], d["h"], start_time=d["t0"])
+    lc = harness.run_case_libcosim(path, decl, case)
+    s = harness.FmpySession(path, decl, instance_name="fmpy")
+    try:
+        on_libcosim_clock = s.run_case(case, ns_clock=True)
+        on_case_h = s.run_case(case)
+    finally:
+        s.close()
+    assert harness.bitwise_differences([lc], [on_libcosim_clock]) == 0
+    assert harness.bitwise_differences([lc], [on_case_h]) > 0   # the recorded case does show the clock effect

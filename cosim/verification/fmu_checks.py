@@ -107,7 +107,7 @@ def _libcosim(name):
         lc = [harness.run_case_libcosim(path, decl, c) for c in cases]
         s = harness.FmpySession(path, decl, instance_name="fmpy")
         try:
-            fm = [s.run_case(c) for c in cases]
+            fm = [s.run_case(c, ns_clock=True) for c in cases]   # the same communication points as libcosim
         finally:
             s.close()
         worst, where = harness.compare_outputs(lc, fm)

@@ -302,15 +302,17 @@ def _case_plane(params: dict, x) -> tuple[float, float, float]:
 def random_drops(rng, n: int, decl, robot: str, q0, torque: float = 20.0) -> list[Case]:
     """Short drops of a 3D robot (3-4 steps of 2-4 ms, the lowest contact point 0-4 mm above the ground, most touch
     down): random base position, small tilt, base velocity, torques, pushes, terrain and tolerances. The joints
-    stay at the posture of ``q0`` (its closed loops stay closed)."""
+    stay at the posture of ``q0`` (its closed loops stay closed). ``n`` cases on flat, sloped and stepped ground,
+    then ``max(1, n // 4)`` on two patches (terrain_kind 3)."""
     import plant
 
     p = plant.Plant(robot)
     qn = p.coordinate_names
     has_y = any(v.name == "k_y" for v in decl.variables)
     cases = []
-    for _ in range(n):
-        kind = int(rng.integers(0, 4))
+    # the two-patch cases (terrain_kind 3) come after the n cases of the other kinds, which stay as they were
+    for j in range(n + max(1, n // 4)):
+        kind = int(rng.integers(0, 3)) if j < n else 3
         params = {"terrain_kind": kind, "mu": float(rng.uniform(0.4, 1.5)),
                   "rtol": float(10 ** rng.uniform(-9, -7)), "atol": 1e-9}
         # tilt: a small rotation about a random horizontal axis, composed with the standing orientation

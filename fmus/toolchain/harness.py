@@ -132,12 +132,21 @@ class FmpySession:
         self.call(self.fmu.doStep, self.time, h)
         self.time = self.time + h
 
-    def run_case(self, case: Case) -> list[dict]:
+    def run_case(self, case: Case, ns_clock: bool = False) -> list[dict]:
+        """Outputs after every step of ``case``. ``ns_clock``: the communication points of an importer whose clock
+        counts integer nanoseconds (libcosim: std::chrono duration<double>): t_k = (t0_ns + k h_ns) / 1e9 and step
+        t_{k+1} - t_k, which can differ from ``case.h`` in the last bit, and so move a plant's integration end time
+        (found with gdb on fmi2DoStep: libcosim's third 3 ms step is 0.0029999999999999992 s)."""
         self.start(case.params, case.inputs[0] if case.inputs else None, case.start_time)
         out = []
+        t0_ns, h_ns = round(case.start_time * 1e9), round(case.h * 1e9)
         for k, inp in enumerate(case.inputs):
             self.set(inp)
-            self.call(self.fmu.doStep, case.start_time + k * case.h, case.h)
+            if ns_clock:
+                t, t_next = (t0_ns + k * h_ns) / 1e9, (t0_ns + (k + 1) * h_ns) / 1e9
+                self.call(self.fmu.doStep, t, t_next - t)
+            else:
+                self.call(self.fmu.doStep, case.start_time + k * case.h, case.h)
             out.append(self.get(self.outputs))
         self.time = case.start_time + len(case.inputs) * case.h
         return out
