@@ -165,7 +165,8 @@ def animate(folder, out=None, robot: str | None = None, component: str | None = 
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.animation import PillowWriter
+    from matplotlib.ticker import MaxNLocator
 
     run = read_run_folder(folder)
     robot = robot or run.robot
@@ -190,6 +191,8 @@ def animate(folder, out=None, robot: str | None = None, component: str | None = 
     ax.set_zlabel("z (m)")
     ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=15, azim=-60)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))       # tick labels are most of a frame's drawing time
     surface = []
 
     def frame(i):
@@ -211,11 +214,14 @@ def animate(folder, out=None, robot: str | None = None, component: str | None = 
         t = run.time[k]
         fell = f", fell at {fall:.2f} s" if fall is not None and t >= fall - 1e-9 else ""
         ax.set_title(f"{run.name} ({robot}): t = {t:.2f} s{fell}", fontsize=10)
-        return lines
 
     out = Path(out) if out is not None else run.folder / "animation.gif"
     out.parent.mkdir(parents=True, exist_ok=True)
-    FuncAnimation(fig, frame, frames=len(idx), blit=False).save(out, writer=PillowWriter(fps=fps), dpi=dpi)
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(out), dpi):          # one draw per frame (FuncAnimation.save draws twice)
+        for i in range(len(idx)):
+            frame(i)
+            writer.grab_frame()
     plt.close(fig)
     return out
 
