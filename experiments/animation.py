@@ -21,7 +21,6 @@ A planar robot (RABBIT, base ``planar``) moves in the x-z plane at y = 0, as its
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
