@@ -21,7 +21,9 @@ lines carry the runs' labels) and writes a PNG when given a path.
 Signals read (``<plant>`` and ``<mpc>`` are component names; the MPC's are optional): ``<plant>.com_vx/vy/vz``,
 ``<plant>.friction_ratio``, ``<plant>.com_rel_y``, ``<plant>.p_st_x/y``, ``<plant>.stance``; commands
 ``<mpc>.v_x_des``, ``<mpc>.v_y_des`` (logged, or the start values in the resolved scenario); the told mu
-``<mpc>.mu`` (logged, else not drawn); the ground's mu ``terrain.mu`` (logged when the scenario uses the terrain;
+``<mpc>.mu`` (logged, or its start value; else not drawn); ``<mpc>`` defaults to the component playing the role
+``foot_placement``. Inputs are logged only when named (``logging.variables = ["*", "mpc.mu", "mpc.v_x_des",
+"mpc.v_y_des"]``); the ground's mu ``terrain.mu`` (logged when the scenario uses the terrain;
 else the patch under ``p_st``); the slope ``terrain.k_y`` (else the patch's) and ``z_H`` (the MPC's start value).
 """
 from __future__ import annotations
@@ -55,6 +57,14 @@ def _need(run: RunFolder, columns: list[str], figure: str) -> None:
     if missing:
         raise ResultsFolderError(f"{run.folder}: {figure} needs the column(s) {', '.join(missing)}, not logged; "
                                  f"logged: {', '.join(run.names)}")
+
+
+def _foot_placement(run: RunFolder, mpc: str | None) -> str | None:
+    """``mpc`` if given, else the run's component playing the role ``foot_placement`` (None if there is none)."""
+    if mpc is not None:
+        return mpc
+    roles = [c for c, v in run.scenario.get("components", {}).items() if v.get("role") == "foot_placement"]
+    return roles[0] if roles else None
 
 
 def _series(run: RunFolder, component: str | None, variable: str) -> np.ndarray | None:
@@ -113,7 +123,7 @@ def velocity_figure(runs, plant: str = "plant", mpc: str | None = None, out=None
         _need(run, [f"{plant}.com_v{a}" for a in "xyz"], "the velocity figure")
         for ax, a in zip(axs, "xyz"):
             ax.plot(run.time, run[f"{plant}.com_v{a}"], color=c, lw=0.9, label=label)
-            cmd = _series(run, mpc, f"v_{a}_des") if a != "z" else None
+            cmd = _series(run, _foot_placement(run, mpc), f"v_{a}_des") if a != "z" else None
             if cmd is not None:
                 ax.plot(run.time, cmd, color=c, ls="--", lw=1.0, label=f"{label}: command")
             _mark_end(ax, run, c, label)
@@ -137,7 +147,7 @@ def friction_figure(runs, plant: str = "plant", mpc: str | None = None, out=None
         _need(run, [f"{plant}.friction_ratio"], "the friction figure")
         ax.plot(run.time, run[f"{plant}.friction_ratio"], color=c, lw=0.9, label="|F_t|/F_n")
         ax.plot(run.time, _ground_mu(run, plant), "k-", lw=1.2, label="ground mu")
-        told = _series(run, mpc, "mu")
+        told = _series(run, _foot_placement(run, mpc), "mu")
         if told is not None:
             ax.plot(run.time, told, "k--", lw=1.2, label="MPC mu (slip bound)")
         for e in run.events_of("schedule"):
@@ -154,11 +164,10 @@ def friction_figure(runs, plant: str = "plant", mpc: str | None = None, out=None
     return fig
 
 
-def _slip_bound_y(run: RunFolder, plant: str, mpc: str | None, told: np.ndarray | None):
+def _slip_bound_y(run: RunFolder, plant: str, z_H: float | None, told: np.ndarray | None):
     """Lateral slip bounds (3.20) per sample for the told mu and the slope k_y under the stance contact, or None
     (no told mu or no z_H); samples where (3.20) has no bound (mu <= |k|) are NaN."""
-    z_H = run.parameter(mpc, "z_H") if mpc is not None else None
-    if told is None or z_H is None:
+    if told is None or not z_H:
         return None
     if run.has("terrain.k_y"):
         k_y = run["terrain.k_y"]
@@ -174,10 +183,11 @@ def _slip_bound_y(run: RunFolder, plant: str, mpc: str | None, told: np.ndarray 
     return lo, hi
 
 
-def slip_figure(runs, plant: str = "plant", mpc: str | None = None, out=None):
+def slip_figure(runs, plant: str = "plant", mpc: str | None = None, z_H: float | None = None, out=None):
     """Per run (a column each): friction ratio with the slip events and the fall time, and the lateral CoM offset
-    ``com_rel_y`` with the slip bounds (3.20) for the told mu (cf. Figs 3.14, 3.15). Returns the figure (axes
-    rows: friction ratio, CoM offset)."""
+    ``com_rel_y`` with the slip bounds (3.20) for the told mu (cf. Figs 3.14, 3.15). ``z_H`` (m) defaults to the
+    MPC's start value ``z_H`` in the resolved scenario (no bounds drawn when it is missing or 0, the FMU's "the
+    robot's"). Returns the figure (axes rows: friction ratio, CoM offset)."""
     runs = _runs(runs)
     fig, axs = _figure(2, len(runs), figsize=(5.5 * len(runs), 6), sharex="col", squeeze=False)
     for j, (run, label) in enumerate(runs):
@@ -185,14 +195,16 @@ def slip_figure(runs, plant: str = "plant", mpc: str | None = None, out=None):
         a0, a1 = axs[0, j], axs[1, j]
         a0.plot(run.time, run[f"{plant}.friction_ratio"], lw=0.9, label="|F_t|/F_n")
         a0.plot(run.time, _ground_mu(run, plant), "k-", lw=1.2, label="ground mu")
-        told = _series(run, mpc, "mu")
+        fp = _foot_placement(run, mpc)
+        told = _series(run, fp, "mu")
         if told is not None:
             a0.plot(run.time, told, "k--", lw=1.2, label="MPC mu")
         slips = [e["time"] for e in run.events_of("slip")]
         for k, ts in enumerate(slips):
             a0.axvline(ts, color="tab:red", lw=0.6, alpha=0.6, label=f"slip events ({len(slips)})" if k == 0 else None)
         a1.plot(run.time, run[f"{plant}.com_rel_y"], lw=0.9, label="CoM y - p_st y")
-        bounds = _slip_bound_y(run, plant, mpc, told)
+        bounds = _slip_bound_y(run, plant, z_H if z_H is not None else run.parameter(fp, "z_H") if fp else None,
+                               told)
         if bounds is not None:
             a1.plot(run.time, bounds[0], "k--", lw=1.0, label="slip bounds (3.20), MPC mu")
             a1.plot(run.time, bounds[1], "k--", lw=1.0)

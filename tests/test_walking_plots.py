@@ -133,13 +133,17 @@ def test_figures_plot_the_logged_columns_and_mark_the_fall(cassie_folder, tmp_pa
         np.testing.assert_array_equal(ln["rolled"].get_ydata(), run[f"plant.com_v{a}"])
         fall = ln[f"rolled: fell at {run.fall_time:.2f} s"]
         assert list(fall.get_xdata()) == [run.fall_time] * 2
+        if a != "z":                               # the MPC (role foot_placement) logged its command input
+            np.testing.assert_array_equal(ln["rolled: command"].get_ydata(), run[f"mpc.v_{a}_des"])
+    assert set(run["mpc.v_y_des"]) == {0.3}
     plt.close(fig)
 
     fig = friction_figure(runs)
     ln = _lines(fig.axes[0])
     np.testing.assert_array_equal(ln["|F_t|/F_n"].get_ydata(), run["plant.friction_ratio"])
-    assert not run.has("terrain.mu")           # the terrain source is not wired: mu of the patch under p_st
-    np.testing.assert_array_equal(ln["ground mu"].get_ydata(), np.full(len(run.time), run.patches[0].mu))
+    np.testing.assert_array_equal(ln["ground mu"].get_ydata(), run["terrain.mu"])
+    np.testing.assert_array_equal(ln["MPC mu (slip bound)"].get_ydata(), run["mpc.mu"])
+    np.testing.assert_allclose(run["mpc.mu"], 0.6 * run["terrain.mu"], rtol=1e-15)   # the scenario's gain
     plt.close(fig)
 
     fig = slip_figure(runs)
@@ -147,7 +151,10 @@ def test_figures_plot_the_logged_columns_and_mark_the_fall(cassie_folder, tmp_pa
     assert slips
     slip_lines = [x for x in fig.axes[0].get_lines() if x.get_color() == "tab:red" and x.get_linestyle() == "-"]
     assert sorted(x.get_xdata()[0] for x in slip_lines) == sorted(slips)
-    np.testing.assert_array_equal(_lines(fig.axes[1])["CoM y - p_st y"].get_ydata(), run["plant.com_rel_y"])
+    ln = _lines(fig.axes[1])
+    np.testing.assert_array_equal(ln["CoM y - p_st y"].get_ydata(), run["plant.com_rel_y"])
+    # (3.20) on flat ground (k_y = 0): |y_c| <= mu z_H with the told mu 0.6 and the MPC's z_H 0.8 m
+    np.testing.assert_allclose(ln["slip bounds (3.20), MPC mu"].get_ydata(), -0.6 * 0.8, rtol=1e-15)
     plt.close(fig)
 
     fig = foothold_figure(runs)
