@@ -209,3 +209,21 @@ def test_a_figure_names_the_columns_a_run_lacks(rabbit_folder):
     with pytest.raises(ResultsFolderError, match=rf"{rabbit_folder}: the velocity figure needs the column\(s\) "
                                                  r"plant.com_vy, not logged"):
         velocity_figure([rabbit_folder])
+
+
+def test_a_killed_run_is_drawn_to_its_last_complete_row(cassie_folder, tmp_path):
+    """A run killed without metrics.json and with its last CSV line cut: the figures end at the last complete
+    row and mark it ("ended at ... (no metrics)")."""
+    import matplotlib.pyplot as plt
+
+    killed = tmp_path / "killed"
+    shutil.copytree(cassie_folder, killed)
+    (killed / "metrics.json").unlink()
+    text = (killed / "timeseries.csv").read_text()
+    (killed / "timeseries.csv").write_text(text[:text.rstrip("\n").rfind("\n") + 40])   # cut the last row
+    full, run = read_run_folder(cassie_folder), read_run_folder(killed)
+    assert run.metrics is None and len(run.time) == len(full.time) - 1
+    fig = velocity_figure([(killed, "killed")])
+    end = _lines(fig.axes[0])[f"killed: ended at {full.time[-2]:.2f} s (no metrics)"]
+    assert list(end.get_xdata()) == [full.time[-2]] * 2
+    plt.close(fig)
