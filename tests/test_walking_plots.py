@@ -77,8 +77,8 @@ def test_stick_figure_segments_join_the_plants_body_origins_contacts_and_loop_po
 
 def test_stick_figure_of_the_logged_cassie_states_stands_on_the_logged_stance_point(cassie_folder):
     """At every logged sample the stick figure's stance-foot contact segments end on the ground points whose
-    mean the plant outputs as p_st (sphere centres minus the radius, flat ground): within 1e-9 m (the log's
-    %.17g round trip is exact; the tolerance covers the plant's own arithmetic)."""
+    mean the plant outputs as p_st (sphere centres minus the radius, flat ground): within 1e-12 m (the log's
+    %.17g round trip is exact; measured 3.9e-16)."""
     run = read_run_folder(cassie_folder)
     fig = StickFigure("cassie")
     q = coordinates(run, fig.kinematics, "plant")
@@ -96,7 +96,7 @@ def test_stick_figure_of_the_logged_cassie_states_stands_on_the_logged_stance_po
         worst = max(worst, np.abs(ground - p_st).max())
         checked += 1
     assert checked >= 10
-    assert worst <= 1e-9
+    assert worst <= POSITION_TOL
 
 
 def test_cassie_animation_has_one_frame_per_drawn_sample(cassie_folder, tmp_path):
