@@ -32,7 +32,7 @@ from experiments.run_folder import ResultsFolderError, RunFolder, read_run_folde
 from fmus.plant_common.plant_fmu import sanitise
 from models.kinematics import Kinematics
 
-__all__ = ["StickFigure", "animate", "coordinates", "frame_indices", "plant_component"]
+__all__ = ["StickFigure", "animate", "coordinates", "frame_indices", "plant_component", "terrain_surface"]
 
 TERRAIN_GRID = 21  #: terrain surface samples per side of the camera window
 
@@ -131,7 +131,10 @@ def frame_indices(n_samples: int, every: int) -> np.ndarray:
     return np.arange(0, n_samples, every)
 
 
-def _ground(terrain: _Terrain, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+def terrain_surface(patches, xs: np.ndarray, ys: np.ndarray):
+    """Grid (X, Y, Z) of the terrain height over ``xs`` x ``ys``: at each point the height of the patch the
+    master's terrain source gives there (the first patch containing it, else the nearest)."""
+    terrain = _Terrain(patches, (None, None))
     X, Y = np.meshgrid(xs, ys)
     Z = np.array([[terrain.patch_at(x, y).height(x, y) for x, y in zip(rx, ry)] for rx, ry in zip(X, Y)])
     return X, Y, Z
@@ -203,7 +206,7 @@ def animate(folder, out=None, robot: str | None = None, component: str | None = 
         for s in surface:
             s.remove()
         surface.clear()
-        X, Y, Z = _ground(terrain, np.linspace(c[0] - width, c[0] + width, TERRAIN_GRID),
+        X, Y, Z = terrain_surface(run.patches, np.linspace(c[0] - width, c[0] + width, TERRAIN_GRID),
                           np.linspace(c[1] - width, c[1] + width, TERRAIN_GRID))
         surface.append(ax.plot_surface(X, Y, Z, color="tan", alpha=0.5, linewidth=0, shade=False))
         g = terrain.patch_at(c[0], c[1]).height(c[0], c[1])

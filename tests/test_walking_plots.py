@@ -15,7 +15,7 @@ from PIL import Image
 
 import cosim
 import plant
-from experiments.animation import StickFigure, animate, coordinates, plant_component
+from experiments.animation import StickFigure, animate, coordinates, plant_component, terrain_surface
 from experiments.run_folder import ResultsFolderError, read_run_folder
 from experiments.walking_plots import (foothold_figure, friction_figure, make_figures, slip_figure, touchdowns,
                                        velocity_figure)
@@ -227,3 +227,24 @@ def test_a_killed_run_is_drawn_to_its_last_complete_row(cassie_folder, tmp_path)
     end = _lines(fig.axes[0])[f"killed: ended at {full.time[-2]:.2f} s (no metrics)"]
     assert list(end.get_xdata()) == [full.time[-2]] * 2
     plt.close(fig)
+
+
+def test_the_terrain_surface_follows_the_resolved_patches(cassie_folder, tmp_path):
+    """An incline-to-flat terrain written into the resolved scenario: z = 0.2 x for x <= 0, z = 0 beyond
+    (exact), and the animation draws it."""
+    import tomllib
+
+    import tomli_w
+
+    folder = tmp_path / "incline"
+    shutil.copytree(cassie_folder, folder)
+    doc = tomllib.loads((folder / "scenario.resolved.toml").read_text())
+    doc["terrain"]["patches"] = [
+        {"k_x": 0.2, "k_y": 0.0, "z_0": 0.0, "mu": 1.0, "x": [-math.inf, 0.0], "y": [-math.inf, math.inf]},
+        {"k_x": 0.0, "k_y": 0.0, "z_0": 0.0, "mu": 0.5, "x": [0.0, math.inf], "y": [-math.inf, math.inf]}]
+    (folder / "scenario.resolved.toml").write_text(tomli_w.dumps(doc))
+    run = read_run_folder(folder)
+    X, Y, Z = terrain_surface(run.patches, np.linspace(-1, 1, 9), np.linspace(-0.5, 0.5, 5))
+    np.testing.assert_array_equal(Z, np.where(X <= 0.0, 0.2 * X, 0.0))
+    with Image.open(animate(folder, tmp_path / "incline.gif", every=100, dpi=30)) as im:
+        assert im.n_frames == 1
