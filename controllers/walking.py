@@ -1,0 +1,543 @@
+"""Walking controller of the 3D bipeds: virtual constraints (3.22)/(3.23), inverse kinematics, joint PD.
+
+Gibson (2023), Sect. 3.4. One design for Cassie (and later Digit); the robot's numbers are in
+``models/data/walking_<robot>.toml``, the ALIP constants (m, z_H, T_s, W) in ``models/data/alip_<robot>.toml``.
+
+Phase and steps
+---------------
+``s = t / T_s`` with t the time since the last step start (the thesis prints ``s = (T_s - t)/T_s``, but its
+(3.23) equals the initial outputs ``h^init`` at ``s = 0`` and the targets at ``s = 1``, so ``t / T_s`` is meant;
+``s`` is clipped to [0, 1]). A step ends when a contact point of the swing foot is in contact (the plant's
+contact modes) after ``step_time_min T_s``, or at ``step_time_max T_s`` as a guard (counted). Stance sign
+``sigma`` = +1 left, -1 right.
+
+Outputs (3.22), all measured in the heading frame (yaw of the pelvis, ``R_z(psi)``)
+---------------------------------------------------------------------------------
+1. torso pitch, 2. torso roll (Z-Y-X Euler angles of the pelvis),
+3. stance hip yaw, 4. swing hip yaw (joint angles),
+5. CoM height above the inclined ground, ``p^z - k_x p^x - k_y p^y`` with ``p = p_CoM - p_st`` (world),
+6.-8. ``p_st->sw``: swing foot point minus stance foot point, in the heading frame,
+9. absolute swing toe pitch: the angle of the swing foot's heel->toe line above the horizontal, along the heading.
+
+The foot point of a leg is the midpoint of its toe and heel contact sphere centres; the stance point of the ALIP
+state and of output 5 is that point moved by one contact radius onto the ground (along the terrain normal).
+
+References (3.23)
+-----------------
+``0, 0, (1-s) h3^init - s dpsi/2, (1-s) h4^init + s dpsi/2, z_H(t), cosine blend from h6,7^init to u,
+parabola through (0, h8^init), (s_cl, D + z_cl), (1, D) with D = k_x u_x + k_y u_y`` (``models.swing``), and
+``atan(k)`` along the heading (the slope; (3.23)'s ``k_x`` is its small-angle form). ``dpsi = turn_rate T_s``.
+``z_H(t)`` blends from the initial CoM height to z_H with the Bezier polynomial of the data file over
+``height_blend_s`` (the standing start).
+
+Inverse kinematics (Appendix B.1 style)
+---------------------------------------
+Unknowns: the pelvis pose (6, in the plant's speed coordinates: world angular and linear velocity) and the nine
+motor joints other than the stance toe (stance hip roll, yaw, pitch, knee; swing hip roll, yaw, pitch, knee, toe).
+Cassie's closed chain is approximated by ``q_tarsus = -q_knee - q_shin - q_heel_spring + 13 deg`` (the spring
+deflections held at their measured values; with the springs at rest it is the public code's rule), so a knee
+step moves the tarsus by minus the same amount. The stance toe joint and the springs are held at their measured
+values, and the stance foot's pose is pinned at its measured pose (its toe, heel and a third point one
+decimetre off the toe-heel line: 9 rows of rank 6). Rows: the nine outputs at their references and the nine pin
+rows; Newton steps ``dz = J^+ r`` (least squares), each component capped at ``step_cap``, a fixed number per
+call, warm-started from the last call's joints. The residual (largest output error after the last step) is
+reported. The joint velocity targets are ``J^+ [dh_d/dt; 0]``.
+
+Joint PD
+--------
+``tau = kp (q_d - q) + kd (qd_d - qd) + tau_g`` on the nine motors; the stance toe gets 0 (passive).
+``tau_g`` is the stance leg's share of gravity: ``-J_leg^T (m g e_z)`` with ``J_leg`` the stance foot point's
+Jacobian over the stance leg's motor joints (closed-chain approximation as above), i.e. the joint torques that
+make the leg push the robot's weight, ignoring the legs' own weight (documented choice, the thesis's
+"passivity-based" low level is not printed).
+
+ALIP state for the MPC
+----------------------
+``[x_c, y_c] = (R_z^T (p_CoM - p_st))_{x,y}``, ``[L_x, L_y] = (R_z^T L_st)_{x,y}`` with ``L_st`` the angular
+momentum about the stance point.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from models.alip import AlipParams, load_alip_params
+from models.errors import ParameterError
+from models.swing import swing_z_coefficients
+
+DATA_DIR = Path(__file__).resolve().parents[1] / "models" / "data"
+N_OUT = 9
+OUTPUT_NAMES = ("torso_pitch", "torso_roll", "stance_hip_yaw", "swing_hip_yaw", "com_height", "swing_x",
+                "swing_y", "swing_z", "swing_toe_pitch")
+
+
+@dataclass(frozen=True)
+class WalkingConfig:
+    """Every constant of the walking law of one robot (``models/data/walking_<robot>.toml`` + ALIP constants)."""
+
+    robot: str
+    alip: AlipParams
+    legs: tuple
+    joint: dict            # suffix role -> joint suffix (hip_roll, hip_yaw, hip_pitch, knee, foot, tarsus)
+    chain_springs: tuple
+    tarsus_offset: float   # rad
+    pelvis: str
+    foot_body: str
+    toe: str
+    heel: str
+    contact_radius: float
+    z_cl: float
+    s_cl: float
+    height_blend_s: float
+    height_bezier: tuple
+    step_time_min: float
+    step_time_max: float
+    ik_iterations: int
+    ik_step_cap: float
+    ik_tolerance: float
+    gains: dict            # joint suffix -> (kp, kd)
+    pelvis_height_min: float
+    tilt_max: float
+
+
+def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
+    """The walking configuration of ``robot``; errors name the file and the key."""
+    path = Path(path) if path is not None else DATA_DIR / f"walking_{robot}.toml"
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ParameterError(f"{path}: cannot read the walking configuration: {exc}") from None
+
+    def get(table, key, kind=float):
+        try:
+            v = data[table][key]
+        except KeyError:
+            raise ParameterError(f"{path.name}: missing key [{table}] {key}") from None
+        if kind is float:
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ParameterError(f"{path.name}: [{table}] {key}: expected a finite number, got {v!r}")
+            return float(v)
+        return kind(v)
+
+    roles = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot", "tarsus")
+    gains = {}
+    for k, v in data.get("gains", {}).items():
+        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and x >= 0 for x in v)):
+            raise ParameterError(f"{path.name}: [gains] {k}: expected [kp, kd] >= 0, got {v!r}")
+        gains[k] = (float(v[0]), float(v[1]))
+    joint = {r: get("robot", r, str) for r in roles}
+    for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot"):
+        if joint[r] not in gains:
+            raise ParameterError(f"{path.name}: [gains] has no entry for the motor '{joint[r]}'")
+    s_cl = get("reference", "s_cl")
+    if not 0.0 < s_cl < 1.0:
+        raise ParameterError(f"{path.name}: [reference] s_cl must lie in (0, 1), got {s_cl}")
+    bez = tuple(float(c) for c in data["reference"].get("height_bezier", []))
+    if len(bez) < 2:
+        raise ParameterError(f"{path.name}: [reference] height_bezier needs at least 2 coefficients")
+    iters = data.get("ik", {}).get("iterations")
+    if not isinstance(iters, int) or iters < 1:
+        raise ParameterError(f"{path.name}: [ik] iterations must be an integer >= 1, got {iters!r}")
+    return WalkingConfig(
+        robot=robot, alip=load_alip_params(robot), legs=tuple(get("robot", "legs", list)), joint=joint,
+        chain_springs=tuple(get("robot", "chain_springs", list)),
+        tarsus_offset=math.radians(get("robot", "tarsus_offset_deg")), pelvis=get("robot", "pelvis", str),
+        foot_body=get("robot", "foot_body", str), toe=get("robot", "toe", str), heel=get("robot", "heel", str),
+        contact_radius=get("robot", "contact_radius"), z_cl=get("reference", "z_cl"), s_cl=s_cl,
+        height_blend_s=get("reference", "height_blend_s"), height_bezier=tuple(c / bez[-1] for c in bez),
+        step_time_min=get("reference", "step_time_min"), step_time_max=get("reference", "step_time_max"),
+        ik_iterations=iters, ik_step_cap=get("ik", "step_cap"), ik_tolerance=get("ik", "tolerance"), gains=gains,
+        pelvis_height_min=get("fall", "pelvis_height_min"), tilt_max=get("fall", "tilt_max"))
+
+
+# --------------------------------------------------------------------------------------------------------
+# Rotations
+# --------------------------------------------------------------------------------------------------------
+
+def quat_matrix(qt) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = qt
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def euler_zyx(R) -> tuple[float, float, float]:
+    """(yaw, pitch, roll) of ``R = R_z(yaw) R_y(pitch) R_x(roll)``."""
+    return (math.atan2(R[1, 0], R[0, 0]), math.asin(max(-1.0, min(1.0, -R[2, 0]))), math.atan2(R[2, 1], R[2, 2]))
+
+
+def euler_rate_rows(yaw: float, pitch: float) -> np.ndarray:
+    """Rows (pitch, roll) of the map from the world angular velocity to the Z-Y-X Euler rates."""
+    cz, sz, cy, sy = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+    # omega = roll_dot Rz Ry e_x + pitch_dot Rz e_y + yaw_dot e_z
+    M = np.array([[cz * cy, -sz, 0.0], [sz * cy, cz, 0.0], [-sy, 0.0, 1.0]])
+    Mi = np.linalg.inv(M)
+    return np.vstack([Mi[1], Mi[0]])
+
+
+def rot_z(psi: float) -> np.ndarray:
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def quat_mul(a, b) -> np.ndarray:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def quat_exp(w) -> np.ndarray:
+    """Unit quaternion of the rotation vector ``w``."""
+    a = float(np.linalg.norm(w))
+    if a < 1e-12:
+        return np.array([1.0, 0.5 * w[0], 0.5 * w[1], 0.5 * w[2]]) / math.sqrt(1.0 + 0.25 * a * a)
+    s = math.sin(0.5 * a) / a
+    return np.array([math.cos(0.5 * a), s * w[0], s * w[1], s * w[2]])
+
+
+# --------------------------------------------------------------------------------------------------------
+# References (3.23)
+# --------------------------------------------------------------------------------------------------------
+
+def bezier(coefs, tau: float) -> tuple[float, float]:
+    """Value and derivative (d/dtau) of the Bezier polynomial with ``coefs`` at ``tau`` in [0, 1] (clipped)."""
+    tau = min(max(tau, 0.0), 1.0)
+    n = len(coefs) - 1
+    val = sum(c * math.comb(n, k) * tau ** k * (1 - tau) ** (n - k) for k, c in enumerate(coefs))
+    der = sum(n * (coefs[k + 1] - coefs[k]) * math.comb(n - 1, k) * tau ** k * (1 - tau) ** (n - 1 - k)
+              for k in range(n))
+    return val, der
+
+
+def height_reference(cfg: WalkingConfig, t: float, z_init: float) -> tuple[float, float]:
+    """CoM height target (3.23, row 5) and its rate: z_H, reached from ``z_init`` by the start blend."""
+    T = cfg.height_blend_s
+    if T <= 0.0 or t >= T:
+        return cfg.alip.z_H, 0.0
+    b, db = bezier(cfg.height_bezier, t / T)
+    return z_init + (cfg.alip.z_H - z_init) * b, (cfg.alip.z_H - z_init) * db / T
+
+
+def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: float, k_y: float,
+               dpsi: float, psi: float, z_init: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(h_d, dh_d/dt)`` of (3.23) at ``t_in_step`` (phase ``s = t_in_step / T_s`` clipped to [0, 1]).
+
+    ``h_init``: the outputs at the step start; ``u``: foot placement (heading frame); ``dpsi``: turn per step;
+    ``psi``: heading (for the slope along it); ``z_init``: CoM height at t = 0 (start blend, ``t`` the time since
+    the walk started).
+    """
+    T_s = cfg.alip.T_s
+    s = min(max(t_in_step / T_s, 0.0), 1.0)
+    ds = 1.0 / T_s if 0.0 < t_in_step / T_s < 1.0 else 0.0
+    hd, dhd = np.zeros(N_OUT), np.zeros(N_OUT)
+    hd[2] = (1 - s) * h_init[2] - s * 0.5 * dpsi
+    dhd[2] = (-h_init[2] - 0.5 * dpsi) * ds
+    hd[3] = (1 - s) * h_init[3] + s * 0.5 * dpsi
+    dhd[3] = (-h_init[3] + 0.5 * dpsi) * ds
+    hd[4], dhd[4] = height_reference(cfg, t, z_init)
+    c, sn = math.cos(math.pi * s), math.sin(math.pi * s)
+    for i, target in ((5, u[0]), (6, u[1])):
+        hd[i] = 0.5 * ((1 + c) * h_init[i] + (1 - c) * target)
+        dhd[i] = 0.5 * math.pi * sn * (target - h_init[i]) * ds
+    D = k_x * u[0] + k_y * u[1]
+    b1, b2, b3 = swing_z_coefficients(h_init[7], D, cfg.z_cl, cfg.s_cl)
+    hd[7] = b1 * s * s + b2 * s + b3
+    dhd[7] = (2 * b1 * s + b2) * ds
+    hd[8] = math.atan(k_x * math.cos(psi) + k_y * math.sin(psi))
+    return hd, dhd
+
+
+# --------------------------------------------------------------------------------------------------------
+# Kinematics backend: the plant's own queries (prototype; the FMU uses generated kinematics)
+# --------------------------------------------------------------------------------------------------------
+
+class PlantKinematics:
+    """Forward kinematics of a :class:`plant.Plant` model through its white-box queries (positions, station
+    Jacobians, CoM and its velocity, angular momentum), in the plant's coordinates and speeds."""
+
+    def __init__(self, p):
+        self.p = p
+        self.nu = p.core.nu
+
+    def position(self, body: str, point, q) -> np.ndarray:
+        return np.array(self.p.core.station_position(q, self.p.core.body_index(body), np.asarray(point, float)))
+
+    def point_jacobian(self, body: str, point, q) -> np.ndarray:
+        return np.array(self.p.core.station_jacobian(q, self.p.core.body_index(body), np.asarray(point, float)))
+
+    def com(self, q) -> np.ndarray:
+        return self.p.com(q, np.zeros(self.nu))
+
+    def com_jacobian(self, q, columns=None) -> np.ndarray:
+        """3 x nu (or 3 x len(columns) for the given combinations of speeds, an nu x k matrix)."""
+        S = np.eye(self.nu) if columns is None else columns
+        return np.column_stack([self.p.com_velocity(q, S[:, k]) for k in range(S.shape[1])])
+
+    def angular_momentum(self, about, q, u) -> np.ndarray:
+        return self.p.angular_momentum(about, q, u)
+
+
+# --------------------------------------------------------------------------------------------------------
+# The controller
+# --------------------------------------------------------------------------------------------------------
+
+@dataclass
+class WalkingOutput:
+    tau: np.ndarray              # motor torques, in the order of ``motor_joints``
+    stance: int
+    t_in_step: float
+    alip: np.ndarray             # x_c, y_c, L_x, L_y (heading frame, about the stance point)
+    errors: np.ndarray           # h - h_d of (3.22) at the measured state
+    ik_residual: float           # largest |h(q_d) - h_d| (and pin rows) after the IK's last step
+    step_ended: bool             # this call started a new step
+    step_end_by_guard: bool      # ... because the maximum duration passed (no touchdown seen)
+    h: np.ndarray = field(default_factory=lambda: np.zeros(N_OUT))
+    h_d: np.ndarray = field(default_factory=lambda: np.zeros(N_OUT))
+
+
+class WalkingController:
+    """The walking law (module docstring) for a robot with coordinate and speed names as the plant's."""
+
+    def __init__(self, cfg: WalkingConfig, kin, coordinate_names, speed_names, total_mass: float):
+        self.cfg, self.kin = cfg, kin
+        self.qn, self.un = list(coordinate_names), list(speed_names)
+        self.nu = len(self.un)
+        self.mass = float(total_mass)
+        J = cfg.joint
+        self.motor_roles = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot")
+        self.motor_joints = [f"{leg}-{J[r]}" for leg in cfg.legs for r in self.motor_roles]
+        self.iq = {n: self.qn.index(n) for n in self.qn}
+        self.iu = {n: self.un.index(n) for n in self.un}
+        self.kp = np.array([cfg.gains[J[r]][0] for _ in cfg.legs for r in self.motor_roles])
+        self.kd = np.array([cfg.gains[J[r]][1] for _ in cfg.legs for r in self.motor_roles])
+        self.iquat, self.ipos, self.iw = self.qn.index("qw"), self.qn.index("x"), self.un.index("wx")
+        self.stance, self.t_start, self.t0 = 1, 0.0, 0.0
+        self.q_d = None
+        self.steps, self.guard_steps = 0, 0
+        self.u_fp = np.zeros(2)
+
+    # ---------------------------------------------------------------- names and points
+    def leg(self, sigma: int) -> str:
+        return self.cfg.legs[0] if sigma > 0 else self.cfg.legs[1]
+
+    def jname(self, leg: str, role: str) -> str:
+        return f"{leg}-{self.cfg.joint[role]}"
+
+    def contact_names(self, sigma: int) -> tuple[str, str]:
+        leg = self.leg(sigma)
+        return f"{leg}-{self.cfg.toe}", f"{leg}-{self.cfg.heel}"
+
+    def set_contact_points(self, points: dict) -> None:
+        """Contact point positions in their foot bodies: ``{name: (body, pos)}`` (from the robot file)."""
+        self.points = points
+
+    def foot_points(self, sigma: int, q):
+        """(toe, heel) sphere centres of the foot of ``sigma`` (world)."""
+        return tuple(self.kin.position(*self.points[c], q) for c in self.contact_names(sigma))
+
+    def stance_point(self, q, sigma: int, k_x: float, k_y: float) -> np.ndarray:
+        """Midpoint of the stance foot's sphere centres moved one radius onto the ground (the ALIP pivot)."""
+        toe, heel = self.foot_points(sigma, q)
+        n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(1 + k_x * k_x + k_y * k_y)
+        return 0.5 * (toe + heel) - self.cfg.contact_radius * n
+
+    def heading(self, q) -> float:
+        return euler_zyx(quat_matrix(q[self.iquat:self.iquat + 4]))[0]
+
+    # ---------------------------------------------------------------- free columns of the IK
+    def _columns(self, sigma: int) -> tuple[np.ndarray, list[str]]:
+        """The nu x 15 map from the IK unknowns to plant speeds: base (6), stance hip roll/yaw/pitch/knee, swing
+        hip roll/yaw/pitch/knee/toe; a knee column moves the tarsus by minus the same (closed-chain rule)."""
+        st, sw = self.leg(sigma), self.leg(-sigma)
+        names = [self.jname(st, r) for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee")] + \
+                [self.jname(sw, r) for r in self.motor_roles]
+        S = np.zeros((self.nu, 6 + len(names)))
+        for k in range(6):
+            S[self.iw + k, k] = 1.0
+        for k, n in enumerate(names):
+            S[self.iu[n], 6 + k] = 1.0
+            if n.endswith("-" + self.cfg.joint["knee"]):
+                S[self.iu[n.replace(self.cfg.joint["knee"], self.cfg.joint["tarsus"])], 6 + k] = -1.0
+        return S, names
+
+    def _apply(self, q, dz, names) -> np.ndarray:
+        q = q.copy()
+        i = self.iquat
+        qt = quat_mul(quat_exp(dz[0:3]), q[i:i + 4])
+        q[i:i + 4] = qt / np.linalg.norm(qt)
+        q[self.ipos:self.ipos + 3] += dz[3:6]
+        for k, n in enumerate(names):
+            q[self.iq[n]] += dz[6 + k]
+            if n.endswith("-" + self.cfg.joint["knee"]):
+                q[self.iq[n.replace(self.cfg.joint["knee"], self.cfg.joint["tarsus"])]] -= dz[6 + k]
+        return q
+
+    def enforce_chain(self, q) -> np.ndarray:
+        """Set each tarsus by the closed-chain rule from its knee and the measured springs."""
+        q = q.copy()
+        for leg in self.cfg.legs:
+            springs = sum(q[self.iq[f"{leg}-{s}"]] for s in self.cfg.chain_springs)
+            q[self.iq[self.jname(leg, "tarsus")]] = -q[self.iq[self.jname(leg, "knee")]] - springs + \
+                self.cfg.tarsus_offset
+        return q
+
+    # ---------------------------------------------------------------- outputs (3.22) and their Jacobian
+    def outputs(self, q, sigma: int, k_x: float, k_y: float, psi: float, S=None):
+        """h(q) (9) and, with the column map ``S``, its Jacobian (9 x S.shape[1])."""
+        R = quat_matrix(q[self.iquat:self.iquat + 4])
+        yaw, pitch, roll = euler_zyx(R)
+        Rh = rot_z(psi).T
+        st, sw = self.leg(sigma), self.leg(-sigma)
+        c_st, c_sw = self.contact_names(sigma), self.contact_names(-sigma)
+        p_st = self.stance_point(q, sigma, k_x, k_y)
+        toe_sw, heel_sw = (self.kin.position(*self.points[c], q) for c in c_sw)
+        p_sw = 0.5 * (toe_sw + heel_sw)
+        p_st_c = p_st + self.cfg.contact_radius * np.array([-k_x, -k_y, 1.0]) / math.sqrt(1 + k_x**2 + k_y**2)
+        com = self.kin.com(q)
+        rel = com - p_st
+        d = Rh @ (toe_sw - heel_sw)
+        h = np.array([pitch, roll, q[self.iq[self.jname(st, "hip_yaw")]], q[self.iq[self.jname(sw, "hip_yaw")]],
+                      rel[2] - k_x * rel[0] - k_y * rel[1], *(Rh @ (p_sw - p_st_c)),
+                      math.atan2(d[2], d[0])])
+        if S is None:
+            return h, None
+        J = np.zeros((N_OUT, S.shape[1]))
+        er = euler_rate_rows(yaw, pitch)
+        J[0:2] = er @ S[self.iw:self.iw + 3]
+        J[2] = S[self.iu[self.jname(st, "hip_yaw")]]
+        J[3] = S[self.iu[self.jname(sw, "hip_yaw")]]
+        Jst = 0.5 * sum(self.kin.point_jacobian(*self.points[c], q) for c in c_st) @ S
+        Jtoe, Jheel = (self.kin.point_jacobian(*self.points[c], q) @ S for c in c_sw)
+        Jcom = self.kin.com_jacobian(q, S)
+        J[4] = np.array([-k_x, -k_y, 1.0]) @ (Jcom - Jst)
+        J[5:8] = Rh @ (0.5 * (Jtoe + Jheel) - Jst)
+        dd = Rh @ (Jtoe - Jheel)
+        # pitch = atan2(d_z, d_x), d the heel->toe line in the heading frame: d pitch = (d_x dd_z - d_z dd_x)/(d_x^2 + d_z^2)
+        J[8] = (d[0] * dd[2] - d[2] * dd[0]) / (d[0] * d[0] + d[2] * d[2])
+        return h, J
+
+    def _pins(self, q, sigma, S=None):
+        """Stance foot pin rows: toe, heel and a point 0.1 m along the foot's z axis (positions, world)."""
+        body, toe = self.points[self.contact_names(sigma)[0]]
+        _, heel = self.points[self.contact_names(sigma)[1]]
+        pts = [toe, heel, np.asarray(toe) + np.array([0.0, 0.0, 0.1])]
+        pos = np.concatenate([self.kin.position(body, pt, q) for pt in pts])
+        if S is None:
+            return pos, None
+        return pos, np.vstack([self.kin.point_jacobian(body, pt, q) @ S for pt in pts])
+
+    # ---------------------------------------------------------------- IK
+    def inverse_kinematics(self, q_meas, q_warm, hd, dhd, sigma, k_x, k_y, psi):
+        """(q_d, qd_d over the motors, residual). Newton with pseudo-inverse, capped steps, fixed iterations."""
+        S, names = self._columns(sigma)
+        q = q_meas.copy()
+        st = self.leg(sigma)
+        if q_warm is not None:  # warm start: the previous motor targets (not the stance toe)
+            for n in names:
+                if n != self.jname(st, "foot"):
+                    q[self.iq[n]] = q_warm[self.iq[n]]
+        q = self.enforce_chain(q)
+        pin_target, _ = self._pins(q_meas, sigma)
+        cap = self.cfg.ik_step_cap
+        for _ in range(self.cfg.ik_iterations):
+            h, Jh = self.outputs(q, sigma, k_x, k_y, psi, S)
+            pins, Jp = self._pins(q, sigma, S)
+            r = np.concatenate([hd - h, pin_target - pins])
+            J = np.vstack([Jh, Jp])
+            dz = np.linalg.lstsq(J, r, rcond=1e-10)[0]
+            dz = np.clip(dz, -cap, cap)
+            q = self._apply(q, dz, names)
+        h, Jh = self.outputs(q, sigma, k_x, k_y, psi, S)
+        pins, Jp = self._pins(q, sigma, S)
+        res = float(max(np.max(np.abs(hd - h)), np.max(np.abs(pin_target - pins))))
+        J = np.vstack([Jh, Jp])
+        dz_dot = np.linalg.lstsq(J, np.concatenate([dhd, np.zeros(Jp.shape[0])]), rcond=1e-10)[0]
+        qd = S @ dz_dot
+        return q, qd, res
+
+    # ---------------------------------------------------------------- ALIP state
+    def alip_state(self, q, u, sigma, k_x, k_y) -> np.ndarray:
+        """``[x_c, y_c, L_x, L_y]`` about the stance point in the heading frame."""
+        p_st = self.stance_point(q, sigma, k_x, k_y)
+        Rh = rot_z(self.heading(q)).T
+        rel = Rh @ (self.kin.com(q) - p_st)
+        L = Rh @ self.kin.angular_momentum(p_st, q, u)
+        return np.array([rel[0], rel[1], L[0], L[1]])
+
+    # ---------------------------------------------------------------- gravity feedforward
+    def gravity_torques(self, q, sigma, k_x, k_y) -> np.ndarray:
+        """Stance leg motor torques that push the robot's weight through the stance foot point (module docstring)."""
+        st = self.leg(sigma)
+        tau = np.zeros(len(self.motor_joints))
+        Jst = 0.5 * sum(self.kin.point_jacobian(*self.points[c], q) for c in self.contact_names(sigma))
+        F = np.array([0.0, 0.0, self.mass * self.cfg.alip.g])
+        for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee"):
+            n = self.jname(st, r)
+            col = Jst[:, self.iu[n]].copy()
+            if r == "knee":
+                col -= Jst[:, self.iu[self.jname(st, "tarsus")]]
+            tau[self.motor_joints.index(n)] = -col @ F
+        return tau
+
+    # ---------------------------------------------------------------- one control call
+    def start(self, t: float, q, stance: int = 1) -> None:
+        """Begin walking at time ``t`` from the measured ``q`` (both feet down) with ``stance``."""
+        self.t0 = t
+        self.stance = int(stance)
+        self.z_init = None
+        self._new_step(t, q, 0.0, 0.0)
+        self.q_d = None
+        self.steps, self.guard_steps = 0, 0
+
+    def _new_step(self, t, q, k_x, k_y):
+        self.t_start = t
+        psi = self.heading(q)
+        self.h_init, _ = self.outputs(q, self.stance, k_x, k_y, psi)
+        if self.z_init is None:
+            self.z_init = self.h_init[4]
+
+    def step(self, t: float, q, u, in_contact: dict, u_fp, k_x: float = 0.0, k_y: float = 0.0,
+             turn_rate: float = 0.0) -> WalkingOutput:
+        """Torques and step bookkeeping at time ``t`` for the measured ``(q, u)``; ``in_contact`` maps contact
+        names to True when the point is not free; ``u_fp`` is the MPC's foot placement (heading frame)."""
+        cfg = self.cfg
+        T_s = cfg.alip.T_s
+        q, u = np.asarray(q, float), np.asarray(u, float)
+        ended = guard = False
+        t_in = t - self.t_start
+        touched = any(in_contact.get(c, False) for c in self.contact_names(-self.stance))
+        if (touched and t_in >= cfg.step_time_min * T_s) or t_in >= cfg.step_time_max * T_s:
+            guard = not touched
+            self.stance = -self.stance
+            self.steps += 1
+            self.guard_steps += int(guard)
+            self._new_step(t, q, k_x, k_y)
+            ended = True
+            t_in = 0.0
+        sigma = self.stance
+        psi = self.heading(q)
+        hd, dhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, turn_rate * T_s, psi,
+                             self.z_init)
+        h, _ = self.outputs(q, sigma, k_x, k_y, psi)
+        q_d, qd_d, res = self.inverse_kinematics(q, self.q_d, hd, dhd, sigma, k_x, k_y, psi)
+        self.q_d = q_d
+        iqm = [self.iq[n] for n in self.motor_joints]
+        ium = [self.iu[n] for n in self.motor_joints]
+        tau = self.kp * (q_d[iqm] - q[iqm]) + self.kd * (qd_d[ium] - u[ium]) + self.gravity_torques(q, sigma, k_x, k_y)
+        tau[self.motor_joints.index(self.jname(self.leg(sigma), "foot"))] = 0.0  # stance toe passive
+        return WalkingOutput(tau=tau, stance=sigma, t_in_step=t_in, alip=self.alip_state(q, u, sigma, k_x, k_y),
+                             errors=h - hd, ik_residual=res, step_ended=ended, step_end_by_guard=guard, h=h, h_d=hd)
+
+
+def controller_for_plant(p, robot: str = "cassie") -> WalkingController:
+    """A :class:`WalkingController` on the plant ``p``'s own kinematics (the Python prototype)."""
+    cfg = load_walking_config(robot)
+    ctl = WalkingController(cfg, PlantKinematics(p), p.core.coordinate_names, p.core.speed_names, p.total_mass)
+    ctl.set_contact_points({c.name: (c.body, np.asarray(c.pos, float)) for c in p.spec.contacts})
+    return ctl

@@ -1,0 +1,118 @@
+"""Closed-loop Cassie walks in Python: the plant (``plant.Plant``), the walking law of ``controllers/walking.py``
+and the ALIP-MPC (``alip_mpc.fmu`` through fmpy), each at its own rate. Used by the walking checks and for
+iterating on the law; the co-simulation of the three FMUs is the bundled scenario's job.
+
+Loop (Gauss-Seidel in the order plant -> walking -> MPC): every control period the walking law reads the
+measured state and the contact modes, manages the step and returns the torques, which are held over the period;
+every ``mpc_every`` control periods the MPC reads the walking law's ALIP state, stance and time in step and its
+foot placement is used from the next control call on. Falls (pelvis height above the stance point, pelvis tilt)
+stop the run; the time is reported.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+
+def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn_rate: float = 0.0,
+         control_dt: float = 1e-3, mpc_every: int = 4, mu: float = 1.0, N_s: int = 4, wall_limit: float = math.inf,
+         settle_s: float = 3.0, record: bool = False) -> dict:
+    """Walk Cassie from its static standing equilibrium on flat ground; returns the measured quantities."""
+    import plant
+    from controllers.alip_mpc import MpcInput
+    from controllers.walking import controller_for_plant, euler_zyx, quat_matrix, rot_z
+    from controllers.standing import static_equilibrium
+    from controllers.standing_pd import STANDING
+    from cosim.verification.plant_3d_contact_checks import standing_guess
+    from fmus.alip_mpc_fmu import MpcFmu, fmu_params
+
+    p = plant.Plant("cassie", terrain={"kind": "flat", "mu": mu})
+    eq = static_equilibrium(p, standing_guess(p, "cassie"), STANDING["cassie"]["feet"])
+    ctl = controller_for_plant(p)
+    cfg = ctl.cfg
+    q0 = eq.q.copy()
+    p.set_torques(eq.tau)
+    p.set_state(q0, np.zeros(p.core.nu), modes={c: "stick" for c in p.contact_names})
+    p.core.clear_event_log()
+    ctl.start(0.0, q0, stance=1)
+    mpc = MpcFmu(fmu_params("cassie", N_s=N_s), N_s, h=control_dt * mpc_every)
+    iquat = p.core.coordinate_names.index("qw")
+    iz = p.core.coordinate_names.index("z")
+
+    def mpc_solve(out):
+        r = mpc.solve(MpcInput(x=out.alip, t_in_step=out.t_in_step, stance=out.stance, v_x_des=v_x_des,
+                               v_y_des=v_y_des, mu=mu))
+        return r
+
+    u_fp = np.zeros(2)
+    first = True
+    n = 0
+    rec = {k: [] for k in ("t", "stance", "t_in_step", "alip", "errors", "ik_residual", "v", "u_fp", "status",
+                           "tau", "z")}
+    fell_at, fall_reason, integrator_error = None, None, None
+    statuses = []
+    t_wall = time.perf_counter()
+    try:
+        while p.t < duration - 1e-12 and time.perf_counter() - t_wall < wall_limit:
+            q, u = p.q, p.u
+            modes = p.modes()
+            out = ctl.step(p.t, q, u, {c: m != "free" for c, m in modes.items()}, u_fp, turn_rate=turn_rate)
+            if first or n % mpc_every == 0:
+                r = mpc_solve(out)
+                statuses.append(r.status)
+                u_fp = np.asarray(r.u, float)
+                if first:  # the first torques already use the MPC's first foot placement
+                    out = ctl.step(p.t, q, u, {c: m != "free" for c, m in modes.items()}, u_fp,
+                                   turn_rate=turn_rate)
+                    first = False
+            R = quat_matrix(q[iquat:iquat + 4])
+            _, pitch, roll = euler_zyx(R)
+            v = rot_z(ctl.heading(q)).T @ p.com_velocity()
+            p_st = ctl.stance_point(q, out.stance, 0.0, 0.0)
+            z_rel = q[iz] - p_st[2]
+            rec["t"].append(p.t), rec["stance"].append(out.stance), rec["t_in_step"].append(out.t_in_step)
+            rec["alip"].append(out.alip), rec["errors"].append(out.errors), rec["ik_residual"].append(out.ik_residual)
+            rec["v"].append(v), rec["u_fp"].append(u_fp.copy()), rec["status"].append(statuses[-1])
+            rec["tau"].append(out.tau), rec["z"].append(z_rel)
+            if z_rel < cfg.pelvis_height_min or max(abs(pitch), abs(roll)) > cfg.tilt_max:
+                fell_at = p.t
+                fall_reason = (f"pelvis {z_rel:.3f} m above the stance point" if z_rel < cfg.pelvis_height_min
+                               else f"pelvis tilt pitch {pitch:.3f} roll {roll:.3f} rad")
+                break
+            p.set_torques(out.tau)
+            p.advance(p.t + control_dt)
+            n += 1
+    except plant.IntegratorError as exc:  # reported, the run stops with its results
+        integrator_error = f"{exc}"
+    finally:
+        mpc.close()
+    wall = time.perf_counter() - t_wall
+    t = np.array(rec["t"])
+    V = np.array(rec["v"]) if rec["v"] else np.zeros((0, 3))
+    E = np.array(rec["errors"]) if rec["errors"] else np.zeros((0, 9))
+    late = t >= settle_s
+    kinds = [e.kind for e in p.event_log]
+    res = np.array(rec["ik_residual"]) if rec["ik_residual"] else np.zeros(0)
+    out = {
+        "simulated_s": float(p.t), "wall_s": wall, "fell_at_s": fell_at, "fall_reason": fall_reason,
+        "integrator_error": integrator_error, "steps": ctl.steps, "guard_steps": ctl.guard_steps,
+        "v_x_des": v_x_des, "v_y_des": v_y_des,
+        "mean_velocity_error_after_settle": (float(np.linalg.norm(V[late, :2].mean(axis=0) - [v_x_des, v_y_des]))
+                                             if late.any() else None),
+        "mean_velocity_after_settle": V[late, :2].mean(axis=0).tolist() if late.any() else None,
+        "mean_velocity_all": V[:, :2].mean(axis=0).tolist() if len(V) else None,
+        "rms_tracking_errors": dict(zip(("torso_pitch", "torso_roll", "stance_hip_yaw", "swing_hip_yaw",
+                                         "com_height", "swing_x", "swing_y", "swing_z", "swing_toe_pitch"),
+                                        np.sqrt((E ** 2).mean(axis=0)).round(5).tolist())) if len(E) else {},
+        "ik_residual_max": float(res.max()) if len(res) else None,
+        "ik_residual_median": float(np.median(res)) if len(res) else None,
+        "mpc_status_counts": {s: statuses.count(s) for s in sorted(set(statuses))},
+        "impacts": p.impact_count, "zeno_events": kinds.count("zeno"), "liftoff_events": kinds.count("liftoff"),
+        "slip_events": kinds.count("stick_to_slip"), "events": {k: kinds.count(k) for k in sorted(set(kinds))},
+    }
+    if record:
+        out["record"] = {k: np.array(v) for k, v in rec.items()}
+        out["event_log"] = [(e.t, e.kind, getattr(e, "contact", None)) for e in p.event_log]
+    return out
