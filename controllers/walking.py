@@ -100,6 +100,8 @@ class WalkingConfig:
     ik_step_cap: float
     ik_tolerance: float
     gains: dict            # joint suffix -> (kp, kd)
+    stance_gains: dict     # joint suffix -> (kp, kd) on the stance leg where they differ (Digit: Table 4.3)
+    torso_gains: dict      # "pitch", "roll" -> (kp, kd): torso feedback on the stance hip
     pelvis_height_min: float
     tilt_max: float
 
@@ -151,6 +153,8 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         height_blend_s=get("reference", "height_blend_s"), height_bezier=tuple(c / bez[-1] for c in bez),
         step_time_min=get("reference", "step_time_min"), step_time_max=get("reference", "step_time_max"),
         ik_iterations=iters, ik_step_cap=get("ik", "step_cap"), ik_tolerance=get("ik", "tolerance"), gains=gains,
+        stance_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("stance_gains", {}).items()},
+        torso_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("torso", {}).items()},
         pelvis_height_min=get("fall", "pelvis_height_min"), tilt_max=get("fall", "tilt_max"))
 
 
@@ -322,6 +326,15 @@ class WalkingController:
         self.steps, self.guard_steps = 0, 0
         self.u_fp = np.zeros(2)
 
+    def gains(self, sigma: int) -> tuple[np.ndarray, np.ndarray]:
+        """(kp, kd) over the motors in stance ``sigma``: [gains], with [stance_gains] on the stance leg."""
+        kp, kd = self.kp.copy(), self.kd.copy()
+        st = self.leg(sigma)
+        for suffix, (p_, d_) in self.cfg.stance_gains.items():
+            k = self.motor_joints.index(f"{st}-{suffix}")
+            kp[k], kd[k] = p_, d_
+        return kp, kd
+
     # ---------------------------------------------------------------- names and points
     def leg(self, sigma: int) -> str:
         return self.cfg.legs[0] if sigma > 0 else self.cfg.legs[1]
@@ -457,8 +470,12 @@ class WalkingController:
         pins, Jp = self._pins(q, sigma, S)
         res = float(max(np.max(np.abs(hd - h)), np.max(np.abs(pin_target - pins))))
         J = np.vstack([Jh, Jp])
-        dz_dot = np.linalg.lstsq(J, np.concatenate([dhd, np.zeros(Jp.shape[0])]), rcond=1e-10)[0]
-        qd = S @ dz_dot
+        rhs = np.zeros((J.shape[0], 3))
+        rhs[:N_OUT, 0] = dhd
+        rhs[0, 1] = rhs[1, 2] = 1.0
+        sol = np.linalg.lstsq(J, rhs, rcond=1e-10)[0]
+        qd = S @ sol[:, 0]
+        self.torso_sensitivity = (S @ sol[:, 1], S @ sol[:, 2])  # joint motion per unit torso pitch, roll
         return q, qd, res
 
     # ---------------------------------------------------------------- ALIP state
@@ -483,6 +500,26 @@ class WalkingController:
             if r == "knee":
                 col -= Jst[:, self.iu[self.jname(st, "tarsus")]]
             tau[self.motor_joints.index(n)] = -col @ F
+        return tau
+
+    def torso_torques(self, q, u, sigma, psi) -> np.ndarray:
+        """Torso feedback on the stance hip: ``-(kp e + kd e_dot)`` for pitch and roll (targets 0), on the stance
+        hip joint that moves the torso (its sign from the IK's sensitivity dq/d(pitch), dq/d(roll) with the stance
+        foot pinned)."""
+        tau = np.zeros(len(self.motor_joints))
+        if not self.cfg.torso_gains:
+            return tau
+        R = quat_matrix(q[self.iquat:self.iquat + 4])
+        yaw, pitch, roll = euler_zyx(R)
+        rates = euler_rate_rows(yaw, pitch) @ u[self.iw:self.iw + 3]
+        st = self.leg(sigma)
+        for k, (name, angle, joint) in enumerate((("pitch", pitch, "hip_pitch"), ("roll", roll, "hip_roll"))):
+            if name not in self.cfg.torso_gains:
+                continue
+            kp, kd = self.cfg.torso_gains[name]
+            n = self.jname(st, joint)
+            c = self.torso_sensitivity[k][self.iu[n]]
+            tau[self.motor_joints.index(n)] += -math.copysign(1.0, c) * (kp * angle + kd * rates[k])
         return tau
 
     # ---------------------------------------------------------------- one control call
@@ -529,7 +566,9 @@ class WalkingController:
         self.q_d = q_d
         iqm = [self.iq[n] for n in self.motor_joints]
         ium = [self.iu[n] for n in self.motor_joints]
-        tau = self.kp * (q_d[iqm] - q[iqm]) + self.kd * (qd_d[ium] - u[ium]) + self.gravity_torques(q, sigma, k_x, k_y)
+        kp, kd = self.gains(sigma)
+        tau = kp * (q_d[iqm] - q[iqm]) + kd * (qd_d[ium] - u[ium]) + self.gravity_torques(q, sigma, k_x, k_y)
+        tau += self.torso_torques(q, u, sigma, psi)
         tau[self.motor_joints.index(self.jname(self.leg(sigma), "foot"))] = 0.0  # stance toe passive
         return WalkingOutput(tau=tau, stance=sigma, t_in_step=t_in, alip=self.alip_state(q, u, sigma, k_x, k_y),
                              errors=h - hd, ik_residual=res, step_ended=ended, step_end_by_guard=guard, h=h, h_d=hd)

@@ -50,7 +50,7 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
     first = True
     n = 0
     rec = {k: [] for k in ("t", "stance", "t_in_step", "alip", "errors", "ik_residual", "v", "u_fp", "status",
-                           "tau", "z")}
+                           "tau", "z", "stance_points_down", "q", "com", "p_st")}
     fell_at, fall_reason, integrator_error = None, None, None
     statuses = []
     t_wall = time.perf_counter()
@@ -76,6 +76,8 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
             rec["alip"].append(out.alip), rec["errors"].append(out.errors), rec["ik_residual"].append(out.ik_residual)
             rec["v"].append(v), rec["u_fp"].append(u_fp.copy()), rec["status"].append(statuses[-1])
             rec["tau"].append(out.tau), rec["z"].append(z_rel)
+            rec["q"].append(q.copy()), rec["com"].append(p.com()), rec["p_st"].append(p_st)
+            rec["stance_points_down"].append(sum(modes[c] != "free" for c in ctl.contact_names(out.stance)))
             if z_rel < cfg.pelvis_height_min or max(abs(pitch), abs(roll)) > cfg.tilt_max:
                 fell_at = p.t
                 fall_reason = (f"pelvis {z_rel:.3f} m above the stance point" if z_rel < cfg.pelvis_height_min
