@@ -46,10 +46,11 @@ reported. The joint velocity targets are ``J^+ [dh_d/dt; 0]``.
 Joint PD
 --------
 ``tau = kp (q_d - q) + kd (qd_d - qd) + tau_g`` on the nine motors; the stance toe gets 0 (passive).
-``tau_g`` is the stance leg's share of gravity: ``-J_leg^T (m g e_z)`` with ``J_leg`` the stance foot point's
-Jacobian over the stance leg's motor joints (closed-chain approximation as above), i.e. the joint torques that
-make the leg push the robot's weight, ignoring the legs' own weight (documented choice, the thesis's
-"passivity-based" low level is not printed).
+``tau_g = -J_leg^T F`` with ``J_leg`` the stance foot point's Jacobian over the stance leg's motor joints
+(closed-chain approximation as above) and ``F = m g (p_CoM - p_st) / (p_CoM - p_st)_z``, the ground force of
+the point-mass ALIP (along the leg, vertical part m g; (3.18)): the joint torques that make the leg push the
+robot's weight, ignoring the legs' own weight (documented choice: the thesis's "passivity-based" low level is
+not printed). A purely vertical F pitched the torso forward whenever the CoM was ahead of the foot (measured).
 
 ALIP state for the MPC
 ----------------------
@@ -102,6 +103,7 @@ class WalkingConfig:
     gains: dict            # joint suffix -> (kp, kd)
     stance_gains: dict     # joint suffix -> (kp, kd) on the stance leg where they differ (Digit: Table 4.3)
     torso_gains: dict      # "pitch", "roll" -> (kp, kd): torso feedback on the stance hip
+    swing_reaction: bool   # the stance hip pitch and roll also take minus the swing hip's torque
     pelvis_height_min: float
     tilt_max: float
 
@@ -154,7 +156,9 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         step_time_min=get("reference", "step_time_min"), step_time_max=get("reference", "step_time_max"),
         ik_iterations=iters, ik_step_cap=get("ik", "step_cap"), ik_tolerance=get("ik", "tolerance"), gains=gains,
         stance_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("stance_gains", {}).items()},
-        torso_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("torso", {}).items()},
+        torso_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("torso", {}).items()
+                     if k in ("pitch", "roll")},
+        swing_reaction=bool(data.get("torso", {}).get("swing_reaction", False)),
         pelvis_height_min=get("fall", "pelvis_height_min"), tilt_max=get("fall", "tilt_max"))
 
 
@@ -489,11 +493,14 @@ class WalkingController:
 
     # ---------------------------------------------------------------- gravity feedforward
     def gravity_torques(self, q, sigma, k_x, k_y) -> np.ndarray:
-        """Stance leg motor torques that push the robot's weight through the stance foot point (module docstring)."""
+        """Stance leg motor torques that push the ALIP's ground force through the stance foot point: the force
+        along the line from the stance point to the CoM with vertical part m g (the point-mass force of (3.18)),
+        ``tau = -J_leg^T F`` (module docstring)."""
         st = self.leg(sigma)
         tau = np.zeros(len(self.motor_joints))
         Jst = 0.5 * sum(self.kin.point_jacobian(*self.points[c], q) for c in self.contact_names(sigma))
-        F = np.array([0.0, 0.0, self.mass * self.cfg.alip.g])
+        rel = self.kin.com(q) - self.stance_point(q, sigma, k_x, k_y)
+        F = self.mass * self.cfg.alip.g * rel / rel[2]
         for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee"):
             n = self.jname(st, r)
             col = Jst[:, self.iu[n]].copy()
@@ -569,6 +576,10 @@ class WalkingController:
         kp, kd = self.gains(sigma)
         tau = kp * (q_d[iqm] - q[iqm]) + kd * (qd_d[ium] - u[ium]) + self.gravity_torques(q, sigma, k_x, k_y)
         tau += self.torso_torques(q, u, sigma, psi)
+        if cfg.swing_reaction:  # the hips' reactions on the pelvis add up (same joint frames on both sides)
+            for r in ("hip_pitch", "hip_roll"):
+                tau[self.motor_joints.index(self.jname(self.leg(sigma), r))] -= \
+                    tau[self.motor_joints.index(self.jname(self.leg(-sigma), r))]
         tau[self.motor_joints.index(self.jname(self.leg(sigma), "foot"))] = 0.0  # stance toe passive
         return WalkingOutput(tau=tau, stance=sigma, t_in_step=t_in, alip=self.alip_state(q, u, sigma, k_x, k_y),
                              errors=h - hd, ik_residual=res, step_ended=ended, step_end_by_guard=guard, h=h, h_d=hd)
