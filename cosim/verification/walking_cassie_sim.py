@@ -18,8 +18,9 @@ import numpy as np
 
 def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn_rate: float = 0.0,
          control_dt: float = 1e-3, mpc_every: int = 4, mu: float = 1.0, N_s: int = 4, wall_limit: float = math.inf,
-         settle_s: float = 3.0, record: bool = False) -> dict:
-    """Walk Cassie from its static standing equilibrium on flat ground; returns the measured quantities."""
+         settle_s: float = 3.0, ramp_s: float = 0.0, record: bool = False) -> dict:
+    """Walk Cassie from its static standing equilibrium on flat ground; returns the measured quantities. The
+    velocity command rises linearly from 0 over ``ramp_s`` (0: a step to the command at t = 0)."""
     import plant
     from controllers.alip_mpc import MpcInput
     from controllers.walking import controller_for_plant, euler_zyx, quat_matrix, rot_z
@@ -42,8 +43,9 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
     iz = p.core.coordinate_names.index("z")
 
     def mpc_solve(out):
-        r = mpc.solve(MpcInput(x=out.alip, t_in_step=out.t_in_step, stance=out.stance, v_x_des=v_x_des,
-                               v_y_des=v_y_des, mu=mu))
+        ramp = min(p.t / ramp_s, 1.0) if ramp_s > 0 else 1.0
+        r = mpc.solve(MpcInput(x=out.alip, t_in_step=out.t_in_step, stance=out.stance, v_x_des=ramp * v_x_des,
+                               v_y_des=ramp * v_y_des, mu=mu))
         return r
 
     u_fp = np.zeros(2)
