@@ -262,33 +262,88 @@ def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: f
 
 
 # --------------------------------------------------------------------------------------------------------
-# Kinematics backend: the plant's own queries (prototype; the FMU uses generated kinematics)
+# Kinematics: generated from the robot file (models/kinematics.py), evaluated numerically here, C in the FMU
 # --------------------------------------------------------------------------------------------------------
 
-class PlantKinematics:
-    """Forward kinematics of a :class:`plant.Plant` model through its white-box queries (positions, station
-    Jacobians, CoM and its velocity, angular momentum), in the plant's coordinates and speeds."""
+def pin_point(toe_pos) -> np.ndarray:
+    """The third pin point of a stance foot: 0.1 m from the toe sphere centre along the foot frame's z axis (off
+    the toe-heel line, so that toe, heel and this point fix the foot's pose)."""
+    return np.asarray(toe_pos, float) + np.array([0.0, 0.0, 0.1])
 
-    def __init__(self, p):
-        self.p = p
-        self.nu = p.core.nu
+
+class WalkingKinematics:
+    """The kinematics the walking law needs, as CasADi functions of the robot file (``models.kinematics``):
+    ``points`` (name -> (body, point)): positions and Jacobians (3 x nu); the CoM and its Jacobian; the angular
+    momentum about a point. :meth:`functions` are the ones generated to C for the FMU."""
+
+    def __init__(self, robot: str, points: dict):
+        from models.kinematics import Kinematics
+        import casadi as ca
+
+        k = Kinematics(robot)
+        self.k, self.nu, self.points = k, k.nu, dict(points)
+        self.index = {(b, tuple(np.round(np.asarray(p, float), 12))): n for n, (b, p) in self.points.items()}
+        out = {}
+        for n, (b, p) in self.points.items():
+            out[f"p_{n}"] = k.position(b, p)
+            out[f"J_{n}"] = k.point_jacobian(b, p)
+        out["com"], out["J_com"] = k.com(), k.com_jacobian()
+        out["R_pelvis"] = k.rotation(k.body_names[0])
+        self.f_kin = k.function("walking_kinematics", out)
+        about = ca.SX.sym("about", 3)
+        self.f_L = k.function("walking_angular_momentum", {"L": k.angular_momentum(about)},
+                              {"q": k.q, "u": k.u, "about": about})
+        self._q, self._val = None, None
+
+    def functions(self):
+        return [self.f_kin, self.f_L]
+
+    def _eval(self, q) -> dict:
+        q = np.asarray(q, float)
+        if self._q is None or not np.array_equal(q, self._q):
+            self._val = {k: np.array(v) for k, v in self.f_kin(q=q).items()}
+            self._q = q.copy()
+        return self._val
+
+    def _name(self, body, point) -> str:
+        key = (body, tuple(np.round(np.asarray(point, float), 12)))
+        if key not in self.index:
+            raise KeyError(f"WalkingKinematics: point {point} of body '{body}' was not generated; points: "
+                           f"{sorted(self.points)}")
+        return self.index[key]
 
     def position(self, body: str, point, q) -> np.ndarray:
-        return np.array(self.p.core.station_position(q, self.p.core.body_index(body), np.asarray(point, float)))
+        return self._eval(q)[f"p_{self._name(body, point)}"].ravel()
 
     def point_jacobian(self, body: str, point, q) -> np.ndarray:
-        return np.array(self.p.core.station_jacobian(q, self.p.core.body_index(body), np.asarray(point, float)))
+        return self._eval(q)[f"J_{self._name(body, point)}"]
 
     def com(self, q) -> np.ndarray:
-        return self.p.com(q, np.zeros(self.nu))
+        return self._eval(q)["com"].ravel()
 
     def com_jacobian(self, q, columns=None) -> np.ndarray:
-        """3 x nu (or 3 x len(columns) for the given combinations of speeds, an nu x k matrix)."""
-        S = np.eye(self.nu) if columns is None else columns
-        return np.column_stack([self.p.com_velocity(q, S[:, k]) for k in range(S.shape[1])])
+        J = self._eval(q)["J_com"]
+        return J if columns is None else J @ columns
 
     def angular_momentum(self, about, q, u) -> np.ndarray:
-        return self.p.angular_momentum(about, q, u)
+        return np.array(self.f_L(q=np.asarray(q, float), u=np.asarray(u, float),
+                                 about=np.asarray(about, float))["L"]).ravel()
+
+
+def walking_points(robot_data, cfg) -> dict:
+    """The points the law evaluates: every foot's toe and heel contact sphere centres and the pin point."""
+    pts = {}
+    contacts = {c.name: c for c in robot_data.contacts}
+    for leg in cfg.legs:
+        for role in (cfg.toe, cfg.heel):
+            name = f"{leg}-{role}"
+            if name not in contacts:
+                raise ParameterError(f"walking_{cfg.robot}.toml: contact '{name}' is not in the robot file; contacts: "
+                                     f"{sorted(contacts)}")
+            pts[name] = (contacts[name].body, np.asarray(contacts[name].pos, float))
+        toe = contacts[f"{leg}-{cfg.toe}"]
+        pts[f"{leg}-pin"] = (toe.body, pin_point(toe.pos))
+    return pts
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -443,7 +498,7 @@ class WalkingController:
         """Stance foot pin rows: toe, heel and a point 0.1 m along the foot's z axis (positions, world)."""
         body, toe = self.points[self.contact_names(sigma)[0]]
         _, heel = self.points[self.contact_names(sigma)[1]]
-        pts = [toe, heel, np.asarray(toe) + np.array([0.0, 0.0, 0.1])]
+        pts = [toe, heel, pin_point(toe)]
         pos = np.concatenate([self.kin.position(body, pt, q) for pt in pts])
         if S is None:
             return pos, None
@@ -585,9 +640,14 @@ class WalkingController:
                              errors=h - hd, ik_residual=res, step_ended=ended, step_end_by_guard=guard, h=h, h_d=hd)
 
 
-def controller_for_plant(p, robot: str = "cassie") -> WalkingController:
-    """A :class:`WalkingController` on the plant ``p``'s own kinematics (the Python prototype)."""
+def walking_controller(robot: str = "cassie") -> WalkingController:
+    """The walking law of ``robot`` on kinematics generated from its robot file."""
+    from models.robot_file import read_robot_file
+
     cfg = load_walking_config(robot)
-    ctl = WalkingController(cfg, PlantKinematics(p), p.core.coordinate_names, p.core.speed_names, p.total_mass)
-    ctl.set_contact_points({c.name: (c.body, np.asarray(c.pos, float)) for c in p.spec.contacts})
+    data = read_robot_file(robot)
+    pts = walking_points(data, cfg)
+    kin = WalkingKinematics(robot, pts)
+    ctl = WalkingController(cfg, kin, kin.k.coordinate_names, kin.k.speed_names, kin.k.total_mass)
+    ctl.set_contact_points({n: pts[n] for n in pts if not n.endswith("-pin")})
     return ctl

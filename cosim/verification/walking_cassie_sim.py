@@ -23,7 +23,7 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
     velocity command rises linearly from 0 over ``ramp_s`` (0: a step to the command at t = 0)."""
     import plant
     from controllers.alip_mpc import MpcInput
-    from controllers.walking import controller_for_plant, euler_zyx, quat_matrix, rot_z
+    from controllers.walking import euler_zyx, quat_matrix, rot_z, walking_controller
     from controllers.standing import static_equilibrium
     from controllers.standing_pd import STANDING
     from cosim.verification.plant_3d_contact_checks import standing_guess
@@ -31,7 +31,7 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
 
     p = plant.Plant("cassie", terrain={"kind": "flat", "mu": mu})
     eq = static_equilibrium(p, standing_guess(p, "cassie"), STANDING["cassie"]["feet"])
-    ctl = controller_for_plant(p)
+    ctl = walking_controller("cassie")
     cfg = ctl.cfg
     q0 = eq.q.copy()
     p.set_torques(eq.tau)

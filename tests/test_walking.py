@@ -1,0 +1,216 @@
+"""The walking law of controllers/walking.py: references (3.23), outputs (3.22) and their Jacobian, IK, step
+management, ALIP state, generated kinematics against the plant, configuration errors."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.walking import (N_OUT, height_reference, load_walking_config, references, rot_z,
+                                 walking_controller)
+from models.errors import ParameterError
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_walking_config("cassie")
+
+
+@pytest.fixture(scope="module")
+def ctl():
+    return walking_controller("cassie")
+
+
+@pytest.fixture(scope="module")
+def standing():
+    """(plant, q*) of Cassie's static standing equilibrium on flat ground."""
+    from cosim.verification.plant_3d_contact_checks import equilibrium
+    p, eq = equilibrium("cassie", 0.0, 1.0)
+    return p, eq.q.copy()
+
+
+def _random_case(rng):
+    h_init = rng.normal(scale=0.1, size=N_OUT)
+    u = rng.uniform([-0.25, -0.5], [0.25, 0.5])
+    k_x, k_y = rng.uniform(-0.2, 0.2, size=2)
+    return h_init, u, k_x, k_y, rng.uniform(-0.2, 0.2), rng.uniform(-1, 1)
+
+
+def test_references_equal_the_initial_outputs_at_step_start_and_the_targets_at_step_end(cfg):
+    rng = np.random.default_rng(1)
+    T_s = cfg.alip.T_s
+    for _ in range(20):
+        h_init, u, k_x, k_y, dpsi, psi = _random_case(rng)
+        t_after_blend = cfg.height_blend_s + 1.0
+        h0, _ = references(cfg, 0.0, t_after_blend, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        h1, _ = references(cfg, T_s, t_after_blend, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        hc, _ = references(cfg, cfg.s_cl * T_s, t_after_blend, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        D = k_x * u[0] + k_y * u[1]
+        np.testing.assert_allclose(h0[[2, 3, 5, 6, 7]], h_init[[2, 3, 5, 6, 7]], atol=1e-14)
+        np.testing.assert_allclose(h1[[2, 3, 5, 6, 7]], [-dpsi / 2, dpsi / 2, u[0], u[1], D], atol=1e-14)
+        assert abs(hc[7] - (D + cfg.z_cl)) < 1e-14  # the clearance point of the parabola
+        for h in (h0, h1, hc):
+            assert h[0] == 0.0 and h[1] == 0.0 and h[4] == cfg.alip.z_H
+            assert abs(h[8] - math.atan(k_x * math.cos(psi) + k_y * math.sin(psi))) < 1e-15
+
+
+def test_references_hold_their_end_values_after_the_step(cfg):
+    rng = np.random.default_rng(2)
+    h_init, u, k_x, k_y, dpsi, psi = _random_case(rng)
+    h1, _ = references(cfg, cfg.alip.T_s, 5.0, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+    h2, dh2 = references(cfg, 1.2 * cfg.alip.T_s, 5.0, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+    np.testing.assert_array_equal(h1, h2)
+    assert np.all(dh2 == 0.0)
+
+
+def test_reference_rates_are_the_time_derivatives_of_the_references(cfg):
+    rng = np.random.default_rng(3)
+    eps = 1e-7
+    for _ in range(20):
+        h_init, u, k_x, k_y, dpsi, psi = _random_case(rng)
+        t_in = rng.uniform(0.01, 0.29)
+        t = rng.uniform(0.0, cfg.height_blend_s * 0.95)
+        _, dh = references(cfg, t_in, t, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        hp, _ = references(cfg, t_in + eps, t + eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        hm, _ = references(cfg, t_in - eps, t - eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        np.testing.assert_allclose(dh, (hp - hm) / (2 * eps), atol=2e-6)
+
+
+def test_height_blend_runs_from_the_initial_height_to_z_H_monotonically(cfg):
+    z0 = 0.865
+    ts = np.linspace(0.0, cfg.height_blend_s, 101)
+    z = np.array([height_reference(cfg, t, z0)[0] for t in ts])
+    assert abs(z[0] - z0) < 1e-15 and abs(z[-1] - cfg.alip.z_H) < 1e-15
+    assert np.all(np.diff(z) <= 1e-15)  # z0 > z_H: the Bezier of [0, 1, 3, 6, 6, 6]/6 is monotone
+    assert height_reference(cfg, 10.0, z0) == (cfg.alip.z_H, 0.0)
+
+
+def test_generated_kinematics_match_the_plant(ctl, standing):
+    p, q_eq = standing
+    rng = np.random.default_rng(4)
+    kin = ctl.kin
+    worst = 0.0
+    for _ in range(5):
+        q = q_eq.copy()
+        q[7:] += rng.normal(scale=0.1, size=q.size - 7)
+        qt = rng.normal(size=4)
+        q[:4] = qt / np.linalg.norm(qt)
+        u = rng.normal(size=p.core.nu)
+        for body, pt in kin.points.values():
+            b = p.core.body_index(body)
+            worst = max(worst, np.abs(kin.position(body, pt, q) - p.core.station_position(q, b, pt)).max(),
+                        np.abs(kin.point_jacobian(body, pt, q) - np.array(p.core.station_jacobian(q, b, pt))).max())
+        worst = max(worst, np.abs(kin.com(q) - p.com(q, u)).max(),
+                    np.abs(kin.com_jacobian(q) @ u - p.com_velocity(q, u)).max(),
+                    np.abs(kin.angular_momentum([0.1, -0.2, 0.05], q, u) -
+                           p.angular_momentum([0.1, -0.2, 0.05], q, u)).max() / 10.0)
+    assert worst < 1e-12
+
+
+@pytest.mark.parametrize("sigma", [1, -1])
+def test_output_jacobian_matches_finite_differences(ctl, standing, sigma):
+    _, q = standing
+    S, names = ctl._columns(sigma)
+    k_x, k_y, psi = 0.05, -0.03, 0.1
+    h, J = ctl.outputs(q, sigma, k_x, k_y, psi, S)
+    _, Jp = ctl._pins(q, sigma, S)
+    eps = 1e-6
+    for k in range(S.shape[1]):
+        dz = np.zeros(S.shape[1])
+        dz[k] = eps
+        hp, _ = ctl.outputs(ctl._apply(q, dz, names), sigma, k_x, k_y, psi)
+        pp, _ = ctl._pins(ctl._apply(q, dz, names), sigma)
+        dz[k] = -eps
+        hm, _ = ctl.outputs(ctl._apply(q, dz, names), sigma, k_x, k_y, psi)
+        pm, _ = ctl._pins(ctl._apply(q, dz, names), sigma)
+        np.testing.assert_allclose(J[:, k], (hp - hm) / (2 * eps), atol=1e-7)
+        np.testing.assert_allclose(Jp[:, k], (pp - pm) / (2 * eps), atol=1e-7)
+
+
+def test_ik_reaches_reachable_targets_within_tolerance_and_keeps_the_stance_foot(ctl, standing):
+    """Warm-started as in the controller (2 capped Newton steps per call), 5 calls reach a target 3-5 cm and
+    20-30 mrad away."""
+    _, q = standing
+    h, _ = ctl.outputs(q, 1, 0.0, 0.0, 0.0)
+    hd = h.copy()
+    hd[[0, 1, 4, 5, 6, 7]] += [0.03, -0.02, -0.04, 0.05, -0.03, 0.05]
+    q_d = None
+    for _ in range(5):
+        q_d, _, res = ctl.inverse_kinematics(q, q_d, hd, np.zeros(N_OUT), 1, 0.0, 0.0, 0.0)
+    assert res < ctl.cfg.ik_tolerance
+    h_d, _ = ctl.outputs(q_d, 1, 0.0, 0.0, 0.0)
+    assert np.abs(h_d - hd).max() < ctl.cfg.ik_tolerance
+    pins_meas, _ = ctl._pins(q, 1)
+    pins_d, _ = ctl._pins(q_d, 1)
+    assert np.abs(pins_d - pins_meas).max() < ctl.cfg.ik_tolerance
+    assert q_d[ctl.iq["left-foot"]] == q[ctl.iq["left-foot"]]  # the stance toe is not an unknown
+
+
+def test_ik_steps_are_capped(ctl, standing):
+    _, q = standing
+    h, _ = ctl.outputs(q, 1, 0.0, 0.0, 0.0)
+    hd = h.copy()
+    hd[7] += 0.5  # far out of reach: the steps must stop at the cap
+    q_d, _, res = ctl.inverse_kinematics(q, None, hd, np.zeros(N_OUT), 1, 0.0, 0.0, 0.0)
+    motors = [ctl.iq[n] for n in ctl.motor_joints]
+    assert np.abs(q_d[motors] - q[motors]).max() <= ctl.cfg.ik_iterations * ctl.cfg.ik_step_cap + 1e-12
+    assert res > ctl.cfg.ik_tolerance  # and the residual says so
+
+
+def test_closed_chain_rule_is_within_4_mrad_at_the_standing_equilibrium(ctl, standing):
+    """q_tarsus = -q_knee - springs + 13 deg against the exact closed chain of the plant's equilibrium."""
+    _, q = standing
+    err = [abs(ctl.enforce_chain(q)[ctl.iq[f"{leg}-tarsus"]] - q[ctl.iq[f"{leg}-tarsus"]]) for leg in ("left", "right")]
+    assert max(err) < 4e-3
+
+
+def test_alip_state_at_rest_is_the_com_offset_with_zero_momentum(ctl, standing):
+    p, q = standing
+    x = ctl.alip_state(q, np.zeros(p.core.nu), 1, 0.0, 0.0)
+    toe, heel = p.contact_position("left-toe", q), p.contact_position("left-heel", q)
+    rel = rot_z(ctl.heading(q)).T @ (p.com(q, np.zeros(p.core.nu)) - (0.5 * (toe + heel) - [0.0, 0.0, 0.02]))
+    np.testing.assert_allclose(x[:2], rel[:2], atol=1e-12)
+    assert np.abs(x[2:]).max() < 1e-12
+
+
+def test_step_ends_on_a_swing_touchdown_after_the_minimum_time_or_at_the_guard(cfg, standing):
+    p, q = standing
+    c = walking_controller("cassie")
+    c.start(0.0, q, stance=1)
+    u = np.zeros(p.core.nu)
+    T = cfg.alip.T_s
+    down = {n: True for n in p.contact_names}
+    out = c.step(0.4 * T, q, u, down, np.zeros(2))  # swing foot still touching before step_time_min: no switch
+    assert out.stance == 1 and not out.step_ended
+    out = c.step(0.6 * T, q, u, down, np.zeros(2))
+    assert out.stance == -1 and out.step_ended and not out.step_end_by_guard and out.t_in_step == 0.0
+    air = {n: n.startswith("right") for n in p.contact_names}  # new swing foot (left) in the air
+    out = c.step(0.6 * T + 1.2 * T, q, u, air, np.zeros(2))
+    assert out.stance == -1 and not out.step_ended
+    out = c.step(0.6 * T + cfg.step_time_max * T, q, u, air, np.zeros(2))
+    assert out.stance == 1 and out.step_end_by_guard and c.guard_steps == 1 and c.steps == 2
+
+
+def test_stance_toe_gets_no_torque(ctl, standing):
+    p, q = standing
+    c = walking_controller("cassie")
+    c.start(0.0, q, stance=-1)
+    out = c.step(0.01, q, np.zeros(p.core.nu), {n: True for n in p.contact_names}, np.array([0.0, 0.3]))
+    assert out.tau[c.motor_joints.index("right-foot")] == 0.0
+    assert np.all(np.isfinite(out.tau))
+
+
+def test_bad_configuration_names_the_file_and_the_key(tmp_path):
+    from controllers.walking import DATA_DIR
+    text = (DATA_DIR / "walking_cassie.toml").read_text()
+    bad = tmp_path / "walking_cassie.toml"
+    bad.write_text(text.replace("s_cl = 0.6666666666666666", "s_cl = 1.5"))
+    with pytest.raises(ParameterError, match=r"walking_cassie.toml: \[reference\] s_cl"):
+        load_walking_config("cassie", bad)
+    bad.write_text(text.replace("z_cl = 0.15\n", ""))
+    with pytest.raises(ParameterError, match=r"missing key \[reference\] z_cl"):
+        load_walking_config("cassie", bad)
+    bad.write_text(text.replace("knee = [500.0, 15.0]", "knee = [500.0]"))
+    with pytest.raises(ParameterError, match=r"\[gains\] knee"):
+        load_walking_config("cassie", bad)
