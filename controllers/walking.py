@@ -39,8 +39,8 @@ deflections held at their measured values; with the springs at rest it is the pu
 step moves the tarsus by minus the same amount. The stance toe joint and the springs are held at their measured
 values, and the stance foot's pose is pinned at its measured pose (its toe, heel and a third point one
 decimetre off the toe-heel line: 9 rows of rank 6). Rows: the nine outputs at their references and the nine pin
-rows; Newton steps ``dz = J^+ r`` (least squares), each component capped at ``step_cap``, a fixed number per
-call, warm-started from the last call's joints. The residual (largest output error after the last step) is
+rows; Newton steps ``dz = J^+ r`` (least squares by Householder QR: J has full column rank), each component
+capped at ``step_cap``, a fixed number per call, warm-started from the last call's joints. The residual (largest output error after the last step) is
 reported. The joint velocity targets are ``J^+ [dh_d/dt; 0]``.
 
 Joint PD
@@ -212,6 +212,13 @@ def quat_exp(w) -> np.ndarray:
 # --------------------------------------------------------------------------------------------------------
 # References (3.23)
 # --------------------------------------------------------------------------------------------------------
+
+def least_squares(A, b) -> np.ndarray:
+    """``argmin |A x - b|`` for a full-column-rank ``A`` (the IK's 18 x 15 system): Householder QR,
+    ``x = R^-1 Q^T b`` (the C law does the same)."""
+    Q, R = np.linalg.qr(A)
+    return np.linalg.solve(R, Q.T @ b)
+
 
 def bezier(coefs, tau: float) -> tuple[float, float]:
     """Value and derivative (d/dtau) of the Bezier polynomial with ``coefs`` at ``tau`` in [0, 1] (clipped)."""
@@ -522,7 +529,7 @@ class WalkingController:
             pins, Jp = self._pins(q, sigma, S)
             r = np.concatenate([hd - h, pin_target - pins])
             J = np.vstack([Jh, Jp])
-            dz = np.linalg.lstsq(J, r, rcond=1e-10)[0]
+            dz = least_squares(J, r)
             dz = np.clip(dz, -cap, cap)
             q = self._apply(q, dz, names)
         h, Jh = self.outputs(q, sigma, k_x, k_y, psi, S)
@@ -532,7 +539,7 @@ class WalkingController:
         rhs = np.zeros((J.shape[0], 3))
         rhs[:N_OUT, 0] = dhd
         rhs[0, 1] = rhs[1, 2] = 1.0
-        sol = np.linalg.lstsq(J, rhs, rcond=1e-10)[0]
+        sol = least_squares(J, rhs)
         qd = S @ sol[:, 0]
         self.torso_sensitivity = (S @ sol[:, 1], S @ sol[:, 2])  # joint motion per unit torso pitch, roll
         return q, qd, res
