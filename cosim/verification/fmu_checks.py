@@ -172,10 +172,18 @@ _REFERENCE_EQUATIONS = {
     "impact_map": ("(3.11)", "(3.12)", "(4.12)"),
     "io_l_rabbit": ("(A.5)-(A.11)",),
     "io_nmpc_rabbit": ("(A.12)", "(A.17.1)", "(A.17.2)", "(A.18)"),
+    "walking_cassie": ("(3.22)", "(3.23)", "Sect. 3.4"),
 }
+
+# FMUs whose outputs amplify rounding beyond the generic 1e-12: walking_cassie's torques are joint gains up to
+# 800 N m/rad times IK positions that two backward-stable Householder QR implementations (LAPACK in the Python
+# reference, the FMU's own C) give to a few ulp (~1e-15 rad), a floor of ~2e-12 N m (measured 2.0e-12).
+_REFERENCE_TOLERANCE = {"walking_cassie": 1e-11}
 
 for _name in _fmus():
     for _kind, (_factory, _tol, _unit) in _PER_FMU.items():
+        if _kind == "matches_reference":
+            _tol = _REFERENCE_TOLERANCE.get(_name, _tol)
         _f = _factory(_name)
         _f.__doc__ = f"fmus/{_name}.fmu, {_kind}: {_KIND_DOCS[_kind]}"
         _equations = _REFERENCE_EQUATIONS.get(_name, ()) if _kind == "matches_reference" else ()

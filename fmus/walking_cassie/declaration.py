@@ -17,7 +17,8 @@ OUTPUT_DOC = ("torso pitch", "torso roll", "stance hip yaw", "swing hip yaw",
               "swing toe pitch")
 
 
-def _fmu_name(n: str) -> str:
+def fmu_name(n: str) -> str:
+    """The plant FMU's variable-name form of a coordinate or speed name ("left-hip-roll" -> "left_hip_roll")."""
     return n.replace("-", "_").replace(":", "_")
 
 
@@ -114,6 +115,20 @@ def _standing_q() -> np.ndarray:
     return _STANDING
 
 
+def _reference_q(qn) -> np.ndarray:
+    """The robot file's reference pose (start values of the q inputs; cheap to load, unlike the equilibrium)."""
+    from models.robot_file import read_robot_file
+    from plant.robot import reference_configuration
+    return np.array(reference_configuration(read_robot_file(ROBOT).source, qn), float)
+
+
+def _unit_ball_quaternions(q, qn) -> None:
+    """Normalise the ball joints' quaternions of ``q`` in place."""
+    for k, name in enumerate(qn):
+        if name.endswith(":qw"):
+            q[k:k + 4] /= np.linalg.norm(q[k:k + 4])
+
+
 def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
     """Random walks of a few control steps: states near the standing equilibrium (joint offsets up to 0.1 rad,
     tilted pelvis, random speeds), random contact modes (touchdowns after the minimum step time end the step),
@@ -134,10 +149,7 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
             P["kp_knee"] = float(rng.uniform(200, 800))
         q = q0.copy()
         q[7:] += rng.normal(scale=0.05, size=q.size - 7)
-        for k, name in enumerate(qn):
-            if name.endswith(":qw"):
-                v = q[k:k + 4]
-                q[k:k + 4] = v / np.linalg.norm(v)
+        _unit_ball_quaternions(q, qn)
         ang = rng.normal(scale=0.05, size=3)
         qt = np.array([1.0, *(0.5 * ang)])
         q[0:4] = qt / np.linalg.norm(qt)
@@ -146,8 +158,8 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
         h = 1e-3 * int(rng.integers(1, 40))
         steps = []
         for k in range(int(rng.integers(2, 6))):
-            inp = {f"q_{_fmu_name(c)}": float(q[j]) for j, c in enumerate(qn)}
-            inp.update({f"qd_{_fmu_name(c)}": float(u[j]) for j, c in enumerate(un)})
+            inp = {f"q_{fmu_name(c)}": float(q[j]) for j, c in enumerate(qn)}
+            inp.update({f"qd_{fmu_name(c)}": float(u[j]) for j, c in enumerate(un)})
             inp.update({f"mode_{c}": int(rng.choice([0, 1, 1, 2])) for c in contacts})
             inp.update({"u_x": float(rng.uniform(-0.25, 0.25)), "u_y": float(rng.uniform(-0.5, 0.5)),
                         "k_x": float(rng.uniform(-0.2, 0.2)) if i % 3 else 0.0,
@@ -156,23 +168,20 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
             steps.append(inp)
             q = q.copy()
             q[7:] += rng.normal(scale=0.01, size=q.size - 7)
-            for kk, name in enumerate(qn):
-                if name.endswith(":qw"):
-                    v = q[kk:kk + 4]
-                    q[kk:kk + 4] = v / np.linalg.norm(v)
+            _unit_ball_quaternions(q, qn)
         cases.append(Case(P, steps, h=h))
     return cases
 
 
 def _law_inputs(inp: dict, qn, un, contacts):
-    q = np.array([inp[f"q_{_fmu_name(c)}"] for c in qn])
-    u = np.array([inp[f"qd_{_fmu_name(c)}"] for c in un])
-    in_contact = {c: inp[f"mode_{_fmu_name(c)}"] != 0 for c in contacts}
+    q = np.array([inp[f"q_{fmu_name(c)}"] for c in qn])
+    u = np.array([inp[f"qd_{fmu_name(c)}"] for c in un])
+    in_contact = {c: inp[f"mode_{fmu_name(c)}"] != 0 for c in contacts}
     return q, u, in_contact
 
 
 def _row(out, ctl) -> dict:
-    row = {f"tau_{_fmu_name(j)}": float(out.tau[k]) for k, j in enumerate(ctl.motor_joints)}
+    row = {f"tau_{fmu_name(j)}": float(out.tau[k]) for k, j in enumerate(ctl.motor_joints)}
     row.update({"stance": int(out.stance), "t_in_step": float(out.t_in_step),
                 "x_c": float(out.alip[0]), "y_c": float(out.alip[1]), "L_x": float(out.alip[2]),
                 "L_y": float(out.alip[3]), "ik_residual": float(out.ik_residual), "steps": int(ctl.steps),
@@ -245,13 +254,13 @@ def _variables():
         Integer("stance0", "parameter", "stance of the first step: +1 left, -1 right", start=1, min=-1, max=1,
                 allowed=(-1, 1)),
     ]
-    q0 = _standing_q()
+    q0 = _reference_q(qn)
     for j, c in enumerate(qn):
-        V.append(Real(f"q_{_fmu_name(c)}", "input", f"plant coordinate {c}", "m" if c in ("x", "y", "z") else
+        V.append(Real(f"q_{fmu_name(c)}", "input", f"plant coordinate {c}", "m" if c in ("x", "y", "z") else
                       ("1" if c.endswith("qw") or c.endswith("qx") or c.endswith("qy") or c.endswith("qz")
                        else "rad"), start=float(q0[j])))
     for c in un:
-        V.append(Real(f"qd_{_fmu_name(c)}", "input", f"plant speed {c}", "m/s" if c in ("vx", "vy", "vz") else
+        V.append(Real(f"qd_{fmu_name(c)}", "input", f"plant speed {c}", "m/s" if c in ("vx", "vy", "vz") else
                       "rad/s", start=0.0))
     for leg in LEGS:
         for c in (cfg.toe, cfg.heel):
