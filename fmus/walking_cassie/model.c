@@ -515,6 +515,21 @@ static void law_store(const Law *w, ModelState *s) {
     memcpy(s->q_d, w->q_d, sizeof w->q_d);
 }
 
+static void cache_store(const Law *w, double t, ModelState *s) {
+    s->c_valid = 1; s->c_time = t;
+    s->c_started = w->started; s->c_stance = w->stance; s->c_has_q_d = w->has_q_d; s->c_steps = w->steps;
+    s->c_guard_steps = w->guard_steps; s->c_t_start = w->t_start; s->c_t0 = w->t0; s->c_z_init = w->z_init;
+    memcpy(s->c_h_init, w->h_init, sizeof w->h_init);
+    memcpy(s->c_q_d, w->q_d, sizeof w->q_d);
+}
+
+static void cache_load(const ModelState *s, Law *w) {
+    w->started = s->c_started; w->stance = s->c_stance; w->has_q_d = s->c_has_q_d; w->steps = s->c_steps;
+    w->guard_steps = s->c_guard_steps; w->t_start = s->c_t_start; w->t0 = s->c_t0; w->z_init = s->c_z_init;
+    memcpy(w->h_init, s->c_h_init, sizeof w->h_init);
+    memcpy(w->q_d, s->c_q_d, sizeof w->q_d);
+}
+
 /* Reads and checks the plant state; runs the law at time t on the law state w. */
 static fmi2Status run_law(ModelInstance *inst, double t, Law *w, LawOut *o) {
     const ModelVariables *v = V(inst);
@@ -575,6 +590,7 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     v->ik_residual = o.ik_residual;
     v->steps = w.steps;
     v->guard_steps = w.guard_steps;
+    cache_store(&w, inst->snap.time, S(inst));
     return fmi2OK;
 }
 
@@ -583,9 +599,15 @@ fmi2Status model_do_step(ModelInstance *inst, double t, double h) {
     LawOut o;
     fmi2Status st;
     (void)h;
-    law_load(S(inst), &w);
-    st = run_law(inst, t, &w, &o);
-    if (st != fmi2OK) return st;
+    if (!inst->snap.dirty && S(inst)->c_valid && S(inst)->c_time == t) {
+        /* the outputs were calculated at this very time from these inputs and this state: the same law run */
+        cache_load(S(inst), &w);
+    } else {
+        law_load(S(inst), &w);
+        st = run_law(inst, t, &w, &o);
+        if (st != fmi2OK) return st;
+    }
     law_store(&w, S(inst));
+    S(inst)->c_valid = 0;
     return fmi2OK;
 }
