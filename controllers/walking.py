@@ -45,7 +45,10 @@ reported. The joint velocity targets are ``J^+ [dh_d/dt; 0]``.
 
 Joint PD
 --------
-``tau = kp (q_d - q) + kd (qd_d - qd) + tau_g`` on the nine motors; the stance toe gets 0 (passive).
+``tau = kp (q_d - q) + kd (qd_d - qd) + tau_g`` on the nine motors ([gains], with [stance_gains] on the stance
+leg), plus the torso feedback on the stance hip, ``-(kp e + kd e_dot)`` for pitch and roll (targets 0; [torso]),
+and, with ``swing_reaction``, the stance hip pitch and roll minus the swing hip's (the two hips' reaction
+torques on the pelvis add up); the stance toe gets 0 (passive).
 ``tau_g = -J_leg^T F`` with ``J_leg`` the stance foot point's Jacobian over the stance leg's motor joints
 (closed-chain approximation as above) and ``F = m g (p_CoM - p_st) / (p_CoM - p_st)_z``, the ground force of
 the point-mass ALIP (along the leg, vertical part m g; (3.18)): the joint torques that make the leg push the
