@@ -311,30 +311,13 @@ feedthrough of the inputs at the current time; `fmi2DoStep` commits the step boo
 computed at the step's start. A coordinate quaternion whose norm is not within 1e-3 of 1 is refused.
 """,
     variables=_variables(),
-    state=[StateField("int", "started", "1 once the first step committed"),
-           StateField("int", "stance", "current stance +1/-1"),
-           StateField("double", "t_start", "s, start of the current step"),
-           StateField("double", "t0", "s, start of the walk"),
-           StateField("double", "z_init", "m, CoM height output at the start"),
-           StateField("double[9]", "h_init", "outputs (3.22) at the step start"),
-           StateField("int", "has_q_d", "1 when q_d holds a warm start"),
-           StateField("double[35]", "q_d", "last IK solution (warm start)"),
-           StateField("int", "steps", "steps ended"),
-           StateField("int", "guard_steps", "steps ended by the guard"),
-           # the law state that the last output calculation produced (reused by doStep when neither the
-           # inputs nor the time changed since: one law evaluation per communication step instead of two)
-           StateField("int", "c_valid", "1 when the c_* fields hold the last output calculation's law state"),
-           StateField("double", "c_time", "s, the time of that calculation"),
-           StateField("int", "c_started", "cached: started"),
-           StateField("int", "c_stance", "cached: stance"),
-           StateField("double", "c_t_start", "cached: t_start (s)"),
-           StateField("double", "c_t0", "cached: t0 (s)"),
-           StateField("double", "c_z_init", "cached: z_init (m)"),
-           StateField("double[9]", "c_h_init", "cached: h_init"),
-           StateField("int", "c_has_q_d", "cached: has_q_d"),
-           StateField("double[35]", "c_q_d", "cached: q_d"),
-           StateField("int", "c_steps", "cached: steps"),
-           StateField("int", "c_guard_steps", "cached: guard_steps")],
+    state=[StateField("double[52]", "law", "the law's state, packed (model.c law_pack): started, stance, has_q_d, "
+                      "steps, guard_steps, t_start (s), t0 (s), z_init (m), h_init[9], q_d[35]"),
+           # the law state that the last output calculation produced, reused by doStep when neither the inputs
+           # nor the time changed since (one law run per communication step instead of two)
+           StateField("double[52]", "c_law", "cached law state of the last output calculation (packed)"),
+           StateField("int", "c_valid", "1 when c_law holds the last output calculation's law state"),
+           StateField("double", "c_time", "s, the time of that calculation")],
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,

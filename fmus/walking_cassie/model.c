@@ -501,33 +501,21 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
 }
 
 /* ---------------------------------------------------------------------------------------------- FMU glue */
-static void law_load(const ModelState *s, Law *w) {
-    w->started = s->started; w->stance = s->stance; w->has_q_d = s->has_q_d; w->steps = s->steps;
-    w->guard_steps = s->guard_steps; w->t_start = s->t_start; w->t0 = s->t0; w->z_init = s->z_init;
-    memcpy(w->h_init, s->h_init, sizeof w->h_init);
-    memcpy(w->q_d, s->q_d, sizeof w->q_d);
+/* 52 = 8 + NOUT + NQ doubles: the declaration's "law" and "c_law" state fields */
+
+/* The law state as the flat array of ModelState (ints stored exactly as doubles). */
+static void law_pack(const Law *w, double *a) {
+    a[0] = w->started; a[1] = w->stance; a[2] = w->has_q_d; a[3] = w->steps; a[4] = w->guard_steps;
+    a[5] = w->t_start; a[6] = w->t0; a[7] = w->z_init;
+    memcpy(a + 8, w->h_init, sizeof w->h_init);
+    memcpy(a + 8 + NOUT, w->q_d, sizeof w->q_d);
 }
 
-static void law_store(const Law *w, ModelState *s) {
-    s->started = w->started; s->stance = w->stance; s->has_q_d = w->has_q_d; s->steps = w->steps;
-    s->guard_steps = w->guard_steps; s->t_start = w->t_start; s->t0 = w->t0; s->z_init = w->z_init;
-    memcpy(s->h_init, w->h_init, sizeof w->h_init);
-    memcpy(s->q_d, w->q_d, sizeof w->q_d);
-}
-
-static void cache_store(const Law *w, double t, ModelState *s) {
-    s->c_valid = 1; s->c_time = t;
-    s->c_started = w->started; s->c_stance = w->stance; s->c_has_q_d = w->has_q_d; s->c_steps = w->steps;
-    s->c_guard_steps = w->guard_steps; s->c_t_start = w->t_start; s->c_t0 = w->t0; s->c_z_init = w->z_init;
-    memcpy(s->c_h_init, w->h_init, sizeof w->h_init);
-    memcpy(s->c_q_d, w->q_d, sizeof w->q_d);
-}
-
-static void cache_load(const ModelState *s, Law *w) {
-    w->started = s->c_started; w->stance = s->c_stance; w->has_q_d = s->c_has_q_d; w->steps = s->c_steps;
-    w->guard_steps = s->c_guard_steps; w->t_start = s->c_t_start; w->t0 = s->c_t0; w->z_init = s->c_z_init;
-    memcpy(w->h_init, s->c_h_init, sizeof w->h_init);
-    memcpy(w->q_d, s->c_q_d, sizeof w->q_d);
+static void law_unpack(const double *a, Law *w) {
+    w->started = (int)a[0]; w->stance = (int)a[1]; w->has_q_d = (int)a[2]; w->steps = (int)a[3];
+    w->guard_steps = (int)a[4]; w->t_start = a[5]; w->t0 = a[6]; w->z_init = a[7];
+    memcpy(w->h_init, a + 8, sizeof w->h_init);
+    memcpy(w->q_d, a + 8 + NOUT, sizeof w->q_d);
 }
 
 /* Reads and checks the plant state; runs the law at time t on the law state w. */
@@ -579,7 +567,7 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     LawOut o;
     fmi2Status st;
     int i;
-    law_load(S(inst), &w);
+    law_unpack(S(inst)->law, &w);
     st = run_law(inst, inst->snap.time, &w, &o);
     if (st != fmi2OK) return st;
     for (i = 0; i < 10; i++) setr(v, VR_tau_left_hip_roll + i, o.tau[i]);
@@ -590,7 +578,9 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     v->ik_residual = o.ik_residual;
     v->steps = w.steps;
     v->guard_steps = w.guard_steps;
-    cache_store(&w, inst->snap.time, S(inst));
+    law_pack(&w, S(inst)->c_law);
+    S(inst)->c_valid = 1;
+    S(inst)->c_time = inst->snap.time;
     return fmi2OK;
 }
 
@@ -601,13 +591,13 @@ fmi2Status model_do_step(ModelInstance *inst, double t, double h) {
     (void)h;
     if (!inst->snap.dirty && S(inst)->c_valid && S(inst)->c_time == t) {
         /* the outputs were calculated at this very time from these inputs and this state: the same law run */
-        cache_load(S(inst), &w);
+        law_unpack(S(inst)->c_law, &w);
     } else {
-        law_load(S(inst), &w);
+        law_unpack(S(inst)->law, &w);
         st = run_law(inst, t, &w, &o);
         if (st != fmi2OK) return st;
     }
-    law_store(&w, S(inst));
+    law_pack(&w, S(inst)->law);
     S(inst)->c_valid = 0;
     return fmi2OK;
 }
