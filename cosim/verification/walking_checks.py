@@ -6,9 +6,10 @@ import numpy as np
 
 from .registry import check, count
 
-#: (default, --full) walk lengths of walking.cassie.flat_forward, s. The plant runs at ~0.05 sim s per wall s
-#: with the three FMUs (docs/walking.md), so the default is short; the issue's 20 s is the full length.
-FLAT_FORWARD_SECONDS = (4.5, 20.0)
+#: (default, --full) walk lengths of walking.cassie.flat_forward, s: issue 19 allows a default of at least 10 s
+#: (30 steps) while the plant is slow (0.012-0.02 sim s per wall s with the three FMUs on the loaded machine,
+#: docs/walking.md); the full length is the issue's 20 s.
+FLAT_FORWARD_SECONDS = (10.0, 20.0)
 SETTLE_S = 2.5   # s left out of the velocity error: the 1.5 s command ramp and one more second
 
 
@@ -41,7 +42,7 @@ def cassie_flat_forward():
     walking_cassie (virtual constraints (3.22)/(3.23), IK, joint PD, 1 kHz) and alip_mpc (3.16) (N_s = 4, 250 Hz)
     FMUs co-simulated by the master from the static standing equilibrium, command ramped over 1.5 s. Value: the
     mean velocity error after 2.5 s (|mean v_xy - v_des|, m/s); a fall or a shortened run fails the check.
-    Length 4.5 s by default (about 15 steps), 20 s with --full."""
+    Length 10 s by default (33 steps measured), 20 s with --full."""
     duration = count(*FLAT_FORWARD_SECONDS)
     d = flat_forward(duration)
     if d["fell"] or d["simulated_s"] < duration - 1e-9:
