@@ -337,10 +337,13 @@ def qp_interior_point(H, g, G, h, tol: float = 1e-9, max_iter: int = 60):
 # ------------------------------------------------------------------------------------------------------------
 QP_FEASIBILITY = 1e-11
 """Primal stop of :func:`qp_dual_active_set`: violation below ``QP_FEASIBILITY (1 + max(|g|, |h|))``."""
+QP_DEPENDENCE = 1e-10
+"""A violated row whose part outside the span of the active rows is at most ``QP_DEPENDENCE`` of its norm (in the
+``J``-coordinates) is taken as dependent on them (``QP_DEP`` of fmus/qp/dense_qp.c)."""
 
 
 def _givens(a: float, b: float):
-    """``(c, s, r)`` with ``c a + s b = r``, ``c b - s a = 0`` (the formula of ionmpc_core.c)."""
+    """``(c, s, r)`` with ``c a + s b = r``, ``c b - s a = 0``."""
     r = math.sqrt(a * a + b * b)
     return a / r, b / r, r
 
@@ -355,8 +358,10 @@ def qp_dual_active_set(H, g, G, h, max_changes: int | None = None):
     its row is dropped (partial step) and the step repeated.  :math:`H^{-1} = JJ^T` with :math:`J = L^{-T}Q`,
     :math:`J_1^TN_A = R` upper triangular, both updated by Givens rotations.  Every iterate is dual feasible; the
     first primal feasible one (violation below ``QP_FEASIBILITY (1 + max(|g|, |h|))``) is the solution, exact
-    on its active set.  ``J`` is formed only once a row is violated.  The same algorithm, the same operations
-    as ``ionmpc_qp`` in ``fmus/io_nmpc_rabbit/ionmpc_core.c``.
+    on its active set.  ``J`` is formed only once a row is violated.  The same algorithm, the same decisions
+    (tolerances, dependence test, order of additions and removals) as the FMUs' shared C solver
+    ``fmus/qp/dense_qp.c`` as ionmpc_core.c calls it; the rotations there are written differently, so the two
+    agree to rounding.
 
     Parameters
     ----------
@@ -416,7 +421,8 @@ def qp_dual_active_set(H, g, G, h, max_changes: int | None = None):
             for i in range(q):                        # partial step: the first multiplier to reach zero
                 if r[i] > 0.0 and zA[i] / r[i] < t1:
                     t1, l = zA[i] / r[i], i
-            t2 = float(ap @ d - h[p]) / n2 if n2 > 1e-24 * nd else math.inf    # full step: a_p becomes active
+            independent = n2 > QP_DEPENDENCE ** 2 * nd                         # full step: a_p becomes active
+            t2 = float(ap @ d - h[p]) / n2 if independent else math.inf
             t = min(t1, t2)
             if not math.isfinite(t):                  # a_p in the span of the active rows with r <= 0: infeasible
                 return d, z, changes, False

@@ -15,8 +15,10 @@ import numpy as np
 
 from controllers.alip_mpc import N_MAX, AlipMpcConfig, MpcInput, MpcResult, config_vector
 
-QP_DIR = Path(__file__).resolve().parent / "alip_mpc"
-SOURCES = ("alip_mpc_qp.c", "alip_mpc_core.c", "alip_mpc_flat.c")
+CORE_DIR = Path(__file__).resolve().parent / "alip_mpc"
+QP_DIR = Path(__file__).resolve().parent / "qp"            # the shared QP solver (fmus/qp/dense_qp.c)
+SOURCES = (QP_DIR / "dense_qp.c", CORE_DIR / "alip_mpc_core.c", CORE_DIR / "alip_mpc_flat.c")
+HEADERS = (QP_DIR / "dense_qp.h", CORE_DIR / "alip_mpc_core.h")
 IN_LEN, OUT_LEN = 35, 69
 _LIB = None
 
@@ -30,15 +32,15 @@ def _library() -> ctypes.CDLL:
     if _LIB is not None:
         return _LIB
     h = hashlib.sha1()
-    for f in SOURCES + ("alip_mpc_qp.h", "alip_mpc_core.h"):
-        h.update((QP_DIR / f).read_bytes())
-    out_dir = QP_DIR.parents[1] / "build" / "alip_mpc_c"
+    for f in SOURCES + HEADERS:
+        h.update(f.read_bytes())
+    out_dir = CORE_DIR.parents[1] / "build" / "alip_mpc_c"
     out_dir.mkdir(parents=True, exist_ok=True)
     so = out_dir / f"libalip_mpc_{h.hexdigest()[:12]}.so"
     if not so.exists():
         tmp = so.with_suffix(".tmp.so")
         subprocess.run(["cc", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-                        "-fPIC", "-shared", "-o", str(tmp), *[str(QP_DIR / s) for s in SOURCES], "-lm"],
+                        "-fPIC", "-shared", "-I", str(QP_DIR), "-o", str(tmp), *[str(s) for s in SOURCES], "-lm"],
                        check=True, capture_output=True)
         tmp.replace(so)
     lib = ctypes.CDLL(str(so))

@@ -102,6 +102,17 @@ def _hash_files(h, paths) -> None:
             h.update(p.read_bytes())
 
 
+def _shared_c_files(decl) -> list[Path]:
+    """The repository-relative ``extra_sources`` (C shared by several FMUs, e.g. ``fmus/qp/dense_qp.c``) and the
+    headers of their folders, which are shipped with them."""
+    out = []
+    for f in decl.extra_sources:
+        if "/" in f:
+            out.append(ROOT / f)
+            out.extend(sorted((ROOT / f).parent.glob("*.h")))
+    return out
+
+
 def input_stamp(name: str) -> str:
     """SHA-256 of everything that determines ``fmus/<name>.fmu``."""
     import casadi
@@ -113,6 +124,7 @@ def input_stamp(name: str) -> str:
     _hash_files(h, [Path(__file__)])
     decl = load_declaration(name)
     _hash_files(h, [ROOT / f for f in (*decl.cxx_sources, *decl.cxx_headers) if "/" in f])
+    _hash_files(h, _shared_c_files(decl))
     for lib in decl.static_libs:
         h.update(lib.encode())
         if Path(lib).is_file():
@@ -200,11 +212,12 @@ def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
     for f in GENERIC_SOURCES + GENERIC_HEADERS:
         shutil.copy2(FMI2_DIR / f, src / f)
     model_dir = FMUS_DIR / name
-    for c in (decl.model_c, *decl.extra_sources):
-        if not (model_dir / c).is_file():
-            raise BuildError(f"{name}: source {c!r} named by the declaration is missing in {model_dir}")
-        shutil.copy2(model_dir / c, src / c)
-    for extra in sorted(model_dir.glob("*.h")):
+    for c in (decl.model_c, *decl.extra_sources):  # FMU-folder names or repository-relative paths (shipped flat)
+        path = (ROOT / c) if "/" in c else (model_dir / c)
+        if not path.is_file():
+            raise BuildError(f"{name}: source {c!r} named by the declaration is missing ({path})")
+        shutil.copy2(path, src / path.name)
+    for extra in sorted(model_dir.glob("*.h")) + [f for f in _shared_c_files(decl) if f.suffix == ".h"]:
         shutil.copy2(extra, src / extra.name)
     cxx = []
     for f in decl.cxx_sources:  # FMU-folder names or repository-relative paths; shipped flat in sources/
@@ -217,7 +230,7 @@ def _build_one_locked(name: str, force: bool, quiet: bool) -> Path:
         if not (ROOT / f).is_file():
             raise BuildError(f"{name}: header {f!r} named by the declaration is missing")
         shutil.copy2(ROOT / f, src / Path(f).name)
-    sources = sorted(GENERIC_SOURCES + [decl.model_c, *decl.extra_sources, "fmu_variables.c"]
+    sources = sorted(GENERIC_SOURCES + [decl.model_c, *(Path(c).name for c in decl.extra_sources), "fmu_variables.c"]
                      + [g for g in generated if g.endswith(".c")] + cxx)
     headers = sorted({p.name for p in src.glob("*.h")} | {p.name for p in src.glob("*.hpp")} | {"fmu_config.h"})
     xml = generate.model_description(decl, sources)

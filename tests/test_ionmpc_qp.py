@@ -1,5 +1,6 @@
-"""The dual active-set QP of IO-NMPC (Goldfarb-Idnani): numpy (controllers/rabbit_ionmpc.py) and C
-(fmus/io_nmpc_rabbit/ionmpc_core.c), against the KKT conditions and the independent interior-point solver."""
+"""The dual active-set QP of IO-NMPC (Goldfarb-Idnani): numpy (controllers/rabbit_ionmpc.py) and C (the shared
+solver fmus/qp/dense_qp.c as fmus/io_nmpc_rabbit/ionmpc_core.c calls it), against the KKT conditions and the
+independent interior-point solver."""
 import ctypes
 import subprocess
 
@@ -9,10 +10,10 @@ import pytest
 from controllers.rabbit_ionmpc import qp_dual_active_set, qp_interior_point
 from fmus import build
 
-NV, MMAX = 80, 221            # IONMPC_NV, IONMPC_MMAX of ionmpc_core.h (N = 20)
+NV, MMAX = 80, 261            # IONMPC_NV, IONMPC_MMAX of ionmpc_core.h (N = 20)
 
 # ionmpc_qp reads H, g, G, h, rowlen from IonmpcWork; this wrapper fills them (test-only C, linked against the
-# FMU's own source file and its generated objects)
+# FMU's own source files and its generated objects)
 WRAPPER = r"""
 #include <string.h>
 #include "ionmpc_core.h"
@@ -20,15 +21,15 @@ static IonmpcWork w;
 __attribute__((visibility("default")))
 int qp_case(int n, int m, const double *H, const double *g, const double *G, const double *h, const int *rowlen,
             double *d, int *changes) {
-    int i, j;
-    for (j = 0; j < n; ++j) for (i = 0; i < n; ++i) w.H[i + j * IONMPC_NV] = H[i + j * n];
+    int i;
+    memcpy(w.H, H, sizeof(double) * n * n);
     memcpy(w.g, g, sizeof(double) * n);
+    memcpy(w.G, G, sizeof(double) * n * m);
     for (i = 0; i < m; ++i) {
-        for (j = 0; j < n; ++j) w.G[(size_t)i * IONMPC_NV + j] = G[(size_t)i * n + j];
         w.h[i] = h[i];
         w.rowlen[i] = rowlen[i];
     }
-    i = ionmpc_qp(&w, n, m, 3 * (n + m), changes);
+    i = ionmpc_qp(&w, n, m, changes);
     memcpy(d, w.d, sizeof(double) * n);
     return i;
 }
@@ -43,9 +44,10 @@ def c_qp(tmp_path_factory):
     (tmp / "wrapper.c").write_text(WRAPPER)
     so = tmp / "qp.so"
     objs = [str(o) for o in sorted((work / "obj").glob("*casadi*.c.o"))] + [str(work / "obj" / "model_functions.c.o")]
-    subprocess.run([build.CC, *build.BASE_FLAGS, "-shared", "-I", str(work / "sources"),
-                    "-I", str(build.FMUS_DIR / "io_nmpc_rabbit"), "-o", str(so), str(tmp / "wrapper.c"),
-                    str(build.FMUS_DIR / "io_nmpc_rabbit" / "ionmpc_core.c"), *objs, "-lm"], check=True)
+    subprocess.run([build.CC, *build.BASE_FLAGS, "-shared", "-I", str(build.FMUS_DIR / "io_nmpc_rabbit"),
+                    "-I", str(build.FMUS_DIR / "qp"), "-I", str(work / "sources"), "-o", str(so),
+                    str(tmp / "wrapper.c"), str(build.FMUS_DIR / "io_nmpc_rabbit" / "ionmpc_core.c"),
+                    str(build.FMUS_DIR / "qp" / "dense_qp.c"), *objs, "-lm"], check=True)
     lib = ctypes.CDLL(str(so))
     dp = np.ctypeslib.ndpointer(np.float64, flags="C")
     ip = np.ctypeslib.ndpointer(np.int32, flags="C")
@@ -54,7 +56,7 @@ def c_qp(tmp_path_factory):
     def solve(H, g, G, h, rowlen):
         n, m = H.shape[0], G.shape[0]
         d, ch = np.zeros(n), ctypes.c_int(0)
-        ok = lib.qp_case(n, m, np.ascontiguousarray(H.T), g, np.ascontiguousarray(G), h,
+        ok = lib.qp_case(n, m, np.ascontiguousarray(H), g, np.ascontiguousarray(G), h,
                          np.asarray(rowlen, np.int32), d, ctypes.byref(ch))
         return d, ch.value, bool(ok)
     return solve
@@ -137,7 +139,7 @@ def test_dual_active_set_handles_dependent_rows_and_reports_infeasibility():
 
 
 def test_c_solver_equals_the_numpy_solver(c_qp):
-    """ionmpc_qp (C) at up to the FMU's largest size (n = 80, m = 221, causal rows): the same active-set
+    """ionmpc_qp (C) at up to the FMU's largest size (n = 80, m = 261, causal rows): the same active-set
     changes as the numpy solver, the same minimiser to 1e-12 of 1 + max|d|, KKT (with numpy's multipliers)
     to 1e-12; and infeasibility reported."""
     rng = np.random.default_rng(5)

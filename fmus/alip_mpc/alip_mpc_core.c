@@ -404,7 +404,7 @@ static void build_cost_u(AlipMpcWork *w, int with_H)
 
 /* H (n x n) and h of the QP: the foot-placement block Hu, hu, then the (4.13) slack penalties S lambda^2 on the
  * diagonal. The zero off-diagonal entries of the slack block are not written: the QP does not read them
- * (AlipMpcQpStructure). */
+ * (DenseQpStructure). */
 static void build_cost(AlipMpcWork *w, int n)
 {
     int N = w->cfg.N_s, nu = 2 * N;
@@ -548,18 +548,19 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
     build_cost(w, n);
     int m = m_built > 0 ? m_built : build_constraints(w, in, n, soft);   /* m_built: rows already in C, b */
     int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
-    AlipMpcQpStructure st = {nd, w->row_prefix, w->row_extra, w->fac.nc == 2 * N ? &w->fac : NULL};
-    int code = alip_mpc_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, seed, n_seed, c->max_iter,
-                                 w->active, &na, &it);
+    /* rows in metres: a row is violated above DENSE_QP_TOL = 1e-11 m */
+    DenseQpStructure st = {nd, w->row_prefix, w->row_extra, w->fac.nc == 2 * N ? &w->fac : NULL, DENSE_QP_TOL};
+    int code = dense_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, seed, n_seed, c->max_iter,
+                              w->active, &na, &it);
     *iters += it;
     w->n_active = na;
-    if (code == ALIP_MPC_QP_OPTIMAL && max_violation(w, n, m, w->z) > 1e-9) code = ALIP_MPC_QP_NOT_PD;
-    if (code == ALIP_MPC_QP_OPTIMAL || (code == ALIP_MPC_QP_INFEASIBLE && !soft)) {
+    if (code == DENSE_QP_OPTIMAL && max_violation(w, n, m, w->z) > 1e-9) code = DENSE_QP_NOT_PD;
+    if (code == DENSE_QP_OPTIMAL || (code == DENSE_QP_INFEASIBLE && !soft)) {
         /* an optimal active set, or the hard rows that proved infeasibility (the next call's hard problem is
          * likely infeasible in the same way) */
         memcpy(warm, w->active, (size_t)na * sizeof(int));
         *nw = na;
-        if (code == ALIP_MPC_QP_INFEASIBLE && na == n) warm[(*nw)++] = w->active[na];   /* full-rank proof */
+        if (code == DENSE_QP_INFEASIBLE && na == n) warm[(*nw)++] = w->active[na];   /* full-rank proof */
     } else {
         *nw = 0;
     }
@@ -640,7 +641,7 @@ static int proof_holds(const AlipMpcWork *w, int n, int m, const int *P)
 int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
 {
     const AlipMpcConfig *c = &w->cfg;
-    int N = c->N_s, nu = 2 * N, iters = 0, code = ALIP_MPC_QP_INFEASIBLE, soft = 0, solves = 0;
+    int N = c->N_s, nu = 2 * N, iters = 0, code = DENSE_QP_INFEASIBLE, soft = 0, solves = 0;
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
     /* The factor of Hu serves both phases, and later calls while Hu is bit for bit the same. With (3.12) the impact
@@ -650,7 +651,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     build_cost_u(w, !hu_kept);
     if (!hu_kept && (w->fac.nc != nu || memcmp(w->Hu, w->Hu_factored, (size_t)nu * nu * sizeof(double)) != 0)) {
         memcpy(w->Hu_factored, w->Hu, (size_t)nu * nu * sizeof(double));
-        alip_mpc_qp_factor(&w->qp, &w->fac, nu, w->Hu, nu);   /* not positive definite: fac.nc = -1 */
+        dense_qp_factor(&w->qp, &w->fac, nu, w->Hu, nu);   /* not positive definite: fac.nc = -1 */
     }
     if (c->slack_policy == 0) {
         /* Warm after a hard-infeasible call: if its proof holds on this call's rows, the hard problem is
@@ -670,7 +671,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
             solves++;
         }
     }
-    if (code != ALIP_MPC_QP_OPTIMAL) {
+    if (code != DENSE_QP_OPTIMAL) {
         /* The slack problem (4.13) with every slack (5 per step): it alone decides between status 1 and 2.
          * (No subset of the slacks: a subset problem is infeasible whenever an omitted slack is needed, and its
          * infeasibility proof is the least reliable part of any active-set method.) */
@@ -679,7 +680,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         if (c->warm_start && w->n_warm_soft > 0) {           /* the last call's slack-problem active set */
             n_seed = w->n_warm_soft;
             memcpy(seed, w->warm_soft, (size_t)n_seed * sizeof(int));
-        } else if (code == ALIP_MPC_QP_INFEASIBLE) {
+        } else if (code == DENSE_QP_INFEASIBLE) {
             /* the rows of the hard problem's infeasibility proof: the slack problem usually needs them too */
             n_seed = w->n_active;
             for (int k = 0; k < n_seed; ++k) seed[k] = soft_row(w, w->active[k]);
@@ -691,7 +692,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     out->iterations = iters;
     out->qp_solves = solves;
     out->slack_columns = soft ? ALIP_MPC_NSLACK * N : 0;
-    if (code == ALIP_MPC_QP_OPTIMAL) {
+    if (code == DENSE_QP_OPTIMAL) {
         for (int j = 0; j < N; ++j) {
             out->U[j][0] = w->z[2 * j];
             out->U[j][1] = w->z[2 * j + 1];
@@ -709,7 +710,8 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         /* Fallback: unconstrained minimiser of the hard cost, clipped to the outer foot-placement box. */
         int na = 0, it = 0;
         build_cost(w, nu);
-        alip_mpc_qp_solve(&w->qp, nu, 0, w->H, w->h, w->C, w->b, NULL, w->z, NULL, 0, 0, w->active, &na, &it);
+        DenseQpStructure st = {0, NULL, NULL, w->fac.nc == nu ? &w->fac : NULL, DENSE_QP_TOL};
+        dense_qp_solve(&w->qp, nu, 0, w->H, w->h, w->C, w->b, &st, w->z, NULL, 0, 0, w->active, &na, &it);
         for (int j = 0; j < N; ++j) {
             double side = -(double)in->stance * ((j % 2) ? -1.0 : 1.0);
             double ux = fmin(fmax(w->z[2 * j], c->u_x_min - c->slack_max[3]), c->u_x_max + c->slack_max[3]);

@@ -3,17 +3,23 @@
  * The problem is defined in controllers/alip_mpc.py (module docstring); this file builds it in closed form
  * with two constraint samples per step (just after each impact and just before the next), which bound the
  * whole step exactly because the ALIP CoM path between impacts is a sum of two exponentials, and solves it with
- * the Goldfarb-Idnani QP of alip_mpc_qp.c. All state is in AlipMpcWork (plain data, memcpy-able).
+ * the shared Goldfarb-Idnani QP of fmus/qp/dense_qp.c. All state is in AlipMpcWork (plain data, memcpy-able).
  */
 #ifndef ALIP_MPC_CORE_H
 #define ALIP_MPC_CORE_H
 
 #include <stddef.h>
 
-#include "alip_mpc_qp.h"
+#include "dense_qp.h"
 
+#define ALIP_MPC_HIDDEN DENSE_QP_HIDDEN
 #define ALIP_MPC_NMAX 8          /* longest horizon N_s */
 #define ALIP_MPC_NSLACK 5        /* slack kinds: x_com, slip_x, slip_y, fp_x, fp_y */
+#define ALIP_MPC_QP_NMAX 56      /* QP variables: 2 N_s foot placements + 5 N_s slacks */
+#define ALIP_MPC_QP_MMAX 168     /* QP rows: 21 N_s */
+#if ALIP_MPC_QP_NMAX > DENSE_QP_NMAX || ALIP_MPC_QP_MMAX > DENSE_QP_MMAX
+#error "the ALIP-MPC QP does not fit the shared solver (dense_qp.h)"
+#endif
 
 enum { ALIP_MPC_FORM_CASSIE = 0, ALIP_MPC_FORM_DIGIT = 1 };      /* cost (3.16) or (4.6) */
 enum { ALIP_MPC_IMPACT_312 = 0, ALIP_MPC_IMPACT_412 = 1 };        /* impact map (3.12) or (4.12) */
@@ -54,7 +60,7 @@ typedef struct {
     double objective;                          /* cost (3.16)/(4.6) incl. slack penalties and constants */
     int status;                                /* ALIP_MPC_SOLVED / _SLACK / _FALLBACK */
     int iterations;                            /* active-set iterations (both phases) */
-    int qp_code;                               /* last ALIP_MPC_QP_* code */
+    int qp_code;                               /* last DENSE_QP_* code */
     int slack_columns;                         /* slack variables of the slack problem (0: hard problem only) */
     int qp_solves;                             /* QPs solved (hard, then the slack problem) */
 } AlipMpcOutput;
@@ -76,13 +82,13 @@ typedef struct {
     double Hu[4 * ALIP_MPC_NMAX * ALIP_MPC_NMAX], hu[2 * ALIP_MPC_NMAX]; /* cost in the foot placements */
     double H[ALIP_MPC_QP_NMAX * ALIP_MPC_QP_NMAX], h[ALIP_MPC_QP_NMAX];
     double C[ALIP_MPC_QP_MMAX * ALIP_MPC_QP_NMAX], b[ALIP_MPC_QP_MMAX];
-    int row_prefix[ALIP_MPC_QP_MMAX], row_extra[ALIP_MPC_QP_MMAX];  /* sparsity of C (AlipMpcQpStructure) */
+    int row_prefix[ALIP_MPC_QP_MMAX], row_extra[ALIP_MPC_QP_MMAX];  /* sparsity of C (DenseQpStructure) */
     double Hu_factored[4 * ALIP_MPC_NMAX * ALIP_MPC_NMAX];  /* the Hu that fac factorises (fac.nc = -1: none) */
-    AlipMpcQpFactor fac;             /* kept across calls: Hu depends on the inputs only through (4.12) */
+    DenseQpFactor fac;                /* kept across calls: Hu depends on the inputs only through (4.12) */
     int n_active;                                    /* size of `active` after the last phase */
     double z[ALIP_MPC_QP_NMAX];
     int active[ALIP_MPC_QP_NMAX + 1];
-    AlipMpcQpWork qp;
+    DenseQpWork qp;
 } AlipMpcWork;
 
 /* Length and layout of the flat configuration vector (the FMU's robot presets are generated in this layout by

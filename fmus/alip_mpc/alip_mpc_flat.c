@@ -54,12 +54,12 @@ int alip_mpc_flat_run(const double *cfgv, const double *inputs, int k, int repea
     return 0;
 }
 
-static AlipMpcQpWork qp_work;
+static DenseQpWork qp_work;
 
-/* The QP solver alone (tests): min 1/2 x'Hx + g'x s.t. C x <= b; returns the ALIP_MPC_QP_* code. */
+/* The QP solver alone (tests): min 1/2 x'Hx + g'x s.t. C x <= b; returns the DENSE_QP_* code. */
 int alip_mpc_flat_qp(int n, int m, const double *H, const double *g, const double *C, const double *b, double *x,
                      int *iters, int *n_active)
 {
     int active[ALIP_MPC_QP_NMAX + 1];
-    return alip_mpc_qp_solve(&qp_work, n, m, H, g, C, b, NULL, x, NULL, 0, 1000, active, n_active, iters);
+    return dense_qp_solve(&qp_work, n, m, H, g, C, b, NULL, x, NULL, 0, 1000, active, n_active, iters);
 }

@@ -14,7 +14,7 @@ UNIT = {"x_c": "m", "y_c": "m", "L_x": "kg.m2/s", "L_y": "kg.m2/s"}
 ROBOTS = ("cassie", "digit")
 SLACK_OUT = ("slack_x_com", "slack_slip_x", "slack_slip_y", "slack_fp_x", "slack_fp_y")
 _README = Path(__file__).with_name("README.md")
-WORK_DOUBLES = 28672   # >= sizeof(AlipMpcWork) / 8 (checked at compile time in model.c)
+WORK_DOUBLES = 40960   # >= sizeof(AlipMpcWork) / 8 (checked at compile time in model.c)
 
 
 def casadi_functions():
@@ -213,7 +213,7 @@ FMU = FMUDeclaration(
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    extra_sources=("alip_mpc_core.c", "alip_mpc_qp.c"),
+    extra_sources=("alip_mpc_core.c", "fmus/qp/dense_qp.c"),
     codegen_sources=("controllers/alip_mpc.py", "models/data/alip_cassie.toml", "models/data/alip_digit.toml"),
     step_size=4e-3,
     lifecycle_inputs={"x_c": 0.03, "y_c": -0.1, "L_x": 3.0, "L_y": 8.0, "t_in_step": 0.1, "v_x_des": 0.3},

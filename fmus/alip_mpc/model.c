@@ -1,6 +1,6 @@
 /* alip_mpc: ALIP-MPC foot placement (Gibson 2023, (3.16)/(4.6)). Thin model file: parameters -> configuration
  * (robot presets generated from models/data/alip_<robot>.toml as mf_preset), inputs -> one QP solve in
- * alip_mpc_core.c (Goldfarb-Idnani, alip_mpc_qp.c), outputs. Equations: fmus/alip_mpc/README.md. */
+ * alip_mpc_core.c (Goldfarb-Idnani, fmus/qp/dense_qp.c), outputs. Equations: fmus/alip_mpc/README.md. */
 #include <math.h>
 #include <string.h>
 

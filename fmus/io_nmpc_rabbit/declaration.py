@@ -238,7 +238,7 @@ FMU = FMUDeclaration(
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    extra_sources=("ionmpc_core.c",),
+    extra_sources=("ionmpc_core.c", "fmus/qp/dense_qp.c"),
     codegen_sources=("controllers/rabbit_ionmpc.py", "controllers/rabbit_iol.py", "models/hzd.py",
                      "models/rabbit_symbolic.py", "models/robots/rabbit.toml", "fmus/io_nmpc_rabbit/declaration.py"),
     step_size=5e-3,

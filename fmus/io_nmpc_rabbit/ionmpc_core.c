@@ -1,5 +1,6 @@
-/* IO-NMPC of RABBIT, (A.12)-(A.18): Gauss-Newton SQP, condensed dense QP, dual active set (Goldfarb-Idnani).
- * Same algorithm as controllers/rabbit_ionmpc.py (IONMPC.solve, qp_dual_active_set).
+/* IO-NMPC of RABBIT, (A.12)-(A.18): Gauss-Newton SQP, condensed dense QP, solved by the shared dual active-set
+ * solver (Goldfarb-Idnani, fmus/qp/dense_qp.c). Same algorithm as controllers/rabbit_ionmpc.py (IONMPC.solve,
+ * qp_dual_active_set).
  * No allocation, no globals: everything lives in IonmpcWork. */
 #include <math.h>
 #include <string.h>
@@ -34,172 +35,20 @@ static void term_call(int left, const double *x, const IonmpcConfig *c, double *
     if (left) mf_term_left(arg, res); else mf_term_right(arg, res);
 }
 
-/* In-place Cholesky of the n x n (column-major, leading dimension ld) matrix A, lower factor; returns 0 if not
- * positive definite. Column j is updated by the columns k < j in order (contiguous axpy's). */
-static int chol(double *A, int n, int ld) {
-    int i, j, k;
-    for (j = 0; j < n; ++j) {
-        double *Aj = A + (size_t)j * ld, s;
-        for (k = 0; k < j; ++k) {
-            const double *Ak = A + (size_t)k * ld, ljk = Ak[j];
-            for (i = j; i < n; ++i) Aj[i] -= Ak[i] * ljk;
-        }
-        s = Aj[j];
-        if (!(s > 0.0) || !isfinite(s)) return 0;
-        s = sqrt(s);
-        Aj[j] = s;
-        for (i = j + 1; i < n; ++i) Aj[i] /= s;
-    }
-    return 1;
-}
-
-/* Givens rotation of the column pair (x, y) of J (length n): x <- c x + s y, y <- c y - s x. */
-static void rotate_columns(double *x, double *y, int n, double c, double s) {
-    int i;
-    for (i = 0; i < n; ++i) {
-        const double a = x[i], b = y[i];
-        x[i] = c * a + s * b;
-        y[i] = c * b - s * a;
-    }
-}
-
-/* Remove active constraint l: delete column l of R, restore the triangle by Givens rotations of rows (j, j+1)
- * of R and the same rotations of columns (j, j+1) of J, so that J' N_A = [R; 0] stays true. */
-static void drop_active(IonmpcWork *w, int n, int q, int l) {
-    int i, j;
-    w->active[w->act[l]] = 0;
-    for (j = l; j < q - 1; ++j) {
-        w->act[j] = w->act[j + 1];
-        w->zA[j] = w->zA[j + 1];
-        for (i = 0; i <= j + 1; ++i) w->R[i + j * n] = w->R[i + (j + 1) * n];
-    }
-    for (j = l; j < q - 1; ++j) {
-        const double a = w->R[j + j * n], b = w->R[j + 1 + j * n];
-        double h, c, s;
-        if (b == 0.0) continue;
-        h = sqrt(a * a + b * b);
-        c = a / h;
-        s = b / h;
-        for (i = j; i < q - 1; ++i) {
-            const double x = w->R[j + i * n], y = w->R[j + 1 + i * n];
-            w->R[j + i * n] = c * x + s * y;
-            w->R[j + 1 + i * n] = c * y - s * x;
-        }
-        w->R[j + 1 + j * n] = 0.0;
-        rotate_columns(w->J + (size_t)j * n, w->J + (size_t)(j + 1) * n, n, c, s);
-    }
-}
-
-/* Dual active-set method of Goldfarb & Idnani (1983): start at the unconstrained minimum -H^-1 g, add the most
- * violated constraint p, moving the primal along the direction J2 J2' a_p (which keeps the active rows) and the
- * multipliers along (-R^-1 J1' a_p, 1); a multiplier that reaches zero first drops its constraint (partial
- * step). H^-1 = J J', J = L^-T Q with J1' N_A = R. Every iterate is dual feasible; the first primal-feasible
- * one (violation <= 1e-11 (1 + max(|g|, |h|))) is the solution, exact on its active set. */
-int ionmpc_qp(IonmpcWork *w, int n, int m, int max_changes, int *changes) {
-    int i, j, k, q = 0, have_J = 0;
+/* See ionmpc_core.h. A row counts as violated above 1e-11 (1 + max(|g|, |h|)) (the rows mix N and N m). */
+int ionmpc_qp(IonmpcWork *w, int n, int m, int *changes) {
+    int i, n_active;
     double scale = 0.0;
-    double *L = w->R;                                  /* R is empty until the first addition: hold L there */
-    *changes = 0;
-    for (j = 0; j < n; ++j) if (fabs(w->g[j]) > scale) scale = fabs(w->g[j]);
+    DenseQpStructure st;
+    for (i = 0; i < n; ++i) if (fabs(w->g[i]) > scale) scale = fabs(w->g[i]);
     for (i = 0; i < m; ++i) if (fabs(w->h[i]) > scale) scale = fabs(w->h[i]);
-    scale += 1.0;
-    for (k = 0; k < n; ++k) for (j = k; j < n; ++j) L[j + k * n] = w->H[j + k * IONMPC_NV];
-    if (!chol(L, n, n)) return 0;
-    for (i = 0; i < n; ++i) {                          /* d = -H^-1 g: L y = g, L' d = -y */
-        double v = w->g[i];
-        for (k = 0; k < i; ++k) v -= L[i + k * n] * w->dv[k];
-        w->dv[i] = v / L[i + i * n];
-    }
-    for (i = n - 1; i >= 0; --i) {
-        double v = -w->dv[i];
-        for (k = i + 1; k < n; ++k) v -= L[k + i * n] * w->d[k];
-        w->d[i] = v / L[i + i * n];
-    }
-    for (i = 0; i < m; ++i) w->active[i] = 0;
-    for (;;) {
-        int p = -1;
-        double vmax = 1e-11 * scale, zp = 0.0;
-        const double *ap;
-        for (i = 0; i < m; ++i) {                      /* most violated inactive row */
-            const double *Gi = w->G + (size_t)i * IONMPC_NV;
-            double v = -w->h[i];
-            if (w->active[i]) continue;
-            for (j = 0; j < w->rowlen[i]; ++j) v += Gi[j] * w->d[j];
-            if (v > vmax) { vmax = v; p = i; }
-        }
-        if (p < 0) return 1;
-        if (!have_J) {                                 /* J = L^-T (upper triangular), only once a row is violated */
-            for (k = 0; k < n; ++k) {
-                double *Jk = w->J + (size_t)k * n;
-                for (i = n - 1; i > k; --i) Jk[i] = 0.0;
-                Jk[k] = 1.0 / L[k + k * n];
-                for (i = k - 1; i >= 0; --i) {
-                    double v = 0.0;
-                    for (j = i + 1; j <= k; ++j) v += L[j + i * n] * Jk[j];
-                    Jk[i] = -v / L[i + i * n];
-                }
-            }
-            have_J = 1;
-        }
-        ap = w->G + (size_t)p * IONMPC_NV;
-        for (;;) {
-            double t1 = INFINITY, t2 = INFINITY, t, nd = 0.0, n2 = 0.0, viol = -w->h[p];
-            int l = -1;
-            const int len = w->rowlen[p];
-            if (++*changes > max_changes) return 0;
-            for (k = 0; k < n; ++k) {                  /* dv = J' a_p */
-                const double *Jk = w->J + (size_t)k * n;
-                double v = 0.0;
-                for (j = 0; j < len; ++j) v += Jk[j] * ap[j];
-                w->dv[k] = v;
-                nd += v * v;
-                if (k >= q) n2 += v * v;
-            }
-            for (i = 0; i < n; ++i) w->pdir[i] = 0.0;  /* primal direction J2 J2' a_p */
-            for (k = q; k < n; ++k) {
-                const double *Jk = w->J + (size_t)k * n;
-                const double v = w->dv[k];
-                for (i = 0; i < n; ++i) w->pdir[i] += Jk[i] * v;
-            }
-            for (i = q - 1; i >= 0; --i) {             /* dual direction R^-1 J1' a_p */
-                double v = w->dv[i];
-                for (j = i + 1; j < q; ++j) v -= w->R[i + j * n] * w->r[j];
-                w->r[i] = v / w->R[i + i * n];
-            }
-            for (i = 0; i < q; ++i)                    /* partial step: first multiplier to reach zero */
-                if (w->r[i] > 0.0 && w->zA[i] / w->r[i] < t1) { t1 = w->zA[i] / w->r[i]; l = i; }
-            for (j = 0; j < len; ++j) viol += ap[j] * w->d[j];
-            if (n2 > 1e-24 * nd) t2 = viol / n2;        /* full step: a_p becomes active */
-            t = t1 < t2 ? t1 : t2;
-            if (!isfinite(t)) return 0;                /* a_p in the span of the active rows, r <= 0: infeasible */
-            if (isfinite(t2))
-                for (i = 0; i < n; ++i) w->d[i] -= t * w->pdir[i];
-            for (i = 0; i < q; ++i) w->zA[i] -= t * w->r[i];
-            zp += t;
-            if (t2 <= t1) {                            /* add p: rotate dv[q..n-1] onto dv[q] (from the bottom) */
-                for (k = n - 1; k > q; --k) {
-                    const double a = w->dv[k - 1], b = w->dv[k];
-                    double h, c, s;
-                    if (b == 0.0) continue;
-                    h = sqrt(a * a + b * b);
-                    c = a / h;
-                    s = b / h;
-                    w->dv[k - 1] = h;
-                    w->dv[k] = 0.0;
-                    rotate_columns(w->J + (size_t)(k - 1) * n, w->J + (size_t)k * n, n, c, s);
-                }
-                for (i = 0; i <= q; ++i) w->R[i + q * n] = w->dv[i];
-                w->act[q] = p;
-                w->zA[q] = zp;
-                w->active[p] = 1;
-                ++q;
-                break;
-            }
-            w->zA[l] = 0.0;
-            drop_active(w, n, q, l);
-            --q;
-        }
-    }
+    st.n_diag = 0;
+    st.row_prefix = w->rowlen;
+    st.row_extra = NULL;
+    st.factor = NULL;
+    st.tol = DENSE_QP_TOL * (1.0 + scale);
+    return dense_qp_solve(&w->qp, n, m, w->H, w->g, w->G, w->h, &st, w->d, NULL, 0, 3 * (n + m), w->qp_active,
+                          &n_active, changes) == DENSE_QP_OPTIMAL;
 }
 
 /* y = M x for M (rows x NX, column-major); each y_i summed over the columns in order */
@@ -212,11 +61,12 @@ static void matvec(const double *M, int rows, const double *x, double *y) {
     }
 }
 
-/* H += J' J (lower triangle), g += J' r for a block J (rows x ncol), stored row by row: J_ij = Jk[j + NV i]. */
-static void accumulate(IonmpcWork *w, int rows, int ncol) {
+/* H += J' J (upper triangle of H, row stride ld), g += J' r for a block J (rows x ncol), stored row by row:
+ * J_ij = Jk[j + NV i]. */
+static void accumulate(IonmpcWork *w, int rows, int ncol, int ld) {
     int i, j, k;
     for (k = 0; k < ncol; ++k) {
-        double *restrict Hk = w->H + (size_t)k * IONMPC_NV;
+        double *restrict Hk = w->H + (size_t)k * ld;
         const double *restrict Jk = w->Jk;
         double a[12], gv = 0.0;
         for (i = 0; i < rows; ++i) {
@@ -283,7 +133,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
             /* dx_k/dU (14 x 4N) in Sx, its successor in Sn; only the columns of u_0..u_{k-1} are read */
             double *Sx = w->Sx, *Sn = w->Sn;
             memcpy(w->X, x0, NX * sizeof(double));
-            memset(w->H, 0, sizeof w->H);
+            memset(w->H, 0, sizeof(double) * nv * nv);
             memset(w->g, 0, sizeof(double) * nv);
             m = 0;
             for (k = 0; k < N; ++k) {
@@ -299,7 +149,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                  *   S_j <- A S_j + B E_k. */
                 {
                     const int ne = q_zero ? 0 : 8, rows = ne + 4, swing = w->flags[k] && k > 0;
-                    double *G0 = w->G + (size_t)m * IONMPC_NV;
+                    double *G0 = w->G + (size_t)m * nv;
                     for (j = 0; j < ncol; ++j) {
                         const double *S = Sx + (size_t)NX * j;
                         double *Snj = Sn + (size_t)NX * j;
@@ -321,15 +171,15 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                             memcpy(Snj, B + NX * ju, NX * sizeof(double));
                         }
                         for (i = 0; i < rows; ++i) w->Jk[(size_t)i * IONMPC_NV + j] = J[i];
-                        for (i = 0; i < IONMPC_NCS; ++i) G0[(size_t)i * IONMPC_NV + j] = gc[i];
-                        if (swing) G0[(size_t)IONMPC_NCS * IONMPC_NV + j] = -zv;
+                        for (i = 0; i < IONMPC_NCS; ++i) G0[(size_t)i * nv + j] = gc[i];
+                        if (swing) G0[(size_t)IONMPC_NCS * nv + j] = -zv;
                     }
                     for (i = 0; i < ne; ++i) w->rk[i] = sq[i] * eta[i];
                     for (i = 0; i < 4; ++i) w->rk[ne + i] = e[i];
-                    accumulate(w, rows, ncol);
+                    accumulate(w, rows, ncol, nv);
                     for (i = 0; i < NU; ++i) {
                         j = NU * k + i;
-                        w->H[j + j * IONMPC_NV] += c->r;
+                        w->H[j + j * nv] += c->r;
                         w->g[j] += c->r * w->U[j];
                     }
                     for (i = 0; i < IONMPC_NCS; ++i, ++m) { w->rowlen[m] = ncol; w->h[m] = -cc[i]; }
@@ -345,7 +195,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
             rs[0] = eta; rs[1] = Eta_x; rs[2] = &s; rs[3] = &sdot;
             term_call(left, w->X + NX * N, c, rs);
             if (w->flags[N]) {
-                double *Gi = w->G + (size_t)m * IONMPC_NV;
+                double *Gi = w->G + (size_t)m * nv;
                 rs[0] = xn; rs[1] = A; rs[2] = B; rs[3] = cc; rs[4] = Cx; rs[5] = Cu; rs[6] = e + 0; rs[7] = Ex;
                 {   /* z and Zx at x_N (stage outputs 11, 12; the rest is scratch) */
                     double et2[8], Et2[8 * NX], e2[4], Ex2[4 * NX], Eu2[4 * NU];
@@ -372,8 +222,10 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                 }
             }
             for (i = 0; i < 4; ++i) { w->rk[i] = L11 * eta[i] + L21 * eta[4 + i]; w->rk[4 + i] = L22 * eta[4 + i]; }
-            accumulate(w, 8, nv);
-            if (!ionmpc_qp(w, nv, m, 3 * (nv + m), &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
+            accumulate(w, 8, nv, nv);
+            for (k = 0; k < nv; ++k)                   /* the solver reads the lower triangle */
+                for (j = k + 1; j < nv; ++j) w->H[j * nv + k] = w->H[k * nv + j];
+            if (!ionmpc_qp(w, nv, m, &nqp)) { res->qp_iterations += nqp; qp_failed = 1; break; }
             res->qp_iterations += nqp;
             for (j = 0; j < nv; ++j) {
                 w->U[j] += w->d[j];

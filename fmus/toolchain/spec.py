@@ -125,7 +125,9 @@ class FMUDeclaration:
     lifecycle_inputs : dict, optional
         Parameters and inputs the C lifecycle/benchmark driver sets in initialisation mode.
     extra_sources : tuple of str
-        More hand-written ``.c`` files in the FMU folder, compiled (strict warnings) and shipped.
+        More hand-written ``.c`` files, compiled (strict warnings) and shipped in ``sources/``: names in the FMU
+        folder, or repository-relative paths of C shared by several FMUs (``fmus/qp/dense_qp.c``; the headers of
+        its folder are shipped too).
     codegen_sources : tuple of str
         Repository-relative files or folders the CasADi formulation imports; a change there rebuilds the FMU.
     step_size : float

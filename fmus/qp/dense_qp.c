@@ -1,4 +1,4 @@
-/* Goldfarb-Idnani dual active-set QP (see alip_mpc_qp.h).
+/* Goldfarb-Idnani dual active-set QP (see dense_qp.h).
  *
  * D. Goldfarb and A. Idnani, "A numerically stable dual method for solving strictly convex quadratic
  * programs", Math. Programming 27 (1983). Implementation follows the paper's factorised form: J = L^{-T} Q with
@@ -6,13 +6,12 @@
  * stored as C x <= b; internally the paper's form a^T x >= beta uses a = -C_i, beta = -b_i, so the slack of row
  * i is s_i = b_i - C_i x (violated when negative).
  */
-#include "alip_mpc_qp.h"
+#include "dense_qp.h"
 
 #include <math.h>
 #include <string.h>
 
-#define NM ALIP_MPC_QP_NMAX
-#define QP_TOL 1e-11        /* violation tolerance of a row (rows are in metres) */
+#define NM DENSE_QP_NMAX
 #define QP_DEP 1e-10        /* |d_2| <= QP_DEP |d|: the new normal depends on the active ones */
 
 /* w->J[i][j] etc. with a fixed row stride NM */
@@ -26,13 +25,13 @@ static double norm2(double a, double b)
     return (h > 1e-150 && h < 1e150) ? h : hypot(a, b);
 }
 
-/* Hc = L L^T (nc x nc, row stride ldh; L in w->L) and J = L^{-T} (upper triangular, row stride NM). */
-static int factor_block(AlipMpcQpWork *w, const double *Hc, int ldh, int nc, double *J)
+/* Hc = L L^T (nc x nc, row stride ldh, lower triangle read; L in w->L). Returns -1 if Hc is not positive definite. */
+static int cholesky_block(DenseQpWork *w, const double *Hc, int ldh, int nc)
 {
     for (int j = 0; j < nc; ++j) {
         double s = Hc[j * ldh + j];
         for (int k = 0; k < j; ++k) s -= AT(w->L, j, k) * AT(w->L, j, k);
-        if (!(s > 0.0)) return -1;
+        if (!(s > 0.0) || !isfinite(s)) return -1;
         double ljj = sqrt(s);
         AT(w->L, j, j) = ljj;
         for (int i = j + 1; i < nc; ++i) {
@@ -41,7 +40,13 @@ static int factor_block(AlipMpcQpWork *w, const double *Hc, int ldh, int nc, dou
             AT(w->L, i, j) = t / ljj;
         }
     }
-    /* column j of L^{-1} by forward substitution, stored transposed */
+    return 0;
+}
+
+/* J = L^{-T} (nc x nc, upper triangular, row stride NM) from w->L: column j of L^{-1} by forward substitution,
+ * stored transposed. */
+static void inverse_transpose(const DenseQpWork *w, int nc, double *J)
+{
     for (int j = 0; j < nc; ++j) {
         for (int i = 0; i < j; ++i) AT(J, j, i) = 0.0;
         for (int i = j; i < nc; ++i) {
@@ -50,31 +55,35 @@ static int factor_block(AlipMpcQpWork *w, const double *Hc, int ldh, int nc, dou
             AT(J, j, i) = t / AT(w->L, i, i);
         }
     }
-    return 0;
 }
 
-int alip_mpc_qp_factor(AlipMpcQpWork *w, AlipMpcQpFactor *f, int nc, const double *Hc, int ldh)
+int dense_qp_factor(DenseQpWork *w, DenseQpFactor *f, int nc, const double *Hc, int ldh)
 {
     f->nc = -1;
-    if (nc < 1 || nc > NM || factor_block(w, Hc, ldh, nc, f->J0) != 0) return -1;
+    if (nc < 1 || nc > NM || cholesky_block(w, Hc, ldh, nc) != 0) return -1;
+    inverse_transpose(w, nc, f->J0);
     f->nc = nc;
     return 0;
 }
 
-/* The factorisation J = L^{-T} of H on the leading nc = n - nd variables (the coupled block; from the cached factor
- * when one is given). The trailing nd variables have a diagonal, uncoupled Hessian block: they enter the
- * factorisation only when a constraint first involves one of them (activate()); until then each sits at its
- * unconstrained minimiser -g_k / H_kk, which no active constraint moves. J is kept in reduced coordinates: row k
- * belongs to variable w->var[k], k < w->ne. */
-static int cholesky(AlipMpcQpWork *w, int n, int nd, const double *H, const AlipMpcQpFactor *f)
+/* The factorisation of H on the leading nc = n - nd variables (the coupled block): J = L^{-T} from the cached
+ * factor when one is given, else only L here and J formed when a constraint is first considered (ensure_J; a QP
+ * whose unconstrained minimiser is feasible never needs it). The trailing nd variables have a diagonal, uncoupled
+ * Hessian block: they enter the factorisation only when a constraint first involves one of them (activate());
+ * until then each sits at its unconstrained minimiser -g_k / H_kk, which no active constraint moves. J is kept in
+ * reduced coordinates: row k belongs to variable w->var[k], k < w->ne. */
+static int cholesky(DenseQpWork *w, int n, int nd, const double *H, const DenseQpFactor *f)
 {
     int nc = n - nd;
     for (int j = nc; j < n; ++j)
-        if (!(H[j * n + j] > 0.0)) return -1;
+        if (!(H[j * n + j] > 0.0) || !isfinite(H[j * n + j])) return -1;
     if (f && f->nc == nc) {
         for (int j = 0; j < nc; ++j) memcpy(&AT(w->J, j, 0), &AT(f->J0, j, 0), (size_t)nc * sizeof(double));
-    } else if (factor_block(w, H, n, nc, w->J) != 0) {
+        w->have_J = 1;
+    } else if (cholesky_block(w, H, n, nc) != 0) {
         return -1;
+    } else {
+        w->have_J = 0;
     }
     for (int k = 0; k < n; ++k) {
         w->var[k] = k;
@@ -85,10 +94,18 @@ static int cholesky(AlipMpcQpWork *w, int n, int nd, const double *H, const Alip
     return 0;
 }
 
+/* Form J = L^{-T} on the coupled block if only L is there (before any diagonal variable has entered). */
+static void ensure_J(DenseQpWork *w)
+{
+    if (w->have_J) return;
+    inverse_transpose(w, w->ne, w->J);
+    w->have_J = 1;
+}
+
 /* Bring diagonal variable e into the factorisation: a new row and column of J, the column a null-space direction
  * of the active normals (which do not involve e); R, the active set and x are unchanged. This is exactly the
  * factorisation of the full problem restricted to the variables involved so far. */
-static void activate(AlipMpcQpWork *w, int n, const double *H, int e)
+static void activate(DenseQpWork *w, int n, const double *H, int e)
 {
     int r = w->ne++;
     for (int k = 0; k < r; ++k) AT(w->J, k, r) = AT(w->J, r, k) = 0.0;
@@ -98,7 +115,7 @@ static void activate(AlipMpcQpWork *w, int n, const double *H, int e)
 }
 
 /* d = J^T v for a v in reduced coordinates with non-zero entries only at v_idx[0..nv-1] */
-static void jt_times(const AlipMpcQpWork *w, const double *v, const int *v_idx, int nv, double *d)
+static void jt_times(const DenseQpWork *w, const double *v, const int *v_idx, int nv, double *d)
 {
     int ne = w->ne;
     for (int k = 0; k < ne; ++k) d[k] = 0.0;
@@ -125,7 +142,7 @@ static int independent(const double *d, int iq, int ne)
 }
 
 /* Givens rotation of columns a and b of J that moves d[b] into d[a] (d[b] = 0); the caller has d[b] != 0. */
-static void rotate_columns(AlipMpcQpWork *w, double *d, int a, int b)
+static void rotate_columns(DenseQpWork *w, double *d, int a, int b)
 {
     double cc = d[a], ss = d[b], h = norm2(cc, ss);
     d[b] = 0.0;
@@ -149,7 +166,7 @@ static void rotate_columns(AlipMpcQpWork *w, double *d, int a, int b)
 /* Append an independent constraint (see independent()) with d = J^T n: rotate the non-zero entries of
  * d[iq..ne-1] onto one (columns of J follow; zero entries cost nothing), move it to column iq (the order of the
  * columns iq..ne-1, a basis of the null space of the active normals, is free), and append the new R column. */
-static void add_constraint(AlipMpcQpWork *w, double *d)
+static void add_constraint(DenseQpWork *w, double *d)
 {
     int iq = w->iq, q = -1, ne = w->ne;             /* q: lowest index with d[q] != 0 seen so far */
     for (int j = ne - 1; j >= iq; --j) {
@@ -171,7 +188,7 @@ static void add_constraint(AlipMpcQpWork *w, double *d)
 }
 
 /* Remove active constraint at position l; the candidate slot iq (A, u) moves down with the others. */
-static void delete_constraint(AlipMpcQpWork *w, int l)
+static void delete_constraint(DenseQpWork *w, int l)
 {
     int iq = w->iq, ne = w->ne;
     for (int i = l; i < iq - 1; ++i) {
@@ -214,10 +231,10 @@ static void delete_constraint(AlipMpcQpWork *w, int l)
 
 /* Row structure of C: row i is zero outside its first prefix[i] columns and the column extra[i] (-1: none). */
 typedef struct {
-    int prefix[ALIP_MPC_QP_MMAX], extra[ALIP_MPC_QP_MMAX];
+    int prefix[DENSE_QP_MMAX], extra[DENSE_QP_MMAX];
 } RowShape;
 
-static void row_shape(const AlipMpcQpStructure *st, int n, int m, RowShape *rs)
+static void row_shape(const DenseQpStructure *st, int n, int m, RowShape *rs)
 {
     for (int i = 0; i < m; ++i) {
         rs->prefix[i] = (st && st->row_prefix) ? st->row_prefix[i] : n;
@@ -236,7 +253,7 @@ static inline double row_slack(const double *C, const double *b, int n, int i, c
 }
 
 /* Solve R^T v = rhs (forward) into v, then R y = v (back) into y; both of length iq. */
-static void r_solves(const AlipMpcQpWork *w, const double *rhs, double *v, double *y)
+static void r_solves(const DenseQpWork *w, const double *rhs, double *v, double *y)
 {
     int iq = w->iq;
     for (int k = 0; k < iq; ++k) {
@@ -253,10 +270,11 @@ static void r_solves(const AlipMpcQpWork *w, const double *rhs, double *v, doubl
 
 /* The normal n = -C_i of row i in reduced coordinates (np_, non-zero entries listed in idx; returns their
  * count), bringing the row's diagonal variable into the factorisation if it is not there yet. */
-static int row_normal(AlipMpcQpWork *w, int n, const double *H, const double *C, int i, const RowShape *rs, int *idx)
+static int row_normal(DenseQpWork *w, int n, const double *H, const double *C, int i, const RowShape *rs, int *idx)
 {
     const double *Ci = &C[i * n];
     int nc = n - w->nd, np = rs->prefix[i], e = rs->extra[i], nv = 0;
+    ensure_J(w);
     for (int k = nc; k < np; ++k)
         if (w->pos[k] < 0) activate(w, n, H, k);
     if (e >= 0 && w->pos[e] < 0) activate(w, n, H, e);
@@ -272,31 +290,46 @@ static int row_normal(AlipMpcQpWork *w, int n, const double *H, const double *C,
     return nv;
 }
 
-int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const double *g, const double *C,
-                      const double *b, const AlipMpcQpStructure *st, double *x, const int *warm, int n_warm,
-                      int max_iter, int *active, int *n_active, int *iters)
+int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *g, const double *C,
+                   const double *b, const DenseQpStructure *st, double *x, const int *warm, int n_warm,
+                   int max_iter, int *active, int *n_active, int *iters)
 {
-    unsigned char is_active[ALIP_MPC_QP_MMAX];
+    unsigned char is_active[DENSE_QP_MMAX];
     double rhs[NM + 1], v[NM + 1], y[NM + 1];
     int idx[NM];
     RowShape rs;
-    int it = 0, status = ALIP_MPC_QP_OPTIMAL;
+    int it = 0, status = DENSE_QP_OPTIMAL;
+    const double tol = (st && st->tol > 0.0) ? st->tol : DENSE_QP_TOL;
     *n_active = 0;
     *iters = 0;
-    if (n < 1 || n > NM || m < 0 || m > ALIP_MPC_QP_MMAX) return ALIP_MPC_QP_NOT_PD;
+    if (n < 1 || n > NM || m < 0 || m > DENSE_QP_MMAX) return DENSE_QP_NOT_PD;
     int nd = st ? st->n_diag : 0, nc = n - (st ? st->n_diag : 0);
-    if (nd < 0 || nd > n) return ALIP_MPC_QP_NOT_PD;
-    if (cholesky(w, n, nd, H, st ? st->factor : NULL) != 0) return ALIP_MPC_QP_NOT_PD;
+    if (nd < 0 || nd > n) return DENSE_QP_NOT_PD;
+    if (cholesky(w, n, nd, H, st ? st->factor : NULL) != 0) return DENSE_QP_NOT_PD;
     row_shape(st, n, m, &rs);
     memset(is_active, 0, (size_t)m);
     w->iq = 0;
-    /* unconstrained minimiser x_u = -H^{-1} g: -J J^T g on the coupled block, -g_k / H_kk on the diagonal one */
+    /* unconstrained minimiser x_u = -H^{-1} g on the coupled block: -J J^T g with a cached factor, else
+     * L y = g, L^T x_u = -y; -g_k / H_kk on the diagonal block */
     for (int k = 0; k < NM; ++k) idx[k] = k;
-    jt_times(w, g, idx, nc, w->d);
-    for (int i = 0; i < nc; ++i) {
-        double s = 0.0;
-        for (int k = i; k < nc; ++k) s += AT(w->J, i, k) * w->d[k];
-        w->xu[i] = -s;
+    if (w->have_J) {
+        jt_times(w, g, idx, nc, w->d);
+        for (int i = 0; i < nc; ++i) {
+            double s = 0.0;
+            for (int k = i; k < nc; ++k) s += AT(w->J, i, k) * w->d[k];
+            w->xu[i] = -s;
+        }
+    } else {
+        for (int i = 0; i < nc; ++i) {
+            double s = g[i];
+            for (int k = 0; k < i; ++k) s -= AT(w->L, i, k) * w->d[k];
+            w->d[i] = s / AT(w->L, i, i);
+        }
+        for (int i = nc - 1; i >= 0; --i) {
+            double s = -w->d[i];
+            for (int k = i + 1; k < nc; ++k) s -= AT(w->L, k, i) * w->xu[k];
+            w->xu[i] = s / AT(w->L, i, i);
+        }
     }
     for (int i = nc; i < n; ++i) w->xu[i] = -g[i] / H[i * n + i];
     memcpy(x, w->xu, (size_t)n * sizeof(double));
@@ -344,7 +377,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
     /* ---- Goldfarb-Idnani iteration ---------------------------------------------------------------------- */
     for (;;) {
         int ip = -1;
-        double smin = -QP_TOL;
+        double smin = -tol;
         for (int i = 0; i < m; ++i) {
             if (is_active[i]) continue;
             double s = row_slack(C, b, n, i, x, &rs);
@@ -355,7 +388,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
         }
         if (ip < 0) break;                                   /* primal feasible: optimal */
         if (it >= max_iter) {
-            status = ALIP_MPC_QP_MAXITER;
+            status = DENSE_QP_MAXITER;
             break;
         }
         int nv = row_normal(w, n, H, C, ip, &rs, idx);
@@ -364,7 +397,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
         double ss = smin;
         for (;;) {                                           /* step 2 of the paper */
             if (++it > max_iter) {
-                status = ALIP_MPC_QP_MAXITER;
+                status = DENSE_QP_MAXITER;
                 goto done;
             }
             int iq = w->iq, ne = w->ne;
@@ -393,7 +426,7 @@ int alip_mpc_qp_solve(AlipMpcQpWork *w, int n, int m, const double *H, const dou
             if (!dependent) t2 = -ss / zn;
             double t = t1 < t2 ? t1 : t2;
             if (isinf(t)) {                                  /* no primal or dual step: infeasible */
-                status = ALIP_MPC_QP_INFEASIBLE;
+                status = DENSE_QP_INFEASIBLE;
                 goto done;
             }
             for (int k = 0; k < iq; ++k) w->u[k] -= t * w->r[k];
@@ -418,6 +451,6 @@ done:
     *iters = it;
     *n_active = w->iq;
     for (int k = 0; k < w->iq; ++k) active[k] = w->A[k];
-    if (status == ALIP_MPC_QP_INFEASIBLE) active[w->iq] = w->A[w->iq];   /* the candidate: the violated row */
+    if (status == DENSE_QP_INFEASIBLE) active[w->iq] = w->A[w->iq];   /* the candidate: the violated row */
     return status;
 }
