@@ -66,6 +66,15 @@ def write_plots(result, folder: Path) -> list[Path]:
             ax.annotate(f"{e['source']} = {e['value']}", (e["time"], 1.0), xycoords=("data", "axes fraction"),
                         fontsize=7, color="tab:purple", rotation=90, va="top", ha="right")
 
+    def finish_time_plot(fig, ax, ylabel, name, mark, **legend):
+        """Time axis, y label, event marks, legend, grid; then save."""
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(ylabel)
+        mark(ax)
+        ax.legend(loc="upper right", **legend)
+        ax.grid(alpha=0.3)
+        save(fig, name)
+
     a = {n: _alias(result, n, stride) for n in ("x_c", "y_c", "L_x", "L_y", "u_x", "u_y", "v_x", "v_y", "v_x_des",
                                          "v_y_des", "friction_ratio", "mu", "com_z", "com_x", "com_y",
                                          "p_st_x", "p_st_y", "stance")}
@@ -123,12 +132,7 @@ def write_plots(result, folder: Path) -> list[Path]:
                 ax.plot(t, a[n], color=c, lw=0.9, label=n)
             if a[f"{n}_des"] is not None:
                 ax.plot(t, a[f"{n}_des"], color=c, ls="--", label=f"{n}_des")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("CoM velocity (m/s)")
-        mark_schedule(ax)
-        ax.legend(loc="upper right")
-        ax.grid(alpha=0.3)
-        save(fig, "velocity.png")
+        finish_time_plot(fig, ax, "CoM velocity (m/s)", "velocity.png", mark_schedule)
 
     mu = a["mu"] if a["mu"] is not None else (result["terrain.mu"][::stride] if "terrain.mu" in result.names
                                                else None)
@@ -137,12 +141,7 @@ def write_plots(result, folder: Path) -> list[Path]:
         ax.plot(t, a["friction_ratio"], lw=0.9, label="|f_t| / f_n")
         if mu is not None:
             ax.plot(t, mu, "k--", label="mu")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("friction ratio")
-        mark_schedule(ax)
-        ax.legend(loc="upper right")
-        ax.grid(alpha=0.3)
-        save(fig, "friction.png")
+        finish_time_plot(fig, ax, "friction ratio", "friction.png", mark_schedule)
 
     if a["com_z"] is not None:
         fig, ax = plt.subplots(figsize=(8, 3.8))
@@ -155,12 +154,7 @@ def write_plots(result, folder: Path) -> list[Path]:
             ys = a["com_y"] if a["com_y"] is not None else np.zeros_like(t)
             ground = np.array([ter.patch_at(x, y).height(x, y) for x, y in zip(xs, ys)])
         ax.plot(t, a["com_z"] - ground, label="CoM height above terrain")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("height (m)")
-        mark_impacts(ax)
-        ax.legend(loc="upper right")
-        ax.grid(alpha=0.3)
-        save(fig, "com_height.png")
+        finish_time_plot(fig, ax, "height (m)", "com_height.png", mark_impacts)
 
     sc = result.scenario
     for prefix, fname, ylabel in ((("tau_", "torque"), "torques.png", "torque (N m)"),
@@ -172,10 +166,5 @@ def write_plots(result, folder: Path) -> list[Path]:
             fig, ax = plt.subplots(figsize=(8, 4))
             for n, c in cols:
                 ax.plot(t, c, lw=0.9, label=n)
-            ax.set_xlabel("time (s)")
-            ax.set_ylabel(ylabel)
-            mark_impacts(ax)
-            ax.legend(loc="upper right", fontsize=8, ncol=2)
-            ax.grid(alpha=0.3)
-            save(fig, fname)
+            finish_time_plot(fig, ax, ylabel, fname, mark_impacts, fontsize=8, ncol=2)
     return written

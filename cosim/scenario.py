@@ -217,6 +217,16 @@ def _type_name(v) -> str:
             dict: "a table"}.get(type(v), type(v).__name__)
 
 
+# Value kinds of the schemas that are a plain type check: kind -> (Python type, what the error says is expected)
+_PLAIN_KINDS = {
+    "str": (str, "a string"),
+    "bool": (bool, "true or false"),
+    "signal": (str, "a string 'component.variable'"),
+    "table": (dict, "a table"),
+    "array": (list, "an array of tables"),
+}
+
+
 class _Checker:
     def __init__(self, source: Path):
         self.source = source
@@ -225,6 +235,12 @@ class _Checker:
         raise ScenarioError(f"{self.source}: key '{key}': {message}")
 
     def value(self, key: str, kind: str, v):
+        if kind in _PLAIN_KINDS:                       # a type check only
+            python_type, expected = _PLAIN_KINDS[kind]
+            if not isinstance(v, python_type):
+                self.fail(key, f"expected {expected}, got {_type_name(v)} {v!r}")
+            return v
+
         def num():
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 self.fail(key, f"expected a number, got {_type_name(v)} {v!r}")
@@ -232,10 +248,6 @@ class _Checker:
                 self.fail(key, f"expected a finite number, got {v!r}")
             return float(v)
 
-        if kind == "str":
-            if not isinstance(v, str):
-                self.fail(key, f"expected a string, got {_type_name(v)} {v!r}")
-            return v
         if kind == "float":
             return num()
         if kind == "pos_float":
@@ -254,10 +266,6 @@ class _Checker:
             if kind == "nonneg_int" and v < 0:
                 self.fail(key, f"expected a non-negative integer, got {v!r}")
             return v
-        if kind == "bool":
-            if not isinstance(v, bool):
-                self.fail(key, f"expected true or false, got {_type_name(v)} {v!r}")
-            return v
         if kind == "str_list":
             if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
                 self.fail(key, f"expected an array of strings, got {v!r}")
@@ -269,10 +277,6 @@ class _Checker:
             if not v[0] < v[1]:
                 self.fail(key, f"expected [min, max] with min < max, got {v!r}")
             return [float(v[0]), float(v[1])]
-        if kind == "signal":
-            if not isinstance(v, str):
-                self.fail(key, f"expected a string 'component.variable', got {_type_name(v)} {v!r}")
-            return v
         if kind.startswith("choice:"):
             choices = kind.split(":", 1)[1].split("|")
             if v not in choices:
@@ -284,14 +288,6 @@ class _Checker:
                 self.fail(key, f"expected a finite value, got {v!r}")
             if not isinstance(v, (bool, int, float, str)):
                 self.fail(key, f"expected a number, boolean or string, got {_type_name(v)} {v!r}")
-            return v
-        if kind == "table":
-            if not isinstance(v, dict):
-                self.fail(key, f"expected a table, got {_type_name(v)} {v!r}")
-            return v
-        if kind == "array":
-            if not isinstance(v, list):
-                self.fail(key, f"expected an array of tables, got {_type_name(v)} {v!r}")
             return v
         raise AssertionError(kind)
 

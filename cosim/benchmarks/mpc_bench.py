@@ -40,18 +40,6 @@ def _bench(N_s: int) -> Samples:
     return Samples(times.ravel().tolist(), baseline="Python reference (DAQP)", baseline_values=base)
 
 
-@benchmark("mpc.cassie_ns4_solve", unit="us")
-def cassie_ns4_solve():
-    """One ALIP-MPC solve, Cassie (3.16), N_s = 4, all constraints (C core of alip_mpc.fmu)."""
-    return _bench(4)
-
-
-@benchmark("mpc.cassie_ns8_solve", unit="us")
-def cassie_ns8_solve():
-    """One ALIP-MPC solve, Cassie (3.16), N_s = 8, all constraints (C core of alip_mpc.fmu)."""
-    return _bench(8)
-
-
 def _daqp_times(cfg, inputs) -> list:
     """DAQP's own time (setup + solve, measured inside its C code, us) per input on the condensed problems of the
     C core (two samples per step), with the same two-phase slack policy: the hard problem, then the slack
@@ -168,13 +156,20 @@ _register_path("slack", "hard problem infeasible, slack problem (4.13) feasible:
                "infeasibility plus the slack solve")
 
 
-@benchmark("mpc.daqp_cassie_ns4_solve", unit="us")
-def daqp_cassie_ns4_solve():
-    """DAQP (C, timed internally) on the condensed N_s = 4 problems of mpc.cassie_ns4_solve (solver choice)."""
-    return _daqp_bench(4)
+def _register_horizon(N_s: int) -> None:
+    """Benchmarks ``mpc.cassie_ns<N_s>_solve`` (the C core on the Fig. 3.5 loop) and ``mpc.daqp_cassie_ns<N_s>_solve``
+    (DAQP on the same problems, for the solver choice)."""
+    def core():
+        return _bench(N_s)
+    core.__doc__ = f"One ALIP-MPC solve, Cassie (3.16), N_s = {N_s}, all constraints (C core of alip_mpc.fmu)."
+    benchmark(f"mpc.cassie_ns{N_s}_solve", unit="us")(core)
+
+    def daqp():
+        return _daqp_bench(N_s)
+    daqp.__doc__ = (f"DAQP (C, timed internally) on the condensed N_s = {N_s} problems of mpc.cassie_ns{N_s}_solve "
+                    "(solver choice).")
+    benchmark(f"mpc.daqp_cassie_ns{N_s}_solve", unit="us")(daqp)
 
 
-@benchmark("mpc.daqp_cassie_ns8_solve", unit="us")
-def daqp_cassie_ns8_solve():
-    """DAQP (C, timed internally) on the condensed N_s = 8 problems of mpc.cassie_ns8_solve (solver choice)."""
-    return _daqp_bench(8)
+_register_horizon(4)
+_register_horizon(8)

@@ -91,34 +91,22 @@ def _bench(N: int, max_iter: int, mu: float = 0.9, u_max: float = 150.0):
                    baseline_values=_ipopt_times(N, states, g, mu, u_max))
 
 
-@benchmark("ionmpc.rabbit_n10_solve", unit="us")
-def rabbit_n10_solve():
-    """One control update of io_nmpc_rabbit.fmu through fmpy, N = 10, dt = 5 ms, real-time iteration (one
+def _register(name: str, N: int, max_iter: int, doc: str, **constraints) -> None:
+    """Benchmark ``ionmpc.<name>``: ``_bench(N, max_iter, **constraints)``."""
+    def run():
+        return _bench(N, max_iter, **constraints)
+    run.__doc__ = doc
+    benchmark(f"ionmpc.{name}", unit="us")(run)
+
+
+_register("rabbit_n10_solve", 10, 1,
+          """One control update of io_nmpc_rabbit.fmu through fmpy, N = 10, dt = 5 ms, real-time iteration (one
     Gauss-Newton SQP step, warm-started), mu = 0.9, u_max = 150 N m, along a perturbed 10 cm ascent step;
-    baseline: CasADi + IPOPT on the same problem."""
-    return _bench(10, 1)
-
-
-@benchmark("ionmpc.rabbit_n20_solve", unit="us")
-def rabbit_n20_solve():
-    """As ionmpc.rabbit_n10_solve with N = 20."""
-    return _bench(20, 1)
-
-
-@benchmark("ionmpc.rabbit_n10_solve_converged", unit="us")
-def rabbit_n10_solve_converged():
-    """As ionmpc.rabbit_n10_solve, SQP iterated to convergence (tol 1e-8, at most 20 iterations)."""
-    return _bench(10, 20)
-
-
-@benchmark("ionmpc.rabbit_n20_solve_converged", unit="us")
-def rabbit_n20_solve_converged():
-    """As ionmpc.rabbit_n20_solve, SQP iterated to convergence."""
-    return _bench(20, 20)
-
-
-@benchmark("ionmpc.rabbit_n20_solve_many_active", unit="us")
-def rabbit_n20_solve_many_active():
-    """As ionmpc.rabbit_n20_solve with mu = 0.5 and u_max = 60 N m: friction and torque rows bind along the
-    step (about 12 active-set changes per QP), the expensive case of the active-set QP."""
-    return _bench(20, 1, mu=0.5, u_max=60.0)
+    baseline: CasADi + IPOPT on the same problem.""")
+_register("rabbit_n20_solve", 20, 1, "As ionmpc.rabbit_n10_solve with N = 20.")
+_register("rabbit_n10_solve_converged", 10, 20,
+          "As ionmpc.rabbit_n10_solve, SQP iterated to convergence (tol 1e-8, at most 20 iterations).")
+_register("rabbit_n20_solve_converged", 20, 20, "As ionmpc.rabbit_n20_solve, SQP iterated to convergence.")
+_register("rabbit_n20_solve_many_active", 20, 1,
+          """As ionmpc.rabbit_n20_solve with mu = 0.5 and u_max = 60 N m: friction and torque rows bind along the
+    step (about 12 active-set changes per QP), the expensive case of the active-set QP.""", mu=0.5, u_max=60.0)

@@ -1,14 +1,14 @@
 """Registry of benchmarks: name, unit, samples, and an optional side-by-side baseline."""
 from __future__ import annotations
 
-import importlib
 import os
-import pkgutil
 import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
+
+from cosim.plugins import import_modules
 
 _BENCHES: dict[str, "Benchmark"] = {}
 
@@ -77,10 +77,7 @@ def time_call(fn: Callable[[], object], repeats: int, inner: int = 1, scale: flo
 
 
 def _load_bench_modules() -> None:
-    package = importlib.import_module(__package__)
-    for info in pkgutil.iter_modules(package.__path__):
-        if info.name.endswith("_bench"):
-            importlib.import_module(f"{__package__}.{info.name}")
+    import_modules(__package__, "_bench")
 
 
 def all_benchmarks() -> list[Benchmark]:

@@ -4,14 +4,15 @@ from __future__ import annotations
 import json
 import os
 
+from cosim.commands import add_json_and_filter, table_lines
+
 
 def register(sub) -> None:
     p = sub.add_parser("bench", help="run the project's benchmarks",
                        description="Run the benchmarks (OMP_NUM_THREADS=1) and print a table; each baseline is "
                                    "measured side by side in the same run.")
-    p.add_argument("--json", metavar="FILE", help="write a JSON list of objects with keys name, unit, median, "
-                                                  "p99, repeats, baseline, baseline_median, baseline_p99, ratio")
-    p.add_argument("-k", "--filter", metavar="TEXT", help="run only benchmarks whose name contains TEXT")
+    add_json_and_filter(p, "benchmarks", "name, unit, median, p99, repeats, baseline, baseline_median, "
+                                         "baseline_p99, ratio")
     p.set_defaults(handler=run)
 
 
@@ -28,11 +29,7 @@ def run(args) -> int:
     for r in results:
         rows.append((r.name, r.unit, _fmt(r.median), _fmt(r.p99), str(r.repeats), r.baseline or "-",
                      _fmt(r.baseline_median), _fmt(r.baseline_p99), _fmt(r.ratio)))
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    for i, row in enumerate(rows):
-        print("  ".join(c.ljust(w) for c, w in zip(row, widths)))
-        if i == 0:
-            print("  ".join("-" * w for w in widths))
+    print("\n".join(table_lines(rows)))
     for r in results:
         if r.error:
             print(f"[{r.name}] failed: {r.error}")

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import sys
 
+from cosim.commands import table_lines
+
 
 def register(sub) -> None:
     p = sub.add_parser("fmus", help="build, list and validate the project's FMUs",
@@ -63,11 +65,7 @@ def run_list(args) -> int:
             state = "stale"
         rows.append((n, state, str(len(d.by_causality("parameter"))), str(len(d.by_causality("input"))),
                      str(len(d.by_causality("output"))), str(path.relative_to(build.ROOT))))
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    for i, r in enumerate(rows):
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
-        if i == 0:
-            print("  ".join("-" * w for w in widths))
+    print("\n".join(table_lines(rows)))
     return 0
 
 

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cosim.commands import table_lines
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -38,10 +40,6 @@ def run(args) -> int:
         return "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
 
     table = [cols] + [[fmt(r.get(c)) for c in cols] for r in rep.rows]
-    widths = [max(len(row[i]) for row in table) for i in range(len(cols))]
-    for i, row in enumerate(table):
-        print("  ".join(c.ljust(w) for c, w in zip(row, widths)))
-        if i == 0:
-            print("  ".join("-" * w for w in widths))
+    print("\n".join(table_lines(table)))
     print(f"\n{len(rep.ran)} ran, {len(rep.skipped)} skipped (already finished); summary: {rep.out / 'summary.csv'}")
     return 0

@@ -4,14 +4,14 @@ from __future__ import annotations
 import json
 import sys
 
+from cosim.commands import add_json_and_filter, table_lines
+
 
 def register(sub) -> None:
     p = sub.add_parser("verify", help="run every verification check of the project",
                        description="Run the verification checks (the same ones pytest runs) and print "
                                    "name, measured value, tolerance, unit and pass. Exit status 1 if any fails.")
-    p.add_argument("--json", metavar="FILE", help="also write the results as a JSON list of objects with keys "
-                                                  "name, value, tolerance, unit, passed")
-    p.add_argument("-k", "--filter", metavar="TEXT", help="run only checks whose name contains TEXT")
+    add_json_and_filter(p, "checks", "name, value, tolerance, unit, passed")
     p.add_argument("--list", action="store_true",
                    help="list the checks (name, tolerance, unit, tier, the thesis equations each verifies) and exit")
     p.add_argument("--by-equation", action="store_true",
@@ -62,10 +62,7 @@ def format_table(results) -> str:
     rows = [("name", "value", "tolerance", "unit", "pass")]
     for r in results:
         rows.append((r.name, f"{r.value:.3e}", f"{r.tolerance:.1e}", r.unit, "PASS" if r.passed else "FAIL"))
-    widths = [max(len(row[i]) for row in rows) for i in range(5)]
-    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    return "\n".join(table_lines(rows))
 
 
 def run(args) -> int:

@@ -33,6 +33,24 @@ def _load(name):
     return build.load_declaration(name), build.ensure_built(name)
 
 
+def _load_with_cases(name, kind, seed_offset, default):
+    """Declaration, built FMU and the declaration's random cases for check ``kind`` (its own count in
+    ``check_cases``, else ``default``)."""
+    decl, path = _load(name)
+    return decl, path, decl.random_cases(np.random.default_rng(SEED + seed_offset), decl.check_cases.get(kind, default))
+
+
+def _fmpy_outputs(path, decl, cases, **session):
+    """Outputs of every case in one fmpy session of the FMU at ``path``."""
+    from fmus.toolchain import harness
+
+    s = harness.FmpySession(path, decl, **session)
+    try:
+        return [s.run_case(c) for c in cases]
+    finally:
+        s.close()
+
+
 def _validate(name):
     def run():
         from fmpy.validation import validate_fmu
@@ -56,19 +74,11 @@ def _rebuild(name):
     def run():
         from fmus.toolchain import harness
 
-        decl, path = _load(name)
-        cases = decl.random_cases(np.random.default_rng(SEED + 1), decl.check_cases.get("rebuild_from_sources",
-                                                                                        N_REBUILD))
+        decl, path, cases = _load_with_cases(name, "rebuild_from_sources", 1, N_REBUILD)
         with tempfile.TemporaryDirectory() as d:
             unz = harness.rebuild_from_sources(path, d)
-            a = harness.FmpySession(path, decl, instance_name="shipped")
-            b = harness.FmpySession(path, decl, unzipdir=str(unz), instance_name="rebuilt")
-            try:
-                out_a = [a.run_case(c) for c in cases]
-                out_b = [b.run_case(c) for c in cases]
-            finally:
-                a.close()
-                b.close()
+            out_a = _fmpy_outputs(path, decl, cases, instance_name="shipped")
+            out_b = _fmpy_outputs(path, decl, cases, unzipdir=str(unz), instance_name="rebuilt")
         n_diff = harness.bitwise_differences(out_a, out_b)
         n_values = sum(len(s) for c in out_a for s in c)
         worst, where = harness.compare_outputs(out_b, out_a)
@@ -81,13 +91,8 @@ def _matches_reference(name):
     def run():
         from fmus.toolchain import harness
 
-        decl, path = _load(name)
-        cases = decl.random_cases(np.random.default_rng(SEED), decl.check_cases.get("matches_reference", N_REFERENCE))
-        s = harness.FmpySession(path, decl, instance_name="reference")
-        try:
-            got = [s.run_case(c) for c in cases]
-        finally:
-            s.close()
+        decl, path, cases = _load_with_cases(name, "matches_reference", 0, N_REFERENCE)
+        got = _fmpy_outputs(path, decl, cases, instance_name="reference")
         want = [decl.reference(c) for c in cases]
         worst, where = harness.compare_outputs(got, want)
         return worst, {"cases": len(cases), "steps": sum(len(c.inputs) for c in cases), "worst": where,
@@ -99,17 +104,11 @@ def _libcosim(name):
     def run():
         from fmus.toolchain import harness
 
-        decl, path = _load(name)
-        cases = decl.random_cases(np.random.default_rng(SEED + 2), decl.check_cases.get("libcosim_equals_fmpy",
-                                                                                        N_LIBCOSIM))
+        decl, path, cases = _load_with_cases(name, "libcosim_equals_fmpy", 2, N_LIBCOSIM)
         for c in cases:  # libcosim's clock counts nanoseconds: use whole-millisecond steps
             c.h = max(1e-3, round(c.h, 3))
         lc = [harness.run_case_libcosim(path, decl, c) for c in cases]
-        s = harness.FmpySession(path, decl, instance_name="fmpy")
-        try:
-            fm = [s.run_case(c) for c in cases]
-        finally:
-            s.close()
+        fm = _fmpy_outputs(path, decl, cases, instance_name="fmpy")
         worst, where = harness.compare_outputs(lc, fm)
         return worst, {"cases": len(cases), "bitwise_different_values": harness.bitwise_differences(lc, fm),
                        "worst": where}

@@ -1,16 +1,16 @@
 """Registry of verification checks (the single source for ``cosim verify`` and the pytest suite)."""
 from __future__ import annotations
 
-import importlib
 import inspect
 import math
 import os
-import pkgutil
 import re
 import time
 import traceback
 from dataclasses import dataclass, field
 from typing import Callable
+
+from cosim.plugins import import_modules
 
 _CHECKS: dict[str, "Check"] = {}
 
@@ -261,10 +261,7 @@ def index_by_reference(checks) -> list[tuple[str, list[Check]]]:
 
 
 def _load_check_modules() -> None:
-    package = importlib.import_module(__package__)
-    for info in pkgutil.iter_modules(package.__path__):
-        if info.name.endswith("_checks"):
-            importlib.import_module(f"{__package__}.{info.name}")
+    import_modules(__package__, "_checks")
 
 
 def all_checks() -> list[Check]:

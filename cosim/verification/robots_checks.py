@@ -108,6 +108,14 @@ def _kinematics_error(robot: str, n_random: int = 5, seed: int = 3):
     return max(worst["position_m"], worst["rotation"], worst["com_m"]), worst
 
 
+def _worst_of_digit_files(error_of):
+    """``error_of(robot) -> (error, details)`` for digit.toml and digit_no_rods.toml: the larger error, both
+    details."""
+    e1, d1 = error_of("digit")
+    e2, d2 = error_of("digit_no_rods")
+    return max(e1, e2), {"digit": d1, "digit_no_rods": d2}
+
+
 @check("robots.cassie.mjcf_matches_reference_kinematics", tolerance=1e-12, unit="m")
 def cassie_mjcf_kinematics():
     """Body frames (origins and rotations) and whole-body CoM of the generated Cassie MJCF, computed by MuJoCo
@@ -119,9 +127,7 @@ def cassie_mjcf_kinematics():
 @check("robots.digit.mjcf_matches_reference_kinematics", tolerance=1e-12, unit="m")
 def digit_mjcf_kinematics():
     """As robots.cassie.mjcf_matches_reference_kinematics, for digit.toml and digit_no_rods.toml."""
-    e1, d1 = _kinematics_error("digit")
-    e2, d2 = _kinematics_error("digit_no_rods")
-    return max(e1, e2), {"digit": d1, "digit_no_rods": d2}
+    return _worst_of_digit_files(_kinematics_error)
 
 
 def _inertia_error(robot: str):
@@ -261,6 +267,4 @@ def cassie_mjcf_dynamics():
 @check("robots.digit.mjcf_mass_matrix_and_gravity_match_data", tolerance=1e-12, unit="rel")
 def digit_mjcf_dynamics():
     """As robots.cassie.mjcf_mass_matrix_and_gravity_match_data, for digit.toml and digit_no_rods.toml."""
-    e1, d1 = _dynamics_error("digit")
-    e2, d2 = _dynamics_error("digit_no_rods")
-    return max(e1, e2), {"digit": d1, "digit_no_rods": d2}
+    return _worst_of_digit_files(_dynamics_error)
