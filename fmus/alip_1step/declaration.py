@@ -5,10 +5,9 @@ import inspect
 
 import numpy as np
 
+from fmus.alip_ports import COM_HEIGHT, GRAVITY, MASS, STATE, STEP_DURATION, UNIT
 from fmus.toolchain import Case, FMUDeclaration, Integer, Real
 
-STATE = ("x_c", "y_c", "L_x", "L_y")
-UNIT = {"x_c": "m", "y_c": "m", "L_x": "kg.m2/s", "L_y": "kg.m2/s"}
 
 
 def casadi_functions():
@@ -92,11 +91,9 @@ Positions are not regulated and no constraints are imposed. `mu` is accepted for
 `status` is always 0 (solved) and `iterations` 0 (closed form).
 """,
     variables=[
-        Real("m", "parameter", "total mass", "kg", start=31.8852, min=1e-6),
-        Real("z_H", "parameter", "CoM height above the ground plane (3.7)", "m", start=0.8, min=1e-6),
-        Real("T_s", "parameter", "step duration", "s", start=0.3, min=1e-6),
+        MASS, COM_HEIGHT, STEP_DURATION,
         Real("W", "parameter", "step width of the periodic gait (3.21)", "m", start=0.27, min=0.0),
-        Real("g", "parameter", "gravitational acceleration", "m/s2", start=9.81, min=1e-6),
+        GRAVITY,
         *[Real(s, "input", f"measured ALIP state {s} about the stance contact", UNIT[s], start=0.0)
           for s in STATE],
         Real("t_in_step", "input", "time since the last impact (prediction horizon T_s - t_in_step, clipped at 0)",
@@ -116,7 +113,7 @@ Positions are not regulated and no constraints are imposed. `mu` is accepted for
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    codegen_sources=("models/alip_casadi.py", "controllers/alip_1step.py"),
+    codegen_sources=("models/alip_casadi.py", "controllers/alip_1step.py", "fmus/alip_ports.py"),
     step_size=4e-3,
     lifecycle_inputs={"x_c": 0.05, "L_y": 10.0, "L_x": -2.0, "t_in_step": 0.1, "v_x_des": 0.5},
 )

@@ -5,10 +5,9 @@ import math
 
 import numpy as np
 
+from fmus.alip_ports import COM_HEIGHT, GRAVITY, IMPACT_MODEL, MASS, SLOPES, STATE, STEP_DURATION, UNIT
 from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
 
-STATE = ("x_c", "y_c", "L_x", "L_y")
-UNIT = {"x_c": "m", "y_c": "m", "L_x": "kg.m2/s", "L_y": "kg.m2/s"}
 OUTPUTS = STATE + ("t_in_step", "stance", "impact_count", "p_st_x", "p_st_y", "p_st_z")
 
 
@@ -112,12 +111,7 @@ each impact, so the CoM position is `p_st + (x_c, y_c, .)`. Reference: `models.a
 `impact_B_412`, `apply_impact`.
 """,
     variables=[
-        Real("m", "parameter", "total mass", "kg", start=31.8852, min=1e-6),
-        Real("z_H", "parameter", "CoM height above the ground plane (3.7)", "m", start=0.8, min=1e-6),
-        Real("T_s", "parameter", "step duration", "s", start=0.3, min=1e-6),
-        Real("g", "parameter", "gravitational acceleration", "m/s2", start=9.81, min=1e-6),
-        Integer("impact_model", "parameter", "impact map: 0 = (3.12), 1 = slope-aware (4.12)", start=0,
-                min=0, max=1, allowed=(0, 1)),
+        MASS, COM_HEIGHT, STEP_DURATION, GRAVITY, IMPACT_MODEL,
         Real("x_c0", "parameter", "initial x_c", "m", start=0.0),
         Real("y_c0", "parameter", "initial y_c", "m", start=0.0),
         Real("L_x0", "parameter", "initial L_x", "kg.m2/s", start=0.0),
@@ -128,8 +122,7 @@ each impact, so the CoM position is `p_st + (x_c, y_c, .)`. Reference: `models.a
              start=0.0, min=0.0),
         Real("u_x", "input", "foot placement x for the next impact (stance to next contact)", "m", start=0.0),
         Real("u_y", "input", "foot placement y for the next impact (stance to next contact)", "m", start=0.0),
-        Real("k_x", "input", "ground slope tan(alpha_x), sagittal", "1", start=0.0),
-        Real("k_y", "input", "ground slope tan(alpha_y), lateral", "1", start=0.0),
+        *SLOPES,
         *[Real(s, "output", f"ALIP state {s} about the stance contact", UNIT[s]) for s in STATE],
         Real("t_in_step", "output", "time since the last impact", "s"),
         Integer("stance", "output", "current stance: +1 left, -1 right"),
@@ -148,7 +141,7 @@ each impact, so the CoM position is `p_st + (x_c, y_c, .)`. Reference: `models.a
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    codegen_sources=("models/alip_casadi.py",),
+    codegen_sources=("models/alip_casadi.py", "fmus/alip_ports.py"),
     step_size=5e-4,
     lifecycle_inputs={"x_c0": 0.05, "L_y0": 10.0, "L_x0": -2.0, "u_x": 0.1, "u_y": -0.2},
 )

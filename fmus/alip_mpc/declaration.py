@@ -6,11 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.alip_ports import STATE, UNIT
 from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
 
 N_MAX = 8
-STATE = ("x_c", "y_c", "L_x", "L_y")
-UNIT = {"x_c": "m", "y_c": "m", "L_x": "kg.m2/s", "L_y": "kg.m2/s"}
 ROBOTS = ("cassie", "digit")
 SLACK_OUT = ("slack_x_com", "slack_slip_x", "slack_slip_y", "slack_fp_x", "slack_fp_y")
 _README = Path(__file__).with_name("README.md")
@@ -214,7 +213,8 @@ FMU = FMUDeclaration(
     random_cases=random_cases,
     reference=reference,
     extra_sources=("alip_mpc_core.c", "fmus/qp/dense_qp.c"),
-    codegen_sources=("controllers/alip_mpc.py", "models/data/alip_cassie.toml", "models/data/alip_digit.toml"),
+    codegen_sources=("controllers/alip_mpc.py", "models/data/alip_cassie.toml", "models/data/alip_digit.toml",
+                     "fmus/alip_ports.py"),
     step_size=4e-3,
     lifecycle_inputs={"x_c": 0.03, "y_c": -0.1, "L_x": 3.0, "L_y": 8.0, "t_in_step": 0.1, "v_x_des": 0.3},
 )

@@ -3,10 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmus.toolchain import Case, FMUDeclaration, Integer, Real
+from fmus.alip_ports import IMPACT_MODEL, MASS, SLOPES, STATE, UNIT
+from fmus.toolchain import Case, FMUDeclaration, Real
 
-STATE = ("x_c", "y_c", "L_x", "L_y")
-UNIT = {"x_c": "m", "y_c": "m", "L_x": "kg.m2/s", "L_y": "kg.m2/s"}
 INPUTS = STATE + ("u_x", "u_y", "k_x", "k_y", "v_x_eos", "v_y_eos", "v_z_eos")
 
 
@@ -73,14 +72,11 @@ Stateless: the outputs follow the inputs immediately (direct feedthrough); `fmi2
 Reference: `models.alip.apply_impact` with `impact_B_312` / `impact_B_412`.
 """,
     variables=[
-        Real("m", "parameter", "total mass", "kg", start=31.8852, min=1e-6),
-        Integer("impact_model", "parameter", "impact map: 0 = (3.12), 1 = slope-aware (4.12)", start=0,
-                min=0, max=1, allowed=(0, 1)),
+        MASS, IMPACT_MODEL,
         *[Real(s, "input", f"pre-impact {s} about the old contact", UNIT[s], start=0.0) for s in STATE],
         Real("u_x", "input", "foot placement, old contact to new contact, x (heading frame)", "m", start=0.0),
         Real("u_y", "input", "foot placement, old contact to new contact, y (heading frame)", "m", start=0.0),
-        Real("k_x", "input", "ground slope tan(alpha_x), sagittal", "1", start=0.0),
-        Real("k_y", "input", "ground slope tan(alpha_y), lateral", "1", start=0.0),
+        *SLOPES,
         Real("v_x_eos", "input", "CoM velocity x at the end of the step", "m/s", start=0.0),
         Real("v_y_eos", "input", "CoM velocity y at the end of the step", "m/s", start=0.0),
         Real("v_z_eos", "input", "CoM velocity z at the end of the step", "m/s", start=0.0),
@@ -89,6 +85,6 @@ Reference: `models.alip.apply_impact` with `impact_B_312` / `impact_B_412`.
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    codegen_sources=("models/alip_casadi.py",),
+    codegen_sources=("models/alip_casadi.py", "fmus/alip_ports.py"),
     step_size=1e-3,
 )
