@@ -1,18 +1,14 @@
 """io_l_rabbit.fmu: input-output linearising (IO-L) controller of RABBIT, thesis (A.8)-(A.11)."""
 from __future__ import annotations
 
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from fmus.rabbit_gait import (COORDS, DEGREE, JOINTS, ROWS, gait_library, gait_parameter_variables,  # noqa: F401
+                              gait_parameters, rabbit_model, state_near_gait)
 from fmus.toolchain import Case, FMUDeclaration, Integer, Real
 
-COORDS = ("x", "z", "pitch", "right_hip", "right_knee", "left_hip", "left_knee")   # models/rabbit_symbolic.py
-JOINTS = COORDS[3:]
-ROWS = ("st_hip", "st_knee", "sw_hip", "sw_knee")        # stance-relative output order of the gait
-DEGREE = 5
-DEFAULT_GAIT = "flat_v050"
 _README = Path(__file__).with_name("README.md")
 
 
@@ -30,38 +26,15 @@ def casadi_functions():
     return out
 
 
-@lru_cache(maxsize=1)
-def _library():
-    from models.hzd import load_library
-
-    return load_library()
-
-
-@lru_cache(maxsize=1)
-def _rabbit():
-    from models.rabbit_symbolic import RabbitModel
-
-    return RabbitModel.from_toml()
-
-
-def gait_parameters(gait) -> dict:
-    """FMU parameter values of a :class:`models.hzd.Gait` (``alpha_<row>_<k>``, ``theta_begin``, ``theta_end``)."""
-    if gait.degree != DEGREE:
-        raise ValueError(f"gait {gait.name!r} has degree {gait.degree}; io_l_rabbit takes degree {DEGREE}")
-    p = {f"alpha_{r}_{k}": float(gait.alpha[i, k]) for i, r in enumerate(ROWS) for k in range(DEGREE + 1)}
-    p.update(theta_begin=float(gait.theta_begin), theta_end=float(gait.theta_end))
-    return p
-
-
 def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
     """States near a random gait of the library (random phase, perturbed configuration and velocity,
     either stance, random stance-foot position), random gains and torque limit."""
     from controllers.rabbit_iol import pd_gains
     from controllers.rabbit_iol_reference import iol_reference
 
-    lib = _library()
+    lib = gait_library()
     names = sorted(lib)
-    rabbit = _rabbit()
+    rabbit = rabbit_model()
     cases = []
     while len(cases) < n:
         g = lib[names[int(rng.integers(len(names)))]]
@@ -71,12 +44,7 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
         steps = []
         for _ in range(int(rng.integers(1, 4))):
             leg = ("right", "left")[int(rng.integers(2))]
-            s = float(rng.uniform(0.0, 1.0))
-            q5 = g.configuration(s) + rng.normal(0.0, 0.01, 5)
-            dq5 = g.configuration_ds(s) * g.sdot_plus * rng.uniform(0.8, 1.2) + rng.normal(0.0, 0.1, 5)
-            if leg == "left":
-                q5, dq5 = q5[[0, 3, 4, 1, 2]], dq5[[0, 3, 4, 1, 2]]
-            q, dq = rabbit.pinned(leg).to_floating(q5, dq5, rng.uniform([-2.0, -0.3], [2.0, 0.5]))
+            q, dq = state_near_gait(rng, g, leg, s_range=(0.0, 1.0), speed_range=(0.8, 1.2), foot_x=2.0)
             dq[:2] += rng.normal(0.0, 0.01, 2)        # a little stance-foot velocity (the plant's drift)
             r = iol_reference(rabbit, q, dq, leg, g.alpha, g.theta_begin, g.theta_end,
                               *pd_gains(params["settling_time"], params["damping"]))
@@ -113,7 +81,7 @@ def reference(case: Case) -> list[dict]:
         q = np.array([x[f"q_{c}"] for c in COORDS])
         dq = np.array([x[f"qd_{c}"] for c in COORDS])
         leg = "left" if x["stance"] == 1 else "right"
-        r = iol_reference(_rabbit(), q, dq, leg, alpha, P["theta_begin"], P["theta_end"], Kp, Kd)
+        r = iol_reference(rabbit_model(), q, dq, leg, alpha, P["theta_begin"], P["theta_end"], Kp, Kd)
         tau = np.clip(r["u"], -P["tau_max"], P["tau_max"])
         row = {f"tau_{j}": float(tau[i]) for i, j in enumerate(JOINTS)}
         row.update({f"y_{rw}": float(r["y"][i]) for i, rw in enumerate(ROWS)})
@@ -123,26 +91,12 @@ def reference(case: Case) -> list[dict]:
     return out
 
 
-def _default_gait_parameters() -> dict:
-    import json
-
-    data = json.loads((Path(__file__).resolve().parents[2] / "models" / "gaits" / f"{DEFAULT_GAIT}.json").read_text())
-    p = {f"alpha_{r}_{k}": float(data["alpha"][i][k]) for i, r in enumerate(ROWS) for k in range(DEGREE + 1)}
-    p.update(theta_begin=float(data["theta_begin"]), theta_end=float(data["theta_end"]))
-    return p
-
-
-_G = _default_gait_parameters()
-
 FMU = FMUDeclaration(
     name="io_l_rabbit",
     description="RABBIT input-output linearising controller (Gibson 2023, (A.8)-(A.11)), HZD gait as parameters",
     doc=_README.read_text().split("\n", 2)[2],
     variables=[
-        *[Real(f"alpha_{r}_{k}", "parameter", f"Bezier coefficient {k} of the {r.replace('_', ' ')} virtual "
-               f"constraint (A.6)", "rad", start=_G[f"alpha_{r}_{k}"]) for r in ROWS for k in range(DEGREE + 1)],
-        Real("theta_begin", "parameter", "stance-leg angle at s = 0 (A.7)", "rad", start=_G["theta_begin"]),
-        Real("theta_end", "parameter", "stance-leg angle at s = 1 (A.7)", "rad", start=_G["theta_end"]),
+        *gait_parameter_variables(),
         Real("settling_time", "parameter", "2 % settling time of the output dynamics (A.11)", "s", start=0.1,
              min=1e-3, max=10.0),
         Real("damping", "parameter", "damping ratio of the output dynamics (A.11)", "1", start=1.0, min=1e-2,
@@ -164,7 +118,8 @@ FMU = FMUDeclaration(
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    codegen_sources=("controllers/rabbit_iol.py", "models/hzd.py", "models/rabbit_symbolic.py",
+    extra_sources=("fmus/rabbit_common/rabbit_gait.c",),
+    codegen_sources=("fmus/rabbit_gait.py", "controllers/rabbit_iol.py", "models/hzd.py", "models/rabbit_symbolic.py",
                      "models/robots/rabbit.toml", "fmus/io_l_rabbit/declaration.py"),
     step_size=1e-3,
     lifecycle_inputs={"q_right_hip": 3.3, "qd_left_knee": -0.5},

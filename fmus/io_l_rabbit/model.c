@@ -3,19 +3,12 @@
 
 #include "fmu_instance.h"
 #include "model_functions.h"
+#include "rabbit_gait.h"
 
 #define NQ 7
-#define NGAIT 26
 
 fmi2Status model_exit_initialization(ModelInstance *inst) {
-    ModelVariables *v = V(inst);
-    if (!(v->theta_end - v->theta_begin > 1e-3)) {
-        fmu_log(inst, fmi2Error, "logStatusError",
-                "io_l_rabbit: theta_end (%g) must exceed theta_begin (%g) by more than 1e-3 rad",
-                v->theta_end, v->theta_begin);
-        return fmi2Error;
-    }
-    return fmi2OK;
+    return rabbit_gait_valid(inst, "io_l_rabbit") ? fmi2OK : fmi2Error;
 }
 
 fmi2Status model_calculate_outputs(ModelInstance *inst) {
@@ -24,23 +17,12 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
                           v->q_left_knee};
     const double dq[NQ] = {v->qd_x, v->qd_z, v->qd_pitch, v->qd_right_hip, v->qd_right_knee, v->qd_left_hip,
                            v->qd_left_knee};
-    const double alpha[24] = {      /* column-major (4 x 6): rows st_hip, st_knee, sw_hip, sw_knee */
-        v->alpha_st_hip_0, v->alpha_st_knee_0, v->alpha_sw_hip_0, v->alpha_sw_knee_0,
-        v->alpha_st_hip_1, v->alpha_st_knee_1, v->alpha_sw_hip_1, v->alpha_sw_knee_1,
-        v->alpha_st_hip_2, v->alpha_st_knee_2, v->alpha_sw_hip_2, v->alpha_sw_knee_2,
-        v->alpha_st_hip_3, v->alpha_st_knee_3, v->alpha_sw_hip_3, v->alpha_sw_knee_3,
-        v->alpha_st_hip_4, v->alpha_st_knee_4, v->alpha_sw_hip_4, v->alpha_sw_knee_4,
-        v->alpha_st_hip_5, v->alpha_st_knee_5, v->alpha_sw_hip_5, v->alpha_sw_knee_5};
-    double gait[NGAIT], gains[2], u[4], y[4], dy[4], s, lam[2];
+    double gait[RABBIT_GAIT_LEN], gains[2], u[4], y[4], dy[4], s, lam[2];
     const double *arg[4];
     double *res[5];
     double wn;
     int i, n_sat = 0;
-    for (i = 0; i < 24; ++i) {
-        gait[i] = alpha[i];
-    }
-    gait[24] = v->theta_begin;
-    gait[25] = v->theta_end;
+    rabbit_gait_vector(v, gait);
     wn = 4.0 / (v->damping * v->settling_time);  /* (A.11) gains from settling time and damping ratio */
     gains[0] = wn * wn;
     gains[1] = 2.0 * v->damping * wn;

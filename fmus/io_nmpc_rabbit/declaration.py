@@ -6,15 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus import rabbit_gait
+from fmus.rabbit_gait import (COORDS, DEGREE, JOINTS, ROWS, gait_library, gait_parameter_variables,  # noqa: F401
+                              gait_parameters, rabbit_model)
 from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
 
-COORDS = ("x", "z", "pitch", "right_hip", "right_knee", "left_hip", "left_knee")
-JOINTS = COORDS[3:]
-ROWS = ("st_hip", "st_knee", "sw_hip", "sw_knee")
 STATE_NAMES = tuple(f"q_{c}" for c in COORDS) + tuple(f"qd_{c}" for c in COORDS)
-DEGREE = 5
 N_MAX = 20
-DEFAULT_GAIT = "flat_v050"
 WORK_DOUBLES = 60000        # >= sizeof(IonmpcWork) / 8 (checked at compile time in model.c)
 _README = Path(__file__).with_name("README.md")
 
@@ -35,31 +33,10 @@ def casadi_functions():
 
 
 @lru_cache(maxsize=1)
-def _library():
-    from models.hzd import load_library
-
-    return load_library()
-
-
-@lru_cache(maxsize=1)
-def _rabbit():
-    from models.rabbit_symbolic import RabbitModel
-
-    return RabbitModel.from_toml()
-
-
-@lru_cache(maxsize=1)
 def _functions():
     from controllers.rabbit_ionmpc import stage_functions
 
-    return stage_functions(_rabbit())
-
-
-def gait_parameters(gait) -> dict:
-    """FMU parameter values of a :class:`models.hzd.Gait`."""
-    p = {f"alpha_{r}_{k}": float(gait.alpha[i, k]) for i, r in enumerate(ROWS) for k in range(DEGREE + 1)}
-    p.update(theta_begin=float(gait.theta_begin), theta_end=float(gait.theta_end))
-    return p
+    return stage_functions(rabbit_model())
 
 
 def settings_of(P: dict):
@@ -77,20 +54,15 @@ def settings_of(P: dict):
 
 
 def state_near_gait(rng, g, leg, noise_q=0.01, noise_dq=0.1, s_range=(0.0, 0.95)):
-    """A floating state near gait ``g`` at a random phase, for stance ``leg``."""
-    rabbit = _rabbit()
-    s = float(rng.uniform(*s_range))
-    q5 = g.configuration(s) + rng.normal(0.0, noise_q, 5)
-    dq5 = g.configuration_ds(s) * g.sdot_plus * rng.uniform(0.9, 1.1) + rng.normal(0.0, noise_dq, 5)
-    if leg == "left":
-        q5, dq5 = q5[[0, 3, 4, 1, 2]], dq5[[0, 3, 4, 1, 2]]
-    q, dq = rabbit.pinned(leg).to_floating(q5, dq5, rng.uniform([-1.0, -0.3], [1.0, 0.5]))
+    """A floating state ``[q, dq]`` near gait ``g`` at a random phase, for stance ``leg``
+    (:func:`fmus.rabbit_gait.state_near_gait`, speed factor 0.9-1.1, stance foot within 1 m of the origin)."""
+    q, dq = rabbit_gait.state_near_gait(rng, g, leg, s_range, (0.9, 1.1), 1.0, noise_q, noise_dq)
     return np.concatenate([q, dq])
 
 
 def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
     """Near-gait states, short horizons (the reference is the Python SQP), constraints sometimes active."""
-    lib = _library()
+    lib = gait_library()
     names = sorted(lib)
     cases = []
     while len(cases) < n:
@@ -163,18 +135,6 @@ def reference(case: Case) -> list[dict]:
     return out
 
 
-def _default_gait_parameters() -> dict:
-    import json
-
-    data = json.loads((Path(__file__).resolve().parents[2] / "models" / "gaits" / f"{DEFAULT_GAIT}.json").read_text())
-    p = {f"alpha_{r}_{k}": float(data["alpha"][i][k]) for i, r in enumerate(ROWS) for k in range(DEGREE + 1)}
-    p.update(theta_begin=float(data["theta_begin"]), theta_end=float(data["theta_end"]))
-    return p
-
-
-_G = _default_gait_parameters()
-
-
 def _unit(name):
     c = name.split("_", 1)[1]
     if name.startswith("q_"):
@@ -187,10 +147,7 @@ FMU = FMUDeclaration(
     description="RABBIT input-output NMPC (Gibson 2023, (A.12)-(A.18)): Gauss-Newton SQP, dual active-set QP",
     doc=_README.read_text().split("\n", 2)[2],
     variables=[
-        *[Real(f"alpha_{r}_{k}", "parameter", f"Bezier coefficient {k} of the {r.replace('_', ' ')} virtual "
-               f"constraint (A.6)", "rad", start=_G[f"alpha_{r}_{k}"]) for r in ROWS for k in range(DEGREE + 1)],
-        Real("theta_begin", "parameter", "stance-leg angle at s = 0 (A.7)", "rad", start=_G["theta_begin"]),
-        Real("theta_end", "parameter", "stance-leg angle at s = 1 (A.7)", "rad", start=_G["theta_end"]),
+        *gait_parameter_variables(),
         Real("settling_time", "parameter", "2 % settling time of the output dynamics (A.11)", "s", start=0.1,
              min=1e-3, max=10.0),
         Real("damping", "parameter", "damping ratio (A.11), >= 1/sqrt(2) for the LQR terminal cost", "1",
@@ -238,8 +195,8 @@ FMU = FMUDeclaration(
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    extra_sources=("ionmpc_core.c", "fmus/qp/dense_qp.c"),
-    codegen_sources=("controllers/rabbit_ionmpc.py", "controllers/rabbit_iol.py", "models/hzd.py",
+    extra_sources=("ionmpc_core.c", "fmus/qp/dense_qp.c", "fmus/rabbit_common/rabbit_gait.c"),
+    codegen_sources=("fmus/rabbit_gait.py", "controllers/rabbit_ionmpc.py", "controllers/rabbit_iol.py", "models/hzd.py",
                      "models/rabbit_symbolic.py", "models/robots/rabbit.toml", "fmus/io_nmpc_rabbit/declaration.py"),
     step_size=5e-3,
     lifecycle_inputs={"q_right_hip": 3.3, "qd_x": 0.5},

@@ -11,22 +11,16 @@
 #define NX IONMPC_NX
 #define NU IONMPC_NU
 
-typedef void (*stage_fn)(const double **arg, double **res);
+typedef int (*node_fn)(const double *const *arg, double *const *res);   /* a generated mf_stage_* / mf_dyn_* */
 
-static void stage_call(int left, const double *x, const double *u, const IonmpcConfig *c, const double *prm,
-                       double **res) {
+/* Call a generated node function (stage: the QP data of one node; dyn: its IO-L step) with
+ * (x, u, gait, gains, [dt, mu, u_max, z_min]). */
+static void node_call(node_fn f, const double *x, const double *u, const IonmpcConfig *c, const double *prm,
+                      double **res) {
     const double gains[2] = {c->Kp, c->Kd};
     const double *arg[5];
     arg[0] = x; arg[1] = u; arg[2] = c->gait; arg[3] = gains; arg[4] = prm;
-    if (left) mf_stage_left(arg, res); else mf_stage_right(arg, res);
-}
-
-static void dyn_call(int left, const double *x, const double *u, const IonmpcConfig *c, const double *prm,
-                     double **res) {
-    const double gains[2] = {c->Kp, c->Kd};
-    const double *arg[5];
-    arg[0] = x; arg[1] = u; arg[2] = c->gait; arg[3] = gains; arg[4] = prm;
-    if (left) mf_dyn_left(arg, res); else mf_dyn_right(arg, res);
+    f(arg, res);
 }
 
 static void term_call(int left, const double *x, const IonmpcConfig *c, double **res) {
@@ -113,7 +107,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
         memcpy(x, x0, sizeof x);
         rd_[0] = xn; rd_[1] = cd; rd_[2] = et; rd_[3] = ed; rd_[4] = &zz; rd_[5] = &ss; rd_[6] = tt; rd_[7] = ll;
         for (k = 0; k < N; ++k) {
-            dyn_call(left, x, zero_u, c, prm, rd_);
+            node_call(left ? mf_dyn_left : mf_dyn_right, x, zero_u, c, prm, rd_);
             memcpy(x, xn, sizeof x);
             rs[0] = eta; rs[1] = Eta_x; rs[2] = &s; rs[3] = &sdot;
             term_call(left, x, c, rs);
@@ -140,7 +134,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                 const double *xk = w->X + NX * k;
                 rs[0] = xn; rs[1] = A; rs[2] = B; rs[3] = cc; rs[4] = Cx; rs[5] = Cu; rs[6] = eta; rs[7] = Eta_x;
                 rs[8] = e; rs[9] = Ex; rs[10] = Eu; rs[11] = &zsw; rs[12] = Zx; rs[13] = &sk; rs[14] = tau;
-                stage_call(left, xk, w->U + NU * k, c, prm, rs);
+                node_call(left ? mf_stage_left : mf_stage_right, xk, w->U + NU * k, c, prm, rs);
                 ncol = NU * (k + 1);                   /* causality: x_k depends on u_0..u_{k-1} only */
                 /* Per column j of dx_k/dU (S_j = 0 for the columns of u_k, by causality):
                  *   residual rows [sq .* Eta_x S_j; Ex S_j + Eu E_k] (Q = 0: the e rows only); the residual
@@ -201,7 +195,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
                     double et2[8], Et2[8 * NX], e2[4], Ex2[4 * NX], Eu2[4 * NU];
                     rs[6] = et2; rs[7] = Et2; rs[8] = e2; rs[9] = Ex2; rs[10] = Eu2; rs[11] = &zsw; rs[12] = Zx;
                     rs[13] = &sk; rs[14] = tau;
-                    stage_call(left, w->X + NX * N, zero_u, c, prm, rs);
+                    node_call(left ? mf_stage_left : mf_stage_right, w->X + NX * N, zero_u, c, prm, rs);
                 }
                 for (j = 0; j < nv; ++j) {
                     double v = 0.0;
@@ -243,7 +237,7 @@ int ionmpc_solve(IonmpcWork *w, const IonmpcConfig *c, const double *x0, int lef
         double cd[IONMPC_NCS], et[8], ed[4], zz, ss;
         double *rd_[8];
         rd_[0] = xn; rd_[1] = cd; rd_[2] = et; rd_[3] = ed; rd_[4] = &zz; rd_[5] = &ss; rd_[6] = tau; rd_[7] = lam;
-        dyn_call(left, x0, N > 0 ? w->U : zero_u, c, prm, rd_);
+        node_call(left ? mf_dyn_left : mf_dyn_right, x0, N > 0 ? w->U : zero_u, c, prm, rd_);
     }
     memcpy(res->tau, tau, sizeof tau);
     memcpy(res->lam, lam, sizeof lam);

@@ -7,23 +7,16 @@
 #include "fmu_instance.h"
 #include "ionmpc_core.h"
 #include "model_functions.h"
+#include "rabbit_gait.h"
 
 typedef char ionmpc_work_fits[(sizeof(IonmpcWork) <= sizeof(((ModelState *)0)->work)) ? 1 : -1];
+typedef char ionmpc_gait_layout[(IONMPC_NGAIT == RABBIT_GAIT_LEN) ? 1 : -1];
 
 static IonmpcWork *work_of(ModelInstance *inst) { return (IonmpcWork *)(void *)S(inst)->work; }
 
 static void config_of(const ModelVariables *v, IonmpcConfig *c) {
-    const double alpha[24] = {
-        v->alpha_st_hip_0, v->alpha_st_knee_0, v->alpha_sw_hip_0, v->alpha_sw_knee_0,
-        v->alpha_st_hip_1, v->alpha_st_knee_1, v->alpha_sw_hip_1, v->alpha_sw_knee_1,
-        v->alpha_st_hip_2, v->alpha_st_knee_2, v->alpha_sw_hip_2, v->alpha_sw_knee_2,
-        v->alpha_st_hip_3, v->alpha_st_knee_3, v->alpha_sw_hip_3, v->alpha_sw_knee_3,
-        v->alpha_st_hip_4, v->alpha_st_knee_4, v->alpha_sw_hip_4, v->alpha_sw_knee_4,
-        v->alpha_st_hip_5, v->alpha_st_knee_5, v->alpha_sw_hip_5, v->alpha_sw_knee_5};
     double wn = 4.0 / (v->damping * v->settling_time);   /* (A.11) gains from settling time and damping */
-    memcpy(c->gait, alpha, sizeof alpha);
-    c->gait[24] = v->theta_begin;
-    c->gait[25] = v->theta_end;
+    rabbit_gait_vector(v, c->gait);
     c->Kp = wn * wn;
     c->Kd = 2.0 * v->damping * wn;
     c->N = v->N; c->dt = v->dt; c->mu = v->mu; c->u_max = v->u_max; c->z_min = v->z_min;
@@ -33,13 +26,7 @@ static void config_of(const ModelVariables *v, IonmpcConfig *c) {
 }
 
 fmi2Status model_exit_initialization(ModelInstance *inst) {
-    ModelVariables *v = V(inst);
-    if (!(v->theta_end - v->theta_begin > 1e-3)) {
-        fmu_log(inst, fmi2Error, "logStatusError",
-                "io_nmpc_rabbit: theta_end (%g) must exceed theta_begin (%g) by more than 1e-3 rad",
-                v->theta_end, v->theta_begin);
-        return fmi2Error;
-    }
+    if (!rabbit_gait_valid(inst, "io_nmpc_rabbit")) return fmi2Error;
     S(inst)->n_warm = S(inst)->n_pending = 0;
     S(inst)->warm_stance = S(inst)->pending_stance = 0;
     return fmi2OK;
