@@ -143,3 +143,41 @@ def test_shortened_loop_drift_check_fails_without_constraint_stabilisation():
     tolerance = next(c.tolerance for c in all_checks() if c.name == "plant.cassie.loop_closure_drift")
     broken, _ = loop_drift("cassie", baumgarte_omega=0.0)
     assert broken > 100 * tolerance, broken
+
+
+def _random_configurations(p, rng, n):
+    """n configurations about the default one (every coordinate perturbed by N(0, 0.3), quaternions normalised)."""
+    names = p.core.coordinate_names
+    out = []
+    for _ in range(n):
+        q = np.array(p.q, dtype=float) + rng.normal(0.0, 0.3, len(names))
+        for i, name in enumerate(names):
+            if name == "qw" or name.endswith(":qw"):
+                q[i:i + 4] /= np.linalg.norm(q[i:i + 4])
+        out.append(q)
+    return out
+
+
+@pytest.mark.parametrize("robot", ["rabbit", "cassie", "digit", "digit_no_rods"])
+def test_tree_factored_mass_matrix_equals_simbody_calc_m(robot):
+    """The solve's composite-rigid-body mass matrix, factorised along the tree (D = L^T L), reproduces Simbody's
+    calcM (plus the reflected rotor inertia) at random configurations."""
+    p = plant.Plant(robot)
+    for q in _random_configurations(p, np.random.default_rng(1), 10):
+        M = p.core.mass_matrix(q)
+        assert np.abs(p.core.factored_mass_matrix(q) - M).max() <= 1e-13 * np.abs(M).max()
+
+
+@pytest.mark.parametrize("robot", ["rabbit", "cassie", "digit"])
+def test_hinge_column_station_jacobians_equal_simbody_station_jacobians(robot):
+    """The solve's station Jacobians (built from Simbody's hinge columns) equal calcStationJacobian for every
+    contact point and loop point at random configurations."""
+    p = plant.Plant(robot)
+    pts = [(c.body, c.pos) for c in p.spec.contacts]
+    pts += [(l.body_a, l.point_a) for l in p.spec.loops] + [(l.body_b, l.point_b) for l in p.spec.loops]
+    bodies = [p.core.body_index(b) for b, _ in pts]
+    points = [np.array(x, dtype=float) for _, x in pts]
+    for q in _random_configurations(p, np.random.default_rng(2), 10):
+        J = p.core.stations_jacobian(q, bodies, points)
+        ref = np.vstack([p.core.station_jacobian(q, b, x) for b, x in zip(bodies, points)])
+        assert np.abs(J - ref).max() <= 1e-13 * max(1.0, np.abs(ref).max())

@@ -4,6 +4,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <map>
+
 #include "hybrid.hpp"
 
 namespace py = pybind11;
@@ -176,6 +178,14 @@ PYBIND11_MODULE(_plant, m) {
       .def_property_readonly("max_constraint_drift", &HybridPlant::max_constraint_drift)
       .def("reset_constraint_drift", &HybridPlant::reset_constraint_drift)
       .def_property_readonly("num_rhs_evals", &HybridPlant::num_rhs_evals)
+      .def("integrator_stats", [](const HybridPlant& p) {  // cumulative counters (IntegratorStats)
+        const IntegratorStats s = p.integrator_stats();
+        return std::map<std::string, long>{{"steps", s.steps}, {"rhs_evals", s.rhs_evals},
+                                           {"err_test_fails", s.err_test_fails}, {"nonlin_iters", s.nonlin_iters},
+                                           {"nonlin_conv_fails", s.nonlin_conv_fails}, {"root_evals", s.root_evals},
+                                           {"reinits", s.reinits}, {"solves", s.solves},
+                                           {"solve_reuses", s.solve_reuses}};
+      })
       .def("eval_rhs", &HybridPlant::eval_rhs, py::arg("n") = 1, py::call_guard<py::gil_scoped_release>())
       .def("guards", [](HybridPlant& p) {  // the CVODE root functions at the current state (2 per contact)
         std::vector<double> g(2 * p.num_contacts());
@@ -191,6 +201,19 @@ PYBIND11_MODULE(_plant, m) {
       .def("mass_matrix", [](HybridPlant& p, const Eigen::VectorXd& q) {
         p.model().set_state(q, Eigen::VectorXd::Zero(p.model().nu()));
         return p.model().mass_matrix();
+      })
+      .def("factored_mass_matrix", [](HybridPlant& p, const Eigen::VectorXd& q) {  // L^T L of the solve's path
+        p.model().set_state(q, Eigen::VectorXd::Zero(p.model().nu()));
+        p.model().factor_mass();
+        return p.model().factored_mass_matrix();
+      })
+      .def("stations_jacobian", [](HybridPlant& p, const Eigen::VectorXd& q, const std::vector<int>& bodies,
+                                   const std::vector<Eigen::Vector3d>& points) {  // the solve's stacked J
+        p.model().set_state(q, Eigen::VectorXd::Zero(p.model().nu()));
+        Eigen::MatrixXd J;
+        Eigen::VectorXd Jdotu, pos, vel;
+        p.model().stations(bodies, points, J, Jdotu, pos, vel);
+        return J;
       })
       .def("bias", [](HybridPlant& p, const Eigen::VectorXd& q, const Eigen::VectorXd& u) {
         p.model().set_state(q, u);

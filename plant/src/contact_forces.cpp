@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace plant {
 
@@ -127,9 +128,44 @@ void HybridPlant::redistribute_groups(const std::vector<Vector3d>& p, const std:
 //   D qdd + h = B tau + Q_ext + F^T lambda,     A qdd + Adot u = -2 w (A u) - w^2 phi   (Baumgarte)
 // with one row per constrained direction: stick rows n, t1 (, t2); slip row n whose force direction is
 // n - mu s (Coulomb friction opposing the sliding direction s); loop rows e_k (p_a - p_b).
+void HybridPlant::solve_key(double t, const std::vector<Mode>& modes, std::vector<double>& key) const {
+  key.clear();
+  key.push_back(t);
+  key.insert(key.end(), model_.q().data(), model_.q().data() + model_.nq());
+  key.insert(key.end(), model_.u().data(), model_.u().data() + model_.nu());
+  key.insert(key.end(), tau_.data(), tau_.data() + tau_.size());
+  for (const ExternalForce& e : ext_) {
+    key.push_back(e.body);
+    key.push_back(e.t0);
+    for (int r = 0; r < 3; ++r) key.insert(key.end(), {e.point[r], e.force[r], e.rate[r]});
+  }
+  for (int i = 0; i < num_contacts(); ++i) {
+    const ContactState& c = cs_[i];
+    key.insert(key.end(), {double(int(modes[i])), enabled_[i] ? 1.0 : 0.0, double(c.patch)});
+    for (int r = 0; r < 3; ++r) key.insert(key.end(), {c.anchor[r], c.slip_dir[r]});
+  }
+  for (const auto& patch : terrain_.spec().patches) key.push_back(patch.mu);
+}
+
 Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
+  solve_key(t, modes, key_);
+  for (int k = 0; k < kMemo; ++k)
+    if (key_.size() == memo_key_[k].size() &&
+        std::memcmp(key_.data(), memo_key_[k].data(), key_.size() * sizeof(double)) == 0) {
+      ++stats_.solve_reuses;
+      return memo_[k];
+    }
+  const int k = memo_next_;
+  memo_next_ = (memo_next_ + 1) % kMemo;
+  memo_[k] = compute_dynamics(t, modes);
+  memo_key_[k].swap(key_);
+  return memo_[k];
+}
+
+Dynamics HybridPlant::compute_dynamics(double t, const std::vector<Mode>& modes) {
   const int nu = model_.nu(), nc = num_contacts();
   const bool planar = model_.planar();
+  ++stats_.solves;
   Dynamics d;
   VectorXd rhs = model_.actuation(tau_) + model_.spring_force() - model_.bias();
   for (const ExternalForce& e : ext_) {
@@ -211,23 +247,36 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
       }
     }
   }
+  // Schur complement with the tree factorisation D = L^T L (model.cpp): Y = L^-T F^T, the Delassus matrix
+  // A D^-1 F^T = (L^-T A^T)^T Y, the free accelerations u0 = L^-1 L^-T rhs, udot = L^-1 (L^-T rhs + Y lambda).
   const int m = int(Arows.size());
-  MatrixXd Bm(nu, 1 + m);  // [rhs, F^T]: one pass of D^-1 for the free accelerations and the force columns
-  Bm.col(0) = rhs;
-  for (int r = 0; r < m; ++r) Bm.col(1 + r) = Frows[r].transpose();
-  const MatrixXd X = model_.solve_mass(Bm);
-  VectorXd u0 = X.col(0);
+  model_.factor_mass();
+  VectorXd y = rhs;
+  model_.solve_lt(y.data());
+  VectorXd u0 = y;
+  model_.solve_l(u0.data());
   if (m == 0) {
     d.udot = u0;
   } else {
-    MatrixXd A(m, nu);
+    MatrixXd A(m, nu), YF(nu, m);
     VectorXd bb(m);
-    for (int r = 0; r < m; ++r) { A.row(r) = Arows[r]; bb[r] = b[r]; }
-    MatrixXd MinvFt = X.rightCols(m);
-    MatrixXd Del = A * MinvFt;
+    for (int r = 0; r < m; ++r) {
+      A.row(r) = Arows[r]; bb[r] = b[r];
+      YF.col(r) = Frows[r].transpose();
+      model_.solve_lt(YF.col(r).data());
+    }
+    MatrixXd YA = YF;
+    for (int r = 0; r < m; ++r)
+      if (owner[r].first >= 0 && modes[owner[r].first] == Mode::Slip) {  // slip row: force direction n - mu s
+        YA.col(r) = Arows[r].transpose();
+        model_.solve_lt(YA.col(r).data());
+      }
+    const MatrixXd Del = YA.transpose() * YF;
     // Complete orthogonal decomposition: minimum-norm multipliers when rows are redundant.
     VectorXd lam = Del.completeOrthogonalDecomposition().solve(bb - A * u0);
-    d.udot = u0 + MinvFt * lam;
+    y += YF * lam;
+    model_.solve_l(y.data());
+    d.udot = y;
     for (int r = 0; r < m; ++r) {
       const int i = owner[r].first, k = owner[r].second;
       if (i < 0) continue;

@@ -62,8 +62,38 @@ void HybridPlant::init_cvode() {
   }
 }
 
+namespace {
+// CVODE's own counters of the current run (they restart at every CVodeReInit).
+IntegratorStats cvode_counters(void* mem) {
+  IntegratorStats s;
+  CVodeGetNumSteps(mem, &s.steps);
+  CVodeGetNumRhsEvals(mem, &s.rhs_evals);
+  CVodeGetNumErrTestFails(mem, &s.err_test_fails);
+  CVodeGetNumNonlinSolvIters(mem, &s.nonlin_iters);
+  CVodeGetNumNonlinSolvConvFails(mem, &s.nonlin_conv_fails);
+  CVodeGetNumGEvals(mem, &s.root_evals);
+  return s;
+}
+void add_counters(IntegratorStats& a, const IntegratorStats& b) {
+  a.steps += b.steps;
+  a.rhs_evals += b.rhs_evals;
+  a.err_test_fails += b.err_test_fails;
+  a.nonlin_iters += b.nonlin_iters;
+  a.nonlin_conv_fails += b.nonlin_conv_fails;
+  a.root_evals += b.root_evals;
+}
+}  // namespace
+
+IntegratorStats HybridPlant::integrator_stats() const {
+  IntegratorStats s = stats_;
+  add_counters(s, cvode_counters(cv_->mem));
+  return s;
+}
+
 void HybridPlant::reinit_cvode() {
   const int n = model_.nq() + model_.nu();
+  add_counters(stats_, cvode_counters(cv_->mem));
+  ++stats_.reinits;
   std::copy(x_.data(), x_.data() + n, N_VGetArrayPointer(cv_->y));
   cv_check(CVodeReInit(cv_->mem, t_, cv_->y), "CVodeReInit");
 }

@@ -106,6 +106,20 @@ struct Dynamics {
   MatrixXd J;                         ///< stacked contact Jacobians (3 nc x nu)
 };
 
+/// Integrator work since construction (diagnostic): CVODE's counters summed over its restarts, and the number of
+/// constrained-dynamics solves (right-hand sides, root functions, mode consistency passes).
+struct IntegratorStats {
+  long steps = 0;             ///< CVODE steps
+  long rhs_evals = 0;         ///< right-hand side evaluations requested by CVODE
+  long err_test_fails = 0;    ///< local error test failures
+  long nonlin_iters = 0;      ///< nonlinear (functional or Newton) iterations
+  long nonlin_conv_fails = 0; ///< nonlinear solver convergence failures
+  long root_evals = 0;        ///< root function (guard) evaluations
+  long reinits = 0;           ///< CVODE restarts (CVodeReInit: new inputs, events)
+  long solves = 0;            ///< constrained-dynamics solves computed, any caller
+  long solve_reuses = 0;      ///< solves answered by the previous one (identical inputs: see solve_key)
+};
+
 struct ExternalForce {
   int body = -1;
   Vector3d point{0, 0, 0};   ///< body frame (m)
@@ -175,6 +189,7 @@ class HybridPlant {
   double max_constraint_drift() const { return max_drift_; }  ///< m, since last reset
   void reset_constraint_drift() { max_drift_ = 0; }
   long num_rhs_evals() const { return nrhs_; }
+  IntegratorStats integrator_stats() const;  ///< cumulative counters (see IntegratorStats)
   /// Evaluates the right-hand side n times at the current state (benchmarking the dynamics); returns xdot.
   VectorXd eval_rhs(int n);
 
@@ -185,7 +200,14 @@ class HybridPlant {
 
  private:
   void load(double t, const double* x);  ///< set model state from a CVODE vector
+  /// The constrained dynamics at the model's current (q, u) for the given modes; returns one of the last few
+  /// results when every input is bitwise the same (solve_key), e.g. CVODE's first right-hand side and guards
+  /// after a restart at the state the mode consistency pass has just solved.
   Dynamics solve(double t, const std::vector<Mode>& modes);
+  Dynamics compute_dynamics(double t, const std::vector<Mode>& modes);
+  /// Every input of compute_dynamics as doubles: t, q, u, torques, pushes, and per contact the mode, enabled flag,
+  /// anchor, slip direction, patch, and the friction of every patch.
+  void solve_key(double t, const std::vector<Mode>& modes, std::vector<double>& key) const;
   void settle(double t, const std::vector<int>& not_resting = {});
   /// Returns true if it applied an impact map; with `defer_settle` the post-event settle is then left to the next
   /// advance() (pending_apex_ keeps the points at their apex for it).
@@ -232,6 +254,12 @@ class HybridPlant {
   long impacts_ = 0;
   double max_drift_ = 0;
   long nrhs_ = 0;
+  static constexpr int kMemo = 4;  ///< solves remembered
+  std::array<std::vector<double>, kMemo> memo_key_;  ///< their inputs (solve_key)
+  std::array<Dynamics, kMemo> memo_;                 ///< their results
+  int memo_next_ = 0;              ///< the slot the next solve overwrites
+  std::vector<double> key_;        ///< scratch
+  IntegratorStats stats_;          ///< counters of finished CVODE runs (before the last restart), and solves
   size_t next_fc_ = 0;             ///< next friction change
   std::vector<int> pending_apex_;  ///< points at their apex when a post-impact settle was deferred
   std::string cb_error_;

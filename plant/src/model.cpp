@@ -34,6 +34,8 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
   if (!(spec_.gravity >= 0) || !std::isfinite(spec_.gravity)) fail(spec_, "gravity must be finite and >= 0");
   SimbodyParts& S = *sb_;
   S.mobods.resize(spec_.bodies.size());
+  bparent_.assign(spec_.bodies.size(), -1);
+  icentral_.resize(spec_.bodies.size());
   joint_coord_.assign(spec_.bodies.size(), -1);
   joint_speed_.assign(spec_.bodies.size(), -1);
   for (size_t i = 0; i < spec_.bodies.size(); ++i) {
@@ -41,6 +43,9 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
     if (!(b.mass >= 0) || !std::isfinite(b.mass)) fail(spec_, "body '" + b.name + "': mass must be >= 0");
     total_mass_ += b.mass;
     SimTK::Inertia central(v3(b.inertia_diag), v3(b.inertia_offdiag));
+    const SimTK::Mat33 Ic = central.toMat33();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) icentral_[i](r, c) = Ic(r, c);
     SimTK::Inertia about_origin = central.shiftFromMassCenter(v3(b.com), b.mass);
     SimTK::Body::Rigid info(SimTK::MassProperties(b.mass, v3(b.com), about_origin));
     if (i == 0) {
@@ -67,6 +72,7 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
     for (size_t k = 0; k < i; ++k)
       if (spec_.bodies[k].name == b.parent) p = int(k);
     if (p < 0) fail(spec_, "body '" + b.name + "': parent '" + b.parent + "' is not a body listed before it");
+    bparent_[i] = p;
     SimTK::Vec3 axis = v3(b.joint_axis);
     if (!(axis.norm() > 0)) fail(spec_, "body '" + b.name + "': joint axis must be non-zero");
     SimTK::UnitVec3 a(axis);
@@ -133,6 +139,28 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
       }
     }
   }
+  // Tree over the user speeds: a body's speeds are contiguous and follow its ancestors' (bodies are listed
+  // parent first), so the previous speed on the path to ground always has a smaller index.
+  ubody_.assign(nu_, -1);
+  ulocal_.assign(nu_, 0);
+  uparent_.assign(nu_, -1);
+  blast_.assign(spec_.bodies.size(), -1);
+  for (size_t i = 0; i < spec_.bodies.size(); ++i) {
+    const int u0 = int(S.mobods[i].getFirstUIndex(S.state)), nui = S.mobods[i].getNumU(S.state);
+    int last = bparent_[i] >= 0 ? blast_[bparent_[i]] : -1;
+    for (int j = 0; j < nu_; ++j)
+      if (umap_[j] >= u0 && umap_[j] < u0 + nui) {
+        if (j <= last) fail(spec_, "internal: speeds out of tree order");
+        ubody_[j] = int(i);
+        ulocal_[j] = umap_[j] - u0;
+        uparent_[j] = last;
+        last = j;
+      }
+    blast_[i] = last;
+  }
+  hinge_.resize(6, nu_);
+  origin_.resize(spec_.bodies.size());
+  L_.resize(nu_, nu_);
   rotor_diag_ = VectorXd::Zero(nu_);
   for (const ActuatorSpec& a : spec_.actuators) {
     int c = joint_speed(a.joint);
@@ -197,6 +225,95 @@ void Model::set_state(const VectorXd& q, const VectorXd& u) {
   for (int i = 0; i < nq_; ++i) s.updQ()[qmap_[i]] = q[i];
   for (int i = 0; i < nu_; ++i) s.updU()[umap_[i]] = u[i];
   sb_->system.realize(s, SimTK::Stage::Velocity);
+  hinges_valid_ = false;
+}
+
+// ---------------------------------------------------------------------------------------------- tree-structured mass matrix
+// Simbody's hinge column H_j (MobilizedBody::getHCol: the spatial velocity (w, v of the body origin) in G that the
+// body of speed j gets from u_j = 1, its parent at rest) moves every descendant rigidly. Hence
+// - a station p on body b: J(:, j) = v_j + w_j x (p - o_k) for the speeds j on b's path to ground (k: the body
+//   of speed j), zero elsewhere;
+// - the composite-rigid-body mass matrix: with S_j the hinge column about the ground origin (v_j - w_j x o_k) and
+//   Ic_k the spatial inertia of the subtree of body k about the ground origin,
+//   D(i, j) = S_i . (Ic_k S_j) for i on the path of j (Featherstone, Rigid Body Dynamics Algorithms, 6.2), and 0
+//   for speeds on different branches, plus the reflected rotor inertia on the diagonal.
+// That sparsity survives the factorisation D = L^T L taken from the leaves to the root (Featherstone's LTL,
+// 6.5): L(k, i) != 0 only for i on the path of k, so the factorisation, L^-T x and L^-1 x cost O(n depth).
+void Model::update_hinges() const {
+  if (hinges_valid_) return;
+  const SimbodyParts& S = *sb_;
+  for (size_t i = 0; i < S.mobods.size(); ++i) origin_[i] = e3(S.mobods[i].getBodyOriginLocation(S.state));
+  for (int j = 0; j < nu_; ++j) {
+    const SimTK::SpatialVec H = S.mobods[ubody_[j]].getHCol(S.state, SimTK::MobilizerUIndex(ulocal_[j]));
+    hinge_.col(j) << H[0][0], H[0][1], H[0][2], H[1][0], H[1][1], H[1][2];
+  }
+  hinges_valid_ = true;
+}
+
+void Model::factor_mass() {
+  update_hinges();
+  const SimbodyParts& S = *sb_;
+  const size_t nb = spec_.bodies.size();
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  using Vec6 = Eigen::Matrix<double, 6, 1>;
+  std::vector<Mat6> Ic(nb);
+  for (size_t i = 0; i < nb; ++i) {  // spatial inertia about the ground origin, in G (order w, v)
+    const BodySpec& b = spec_.bodies[i];
+    const SimTK::Mat33& RS = S.mobods[i].getBodyRotation(S.state).asMat33();
+    Eigen::Matrix3d R;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R(r, c) = RS(r, c);
+    const Vector3d c = origin_[i] + R * Vector3d(b.com[0], b.com[1], b.com[2]);
+    Eigen::Matrix3d cx;
+    cx << 0, -c[2], c[1], c[2], 0, -c[0], -c[1], c[0], 0;
+    Ic[i].topLeftCorner<3, 3>() = R * icentral_[i] * R.transpose() - b.mass * cx * cx;
+    Ic[i].topRightCorner<3, 3>() = b.mass * cx;
+    Ic[i].bottomLeftCorner<3, 3>() = -b.mass * cx;
+    Ic[i].bottomRightCorner<3, 3>() = b.mass * Eigen::Matrix3d::Identity();
+  }
+  for (size_t i = nb; i-- > 1;)
+    if (bparent_[i] >= 0) Ic[bparent_[i]] += Ic[i];
+  Eigen::Matrix<double, 6, Eigen::Dynamic> S0(6, nu_);  // hinge columns about the ground origin
+  for (int j = 0; j < nu_; ++j) {
+    const Vector3d w = hinge_.col(j).head<3>();
+    S0.col(j) << w, hinge_.col(j).tail<3>() - w.cross(origin_[ubody_[j]]);
+  }
+  MatrixXd& L = L_;
+  for (int j = 0; j < nu_; ++j) {
+    const Vec6 F = Ic[ubody_[j]] * S0.col(j);
+    for (int i = j; i >= 0; i = uparent_[i]) L(j, i) = S0.col(i).dot(F);
+    L(j, j) += rotor_diag_[j];
+  }
+  // D = L^T L, from the leaves to the root (Featherstone 6.5, "LTL"): lower triangle, path entries only.
+  for (int k = nu_ - 1; k >= 0; --k) {
+    if (!(L(k, k) > 0)) throw std::runtime_error("mass matrix is not positive definite");
+    L(k, k) = std::sqrt(L(k, k));
+    for (int i = uparent_[k]; i >= 0; i = uparent_[i]) L(k, i) /= L(k, k);
+    for (int i = uparent_[k]; i >= 0; i = uparent_[i])
+      for (int j = i; j >= 0; j = uparent_[j]) L(i, j) -= L(k, i) * L(k, j);
+  }
+}
+
+void Model::solve_lt(double* x) const {  // L^T y = x: from the leaves to the root
+  for (int i = nu_ - 1; i >= 0; --i) {
+    x[i] /= L_(i, i);
+    for (int j = uparent_[i]; j >= 0; j = uparent_[j]) x[j] -= L_(i, j) * x[i];
+  }
+}
+
+void Model::solve_l(double* x) const {  // L y = x: from the root to the leaves
+  for (int i = 0; i < nu_; ++i) {
+    double v = x[i];
+    for (int j = uparent_[i]; j >= 0; j = uparent_[j]) v -= L_(i, j) * x[j];
+    x[i] = v / L_(i, i);
+  }
+}
+
+MatrixXd Model::factored_mass_matrix() const {
+  MatrixXd L = MatrixXd::Zero(nu_, nu_);
+  for (int k = 0; k < nu_; ++k)
+    for (int i = k; i >= 0; i = uparent_[i]) L(k, i) = L_(k, i);
+  return L.transpose() * L;
 }
 
 MatrixXd Model::mass_matrix() const {
@@ -331,15 +448,16 @@ void Model::stations(const std::vector<int>& b, const std::vector<Vector3d>& p, 
     bodies[unsigned(k)] = sb_->mobods[b[k]].getMobilizedBodyIndex();
     st[unsigned(k)] = s3(p[k]);
   }
-  SimTK::Matrix JS;
-  sb_->matter.calcStationJacobian(sb_->state, bodies, st, JS);
   SimTK::Vector_<SimTK::Vec3> bias;
   sb_->matter.calcBiasForStationJacobian(sb_->state, bodies, st, bias);
+  update_hinges();
+  J.setZero();
   for (size_t k = 0; k < n; ++k) {
-    for (int r = 0; r < 3; ++r)
-      for (int i = 0; i < nu_; ++i) J(3 * k + r, i) = JS(3 * k + r, umap_[i]);
+    const Vector3d pk = station_position(b[k], p[k]);
+    for (int j = blast_[b[k]]; j >= 0; j = uparent_[j])  // the speeds on the body's path to ground
+      J.block<3, 1>(3 * k, j) = hinge_.col(j).tail<3>() + hinge_.col(j).head<3>().cross(pk - origin_[ubody_[j]]);
     Jdotu.segment<3>(3 * k) = e3(bias[int(k)]);
-    pos.segment<3>(3 * k) = station_position(b[k], p[k]);
+    pos.segment<3>(3 * k) = pk;
     vel.segment<3>(3 * k) = station_velocity(b[k], p[k]);
   }
 }

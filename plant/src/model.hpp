@@ -47,6 +47,13 @@ class Model {
   /// D(q)^-1 B for a block B (nu x k): Simbody's O(n) articulated-body operator per column when there is no
   /// reflected rotor inertia, else a Cholesky factorisation of D.
   MatrixXd solve_mass(const MatrixXd& B) const;
+  /// The fast path of the constrained solve (model.cpp, "tree-structured mass matrix"): D(q) from the composite
+  /// rigid bodies along Simbody's hinge columns, factorised D = L^T L along the tree (no fill-in). Call after
+  /// set_state; then D^-1 x = L^-1 (L^-T x).
+  void factor_mass();
+  void solve_lt(double* x) const;  ///< x <- L^-T x (nu values, in place)
+  void solve_l(double* x) const;   ///< x <- L^-1 x (nu values, in place)
+  MatrixXd factored_mass_matrix() const;  ///< L^T L of the last factor_mass (tests: equals mass_matrix())
   VectorXd bias() const;         ///< C(q,u) u + G(q) (nu), without springs
   VectorXd spring_force() const; ///< joint spring-damper generalised force (nu)
   VectorXd qdot(const VectorXd& u) const;  ///< qdot = N(q) u
@@ -57,7 +64,7 @@ class Model {
   Vector3d station_velocity(int b, const Vector3d& p) const;
   Matrix3Xd station_jacobian(int b, const Vector3d& p) const;   ///< 3 x nu, v = J u
   Vector3d station_bias(int b, const Vector3d& p) const;        ///< Jdot u
-  /// Several stations in one sweep (J stacked 3*n x nu).
+  /// Several stations in one sweep (J stacked 3*n x nu; J from Simbody's hinge columns, see model.cpp).
   void stations(const std::vector<int>& b, const std::vector<Vector3d>& p, MatrixXd& J, VectorXd& Jdotu,
                 VectorXd& pos, VectorXd& vel) const;
 
@@ -84,6 +91,18 @@ class Model {
   std::vector<int> joint_speed_;  ///< per body: user speed index of its 1-DoF joint, or -1
   std::vector<int> ball_u_, ball_body_;  ///< per ball joint: first user speed index, spec body index
   VectorXd rotor_diag_;           ///< reflected inertia per speed (nu)
+  // Tree structure over the user speeds (model.cpp, "tree-structured mass matrix").
+  std::vector<int> bparent_;      ///< per spec body: parent body index (-1: ground)
+  std::vector<int> ubody_;        ///< per user speed: the spec body its mobiliser moves
+  std::vector<int> ulocal_;       ///< per user speed: its index among the mobiliser's speeds (MobilizerUIndex)
+  std::vector<int> uparent_;      ///< per user speed: the previous speed on the path to ground (-1: none)
+  std::vector<int> blast_;        ///< per spec body: the last speed on its path to ground (-1: none)
+  std::vector<Eigen::Matrix3d> icentral_;  ///< per spec body: central inertia, body frame
+  void update_hinges() const;     ///< hinge columns and body origins at the current state (cached)
+  mutable Eigen::Matrix<double, 6, Eigen::Dynamic> hinge_;  ///< per user speed: (w, v of the body origin), G
+  mutable std::vector<Vector3d> origin_;  ///< per spec body: origin in G
+  mutable bool hinges_valid_ = false;
+  MatrixXd L_;                    ///< D = L^T L (lower triangle, tree sparsity)
   VectorXd q_, u_;
   double total_mass_ = 0;
 };
