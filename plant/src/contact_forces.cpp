@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 namespace plant {
 
@@ -88,6 +89,53 @@ void redistribute(const std::vector<int>& idx, const std::vector<Vector3d>& p, c
     const Vector3d f = N[idx[k]] * (a + b * n.cross(rho[k]));
     T[idx[k]] = Eigen::Vector2d(f.dot(t1), f.dot(t2));
   }
+}
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------- min-norm solve
+namespace {
+// Minimum-norm solution of Del lambda = c for a symmetric positive semidefinite Delassus matrix (every row's force
+// direction is its constraint direction, Del = Y^T Y): pivoted Cholesky P^T Del P = R^T R, stopped when the largest
+// remaining pivot is at most m eps times the largest diagonal entry (the rank rule of the complete orthogonal
+// decomposition, |r_kk| <= m eps |r_00|, applied to Del = R^T R), then lambda = Del^+ c = P R^T (R R^T)^-2 R P^T c
+// (R has full row rank r). The same multipliers as the complete orthogonal decomposition, at a third of its cost.
+VectorXd min_norm_psd_solve(const MatrixXd& Del, const VectorXd& c) {
+  const int m = int(Del.rows());
+  std::vector<int> perm(m);
+  VectorXd dg = Del.diagonal();
+  for (int i = 0; i < m; ++i) perm[i] = i;
+  const double tol = m * std::numeric_limits<double>::epsilon() * std::max(dg.maxCoeff(), 0.0);
+  MatrixXd R = MatrixXd::Zero(m, m);  // row k: pivot k, columns in pivoted order
+  int r = 0;
+  for (; r < m; ++r) {
+    int p = r;
+    for (int j = r + 1; j < m; ++j)
+      if (dg[j] > dg[p]) p = j;
+    if (!(dg[p] > tol)) break;
+    if (p != r) {
+      std::swap(perm[p], perm[r]);
+      std::swap(dg[p], dg[r]);
+      R.col(p).swap(R.col(r));
+    }
+    const double rkk = std::sqrt(dg[r]);
+    R(r, r) = rkk;
+    for (int j = r + 1; j < m; ++j) {
+      double v = Del(perm[r], perm[j]);
+      for (int i = 0; i < r; ++i) v -= R(i, r) * R(i, j);
+      R(r, j) = v / rkk;
+      dg[j] -= R(r, j) * R(r, j);
+    }
+  }
+  VectorXd lam = VectorXd::Zero(m);
+  if (r == 0) return lam;
+  VectorXd cp(m);
+  for (int j = 0; j < m; ++j) cp[j] = c[perm[j]];
+  const auto Rr = R.topRows(r);
+  const Eigen::LLT<MatrixXd> G(Rr * Rr.transpose());
+  const VectorXd z = G.solve(G.solve(Rr * cp));
+  const VectorXd lp = Rr.transpose() * z;
+  for (int j = 0; j < m; ++j) lam[perm[j]] = lp[j];
+  return lam;
 }
 }  // namespace
 
@@ -272,8 +320,13 @@ Dynamics HybridPlant::compute_dynamics(double t, const std::vector<Mode>& modes)
         model_.solve_lt(YA.col(r).data());
       }
     const MatrixXd Del = YA.transpose() * YF;
-    // Complete orthogonal decomposition: minimum-norm multipliers when rows are redundant.
-    VectorXd lam = Del.completeOrthogonalDecomposition().solve(bb - A * u0);
+    // Minimum-norm multipliers when rows are redundant: pivoted Cholesky when Del is symmetric (no slip row),
+    // else the complete orthogonal decomposition.
+    bool slip = false;
+    for (int r = 0; r < m; ++r) slip = slip || (owner[r].first >= 0 && modes[owner[r].first] == Mode::Slip);
+    const VectorXd c = bb - A * u0;
+    VectorXd lam = slip ? VectorXd(Del.completeOrthogonalDecomposition().solve(c)) : min_norm_psd_solve(Del, c);
+
     y += YF * lam;
     model_.solve_l(y.data());
     d.udot = y;

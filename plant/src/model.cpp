@@ -166,9 +166,13 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
     int c = joint_speed(a.joint);
     if (c < 0) fail(spec_, "actuator on '" + a.joint + "': not a 1-DoF joint of the robot");
     if (spec_.reflected_inertia) rotor_diag_[c] += a.rotor_inertia * a.gear_ratio * a.gear_ratio;
+    act_speed_.push_back(c);
   }
-  for (const SpringSpec& s : spec_.springs)
+  for (const SpringSpec& s : spec_.springs) {
     if (joint_coordinate(s.joint) < 0) fail(spec_, "spring on '" + s.joint + "': not a 1-DoF joint of the robot");
+    spring_q_.push_back(joint_coordinate(s.joint));
+    spring_u_.push_back(joint_speed(s.joint));
+  }
   for (const ContactSpec& c : spec_.contacts) body_index(c.body, "contact '" + c.name + "' body");
   for (const LoopSpec& l : spec_.loops) {
     body_index(l.body_a, "loop '" + l.name + "' body_a");
@@ -363,8 +367,9 @@ VectorXd Model::bias() const {
 
 VectorXd Model::spring_force() const {
   VectorXd f = VectorXd::Zero(nu_);
-  for (const SpringSpec& s : spec_.springs) {
-    const int c = joint_coordinate(s.joint), v = joint_speed(s.joint);
+  for (size_t k = 0; k < spec_.springs.size(); ++k) {
+    const SpringSpec& s = spec_.springs[k];
+    const int c = spring_q_[k], v = spring_u_[k];
     f[v] += -s.stiffness * (q_[c] - s.rest) - s.damping * u_[v];
   }
   // Viscous joint damping: -c qdot on a 1-DoF joint, -c omega on a ball joint (its speeds are the relative
@@ -385,7 +390,7 @@ VectorXd Model::spring_force() const {
     for (size_t i = 1; i < spec_.bodies.size(); ++i) {
       const BodySpec& b = spec_.bodies[i];
       if (!b.has_range || joint_speed_[i] < 0) continue;
-      const int c = joint_coordinate(b.joint), v = joint_speed_[i];
+      const int c = joint_coord_[i], v = joint_speed_[i];
       if (q_[c] > b.range_hi) f[v] += std::min(0.0, -ks * (q_[c] - b.range_hi) - cs * u_[v]);
       else if (q_[c] < b.range_lo) f[v] += std::max(0.0, -ks * (q_[c] - b.range_lo) - cs * u_[v]);
     }
@@ -411,7 +416,7 @@ VectorXd Model::actuation(const VectorXd& tau) const {
   for (size_t k = 0; k < spec_.actuators.size(); ++k) {
     const double lim = spec_.actuators[k].torque_limit;  // joint-side saturation (0 = none)
     const double t = lim > 0 ? std::clamp(tau[k], -lim, lim) : tau[k];
-    f[joint_speed(spec_.actuators[k].joint)] += t;
+    f[act_speed_[k]] += t;
   }
   return f;
 }

@@ -91,6 +91,8 @@ class Model {
   std::vector<int> joint_speed_;  ///< per body: user speed index of its 1-DoF joint, or -1
   std::vector<int> ball_u_, ball_body_;  ///< per ball joint: first user speed index, spec body index
   VectorXd rotor_diag_;           ///< reflected inertia per speed (nu)
+  std::vector<int> act_speed_;    ///< per actuator: its joint's speed index
+  std::vector<int> spring_q_, spring_u_;  ///< per spring: its joint's coordinate and speed index
   // Tree structure over the user speeds (model.cpp, "tree-structured mass matrix").
   std::vector<int> bparent_;      ///< per spec body: parent body index (-1: ground)
   std::vector<int> ubody_;        ///< per user speed: the spec body its mobiliser moves
