@@ -181,3 +181,24 @@ def test_hinge_column_station_jacobians_equal_simbody_station_jacobians(robot):
         J = p.core.stations_jacobian(q, bodies, points)
         ref = np.vstack([p.core.station_jacobian(q, b, x) for b, x in zip(bodies, points)])
         assert np.abs(J - ref).max() <= 1e-13 * max(1.0, np.abs(ref).max())
+
+
+_REPRODUCIBLE_RUN = """
+import hashlib, numpy as np, plant
+from cosim.benchmarks.plant_3d_bench import _standing_plant
+p = _standing_plant("cassie")  # every point in stick at the reference pose, zero torques: it sags and rocks
+for k in range(20):
+    p.set_torques(np.full(len(p.actuated_joints), 5.0 * np.sin(k)))
+    p.advance(p.t + 1e-3)
+print(hashlib.sha256(np.asarray(p.core.serialize()).tobytes()).hexdigest(), len(p.core.event_log))
+"""
+
+
+def test_cassie_run_gives_the_same_bits_in_a_new_process():
+    """The plant is deterministic: 20 ms of Cassie under changing torques (restarts, memo of solves, events) end
+    in the same complete hybrid state, bit for bit, in two fresh processes."""
+    import subprocess
+    import sys
+    runs = [subprocess.run([sys.executable, "-c", _REPRODUCIBLE_RUN], capture_output=True, text=True, check=True).stdout
+            for _ in range(2)]
+    assert runs[0] == runs[1] and len(runs[0].split()[0]) == 64
