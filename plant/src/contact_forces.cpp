@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 
 namespace plant {
 
@@ -90,6 +92,53 @@ void redistribute(const std::vector<int>& idx, const std::vector<Vector3d>& p, c
 }
 }  // namespace
 
+// ---------------------------------------------------------------------------------------------- min-norm solve
+namespace {
+// Minimum-norm solution of Del lambda = c for a symmetric positive semidefinite Delassus matrix (every row's force
+// direction is its constraint direction, Del = Y^T Y): pivoted Cholesky P^T Del P = R^T R, stopped when the largest
+// remaining pivot is at most m eps times the largest diagonal entry (the rank rule of the complete orthogonal
+// decomposition, |r_kk| <= m eps |r_00|, applied to Del = R^T R), then lambda = Del^+ c = P R^T (R R^T)^-2 R P^T c
+// (R has full row rank r). The same multipliers as the complete orthogonal decomposition, at a third of its cost.
+VectorXd min_norm_psd_solve(const MatrixXd& Del, const VectorXd& c) {
+  const int m = int(Del.rows());
+  std::vector<int> perm(m);
+  VectorXd dg = Del.diagonal();
+  for (int i = 0; i < m; ++i) perm[i] = i;
+  const double tol = m * std::numeric_limits<double>::epsilon() * std::max(dg.maxCoeff(), 0.0);
+  MatrixXd R = MatrixXd::Zero(m, m);  // row k: pivot k, columns in pivoted order
+  int r = 0;
+  for (; r < m; ++r) {
+    int p = r;
+    for (int j = r + 1; j < m; ++j)
+      if (dg[j] > dg[p]) p = j;
+    if (!(dg[p] > tol)) break;
+    if (p != r) {
+      std::swap(perm[p], perm[r]);
+      std::swap(dg[p], dg[r]);
+      R.col(p).swap(R.col(r));
+    }
+    const double rkk = std::sqrt(dg[r]);
+    R(r, r) = rkk;
+    for (int j = r + 1; j < m; ++j) {
+      double v = Del(perm[r], perm[j]);
+      for (int i = 0; i < r; ++i) v -= R(i, r) * R(i, j);
+      R(r, j) = v / rkk;
+      dg[j] -= R(r, j) * R(r, j);
+    }
+  }
+  VectorXd lam = VectorXd::Zero(m);
+  if (r == 0) return lam;
+  VectorXd cp(m);
+  for (int j = 0; j < m; ++j) cp[j] = c[perm[j]];
+  const auto Rr = R.topRows(r);
+  const Eigen::LLT<MatrixXd> G(Rr * Rr.transpose());
+  const VectorXd z = G.solve(G.solve(Rr * cp));
+  const VectorXd lp = Rr.transpose() * z;
+  for (int j = 0; j < m; ++j) lam[perm[j]] = lp[j];
+  return lam;
+}
+}  // namespace
+
 std::vector<char> HybridPlant::sticking_groups(const std::vector<Mode>& modes) const {
   const int nc = num_contacts();
   std::vector<char> out(nc, 0);
@@ -127,9 +176,44 @@ void HybridPlant::redistribute_groups(const std::vector<Vector3d>& p, const std:
 //   D qdd + h = B tau + Q_ext + F^T lambda,     A qdd + Adot u = -2 w (A u) - w^2 phi   (Baumgarte)
 // with one row per constrained direction: stick rows n, t1 (, t2); slip row n whose force direction is
 // n - mu s (Coulomb friction opposing the sliding direction s); loop rows e_k (p_a - p_b).
+void HybridPlant::solve_key(double t, const std::vector<Mode>& modes, std::vector<double>& key) const {
+  key.clear();
+  key.push_back(t);
+  key.insert(key.end(), model_.q().data(), model_.q().data() + model_.nq());
+  key.insert(key.end(), model_.u().data(), model_.u().data() + model_.nu());
+  key.insert(key.end(), tau_.data(), tau_.data() + tau_.size());
+  for (const ExternalForce& e : ext_) {
+    key.push_back(e.body);
+    key.push_back(e.t0);
+    for (int r = 0; r < 3; ++r) key.insert(key.end(), {e.point[r], e.force[r], e.rate[r]});
+  }
+  for (int i = 0; i < num_contacts(); ++i) {
+    const ContactState& c = cs_[i];
+    key.insert(key.end(), {double(int(modes[i])), enabled_[i] ? 1.0 : 0.0, double(c.patch)});
+    for (int r = 0; r < 3; ++r) key.insert(key.end(), {c.anchor[r], c.slip_dir[r]});
+  }
+  for (const auto& patch : terrain_.spec().patches) key.push_back(patch.mu);
+}
+
 Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
+  solve_key(t, modes, key_);
+  for (int k = 0; k < kMemo; ++k)
+    if (key_.size() == memo_key_[k].size() &&
+        std::memcmp(key_.data(), memo_key_[k].data(), key_.size() * sizeof(double)) == 0) {
+      ++stats_.solve_reuses;
+      return memo_[k];
+    }
+  const int k = memo_next_;
+  memo_next_ = (memo_next_ + 1) % kMemo;
+  memo_[k] = compute_dynamics(t, modes);
+  memo_key_[k].swap(key_);
+  return memo_[k];
+}
+
+Dynamics HybridPlant::compute_dynamics(double t, const std::vector<Mode>& modes) {
   const int nu = model_.nu(), nc = num_contacts();
   const bool planar = model_.planar();
+  ++stats_.solves;
   Dynamics d;
   VectorXd rhs = model_.actuation(tau_) + model_.spring_force() - model_.bias();
   for (const ExternalForce& e : ext_) {
@@ -211,23 +295,41 @@ Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
       }
     }
   }
+  // Schur complement with the tree factorisation D = L^T L (model.cpp): Y = L^-T F^T, the Delassus matrix
+  // A D^-1 F^T = (L^-T A^T)^T Y, the free accelerations u0 = L^-1 L^-T rhs, udot = L^-1 (L^-T rhs + Y lambda).
   const int m = int(Arows.size());
-  MatrixXd Bm(nu, 1 + m);  // [rhs, F^T]: one pass of D^-1 for the free accelerations and the force columns
-  Bm.col(0) = rhs;
-  for (int r = 0; r < m; ++r) Bm.col(1 + r) = Frows[r].transpose();
-  const MatrixXd X = model_.solve_mass(Bm);
-  VectorXd u0 = X.col(0);
+  model_.factor_mass();
+  VectorXd y = rhs;
+  model_.solve_lt(y.data());
+  VectorXd u0 = y;
+  model_.solve_l(u0.data());
   if (m == 0) {
     d.udot = u0;
   } else {
-    MatrixXd A(m, nu);
+    MatrixXd A(m, nu), YF(nu, m);
     VectorXd bb(m);
-    for (int r = 0; r < m; ++r) { A.row(r) = Arows[r]; bb[r] = b[r]; }
-    MatrixXd MinvFt = X.rightCols(m);
-    MatrixXd Del = A * MinvFt;
-    // Complete orthogonal decomposition: minimum-norm multipliers when rows are redundant.
-    VectorXd lam = Del.completeOrthogonalDecomposition().solve(bb - A * u0);
-    d.udot = u0 + MinvFt * lam;
+    for (int r = 0; r < m; ++r) {
+      A.row(r) = Arows[r]; bb[r] = b[r];
+      YF.col(r) = Frows[r].transpose();
+      model_.solve_lt(YF.col(r).data());
+    }
+    MatrixXd YA = YF;
+    for (int r = 0; r < m; ++r)
+      if (owner[r].first >= 0 && modes[owner[r].first] == Mode::Slip) {  // slip row: force direction n - mu s
+        YA.col(r) = Arows[r].transpose();
+        model_.solve_lt(YA.col(r).data());
+      }
+    const MatrixXd Del = YA.transpose() * YF;
+    // Minimum-norm multipliers when rows are redundant: pivoted Cholesky when Del is symmetric (no slip row),
+    // else the complete orthogonal decomposition.
+    bool slip = false;
+    for (int r = 0; r < m; ++r) slip = slip || (owner[r].first >= 0 && modes[owner[r].first] == Mode::Slip);
+    const VectorXd c = bb - A * u0;
+    VectorXd lam = slip ? VectorXd(Del.completeOrthogonalDecomposition().solve(c)) : min_norm_psd_solve(Del, c);
+
+    y += YF * lam;
+    model_.solve_l(y.data());
+    d.udot = y;
     for (int r = 0; r < m; ++r) {
       const int i = owner[r].first, k = owner[r].second;
       if (i < 0) continue;
