@@ -25,6 +25,8 @@ typedef struct {
     double Jcom[3 * NU];
     double R[9];              /* pelvis rotation (unused here: the law uses the quaternion formula) */
 } Kin;
+/* the cache field ModelState.kin (declaration.py) holds one Kin: fails to compile if the sizes differ */
+typedef char kin_cache_size_matches[sizeof(Kin) == 702 * sizeof(double) ? 1 : -1];
 
 typedef struct {              /* robot layout (indices) per leg, from mf_layout */
     int iq[2][5], iu[2][5], iq_tarsus[2], iu_tarsus[2], iq_spring[2][2];
@@ -41,6 +43,7 @@ typedef struct {              /* one call's results */
 
 typedef struct {
     const ModelVariables *v;
+    ModelState *cache;        /* the instance's kinematics caches (kin_*, am_* of ModelState) */
     Layout L;
     double sens[2][NU];       /* IK sensitivity of the joints to torso pitch, roll */
 } Ctx;
@@ -69,6 +72,36 @@ static void angular_momentum(const double *q, const double *u, const double *abo
     double *res[1];
     arg[0] = q; arg[1] = u; arg[2] = about; res[0] = Lw;
     mf_walking_angular_momentum(arg, res);
+}
+
+/* The kinematics at the measured state, from the cache when q is bitwise the last measured q: the commit at a
+ * communication point and the output calculation that follows it read the same plant state. */
+static void kin_measured(ModelState *cache, const double *q, Kin *K) {
+    if (cache->kin_valid && memcmp(cache->kin_q, q, sizeof cache->kin_q) == 0) {
+        memcpy(K, cache->kin, sizeof *K);
+        return;
+    }
+    kin_eval(q, K);
+    memcpy(cache->kin_q, q, sizeof cache->kin_q);
+    memcpy(cache->kin, K, sizeof *K);
+    cache->kin_valid = 1;
+}
+
+/* angular_momentum with the same cache rule on (q, u, about). */
+static void angular_momentum_cached(ModelState *cache, const double *q, const double *u, const double *about,
+                                    double *Lw) {
+    double key[NQ + NU + 3];
+    memcpy(key, q, NQ * sizeof *q);
+    memcpy(key + NQ, u, NU * sizeof *u);
+    memcpy(key + NQ + NU, about, 3 * sizeof *about);
+    if (cache->am_valid && memcmp(cache->am_key, key, sizeof key) == 0) {
+        memcpy(Lw, cache->am, sizeof cache->am);
+        return;
+    }
+    angular_momentum(q, u, about, Lw);
+    memcpy(cache->am_key, key, sizeof key);
+    memcpy(cache->am, Lw, sizeof cache->am);
+    cache->am_valid = 1;
 }
 
 static void layout(Layout *L) {
@@ -265,7 +298,12 @@ static void enforce_chain(const Ctx *c, double *q) {
     }
 }
 
-/* Least squares min |A x - B| (A: NROW x NC, full column rank; B: NROW x nrhs) by Householder QR. */
+/* Least squares min |A x - B| (A: NROW x NC, full column rank; B: NROW x nrhs) by Householder QR. GCC
+ * vectorises its row-outer loops (independent lanes, no reassociation, no FMA contraction: the same results);
+ * the attribute is GCC's, other compilers build the plain loops. */
+#if defined(__GNUC__) && !defined(__clang__)
+__attribute__((optimize("tree-vectorize")))
+#endif
 static void lsq(double A[NROW][NC], double B[NROW][3], int nrhs, double X[NC][3]) {
     int j, i, r, k;
     for (j = 0; j < NC; j++) {
@@ -278,11 +316,16 @@ static void lsq(double A[NROW][NC], double B[NROW][3], int nrhs, double X[NC][3]
         vnorm2 = 0.0;
         for (i = j; i < NROW; i++) vnorm2 += vk[i] * vk[i];
         if (vnorm2 == 0.0) continue;
-        for (k = j; k < NC; k++) {
-            double s = 0.0;
-            for (i = j; i < NROW; i++) s += vk[i] * A[i][k];
-            s = 2.0 * s / vnorm2;
-            for (i = j; i < NROW; i++) A[i][k] -= s * vk[i];
+        {
+            /* s_k = v^T A[:, k] for every k at once, rows outermost: each s_k sums its terms in the same order
+             * (i ascending) as a column-by-column loop would, but the k loop runs along contiguous memory */
+            double sk[NC];
+            for (k = j; k < NC; k++) sk[k] = 0.0;
+            for (i = j; i < NROW; i++)
+                for (k = j; k < NC; k++) sk[k] += vk[i] * A[i][k];
+            for (k = j; k < NC; k++) sk[k] = 2.0 * sk[k] / vnorm2;
+            for (i = j; i < NROW; i++)
+                for (k = j; k < NC; k++) A[i][k] -= sk[k] * vk[i];
         }
         for (r = 0; r < nrhs; r++) {
             double s = 0.0;
@@ -428,7 +471,7 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
         q_d[NQ], qd_d[NU], kp[10], kd[10], yaw, pitch, roll, er[2][3], rates[2], p_st[3], rel[3], Lw[3], tmp[3];
     int sw_pt = pt_toe(-w->stance), touched = down[sw_pt / 3 * 2] || down[sw_pt / 3 * 2 + 1], sigma, st, sw, k, r;
     Kin K;
-    kin_eval(q, &K);
+    kin_measured(c->cache, q, &K);
     if ((touched && t_in >= v->step_time_min * T_s) || t_in >= v->step_time_max * T_s) {
         int guard = !touched;
         w->stance = -w->stance;
@@ -495,7 +538,7 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
     stance_point(v, &K, sigma, kx, ky, p_st);
     for (k = 0; k < 3; k++) tmp[k] = K.com[k] - p_st[k];
     rot_zT(heading(q), tmp, rel);
-    angular_momentum(q, u, p_st, Lw);
+    angular_momentum_cached(c->cache, q, u, p_st, Lw);
     rot_zT(heading(q), Lw, tmp);
     o->alip[0] = rel[0]; o->alip[1] = rel[1]; o->alip[2] = tmp[0]; o->alip[3] = tmp[1];
 }
@@ -525,6 +568,7 @@ static fmi2Status run_law(ModelInstance *inst, double t, Law *w, LawOut *o) {
     int down[4], i;
     Ctx c;
     c.v = v;
+    c.cache = S(inst);
     layout(&c.L);
     for (i = 0; i < NQ; i++) q[i] = getr(v, VR_q_qw + i);
     for (i = 0; i < NU; i++) u[i] = getr(v, VR_qd_wx + i);
@@ -537,7 +581,7 @@ static fmi2Status run_law(ModelInstance *inst, double t, Law *w, LawOut *o) {
     }
     if (!w->started) {
         Kin K;
-        kin_eval(q, &K);
+        kin_measured(c.cache, q, &K);
         law_start(&c, w, t, q, &K);
     }
     law_step(&c, w, t, q, u, down, o);
