@@ -7,7 +7,10 @@
 #   3. ALIP-MPC against the reduced ALIP plant with a friction drop announced at t = 10.1 s (thesis Fig 3.5),
 #      and the horizon sweep N_s = 2 vs 8;
 #   4. the Appendix A figures and the stick-figure animation of the climb, from these plant runs;
-#   5. the quick tier of the verification report (every check except the long plant runs; `cosim verify` runs
+#   5. Cassie walking 0.5 m/s on flat ground for 4 s (plant_cassie.fmu + walking_cassie.fmu +
+#      alip_mpc.fmu), the same walk with alip_1step.fmu, their walking figures (velocity, friction ratio, slip,
+#      footholds) and a 3D stick-figure GIF of the MPC walk (about 4 min per walk on a loaded 2-core machine);
+#   6. the quick tier of the verification report (every check except the long plant runs; `cosim verify` runs
 #      them all), printed check by check as it goes, after every result above is written.
 # The exit status is non-zero if any step fails; every step still runs.
 set -uo pipefail
@@ -31,6 +34,16 @@ for s in rabbit_stairs_ascent_h050p0mm_v050_ionmpc rabbit_stairs_ascent_h050p0mm
 done
 step "$COSIM" sweep cosim/scenarios/sweeps/alip_mpc_horizon.toml --out "$OUT/alip_mpc_horizon"
 step "$ROOT/.venv/bin/python" -m experiments.rabbit_plots --out "$OUT/appendix_a" --results "$OUT"
+CASSIE_STOP_TIME=4.0
+for s in mpc 1step; do
+  run="cassie_walk_flat"; [ "$s" = 1step ] && run="cassie_walk_flat_1step"
+  step "$COSIM" run "$run" --set scenario.stop_time=$CASSIE_STOP_TIME --out "$OUT/cassie_walk_flat_$s"
+  echo "main: $run written to $OUT/cassie_walk_flat_$s at $((SECONDS - STARTED)) s"
+done
+step "$ROOT/.venv/bin/python" -m experiments.walking_plots "$OUT/cassie_walk_flat_mpc" "$OUT/cassie_walk_flat_1step" \
+     --label ALIP-MPC --label ALIP-1step --out "$OUT/cassie_walk_figures"
+step "$ROOT/.venv/bin/python" -m experiments.animation "$OUT/cassie_walk_flat_mpc" \
+     --out "$OUT/cassie_walk_flat_mpc/cassie_walk.gif"
 step "$COSIM" verify --quick --json "$OUT/verify.json"
 echo
 echo "main: results in $OUT/ (each run: timeseries.csv, events.csv, metrics.json, plots/)"
