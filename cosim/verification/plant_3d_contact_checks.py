@@ -32,14 +32,15 @@ from .plant_checks import impulse_cone_violation
 from .registry import check, count
 
 
-def standing_state(p, robot: str, height: float = 0.0):
+def standing_state(p, robot: str, height: float = 0.0, fixed: dict | None = None):
     """(q, u = 0) of the plant ``p`` in the kinematic standing pose of ``STANDING`` (the MuJoCo side's pose), with
-    the lowest contact sphere ``height`` m above the flat ground z = 0."""
+    the lowest contact sphere ``height`` m above the flat ground z = 0; ``fixed`` (joint -> rad) overrides held
+    joints of ``STANDING`` (e.g. Digit's walking pose, experiments/digit_standing.py)."""
     from models import mjcf
     cfg = STANDING[robot]
     data = mjcf.load_robot_data(robot)
-    qj, qb, base, _ = mjcf.standing_pose(data, cfg["fixed"], cfg["solve"], cfg["feet"], cfg["mirror"],
-                                         guess=cfg["guess"])
+    qj, qb, base, _ = mjcf.standing_pose(data, {**cfg["fixed"], **(fixed or {})}, cfg["solve"], cfg["feet"],
+                                         cfg["mirror"], guess=cfg["guess"])
     q = []
     for n in p.core.coordinate_names:
         if n in ("qw", "qx", "qy", "qz"):
@@ -267,10 +268,10 @@ def _terrain(slope_deg: float, mu: float) -> dict:
     return {"kind": "flat", "mu": mu}
 
 
-def standing_guess(p, robot: str, slope_deg: float = 0.0):
-    """The kinematic standing pose (springs at rest) pitched by the slope so that the soles lie on z = k_x x,
-    lowered until the lowest contact sphere touches it."""
-    q, _ = standing_state(p, robot)
+def standing_guess(p, robot: str, slope_deg: float = 0.0, fixed: dict | None = None):
+    """The kinematic standing pose (springs at rest; ``fixed`` as :func:`standing_state`) pitched by the slope so
+    that the soles lie on z = k_x x, lowered until the lowest contact sphere touches it."""
+    q, _ = standing_state(p, robot, fixed=fixed)
     names = p.core.coordinate_names
     iq, iz = names.index("qw"), names.index("z")
     a = -math.radians(slope_deg)  # rotation about y by -slope: the foot's x axis climbs the slope
@@ -282,24 +283,25 @@ def standing_guess(p, robot: str, slope_deg: float = 0.0):
     return q
 
 
-def equilibrium(robot: str, slope_deg: float = 0.0, mu: float = 0.8):
-    """(plant, static equilibrium) of ``robot`` standing on flat ground or a slope."""
+def equilibrium(robot: str, slope_deg: float = 0.0, mu: float = 0.8, fixed: dict | None = None):
+    """(plant, static equilibrium) of ``robot`` standing on flat ground or a slope (``fixed``: held joints that
+    override ``STANDING``'s, as :func:`standing_state`)."""
     import plant
     from controllers.standing import static_equilibrium
     p = plant.Plant(robot, terrain=_terrain(slope_deg, mu))
-    return p, static_equilibrium(p, standing_guess(p, robot, slope_deg), STANDING[robot]["feet"])
+    return p, static_equilibrium(p, standing_guess(p, robot, slope_deg, fixed), STANDING[robot]["feet"])
 
 
 def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float = 0.0, mu: float = 1.0,
-                wall_limit: float = math.inf):
+                wall_limit: float = math.inf, fixed: dict | None = None):
     """Run ``robot`` for ``duration`` s (or ``wall_limit`` s of wall time): from the static equilibrium under the
     standing controller (drop = 0), or from the free-fall pose (springs at rest, u = 0) ``drop`` m above the
-    ground under the landing controller; returns the measured quantities."""
+    ground under the landing controller; returns the measured quantities (``fixed``: as :func:`equilibrium`)."""
     import time
     from controllers.standing import terrain_normal
-    p, eq = equilibrium(robot, slope_deg, mu)
+    p, eq = equilibrium(robot, slope_deg, mu, fixed)
     if drop > 0:
-        q0 = standing_guess(p, robot, slope_deg)
+        q0 = standing_guess(p, robot, slope_deg, fixed)
         q0[p.core.coordinate_names.index("z")] += drop
         ctl = landing_controller(p, robot, eq, q0)
     else:
@@ -344,7 +346,7 @@ def contact_run(robot: str, duration: float, drop: float = 0.0, slope_deg: float
            "worst_energy_increase_J": max(dE) if dE else 0.0, "impact_energy_changes_J": dE,
            "all_points_down_at_s": all_down, "time_to_rest_s": t_rest, "worst_friction_ratio_over_mu": ratio,
            "pelvis_drop_m": z0 - zmin, "fell": bool(p.q[iz] < 0.5 * z0), "final_kinetic_energy_J": p.kinetic_energy(),
-           "equilibrium_joint_deviation_rad": eq.joint_deviation}
+           "equilibrium_joint_deviation_rad": eq.joint_deviation, "integrator": p.core.integrator_stats()}
     if drop > 0:
         s = ctl.lqr.stance
         out.update({"stance_dof": s.m, "stance_dof_dropped": s.dropped,
