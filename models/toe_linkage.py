@@ -26,8 +26,9 @@ Both start on the branch of the reference pose (every joint 0, where the source 
 solved to :data:`NEWTON_TOL` (m^2); inputs or results outside the robot file's joint ranges, and Newton failures,
 raise :class:`ToeLinkageError`. :meth:`ToeLinkage.fit_quadratic` fits the
 thesis' quadratic regression ``m = c^T [1, p, r, p^2, p r, r^2]`` to the exact map over a box of toe angles and
-reports its largest error there (tests/test_walking_digit_toe.py bounds it); the exact map costs a few
-evaluations of two small CasADi functions.
+reports its largest error there (tests/test_walking_digit_toe.py bounds it); :meth:`ToeLinkage.motor_function`
+refines it by two unrolled Newton steps into a CasADi function (exact to 1e-13 rad, generated to C like the
+rest of the kinematics).
 """
 from __future__ import annotations
 
@@ -226,6 +227,23 @@ class ToeLinkage:
             i = names.index(f"{leg}-{rod}:qw")
             q[i:i + 4] = rod_quaternion(R_tf, self.rod_point[(leg, rod)], a - c)
         return q
+
+    def motor_function(self, leg: str, fit: QuadraticToeMap, iterations: int = 2) -> ca.Function:
+        """A CasADi function ``digit_toe_motors_<leg>`` of ``angles`` = (pitch, roll) giving ``motors`` = (m_a, m_b):
+        the regression ``fit`` as first guess, then ``iterations`` Newton steps on each g_j, unrolled (no loop, no
+        branch), so that it generates to plain C with the rest of the law's kinematics
+        (:meth:`models.kinematics.Kinematics.generate_c`). Two steps from the regression's 2e-3 rad reach the exact
+        map to 1e-13 rad on the walking box (tests/test_walking_digit_toe.py); outside the fitted box it is not
+        checked."""
+        a = ca.SX.sym("angles", 2)
+        phi = ca.vertcat(1, a[0], a[1], a[0] ** 2, a[0] * a[1], a[1] ** 2)
+        m = ca.mtimes(ca.DM(np.asarray(fit.coefficients, float).T), phi)
+        m = [m[0], m[1]]
+        for _ in range(iterations):
+            for j in range(2):
+                x = ca.vertcat(a[0], a[1], m[0], m[1])
+                m[j] = m[j] - self._g[leg](x)[j] / self._dg[leg](x)[j, 2 + j]
+        return ca.Function(f"digit_toe_motors_{leg}", [a], [ca.vertcat(*m)], ["angles"], ["motors"])
 
     def fit_quadratic(self, leg: str, pitch_range, roll_range, n: int = 11) -> QuadraticToeMap:
         """The quadratic regression of Sect. 4.4 fitted (least squares) to the exact map on an ``n`` x ``n`` grid

@@ -143,3 +143,22 @@ def _rot(axis, angle):
     a = np.asarray(axis, float)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def test_unrolled_newton_function_equals_the_exact_map_and_generates_c(linkage, data, tmp_path):
+    """The code-generatable map (regression + 2 unrolled Newton steps) equals the exact linkage to 1e-12 rad over
+    the walking box (measured 9e-14), and its generated C compiles (cc -c, warnings as errors)."""
+    import shutil
+    import subprocess
+
+    for leg in LEGS:
+        fit = linkage.fit_quadratic(leg, data.toe_pitch_range, data.toe_roll_range, data.toe_fit_points)
+        f = linkage.motor_function(leg, fit)
+        worst = max(float(np.max(np.abs(np.array(f(np.array([p, r]))).ravel() - linkage.motors(leg, p, r))))
+                    for p, r in walking_grid(data, 9))
+        assert worst < 1e-12
+    c_file, _ = linkage.k.generate_c([f], tmp_path, "digit_toe")
+    cc = shutil.which("cc") or shutil.which("gcc")
+    assert cc is not None, "a C compiler is part of the project's toolchain (FMU builds)"
+    subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-Wno-unused-parameter", "-c", str(c_file), "-o",
+                    str(tmp_path / "digit_toe.o")], check=True)
