@@ -8,8 +8,9 @@ soles (secant on the knee angle; left knee +k, right -k, mirrored axes). Regener
 standing pose or the equilibrium solver changes.
 
 ``--measure`` runs the plant standing under the joint PD law of ``standing_pd.standing_controller`` for 1 s from
-each equilibrium and prints what a Digit run costs: wall time, real-time factor, CVODE steps per simulated ms,
-impacts, Zeno and other contact events (docs/walking.md, "Digit: pieces").
+each equilibrium (three rounds, Cassie's 1 s standing as the baseline in each) and prints what a Digit run
+costs: wall time (median, largest), real-time factor, CVODE steps per simulated ms, impacts, Zeno and other
+contact events (docs/walking.md, "Digit: pieces").
 """
 from __future__ import annotations
 
@@ -84,22 +85,32 @@ def standing_text(d) -> str:
     return "\n".join(lines) + "\n"
 
 
-def measure(d, duration: float = 1.0) -> dict:
-    """The plant standing under joint PD for ``duration`` s from each walking-pose equilibrium."""
+def measure(d, duration: float = 1.0, repeats: int = 3) -> dict:
+    """The plant standing under joint PD for ``duration`` s from each walking-pose equilibrium, ``repeats`` rounds,
+    with Cassie standing on flat ground (its own equilibrium, the plant checks' run) as the baseline in every
+    round; per case the last round's counts and the median and largest wall time."""
+    import statistics
     from cosim.verification.plant_3d_contact_checks import contact_run
 
     knee, _ = walking_pose_knee(d.alip.z_H, d.standing_knee_guess)
-    out = {}
-    for s in d.standing_slopes_deg:
-        r = contact_run("digit", duration, slope_deg=s, mu=d.standing_mu, fixed=knee_fixed(knee))
-        keep = ("simulated_s", "wall_s", "impacts", "events", "event_kinds", "zeno_events", "slip_events",
-                "liftoff_events", "worst_friction_ratio_over_mu", "pelvis_drop_m", "fell", "final_kinetic_energy_J")
-        row = {k: r[k] for k in keep}
-        row["realtime_factor"] = r["simulated_s"] / r["wall_s"]
-        row["cvode_steps_per_ms"] = r["integrator"]["steps"] / (1e3 * r["simulated_s"])
-        row["rhs_evals_per_ms"] = r["integrator"]["rhs_evals"] / (1e3 * r["simulated_s"])
-        row["integrator"] = r["integrator"]
-        out[slope_name(s)] = row
+    cases = [("digit", s, knee_fixed(knee), slope_name(s)) for s in d.standing_slopes_deg] + \
+        [("cassie", 0.0, None, "cassie_flat_baseline")]
+    walls, out = {}, {}
+    keep = ("simulated_s", "impacts", "events", "event_kinds", "zeno_events", "slip_events", "liftoff_events",
+            "worst_friction_ratio_over_mu", "pelvis_drop_m", "fell", "final_kinetic_energy_J")
+    for _ in range(repeats):
+        for robot, s, fixed, name in cases:
+            r = contact_run(robot, duration, slope_deg=s, mu=d.standing_mu, fixed=fixed)
+            walls.setdefault(name, []).append(r["wall_s"])
+            row = {k: r[k] for k in keep}
+            row["cvode_steps_per_ms"] = r["integrator"]["steps"] / (1e3 * r["simulated_s"])
+            row["rhs_evals_per_ms"] = r["integrator"]["rhs_evals"] / (1e3 * r["simulated_s"])
+            row["integrator"] = r["integrator"]
+            out[name] = row
+    for name, w in walls.items():
+        med = statistics.median(w)
+        out[name].update(wall_s=w, wall_s_median=med, wall_s_max=max(w),
+                         realtime_factor_median=out[name]["simulated_s"] / med)
     return out
 
 
@@ -109,10 +120,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--measure", action="store_true", help="run 1 s of standing from each equilibrium")
     ap.add_argument("--duration", type=float, default=1.0)
+    ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args(argv)
     d = load_digit_walking()
     if a.measure:
-        print(json.dumps(measure(d, a.duration), indent=1, default=str))
+        print(json.dumps(measure(d, a.duration, a.repeats), indent=1, default=str))
         return 0
     t0 = time.perf_counter()
     DATA.write_text(standing_text(d))

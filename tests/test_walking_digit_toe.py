@@ -22,6 +22,13 @@ def data():
     return load_digit_walking()
 
 
+@pytest.fixture(scope="module")
+def fits(linkage, data):
+    """The quadratic regression of each leg on the walking box (Sect. 4.4)."""
+    return {leg: linkage.fit_quadratic(leg, data.toe_pitch_range, data.toe_roll_range, data.toe_fit_points)
+            for leg in LEGS}
+
+
 def walking_grid(d, n=7):
     P, R = np.meshgrid(np.linspace(*d.toe_pitch_range, n), np.linspace(*d.toe_roll_range, n))
     return list(zip(P.ravel(), R.ravel()))
@@ -120,11 +127,11 @@ def test_plant_at_the_motor_positions_has_the_commanded_toe_orientation(linkage)
             assert sv[-1] > 1e-3
 
 
-def test_quadratic_regression_within_2e_3_rad_of_the_exact_map(linkage, data):
+def test_quadratic_regression_within_2e_3_rad_of_the_exact_map(linkage, fits):
     """The thesis' quadratic regression (Sect. 4.4) fitted on the walking box deviates from the exact linkage by
     at most 2e-3 rad of motor angle there (measured 1.88e-3 rad, on a grid twice as fine as the fit's)."""
     for leg in LEGS:
-        fit = linkage.fit_quadratic(leg, data.toe_pitch_range, data.toe_roll_range, data.toe_fit_points)
+        fit = fits[leg]
         assert fit.max_error < 2e-3
         m = linkage.motors(leg, 0.33, -0.21)
         assert np.max(np.abs(fit.motors(0.33, -0.21) - m)) <= fit.max_error + 1e-12
@@ -145,15 +152,14 @@ def _rot(axis, angle):
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
-def test_unrolled_newton_function_equals_the_exact_map_and_generates_c(linkage, data, tmp_path):
+def test_unrolled_newton_function_equals_the_exact_map_and_generates_c(linkage, data, fits, tmp_path):
     """The code-generatable map (regression + 2 unrolled Newton steps) equals the exact linkage to 1e-12 rad over
     the walking box (measured 9e-14), and its generated C compiles (cc -c, warnings as errors)."""
     import shutil
     import subprocess
 
     for leg in LEGS:
-        fit = linkage.fit_quadratic(leg, data.toe_pitch_range, data.toe_roll_range, data.toe_fit_points)
-        f = linkage.motor_function(leg, fit)
+        f = linkage.motor_function(leg, fits[leg])
         worst = max(float(np.max(np.abs(np.array(f(np.array([p, r]))).ravel() - linkage.motors(leg, p, r))))
                     for p, r in walking_grid(data, 9))
         assert worst < 1e-12
