@@ -21,7 +21,7 @@ def test_leg_ik_converges_from_perturbed_states(setup):
     """Algorithm B.1 (20 iterations, tolerance 1e-4 m) from 20 states with the six joints perturbed by up to
     0.15 rad returns to the CoM-from-foot tasks of the standing pose: residual <= 1e-4 m, and the joints within
     1e-3 rad of the pose (the system is square, J (6 x 6) has smallest singular value 0.26 m/rad, so a task error
-    within the tolerance leaves at most sqrt(6) 1e-4 / 0.26 = 9.4e-4 rad; measured 2.5e-4)."""
+    within the tolerance leaves at most sqrt(6) 1e-4 / 0.26 = 9.4e-4 rad; measured 3.2e-4)."""
     d, k, leg, _, q0 = setup
     qc = leg.enforce_chain(q0)
     x_des, _ = leg.task(qc)

@@ -168,3 +168,16 @@ def test_unrolled_newton_function_equals_the_exact_map_and_generates_c(linkage, 
     assert cc is not None, "a C compiler is part of the project's toolchain (FMU builds)"
     subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-Wno-unused-parameter", "-c", str(c_file), "-o",
                     str(tmp_path / "digit_toe.o")], check=True)
+
+
+@pytest.mark.parametrize("case", ["flat", "slope5"])
+def test_map_agrees_with_the_plant_equilibrium_solver(linkage, case):
+    """The standing starts were solved on the plant (Simbody station positions close every loop,
+    controllers/standing.py): their toe motor positions equal the map's motors at their toe angles to 1e-9 rad
+    (measured 2.8e-11), an independent check of the map."""
+    from controllers.walking_digit_data import load_digit_standing
+
+    st = load_digit_standing(case)
+    for leg in LEGS:
+        m = linkage.motors(leg, st.q[f"{leg}-toe-pitch"], st.q[f"{leg}-toe-roll"])
+        assert np.max(np.abs(m - [st.q[f"{leg}-toe-a"], st.q[f"{leg}-toe-b"]])) < 1e-9
