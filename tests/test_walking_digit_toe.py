@@ -181,3 +181,39 @@ def test_map_agrees_with_the_plant_equilibrium_solver(linkage, case):
     for leg in LEGS:
         m = linkage.motors(leg, st.q[f"{leg}-toe-pitch"], st.q[f"{leg}-toe-roll"])
         assert np.max(np.abs(m - [st.q[f"{leg}-toe-a"], st.q[f"{leg}-toe-b"]])) < 1e-9
+
+
+def test_plant_driven_to_the_map_motors_settles_at_the_commanded_toe_orientation(linkage):
+    """End to end on Simbody: Digit in free fall (no contact), toe angles starting 0.2-0.45 rad away; joint PD
+    (controllers/standing_pd.py gains, toe motors 1500/10) drives the toe motors to the map's positions for the
+    commanded (pitch, roll) and holds every other actuator. After 0.2 s the plant's own loop dynamics put each foot
+    at the commanded toe angles within 1e-4 rad (measured 1.0e-5; the quadratic regression's 2e-3 rad would
+    fail). About 10 s wall."""
+    import plant
+    from controllers.standing_pd import STANDING, gain_for
+
+    P = plant.Plant("digit")
+    names, snames = P.core.coordinate_names, P.core.speed_names
+    start = {"left": (0.1, 0.05), "right": (0.1, -0.05)}
+    target = {"left": (0.3, -0.15), "right": (-0.25, 0.12)}
+    q = linkage.q_reference.copy()
+    q[names.index("z")] = 2.0
+    for leg, (p, r) in start.items():
+        q[names.index(f"{leg}-toe-pitch")], q[names.index(f"{leg}-toe-roll")] = p, r
+        q = linkage.close(q, leg)
+    P.set_state(q, np.zeros(P.core.nu))
+    iq = np.array([names.index(j) for j in P.actuated_joints])
+    iu = np.array([snames.index(j) for j in P.actuated_joints])
+    kp = np.array([gain_for(j, STANDING["digit"]["kp"]) for j in P.actuated_joints])
+    kd = np.array([gain_for(j, STANDING["digit"]["kd"]) for j in P.actuated_joints])
+    q_target = q[iq].copy()
+    for leg, (p, r) in target.items():
+        for motor, m in zip(("toe-a", "toe-b"), linkage.motors(leg, p, r)):
+            q_target[P.actuated_joints.index(f"{leg}-{motor}")] = m
+    for _ in range(200):  # 1 ms control steps
+        P.set_torques(kp * (q_target - P.q[iq]) - kd * P.u[iu])
+        P.advance(P.t + 1e-3)
+    assert P.impact_count == 0
+    for leg, (p, r) in target.items():
+        got = np.array([P.q[names.index(f"{leg}-toe-pitch")], P.q[names.index(f"{leg}-toe-roll")]])
+        assert np.max(np.abs(got - [p, r])) < 1e-4
