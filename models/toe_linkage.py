@@ -114,24 +114,24 @@ class ToeLinkage:
         d = self.k.data
         self.legs = tuple(legs)
         self.names = {"tarsus": tarsus, "pitch": pitch, "roll": roll, "motors": tuple(motors), "rods": tuple(rods)}
-        names = self.k.coordinate_names
+        coords = self.k.coordinate_names
         q0 = np.zeros(self.k.nq)
-        for i, n in enumerate(names):  # the reference pose: joints 0, unit quaternions
+        for i, n in enumerate(coords):  # the reference pose: joints 0, unit quaternions
             if n == "qw" or n.endswith(":qw"):
                 q0[i] = 1.0
         self.q_reference = q0
         self._g, self._dg, self._frames = {}, {}, {}
         self.rod_point, self.rod_length = {}, {}
+        loops = {lp.body_b: lp for lp in d.loops}  # rod body -> its loop
         for leg in self.legs:
-            loops = {lp.body_b: lp for lp in d.loops}
             foot = d.body_of_joint(f"{leg}-{roll}").name
             tb = d.body_of_joint(f"{leg}-{tarsus}").name
             s = ca.SX.sym("s", 4)  # pitch, roll, m_a, m_b
             q = ca.SX(ca.DM(q0))
             for j, n in enumerate((f"{leg}-{pitch}", f"{leg}-{roll}", f"{leg}-{motors[0]}", f"{leg}-{motors[1]}")):
-                if n not in names:
-                    raise KeyError(f"{d.source}: no coordinate '{n}'. Valid names: {names}")
-                q[names.index(n)] = s[j]
+                if n not in coords:
+                    raise KeyError(f"{d.source}: no coordinate '{n}'. Valid names: {coords}")
+                q[coords.index(n)] = s[j]
             Rt, pt = self.k.rotation(tb), self.k.position(tb)
             g, frames = [], []
             for rod in rods:
