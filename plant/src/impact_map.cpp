@@ -9,14 +9,28 @@
 
 namespace plant {
 
+namespace {
+constexpr double kCaptureRatio = 1e-3;  ///< capture: separation speed / fastest approach speed (see impact_map)
+constexpr double kCaptureSpeed = 1e-4;  ///< m/s: capture below this separation speed in any case
+}  // namespace
+
 // ---------------------------------------------------------------------------------------------- impacts
 // (A.3) generalised: with D = D(q^-) and the rows A of the constrained directions of the set S,
 //   [ D  -F^T ] [ u^+ ]   [ D u^-  ]
 //   [ A   0   ] [ P   ] = [ v^+_S  ]       v^+ = -e v^-_n on normal rows, 0 on tangential rows,
-// solved as (A D^-1 F^T) P = v^+ - A u^-,  u^+ = u^- + D^-1 F^T P.  S starts with the impacting points and the
-// points in contact (unless they are released by assumption (iv)); then, one change at a time:
-//   pulling impulse P_n < 0 -> release the point; sticking impulse outside the cone |P_t| > mu P_n -> slipping
-//   impact (P_t = -mu P_n s, s = -P_t/|P_t|); a touching point left out that would penetrate -> add it.
+// solved as (A D^-1 F^T) P = v^+ - A u^-,  u^+ = u^- + D^-1 F^T P.
+//
+// The set S is chosen over the whole proximal set K (the impacting points, the points in contact and every armed
+// free point touching the terrain) as the solution of the impact complementarity problem
+//   0 <= P_n,k  _|_  v^+_n,k + e_k v^-_n,k >= 0     for every k in K,
+// with a sticking impulse inside the cone |P_t| <= mu P_n, or a slipping one on it (P_t = -mu P_n s). With sticking
+// rows only it is the KKT system of min 1/2 P^T W P + (A u^- - v^+)^T P over P_n >= 0 (W = A D^-1 A^T, the
+// post-impact kinetic energy), and S is found by the active-set method of Lawson and Hanson: a point whose
+// velocity would violate its row enters, and when a trial solution pulls at some points the step to it is cut at
+// the first impulse that reaches zero and that point leaves (the step never makes an impulse negative, so the
+// method terminates and never leaves out a point that would penetrate). A sticking impulse outside the cone then
+// becomes a slipping impact on the cone, and the set is solved again. Points in contact with release_on_impact
+// (assumption (iv) below (A.3)) are left out of K.
 ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const std::vector<int>& impacting,
                                      const std::vector<Mode>& pre, const std::vector<double>& e_eff) {
   const int nc = num_contacts(), nu = model_.nu();
@@ -37,42 +51,56 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     mu[i] = terrain_.mu(patch);
     vn[i] = n[i].dot(vel.segment<3>(3 * i));
   }
-  std::vector<char> inS(nc, 0), isImp(nc, 0);
+  // K (proximal set) and the points that are always in S (bilateral; Zeno and Painleve points are held: e < 0)
+  std::vector<char> inK(nc, 0), keep(nc, 0), isImp(nc, 0);
+  for (int i : impacting) { inK[i] = 1; isImp[i] = 1; }
+  for (int i = 0; i < nc; ++i) {
+    if (!enabled_[i]) { inK[i] = 0; continue; }
+    const ContactSpec& c = model_.spec().contacts[i];
+    if (c.bilateral) inK[i] = keep[i] = 1;
+    if (pre[i] != Mode::Free && !c.release_on_impact) inK[i] = 1;
+    if (pre[i] == Mode::Free && cs_[i].armed && !c.release_on_impact && std::abs(gap[i]) <= opt_.gap_tol) inK[i] = 1;
+    if (inK[i] && e_eff[i] < 0 && (isImp[i] || pre[i] != Mode::Free)) keep[i] = 1;
+  }
+  std::vector<double> target(nc, 0.0);
+  double vscale = 0;
+  for (int i = 0; i < nc; ++i) {
+    if (isImp[i]) target[i] = -std::max(e_eff[i], 0.0) * vn[i];
+    if (inK[i]) vscale = std::max(vscale, std::abs(vn[i]));
+  }
+  const double vtol = std::max(opt_.vel_tol, 1e-10 * vscale);
+  std::vector<char> inS(nc, 0);
   std::vector<Mode> im(nc, Mode::Free);
   std::vector<Vector3d> sdir(nc, Vector3d::Zero());
-  std::vector<int> readded(nc, 0);
-  for (int i : impacting) { inS[i] = 1; isImp[i] = 1; im[i] = Mode::Stick; }
-  for (int i = 0; i < nc; ++i) {
-    if (!enabled_[i] || isImp[i]) continue;
-    const ContactSpec& c = model_.spec().contacts[i];
-    if (c.bilateral || (pre[i] != Mode::Free && !c.release_on_impact)) { inS[i] = 1; im[i] = Mode::Stick; }
-  }
+  for (int i = 0; i < nc; ++i)
+    if (keep[i]) { inS[i] = 1; im[i] = Mode::Stick; }
   ImpactResult R;
   R.impulse.assign(nc, Vector3d::Zero());
-  VectorXd up = u;
   MatrixXd JL; VectorXd bL, pL, vL;
   if (!lbody_.empty()) model_.stations(lbody_, lpos_, JL, bL, pL, vL);
-  for (int it = 0; it < 4 * nc + 8; ++it) {
-    R.iterations = it + 1;
+  std::vector<double> Pn(nc, 0.0);
+  std::vector<Eigen::Vector2d> Pt(nc, Eigen::Vector2d::Zero());
+  VectorXd up = u;
+  // The equality-constrained impact of the set S (rows of its points and of the loops): Pn, Pt, up.
+  auto solve_set = [&]() {
     std::vector<Eigen::RowVectorXd> Ar, Fr;
     std::vector<double> tgt;
     std::vector<std::pair<int, int>> owner;
     for (int i = 0; i < nc; ++i) {
       if (!inS[i]) continue;
       const auto Ji = J.middleRows(3 * i, 3);
-      const double target_n = isImp[i] ? -std::max(e_eff[i], 0.0) * vn[i] : 0.0;
       if (im[i] == Mode::Stick) {
         const Vector3d dirs[3] = {n[i], t1[i], t2[i]};
         for (int k = 0; k <= ntan; ++k) {
           Eigen::RowVectorXd r = dirs[k].transpose() * Ji;
           Ar.push_back(r); Fr.push_back(r);
-          tgt.push_back(k == 0 ? target_n : 0.0);
+          tgt.push_back(k == 0 ? target[i] : 0.0);
           owner.emplace_back(i, k);
         }
       } else {
         Ar.push_back(n[i].transpose() * Ji);
         Fr.push_back((n[i] - mu[i] * sdir[i]).transpose() * Ji);
-        tgt.push_back(target_n);
+        tgt.push_back(target[i]);
         owner.emplace_back(i, 0);
       }
     }
@@ -83,107 +111,119 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
         Ar.push_back(r); Fr.push_back(r); tgt.push_back(0.0); owner.emplace_back(-1, k);
       }
     const int m = int(Ar.size());
-    std::vector<double> Pn(nc, 0.0);
-    std::vector<Eigen::Vector2d> Pt(nc, Eigen::Vector2d::Zero());
+    std::fill(Pn.begin(), Pn.end(), 0.0);
+    std::fill(Pt.begin(), Pt.end(), Eigen::Vector2d::Zero());
     up = u;
-    if (m > 0) {
-      MatrixXd A(m, nu), F(m, nu);
-      VectorXd bb(m);
-      for (int r = 0; r < m; ++r) { A.row(r) = Ar[r]; F.row(r) = Fr[r]; bb[r] = tgt[r]; }
-      MatrixXd MinvFt = llt.solve(F.transpose());
-      VectorXd P = (A * MinvFt).completeOrthogonalDecomposition().solve(bb - A * u);
-      up = u + MinvFt * P;
-      for (int r = 0; r < m; ++r) {
-        const int i = owner[r].first, k = owner[r].second;
-        if (i < 0) continue;
-        if (k == 0) Pn[i] = P[r]; else Pt[i][k - 1] = P[r];
+    if (m == 0) return;
+    MatrixXd A(m, nu), F(m, nu);
+    VectorXd bb(m);
+    for (int r = 0; r < m; ++r) { A.row(r) = Ar[r]; F.row(r) = Fr[r]; bb[r] = tgt[r]; }
+    MatrixXd MinvFt = llt.solve(F.transpose());
+    VectorXd P = (A * MinvFt).completeOrthogonalDecomposition().solve(bb - A * u);
+    up = u + MinvFt * P;
+    for (int r = 0; r < m; ++r) {
+      const int i = owner[r].first, k = owner[r].second;
+      if (i < 0) continue;
+      if (k == 0) Pn[i] = P[r]; else Pt[i][k - 1] = P[r];
+    }
+    std::vector<Vector3d> pc(nc);
+    std::vector<Mode> gm(nc, Mode::Free);
+    for (int i = 0; i < nc; ++i) {
+      pc[i] = pos.segment<3>(3 * i);
+      if (inS[i]) gm[i] = im[i];
+    }
+    redistribute_groups(pc, n, t1, t2, sticking_groups(gm), Pn, Pt);
+  };
+  auto velocity_n = [&](int i) { return n[i].dot(J.middleRows(3 * i, 3) * up); };
+  solve_set();
+  std::vector<double> x = Pn;   // the current feasible normal impulses (P_n >= 0 off the kept points)
+  std::vector<int> entries(nc, 0);
+  const int max_it = 20 * nc + 20;
+  for (int it = 0; it < max_it; ++it) {
+    R.iterations = it + 1;
+    // 1. entering: the point of K outside S whose row is violated most (v^+_n < target)
+    int enter = -1; double wv = -vtol;
+    for (int i = 0; i < nc; ++i) {
+      if (!inK[i] || inS[i]) continue;
+      const double w = velocity_n(i) - target[i];
+      if (w < wv) { wv = w; enter = i; }
+    }
+    if (enter >= 0) {
+      inS[enter] = 1;
+      if (im[enter] == Mode::Free) im[enter] = Mode::Stick;
+      if (++entries[enter] > 4 && im[enter] == Mode::Stick) {
+        // cycling through slipping rows (no convexity): the point enters frictionless from here
+        im[enter] = Mode::Slip; sdir[enter].setZero();
       }
-      std::vector<Vector3d> pc(nc);
-      std::vector<Mode> gm(nc, Mode::Free);
+      x[enter] = 0.0;
+    } else {
+      // 2. converged normal problem: a sticking impulse outside the cone becomes a slipping impact on it
+      double scale = 1e-300;
+      for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
+      int worst = -1; double ex_w = 0;
       for (int i = 0; i < nc; ++i) {
-        pc[i] = pos.segment<3>(3 * i);
-        if (inS[i]) gm[i] = im[i];
+        if (!inS[i] || im[i] != Mode::Stick || model_.spec().contacts[i].bilateral) continue;
+        if (isImp[i] && e_eff[i] <= -2) continue;  // Painleve resolution: sticking impact forced
+        const double ex = Pt[i].norm() - mu[i] * Pn[i];
+        if (ex > 1e-10 * scale && ex > ex_w) { worst = i; ex_w = ex; }
       }
-      redistribute_groups(pc, n, t1, t2, sticking_groups(gm), Pn, Pt);
+      if (worst < 0) break;  // converged
+      const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
+      im[worst] = Mode::Slip;
+      sdir[worst] = -ft.normalized();
     }
-    double scale = 1e-300;
-    for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
-    const double tol = 1e-10 * scale;
-    // Pulling impulses: release the most negative point that is not impacting; an impacting (approaching)
-    // point is never released (it would sink): it tries a slipping impact, then a frictionless one.
-    int worst = -1; double wv = 0;
-    for (int i = 0; i < nc; ++i)
-      if (inS[i] && !isImp[i] && !model_.spec().contacts[i].bilateral && !(e_eff[i] < 0) && Pn[i] < -tol &&
-          Pn[i] < wv) {
-        worst = i; wv = Pn[i];
+    // 3. solve S; while the solution pulls at a point, cut the step from x at the first impulse reaching zero
+    for (int inner = 0; inner <= nc; ++inner) {
+      solve_set();
+      double scale = 1e-300;
+      for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
+      const double tol = 1e-10 * scale;
+      double alpha = 1.0; int leave = -1;
+      for (int i = 0; i < nc; ++i) {
+        if (!inS[i] || keep[i] || Pn[i] >= -tol) continue;
+        const double a = x[i] / (x[i] - Pn[i]);
+        if (a < alpha || leave < 0) { alpha = std::min(alpha, a); leave = i; }
       }
-    if (worst < 0)
+      if (leave < 0) { x = Pn; break; }
       for (int i = 0; i < nc; ++i)
-        if (inS[i] && isImp[i] && !(e_eff[i] < 0) && Pn[i] < -tol && Pn[i] < wv) {  // (Zeno points are kept)
-          worst = i; wv = Pn[i];
-        }
-    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Slip && sdir[worst].norm() > 0) {
-      sdir[worst].setZero();  // frictionless impact: the impulse is along n only, P_n > 0
-      continue;
+        if (inS[i] && !keep[i]) x[i] += alpha * (Pn[i] - x[i]);
+      x[leave] = 0.0;
+      for (int i = 0; i < nc; ++i)
+        if (inS[i] && !keep[i] && x[i] <= tol) { inS[i] = 0; x[i] = 0.0; }
     }
-    if (worst >= 0 && isImp[worst] && im[worst] == Mode::Slip) worst = -1;  // frictionless and still pulling:
-                                                                            // keep this solution (not expected)
-    if (worst >= 0 && isImp[worst] && e_eff[worst] > -2 && im[worst] == Mode::Stick && Pt[worst].norm() > 0) {
-      // an approaching point whose sticking impulse would pull: try the slipping impact first
-      const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
-      im[worst] = Mode::Slip;
-      sdir[worst] = -ft.normalized();
-      continue;
-    }
-    if (worst >= 0) {  // pulling impulse: release and solve again
-      inS[worst] = 0; im[worst] = Mode::Free;
-      R.released.push_back(worst);
-      continue;
-    }
-    wv = 0;
-    for (int i = 0; i < nc; ++i) {
-      if (!inS[i] || im[i] != Mode::Stick || model_.spec().contacts[i].bilateral) continue;
-      if (isImp[i] && e_eff[i] <= -2) continue;  // Painleve resolution: sticking impact forced
-      const double ex = Pt[i].norm() - mu[i] * Pn[i];
-      if (ex > tol && ex > wv) { worst = i; wv = ex; }
-    }
-    if (worst >= 0) {  // impulse outside the cone: slipping impact on the cone boundary
-      const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
-      im[worst] = Mode::Slip;
-      sdir[worst] = -ft.normalized();
-      continue;
-    }
-    for (int i = 0; i < nc; ++i) {  // a touching point left out must not penetrate
-      if (inS[i] || !enabled_[i] || !cs_[i].armed || model_.spec().contacts[i].release_on_impact) continue;
-      // A point released for a pulling impulse may be driven into the terrain by the releases that followed
-      // (several points on one body: a sole's corners); it is taken back, at most twice (no cycling).
-      const auto rel = std::find(R.released.begin(), R.released.end(), i);
-      if (rel != R.released.end() && readded[i] >= 2) continue;
-      const double vnp = n[i].dot(J.middleRows(3 * i, 3) * up);
-      if (std::abs(gap[i]) <= opt_.gap_tol && vnp < -opt_.vel_tol) {
-        worst = i;
-        if (rel != R.released.end()) { R.released.erase(rel); ++readded[i]; }
-        break;
-      }
-    }
-    if (worst >= 0) { inS[worst] = 1; im[worst] = Mode::Stick; continue; }
-    // Converged: impulses and post-impact modes.
-    R.u_plus = up;
-    R.impact_mode = im;
-    R.post_mode.assign(nc, Mode::Free);
-    for (int i = 0; i < nc; ++i) {
-      if (!inS[i]) continue;
-      R.impulse[i] = (im[i] == Mode::Stick) ? Vector3d(Pn[i] * n[i] + Pt[i][0] * t1[i] + Pt[i][1] * t2[i])
-                                            : Vector3d(Pn[i] * (n[i] - mu[i] * sdir[i]));
-      const Vector3d vp = J.middleRows(3 * i, 3) * up;
-      const double vnp = n[i].dot(vp);
-      if (isImp[i] && e_eff[i] > 0 && vnp > opt_.vel_tol) { R.post_mode[i] = Mode::Free; continue; }  // rebound
-      const Vector3d vt = vp - n[i] * vnp;
-      R.post_mode[i] = (im[i] == Mode::Slip && vt.norm() > opt_.vel_tol) ? Mode::Slip : Mode::Stick;
-    }
-    return R;
   }
-  throw std::runtime_error("impact map: the contact set did not converge");
+  solve_set();
+  // Capture: a point of K that the solution leaves out but that separates slower than kCaptureSpeed, or than
+  // kCaptureRatio times the fastest approach, is held (v^+_n = 0): its impulse is about zero and it barely moves
+  // (a degenerate, near-simultaneous strike, or the tail of a rocking sequence: a rebound below the capture
+  // velocity is stopped), so that no flight shorter than the integrator's resolution follows.
+  {
+    bool captured = false;
+    for (int i = 0; i < nc; ++i) {
+      if (!inK[i] || inS[i] || keep[i] || (isImp[i] && e_eff[i] > 0)) continue;
+      const double w = velocity_n(i) - target[i];
+      if (w < std::max(kCaptureSpeed, kCaptureRatio * vscale)) { inS[i] = 1; im[i] = Mode::Stick; captured = true; }
+    }
+    if (captured) solve_set();
+  }
+  for (int i = 0; i < nc; ++i)
+    if (!inS[i] && pre[i] != Mode::Free && enabled_[i]) R.released.push_back(i);
+  // Post-impact modes.
+  R.u_plus = up;
+  R.impact_mode.assign(nc, Mode::Free);
+  R.post_mode.assign(nc, Mode::Free);
+  for (int i = 0; i < nc; ++i) {
+    if (!inS[i]) continue;
+    R.impact_mode[i] = im[i];
+    R.impulse[i] = (im[i] == Mode::Stick) ? Vector3d(Pn[i] * n[i] + Pt[i][0] * t1[i] + Pt[i][1] * t2[i])
+                                          : Vector3d(Pn[i] * (n[i] - mu[i] * sdir[i]));
+    const Vector3d vp = J.middleRows(3 * i, 3) * up;
+    const double vnp = n[i].dot(vp);
+    if (isImp[i] && e_eff[i] > 0 && vnp > opt_.vel_tol) { R.post_mode[i] = Mode::Free; continue; }  // rebound
+    const Vector3d vt = vp - n[i] * vnp;
+    R.post_mode[i] = (im[i] == Mode::Slip && vt.norm() > opt_.vel_tol) ? Mode::Slip : Mode::Stick;
+  }
+  return R;
 }
 
 void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const std::vector<int>& forced) {

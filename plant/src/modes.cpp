@@ -23,55 +23,87 @@ void HybridPlant::stick_at(int i, const Dynamics&) {
 }
 
 // ---------------------------------------------------------------------------------------------- modes
-// Unilateral consistency of the continuous phase: no pulling normal force, tangential force inside the
-// cone, and a touching free point that is pressed into the terrain becomes a contact.
+// Unilateral consistency of the continuous phase, decided over the whole closed set K (the points in contact and
+// every armed free point that touches the terrain at rest along n): the acceleration-level complementarity problem
+//   0 <= lambda_n,k  _|_  a_n,k + 2 w v_n,k + w^2 gap_k >= 0      for every k in K (Baumgarte-stabilised rows),
+// with sticking forces inside the cone (a sticking force outside it starts a slip, start_slip). A point is released
+// only if its force would pull, and it is taken back as soon as it would then accelerate into the terrain, so a
+// released point always separates (a_n > 0): a corner whose force reaches zero while the rest of its foot holds it
+// (a_n = 0) stays closed. The set is found as in the impact map: first the most pulling point is released until
+// no force pulls (a feasible start), then the Lawson-Hanson active-set steps (a violated point enters; a step that
+// would make a force negative is cut at the first force reaching zero and that point leaves).
 void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
   const int nc = num_contacts();
-  for (int it = 0; it < 4 * nc + 8; ++it) {
+  const double ftol = 1e-9 * weight_;
+  auto unilateral = [&](int i) { return enabled_[i] && !model_.spec().contacts[i].bilateral; };
+  auto release = [&](int i, const Dynamics& d, double lam) {
+    cs_[i].mode = Mode::Free;
+    cs_[i].armed = true;
+    cs_[i].rising = true;
+    cs_[i].gap_ref = d.gap[i];
+    log(t, "liftoff", i, lam, "pulling contact force released");
+  };
+  std::vector<double> x(nc, 0.0);  // feasible normal forces of the current set (Lawson-Hanson iterate)
+  bool feasible = false;
+  std::vector<int> entries(nc, 0);
+  for (int it = 0; it < 8 * nc + 16; ++it) {
     load(t, x_.data());
     Dynamics d = solve(t, modes());
-    const double ftol = 1e-9 * weight_;
-    int worst = -1; double wv = 0;
-    for (int i = 0; i < nc; ++i)  // 1. pulling contacts are released, most negative first
-      if (cs_[i].mode != Mode::Free && !model_.spec().contacts[i].bilateral && d.lambda_n[i] < -ftol && d.lambda_n[i] < wv) {
-        worst = i; wv = d.lambda_n[i];
-      }
+    // 1. a force pulls: before a feasible set is found, release the most pulling point; afterwards cut the step
+    int worst = -1; double wv = -ftol;
+    for (int i = 0; i < nc; ++i)
+      if (cs_[i].mode != Mode::Free && unilateral(i) && d.lambda_n[i] < wv) { worst = i; wv = d.lambda_n[i]; }
     if (worst >= 0) {
-      cs_[worst].mode = Mode::Free;
-      cs_[worst].armed = true;
-      cs_[worst].rising = true;
-      cs_[worst].gap_ref = d.gap[worst];
-      log(t, "liftoff", worst, wv, "pulling contact force released");
+      if (!feasible) { release(worst, d, wv); continue; }
+      double alpha = 1.0; int leave = -1;
+      for (int i = 0; i < nc; ++i) {
+        if (cs_[i].mode == Mode::Free || !unilateral(i) || d.lambda_n[i] >= -ftol) continue;
+        const double a = x[i] / (x[i] - d.lambda_n[i]);
+        if (leave < 0 || a < alpha) { alpha = a; leave = i; }
+      }
+      for (int i = 0; i < nc; ++i)
+        if (cs_[i].mode != Mode::Free && unilateral(i)) x[i] += alpha * (d.lambda_n[i] - x[i]);
+      x[leave] = 0.0;
+      for (int i = 0; i < nc; ++i)
+        if (cs_[i].mode != Mode::Free && unilateral(i) && x[i] <= ftol) { release(i, d, d.lambda_n[i]); x[i] = 0.0; }
       continue;
     }
-    wv = 0;
-    for (int i = 0; i < nc; ++i) {  // 2. sticking outside the cone -> slip
-      if (cs_[i].mode != Mode::Stick || model_.spec().contacts[i].bilateral || cs_[i].jammed) continue;
-      const double ex = d.lambda_t[i].norm() - terrain_.mu(d.patch[i]) * d.lambda_n[i];
-      if (ex > ftol && ex > wv) { worst = i; wv = ex; }
-    }
-    if (worst >= 0) {
-      if (start_slip(t, worst, d, "sticking force outside the friction cone")) continue;
-      return;  // held in stick (no consistent slip direction): logged
-    }
-    for (int i = 0; i < nc; ++i) {  // 3. touching, at rest along n and pressed in -> contact
-      if (cs_[i].mode != Mode::Free || !enabled_[i] || !cs_[i].armed || cs_[i].rising) continue;
+    feasible = true;
+    for (int i = 0; i < nc; ++i) x[i] = cs_[i].mode != Mode::Free && unilateral(i) ? d.lambda_n[i] : 0.0;
+    // 2. a touching free point at rest along n that would accelerate into the terrain enters (most violated first)
+    const double w = opt_.baumgarte_omega;
+    wv = -1e-9;
+    for (int i = 0; i < nc; ++i) {
+      if (cs_[i].mode != Mode::Free || !enabled_[i] || !cs_[i].armed) continue;
       if (std::find(not_resting.begin(), not_resting.end(), i) != not_resting.end()) continue;  // at its apex
-      if (std::abs(d.gap[i]) <= opt_.gap_tol && std::abs(d.v_n[i]) <= opt_.vel_tol && d.a_n[i] < -1e-9) {
-        worst = i;
-        break;
-      }
+      if (!(std::abs(d.gap[i]) <= opt_.gap_tol && std::abs(d.v_n[i]) <= opt_.vel_tol)) continue;
+      const double an = d.a_n[i] + 2 * w * d.v_n[i] + w * w * d.gap[i];
+      if (an < wv && entries[i] < 4) { wv = an; worst = i; }
     }
     if (worst >= 0) {
       const int i = worst;
+      ++entries[i];
       if (d.v_t[i].norm() <= opt_.vel_tol) {
         stick_at(i, d);
       } else {
         cs_[i].mode = Mode::Slip;
         cs_[i].slip_dir = d.v_t[i].normalized();
+        cs_[i].rising = false;
       }
+      x[i] = 0.0;
       log(t, "contact", i, d.a_n[i], std::string("resting contact starts as ") + mode_name(cs_[i].mode));
       continue;
+    }
+    // 3. sticking outside the cone -> slip
+    wv = 0;
+    for (int i = 0; i < nc; ++i) {
+      if (cs_[i].mode != Mode::Stick || !unilateral(i) || cs_[i].jammed) continue;
+      const double ex = d.lambda_t[i].norm() - terrain_.mu(d.patch[i]) * d.lambda_n[i];
+      if (ex > ftol && ex > wv) { worst = i; wv = ex; }
+    }
+    if (worst >= 0) {
+      if (start_slip(t, worst, d, "sticking force outside the friction cone")) { feasible = false; continue; }
+      return;  // held in stick (no consistent slip direction): logged
     }
     return;
   }
