@@ -14,17 +14,19 @@ namespace {
 py::dict dynamics_dict(const Dynamics& d, HybridPlant& p) {
   py::dict out;
   out["udot"] = d.udot;
-  py::list forces, ln, gaps, vn;
+  py::list forces, ln, gaps, vn, an;
   for (int i = 0; i < p.num_contacts(); ++i) {
     forces.append(Eigen::Vector3d(d.force[i]));
     ln.append(d.lambda_n[i]);
     gaps.append(d.gap[i]);
     vn.append(d.v_n[i]);
+    an.append(d.a_n[i]);
   }
   out["force"] = forces;
   out["lambda_n"] = ln;
   out["gap"] = gaps;
   out["v_n"] = vn;
+  out["a_n"] = an;  // normal acceleration of each point (m/s^2)
   return out;
 }
 
@@ -260,6 +262,7 @@ PYBIND11_MODULE(_plant, m) {
         d["impact_mode"] = im;
         d["post_mode"] = pm;
         d["released"] = r.released;
+        d["captured"] = r.captured;
         d["iterations"] = r.iterations;
         return d;
       });

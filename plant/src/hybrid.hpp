@@ -87,6 +87,7 @@ struct ImpactResult {
   std::vector<Mode> impact_mode;    ///< per contact: Free (no impulse), Stick, Slip (impulse on the cone)
   std::vector<Mode> post_mode;      ///< per contact mode after the impact
   std::vector<int> released;        ///< contacts released for a pulling impulse
+  std::vector<int> captured;        ///< contacts held by the capture rule (a separation below the capture speed)
   int iterations = 0;
 };
 

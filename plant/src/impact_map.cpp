@@ -173,11 +173,21 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       sdir[worst] = -ft.normalized();
     }
     // 3. solve S; while the solution pulls at a point, cut the step from x at the first impulse reaching zero
-    for (int inner = 0; inner <= nc; ++inner) {
+    for (int inner = 0; inner <= 3 * nc; ++inner) {
       solve_set();
       double scale = 1e-300;
       for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
       const double tol = 1e-10 * scale;
+      if (enter >= 0 && inS[enter] && Pn[enter] < -tol) {
+        // the entering point cannot be held without pulling when it sticks: a slipping impact (direction
+        // -P_t/|P_t|), then a frictionless one
+        if (im[enter] == Mode::Stick && Pt[enter].norm() > 0) {
+          im[enter] = Mode::Slip;
+          sdir[enter] = -(Pt[enter][0] * t1[enter] + Pt[enter][1] * t2[enter]).normalized();
+          continue;
+        }
+        if (im[enter] == Mode::Slip && sdir[enter].norm() > 0) { sdir[enter].setZero(); continue; }
+      }
       double alpha = 1.0; int leave = -1;
       for (int i = 0; i < nc; ++i) {
         if (!inS[i] || keep[i] || Pn[i] >= -tol) continue;
@@ -196,23 +206,35 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   // Capture: a point of K that the solution leaves out but that separates slower than kCaptureSpeed, or than
   // kCaptureRatio times the fastest approach, is held (v^+_n = 0): its impulse is about zero and it barely moves
   // (a degenerate, near-simultaneous strike, or the tail of a rocking sequence: a rebound below the capture
-  // velocity is stopped), so that no flight shorter than the integrator's resolution follows.
+  // velocity is stopped), so that no flight shorter than the integrator's resolution follows. The capture holds
+  // the normal direction only (a frictionless row); a point already at rest along n (|v^+_n| <= vel_tol, the
+  // complementary alternative P_n = 0 of a point in S) needs no row and simply stays closed.
+  std::vector<char> closed(nc, 0);
   {
     bool captured = false;
     for (int i = 0; i < nc; ++i) {
       if (!inK[i] || inS[i] || keep[i] || (isImp[i] && e_eff[i] > 0)) continue;
       const double w = velocity_n(i) - target[i];
-      if (w < std::max(kCaptureSpeed, kCaptureRatio * vscale)) { inS[i] = 1; im[i] = Mode::Stick; captured = true; }
+      if (w <= vtol) { closed[i] = 1; continue; }
+      if (w < std::max(kCaptureSpeed, kCaptureRatio * vscale)) {
+        inS[i] = 1; im[i] = Mode::Slip; sdir[i].setZero(); captured = true;
+        R.captured.push_back(i);
+      }
     }
     if (captured) solve_set();
   }
   for (int i = 0; i < nc; ++i)
-    if (!inS[i] && pre[i] != Mode::Free && enabled_[i]) R.released.push_back(i);
+    if (!inS[i] && !closed[i] && pre[i] != Mode::Free && enabled_[i]) R.released.push_back(i);
   // Post-impact modes.
   R.u_plus = up;
   R.impact_mode.assign(nc, Mode::Free);
   R.post_mode.assign(nc, Mode::Free);
   for (int i = 0; i < nc; ++i) {
+    if (closed[i]) {  // at rest along n without an impulse: closed, sticking or sliding as it moves
+      const Vector3d vp = J.middleRows(3 * i, 3) * up;
+      R.post_mode[i] = (vp - n[i] * n[i].dot(vp)).norm() > opt_.vel_tol ? Mode::Slip : Mode::Stick;
+      continue;
+    }
     if (!inS[i]) continue;
     R.impact_mode[i] = im[i];
     R.impulse[i] = (im[i] == Mode::Stick) ? Vector3d(Pn[i] * n[i] + Pt[i][0] * t1[i] + Pt[i][1] * t2[i])
@@ -280,9 +302,13 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const
       stick_at(i, Dynamics());
     } else if (pm == Mode::Slip) {
       Vector3d n, t1, t2;
+      const Vector3d p = pos.segment<3>(3 * i);
+      cs_[i].patch = terrain_.patch_at(p[0], p[1]);
       terrain_.frame(cs_[i].patch, model_.planar(), n, t1, t2);
       const Vector3d v = vel.segment<3>(3 * i);
       cs_[i].mode = Mode::Slip;
+      cs_[i].armed = true;
+      cs_[i].rising = false;
       cs_[i].slip_dir = (v - n * n.dot(v)).normalized();
     } else {
       if (was && !model_.spec().contacts[i].bilateral) {

@@ -46,7 +46,8 @@ void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
   std::vector<double> x(nc, 0.0);  // feasible normal forces of the current set (Lawson-Hanson iterate)
   bool feasible = false;
   std::vector<int> entries(nc, 0);
-  for (int it = 0; it < 8 * nc + 16; ++it) {
+  int entered = -1;  // the point that entered last (its own force is judged first)
+  for (int it = 0; it < 24 * nc + 32; ++it) {
     load(t, x_.data());
     Dynamics d = solve(t, modes());
     // 1. a force pulls: before a feasible set is found, release the most pulling point; afterwards cut the step
@@ -55,6 +56,17 @@ void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
       if (cs_[i].mode != Mode::Free && unilateral(i) && d.lambda_n[i] < wv) { worst = i; wv = d.lambda_n[i]; }
     if (worst >= 0) {
       if (!feasible) { release(worst, d, wv); continue; }
+      if (entered >= 0 && cs_[entered].mode == Mode::Stick && d.lambda_n[entered] < -ftol &&
+          d.lambda_t[entered].norm() > 0) {
+        // the entering point cannot stick without pulling: it enters slipping against its sticking force
+        const int i = entered;
+        const Vector3d ft = d.lambda_t[i][0] * d.t1[i] + d.lambda_t[i][1] * d.t2[i];
+        cs_[i].mode = Mode::Slip;
+        cs_[i].slip_dir = -ft.normalized();
+        entered = -1;
+        log(t, "stick_to_slip", i, d.lambda_n[i], "entering contact cannot stick without pulling");
+        continue;
+      }
       double alpha = 1.0; int leave = -1;
       for (int i = 0; i < nc; ++i) {
         if (cs_[i].mode == Mode::Free || !unilateral(i) || d.lambda_n[i] >= -ftol) continue;
@@ -69,6 +81,7 @@ void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
       continue;
     }
     feasible = true;
+    entered = -1;
     for (int i = 0; i < nc; ++i) x[i] = cs_[i].mode != Mode::Free && unilateral(i) ? d.lambda_n[i] : 0.0;
     // 2. a touching free point at rest along n that would accelerate into the terrain enters (most violated first)
     const double w = opt_.baumgarte_omega;
@@ -78,7 +91,7 @@ void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
       if (std::find(not_resting.begin(), not_resting.end(), i) != not_resting.end()) continue;  // at its apex
       if (!(std::abs(d.gap[i]) <= opt_.gap_tol && std::abs(d.v_n[i]) <= opt_.vel_tol)) continue;
       const double an = d.a_n[i] + 2 * w * d.v_n[i] + w * w * d.gap[i];
-      if (an < wv && entries[i] < 4) { wv = an; worst = i; }
+      if (an < wv && entries[i] < 10) { wv = an; worst = i; }
     }
     if (worst >= 0) {
       const int i = worst;
@@ -91,6 +104,7 @@ void HybridPlant::settle(double t, const std::vector<int>& not_resting) {
         cs_[i].rising = false;
       }
       x[i] = 0.0;
+      entered = i;
       log(t, "contact", i, d.a_n[i], std::string("resting contact starts as ") + mode_name(cs_[i].mode));
       continue;
     }
@@ -119,9 +133,10 @@ bool HybridPlant::start_slip(double t, int i, const Dynamics& d, const char* why
     cs_[i].slip_dir = sign * s0;
     load(t, x_.data());
     Dynamics ds = solve(t, modes());
-    // consistent: the point accelerates along s (or already slides along it) and is still pressed
-    // and the slipping normal problem is well posed (positive Delassus term: no Painleve paradox)
-    if (ds.lambda_n[i] >= 0 && ds.delassus_n[i] * model_.total_mass() > 2e-3 &&
+    // consistent: the point accelerates along s (or already slides along it) and the slipping normal problem is
+    // well posed (positive Delassus term: no Painleve paradox); a slipping force that would pull is left to the
+    // complementarity pass of settle (the point is then released)
+    if (ds.delassus_n[i] * model_.total_mass() > 2e-3 &&
         (ds.a_t[i].dot(cs_[i].slip_dir) >= 0 || ds.v_t[i].dot(cs_[i].slip_dir) > 0)) {
       log(t, "stick_to_slip", i, ratio, sign > 0 ? why : std::string(why) + "; slips against -lambda_t");
       return true;
