@@ -98,10 +98,11 @@ def classify_cop(cop: np.ndarray, support: np.ndarray, size: float, rel_tol: flo
 
 
 def pd_drop(robot: str, duration: float, drop: float = 0.05, mu: float = 1.0, order=None, wall_limit=math.inf,
-            settle_ke: float = 1e-3):
+            settle_ke: float = 1e-3, load_scaled: bool = True):
     """Drop ``robot`` from ``drop`` m under the standing PD law (module docstring) for ``duration`` s.
 
-    ``order``: a permutation of the robot's contact points (the robot file's [[contact]] tables listed in that
+    ``load_scaled`` False: the PD law about the equilibrium with its full feedforward from the start (no
+    q_unloaded). ``order``: a permutation of the robot's contact points (the robot file's [[contact]] tables listed in that
     order), to check that the outcome does not depend on it. Returns a dict of the measured figures: impacts,
     Zeno events, lift-offs split by the CoP ('inside' / 'edge' / 'at_impact'), slips, the deepest penetration, the
     time from which the kinetic energy stays below ``settle_ke``, lift-offs after the feet settled, energy changes
@@ -120,7 +121,7 @@ def pd_drop(robot: str, duration: float, drop: float = 0.05, mu: float = 1.0, or
     probe = plant.Plant(spec if spec is not None else robot, terrain=p.terrain)
     q0 = standing_guess(p, robot)
     q0[p.core.coordinate_names.index("z")] += drop
-    ctl = standing_controller(p, robot, eq, q_unloaded=q0)
+    ctl = standing_controller(p, robot, eq, q_unloaded=q0 if load_scaled else None)
     p.set_torques(ctl.torques(q0, np.zeros(p.core.nu)))
     p.set_state(q0, np.zeros(p.core.nu))
     p.core.clear_event_log()
