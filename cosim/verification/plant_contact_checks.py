@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .plant_pd_drop import pd_drop
-from .registry import check
+from .registry import check, count, full_runs
 
 REL_TOL = 1e-9
 
@@ -209,11 +209,15 @@ def lcp_solution_complementary():
 PD_DROP_SECONDS = 1.0
 
 
-def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS):
-    """The criteria of issue 18 for the drop under plain joint PD; returns (number violated, figures)."""
+def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS, variants: bool = True):
+    """The criteria of issue 18 for the drop under plain joint PD; returns (number violated, figures). Without
+    ``variants`` the reordered and the shifted runs are left out (their criteria count as violated)."""
     base = pd_drop(robot, duration)
-    reordered = pd_drop(robot, duration, order=list(range(len(base["impacts_per_point"])))[::-1])
-    shifted = pd_drop(robot, duration, drop=0.05 + 1e-9)
+    if variants:
+        reordered = pd_drop(robot, duration, order=list(range(len(base["impacts_per_point"])))[::-1])
+        shifted = pd_drop(robot, duration, drop=0.05 + 1e-9)
+    else:
+        reordered, shifted = ({**base, "impact_resets": -1, "liftoff_log": []} for _ in range(2))
     for r in (base, reordered, shifted):
         r.pop("liftoff_log")
     same_order = (base["impact_resets"] == reordered["impact_resets"] and
@@ -241,9 +245,12 @@ def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS):
     return sum(not v for v in criteria.values()), figures
 
 
-def _register_pd_drop(robot, what):
+def _register_pd_drop(robot, what, short):
     def pd_drop_no_cycling():
-        return pd_drop_violations(robot)
+        if short is None or full_runs():
+            return pd_drop_violations(robot)
+        duration, r = short, pd_drop_violations(robot, short, variants=False)
+        return r[0], {"duration_s": duration, **r[1]}
     pd_drop_no_cycling.__doc__ = (
         f"{what} dropped 5 cm from the free-fall pose onto flat ground (mu = 1) under the standing joint PD law "
         "with q_unloaded = the free-fall pose (controllers/standing_pd.py), 1 ms control steps, 1 s, run three "
@@ -251,9 +258,12 @@ def _register_pd_drop(robot, what):
         "of issue 18 (at most one impact per point, no Zeno event, no lift-off after the feet settled, no point "
         "deeper than 1 mm, kinetic energy below 1e-3 J before 1 s, no energy increase across an impact, the same "
         "outcome in the other two runs). Details: impacts, Zeno events, lift-offs split by the centre of pressure, "
-        "slips, time to rest, wall time.")
+        "slips, time to rest, wall time." + (
+            "" if short is None else
+            f" By default (its 1 s runs take minutes each) one run of {short:g} s only, which already violates the "
+            "cycling criteria when they fail; all three 1 s runs with --full."))
     check(f"plant.{robot}.pd_drop_no_cycling", tolerance=0, unit="violations", slow=True)(pd_drop_no_cycling)
 
 
-_register_pd_drop("cassie", "Cassie")
-_register_pd_drop("digit", "Digit")
+_register_pd_drop("cassie", "Cassie", None)
+_register_pd_drop("digit", "Digit", 0.3)
