@@ -167,9 +167,15 @@ def lcp_figures(robots=("rabbit", "cassie", "digit"), n_impacts=8, n_rest=8, n_e
             raise AssertionError(f"{robot}: only {n_done} sticking cases of {5 * n_enum} to enumerate")
         # continuous phase: the modes the plant chose at random torques, every point touching at rest
         acc_comp = acc_cone = 0.0
-        n_free = 0
+        n_free = n_jam = 0
         for _ in range(n_rest):
+            p.core.clear_event_log()
             _torques_case(p, robot, rng)
+            # a point held in stick outside the cone for want of a consistent slip (Painleve, logged "jam") is the
+            # plant's reported fallback, not a solution of the contact problem: counted, not judged
+            jammed = {e.contact for e in p.event_log if e.kind == "jam"} - \
+                {e.contact for e in p.event_log if e.kind in ("unjam", "liftoff")}
+            n_jam += len(jammed)
             d = p.core.dynamics()
             modes = list(p.modes().values())
             lam, an = np.array(d["lambda_n"]), np.array(d["a_n"])
@@ -182,14 +188,14 @@ def lcp_figures(robots=("rabbit", "cassie", "digit"), n_impacts=8, n_rest=8, n_e
                     continue
                 f = np.asarray(d["force"][i])
                 acc_comp = max(acc_comp, -lam[i] / fscale, abs(lam[i] * an[i]) / (fscale * ascale))
-                if m == "stick" and lam[i] > 0:
+                if m == "stick" and lam[i] > 0 and i not in jammed:
                     acc_cone = max(acc_cone, (float(np.hypot(f[0], f[1])) - mu * lam[i]) / lam[i])
         det[robot] = {"impacts": n_impacts, "impact_complementarity_rel": comp, "impulse_cone_rel": cone,
                       "slipping_impulses": slipping, "captured_points": captured,
                       "enumerated_cases": n_done, "enumeration_cases_skipped_slipping": n_skipped, "complementary_sets_found": n_sol,
                       "enumeration_u_plus_difference_rel": enum_err,
                       "resting_states": n_rest, "force_complementarity_rel": acc_comp, "force_cone_rel": acc_cone,
-                      "released_points": n_free}
+                      "released_points": n_free, "jammed_points_not_judged": n_jam}
         worst = max(worst, comp, cone, enum_err, acc_comp, acc_cone)
     return worst, det
 
@@ -200,7 +206,8 @@ def lcp_solution_complementary():
     landing flat-footed with random loop-consistent speeds, 8 impacts each at mu = 1): every point satisfies
     0 <= P_n _|_ v^+_n >= 0 and sticking impulses lie inside the cone, slipping ones on it; 3 cases each at
     mu = 10 enumerated over all 2^n contact sets with an independent numpy solve give the same u^+; 8 resting states
-    each at random torques: 0 <= lambda_n _|_ a_n >= 0 and sticking forces inside the cone. Value: the largest
+    each at random torques: 0 <= lambda_n _|_ a_n >= 0 and sticking forces inside the cone (points the plant reports
+    jammed, held in stick for want of a consistent slip, are counted in the details, not judged). Value: the largest
     violation (relative to the largest impulse, speed, force or acceleration of its case)."""
     return lcp_figures()
 

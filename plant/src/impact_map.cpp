@@ -10,8 +10,7 @@
 namespace plant {
 
 namespace {
-constexpr double kCaptureRatio = 1e-3;  ///< capture: separation speed / fastest approach speed (see impact_map)
-constexpr double kCaptureSpeed = 1e-4;  ///< m/s: capture below this separation speed in any case
+constexpr double kCaptureSpeed = 1e-4;  ///< m/s: capture below this separation speed (see impact_map)
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------- impacts
@@ -203,11 +202,10 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     }
   }
   solve_set();
-  // Capture: a point of K that the solution leaves out but that separates slower than kCaptureSpeed, or than
-  // kCaptureRatio times the fastest approach, is held (v^+_n = 0): its impulse is about zero and it barely moves
-  // (a degenerate, near-simultaneous strike, or the tail of a rocking sequence: a rebound below the capture
-  // velocity is stopped), so that no flight shorter than the integrator's resolution follows. The capture holds
-  // the normal direction only (a frictionless row); a point already at rest along n (|v^+_n| <= vel_tol, the
+  // Capture: a point of K that the solution leaves out but that separates slower than kCaptureSpeed is held
+  // (sticking, v^+ = 0): its impulse is about zero and it barely moves (a degenerate, near-simultaneous strike, or
+  // the tail of a rocking sequence: a rebound below the capture velocity is stopped), so that no flight shorter
+  // than the integrator's resolution follows. A point already at rest along n (|v^+_n| <= vel_tol, the
   // complementary alternative P_n = 0 of a point in S) needs no row and simply stays closed.
   std::vector<char> closed(nc, 0);
   {
@@ -216,8 +214,8 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       if (!inK[i] || inS[i] || keep[i] || (isImp[i] && e_eff[i] > 0)) continue;
       const double w = velocity_n(i) - target[i];
       if (w <= vtol) { closed[i] = 1; continue; }
-      if (w < std::max(kCaptureSpeed, kCaptureRatio * vscale)) {
-        inS[i] = 1; im[i] = Mode::Slip; sdir[i].setZero(); captured = true;
+      if (w < kCaptureSpeed) {
+        inS[i] = 1; im[i] = Mode::Stick; captured = true;
         R.captured.push_back(i);
       }
     }
