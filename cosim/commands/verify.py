@@ -36,9 +36,11 @@ def progress_line(i: int, n: int, r) -> str:
 
 
 def list_lines(checks) -> list[str]:
-    """One aligned line per check: name, bar (``<= 1e-12``), unit, tier (quick or slow), thesis references
+    """One aligned line per check: name, bar (``<= 1e-12``), unit, tier (quick or slow; ``known-failure`` when
+    registered as not meeting its bar yet), thesis references
     (``software`` when it verifies none)."""
-    rows = [(c.name, f"{c.compare} {c.tolerance:g}", c.unit, "slow" if c.slow else "quick",
+    rows = [(c.name, f"{c.compare} {c.tolerance:g}", c.unit,
+             ("slow" if c.slow else "quick") + (" known-failure" if c.known_failure else ""),
              ", ".join(c.equations) or "software") for c in checks]
     widths = [max((len(row[i]) for row in rows), default=0) for i in range(4)]
     return ["  ".join([*(cell.ljust(w) for cell, w in zip(row, widths)), row[4]]) for row in rows]

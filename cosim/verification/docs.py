@@ -25,7 +25,8 @@ def _link(c: Check) -> str:
 
 
 def _tier(c: Check) -> str:
-    return "slow (left out by `--quick`)" if c.slow else "quick"
+    tier = "slow (left out by `--quick`)" if c.slow else "quick"
+    return tier + (f"; **known failure**: {c.known_failure}" if c.known_failure else "")
 
 
 def _check_section(c: Check) -> list[str]:

@@ -269,8 +269,11 @@ def _register_pd_drop(robot, what, short):
             "" if short is None else
             f" By default (its 1 s runs take minutes each) one run of {short:g} s only, which already violates the "
             "cycling criteria when they fail; all three 1 s runs with --full."))
-    check(f"plant.{robot}.pd_drop_no_cycling", tolerance=0, unit="violations", slow=True)(pd_drop_no_cycling)
+    check(f"plant.{robot}.pd_drop_no_cycling", tolerance=0, unit="violations", slow=True,
+          known_failure="issue 18: under this PD law the feet really roll and rock after the flat landing (the PD "
+                        "torques pull the toes off the ground; docs/plant.md, 'Drops under plain joint PD')"
+          )(pd_drop_no_cycling)
 
 
-_register_pd_drop("cassie", "Cassie", None)
+_register_pd_drop("cassie", "Cassie", 0.5)
 _register_pd_drop("digit", "Digit", 0.3)

@@ -55,6 +55,10 @@ class Check:
         The thesis equations, figures, tables and sections the check verifies, in thesis order (see
         :func:`parse_references`): those its docstring cites plus those given by ``@check(equations=...)``.
         Empty for a check of software behaviour (FMU exports, valgrind, bad input, the command line).
+    known_failure : str
+        Non-empty for a check that is known not to meet its bar yet: why (the open issue). It still runs and is
+        reported as failing by ``cosim verify``; its pytest test is a strict expected failure, so that it turns
+        the suite red the day it passes (and the entry must go).
     """
 
     name: str
@@ -65,6 +69,7 @@ class Check:
     doc: str = ""
     slow: bool = False
     equations: tuple[str, ...] = ()
+    known_failure: str = ""
 
 
 @dataclass
@@ -91,7 +96,7 @@ class CheckResult:
 
 
 def check(name: str, tolerance: float, unit: str = "-", compare: str = "<=", slow: bool = False,
-          equations: tuple[str, ...] = ()):
+          equations: tuple[str, ...] = (), known_failure: str = ""):
     """Decorator registering ``func`` as the verification check ``name``.
 
     ``equations`` names the thesis references the check verifies that its docstring does not cite, each entry
@@ -119,7 +124,7 @@ def check(name: str, tolerance: float, unit: str = "-", compare: str = "<=", slo
             except ValueError as exc:
                 raise ValueError(f"check {name!r}: equations entry {entry!r} {exc}") from None
         _CHECKS[name] = Check(name, float(tolerance), unit, compare, func, doc, slow,
-                              thesis_order(cited + declared))
+                              thesis_order(cited + declared), known_failure)
         return func
 
     return register
