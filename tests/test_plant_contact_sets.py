@@ -69,6 +69,29 @@ def test_capture_holds_a_point_that_would_separate_slower_than_the_capture_speed
     assert abs((p.contact_jacobian(c, q) @ scaled["u_plus"])[2]) < 1e-12
 
 
+def test_captured_sliding_points_get_no_impulse_outside_the_cone():
+    # Cassie with both feet on the ground, sliding forward at 0.1 m/s, some points approaching at about 1e-4 m/s:
+    # the points the impact leaves out separating slower than the capture speed are held, and their impulse stays
+    # inside the friction cone, |P_t| <= mu max(P_n, 0) (a hold by a pulling impulse gets no friction). Held
+    # sticking whatever the impulse, a sliding point was stopped by a tangential impulse about mu P_n can't give.
+    p = plant.Plant("cassie", terrain={"kind": "flat", "mu": 1.0})
+    iv = p.core.speed_names.index("vx")
+    captured = 0
+    for q, u in _touching_states(p, "cassie", 60, seed=5):
+        Js = [p.contact_jacobian(c, q) for c in p.contact_names]
+        u = u * 1e-4 / max(abs((J @ u)[2]) for J in Js)
+        u[iv] += 0.1
+        vn = [(J @ u)[2] for J in Js]
+        hit = [c for c, v in zip(p.contact_names, vn) if v < 0]
+        r = p.impact_map(q, u, hit, modes={c: "slip" for c, v in zip(p.contact_names, vn) if v >= 0})
+        for i in r["captured"]:
+            P = r["impulse"][i]
+            assert np.hypot(P[0], P[1]) <= max(P[2], 0.0) + 1e-12
+            assert abs((Js[i] @ r["u_plus"])[2]) < 1e-12
+            captured += 1
+    assert captured >= 5
+
+
 def test_cop_classification_of_a_square_foot_and_a_line_foot():
     sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     assert classify_cop(np.array([0.5, 0.5]), sq, 1.0) == "inside"

@@ -81,7 +81,10 @@ def _impact_conditions(p, q, u, r, mu):
         if mode == "free":
             continue
         if i in r["captured"]:
-            captured += 1  # a separation below the capture speed, held (impact_map.cpp, "Capture")
+            # a separation below the capture speed, held (impact_map.cpp, "Capture"): P_n of either sign, but never
+            # a tangential impulse outside the cone (none at all with a pulling P_n)
+            captured += 1
+            cone = max(cone, (Pt - mu * max(Pn, 0.0)) / pscale)
             continue
         comp = max(comp, -Pn / pscale, abs(Pn * vn[i]) / (pscale * vscale))  # P_n >= 0, P_n v_n = 0
         if Pn > 0:

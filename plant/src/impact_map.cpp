@@ -134,16 +134,39 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     redistribute_groups(pc, n, t1, t2, sticking_groups(gm), Pn, Pt);
   };
   auto velocity_n = [&](int i) { return n[i].dot(J.middleRows(3 * i, 3) * up); };
+  // The sticking point of S whose impulse lies furthest outside its cone |P_t| <= mu P_n, or -1.
+  auto worst_outside_cone = [&]() {
+    double scale = 1e-300;
+    for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
+    int worst = -1; double ex_w = 0;
+    for (int i = 0; i < nc; ++i) {
+      if (!inS[i] || im[i] != Mode::Stick || model_.spec().contacts[i].bilateral) continue;
+      if (isImp[i] && e_eff[i] <= -2) continue;  // Painleve resolution: sticking impact forced
+      const double ex = Pt[i].norm() - mu[i] * Pn[i];
+      if (ex > 1e-10 * scale && ex > ex_w) { worst = i; ex_w = ex; }
+    }
+    return worst;
+  };
+  // ... becomes a slipping impact on the cone, against its sticking impulse.
+  auto slip_on_cone = [&](int i) {
+    im[i] = Mode::Slip;
+    sdir[i] = -(Pt[i][0] * t1[i] + Pt[i][1] * t2[i]).normalized();
+  };
   solve_set();
   std::vector<double> x = Pn;   // the current feasible normal impulses (P_n >= 0 off the kept points)
   std::vector<int> entries(nc, 0);
+  // Points that could not enter the current set: with slipping rows the problem is not symmetric and a violated
+  // point may pull even when it enters frictionless (its step is then cut at once, alpha = 0, and it leaves again).
+  // It is passed over until the set or the modes change, so that another violated point enters; e.g. two corners
+  // of a rolling sole edge approach equally fast (a tie within rounding) and only one of them can enter first.
+  std::vector<char> blocked(nc, 0);
   const int max_it = 20 * nc + 20;
   for (int it = 0; it < max_it; ++it) {
     R.iterations = it + 1;
     // 1. entering: the point of K outside S whose row is violated most (v^+_n < target)
     int enter = -1; double wv = -vtol;
     for (int i = 0; i < nc; ++i) {
-      if (!inK[i] || inS[i]) continue;
+      if (!inK[i] || inS[i] || blocked[i]) continue;
       const double w = velocity_n(i) - target[i];
       if (w < wv) { wv = w; enter = i; }
     }
@@ -157,19 +180,10 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       x[enter] = 0.0;
     } else {
       // 2. converged normal problem: a sticking impulse outside the cone becomes a slipping impact on it
-      double scale = 1e-300;
-      for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
-      int worst = -1; double ex_w = 0;
-      for (int i = 0; i < nc; ++i) {
-        if (!inS[i] || im[i] != Mode::Stick || model_.spec().contacts[i].bilateral) continue;
-        if (isImp[i] && e_eff[i] <= -2) continue;  // Painleve resolution: sticking impact forced
-        const double ex = Pt[i].norm() - mu[i] * Pn[i];
-        if (ex > 1e-10 * scale && ex > ex_w) { worst = i; ex_w = ex; }
-      }
+      const int worst = worst_outside_cone();
       if (worst < 0) break;  // converged
-      const Vector3d ft = Pt[worst][0] * t1[worst] + Pt[worst][1] * t2[worst];
-      im[worst] = Mode::Slip;
-      sdir[worst] = -ft.normalized();
+      slip_on_cone(worst);
+      std::fill(blocked.begin(), blocked.end(), 0);
     }
     // 3. solve S; while the solution pulls at a point, cut the step from x at the first impulse reaching zero
     for (int inner = 0; inner <= 3 * nc; ++inner) {
@@ -180,11 +194,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       if (enter >= 0 && inS[enter] && Pn[enter] < -tol) {
         // the entering point cannot be held without pulling when it sticks: a slipping impact (direction
         // -P_t/|P_t|), then a frictionless one
-        if (im[enter] == Mode::Stick && Pt[enter].norm() > 0) {
-          im[enter] = Mode::Slip;
-          sdir[enter] = -(Pt[enter][0] * t1[enter] + Pt[enter][1] * t2[enter]).normalized();
-          continue;
-        }
+        if (im[enter] == Mode::Stick && Pt[enter].norm() > 0) { slip_on_cone(enter); continue; }
         if (im[enter] == Mode::Slip && sdir[enter].norm() > 0) { sdir[enter].setZero(); continue; }
       }
       double alpha = 1.0; int leave = -1;
@@ -200,13 +210,21 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       for (int i = 0; i < nc; ++i)
         if (inS[i] && !keep[i] && x[i] <= tol) { inS[i] = 0; x[i] = 0.0; }
     }
+    if (enter >= 0 && !inS[enter]) blocked[enter] = 1;           // it could not enter: try another point
+    else if (enter >= 0) std::fill(blocked.begin(), blocked.end(), 0);  // the set changed
   }
   solve_set();
   // Capture: a point of K that the solution leaves out but that separates slower than kCaptureSpeed is held
-  // (sticking, v^+ = 0): its impulse is about zero and it barely moves (a degenerate, near-simultaneous strike, or
+  // (v^+_n = 0): its impulse is about zero and it barely moves (a degenerate, near-simultaneous strike, or
   // the tail of a rocking sequence: a rebound below the capture velocity is stopped), so that no flight shorter
-  // than the integrator's resolution follows. A point already at rest along n (|v^+_n| <= vel_tol, the
-  // complementary alternative P_n = 0 of a point in S) needs no row and simply stays closed.
+  // than the integrator's resolution follows. It is held like every point of S: sticking if its impulse is inside
+  // the cone, else slipping on it; one held by a pulling impulse (of the size of its effective mass times its
+  // separation speed) gets no friction and keeps sliding. (Captured points used to be held sticking whatever the impulse: at the end of a
+  // toe-heel rocking burst of Cassie's flat walk a sliding heel captured at 1.2e-4 m/s took an impulse of
+  // 0.065 N s, against about 1e-4 N s at the impacts before it, the foot then slid for 30 ms and the walk drifted
+  // sideways at 0.3 m/s.)
+  // A point already at rest along n (|v^+_n| <= vel_tol, the complementary alternative P_n = 0 of a point in S)
+  // needs no row and simply stays closed.
   std::vector<char> closed(nc, 0);
   {
     bool captured = false;
@@ -219,7 +237,20 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
         R.captured.push_back(i);
       }
     }
-    if (captured) solve_set();
+    if (captured) {
+      solve_set();
+      for (int pass = 0; pass < 2 * nc; ++pass) {
+        // a captured point held by a (small) pulling impulse gets no friction from it: frictionless
+        int pull = -1;
+        for (int i : R.captured)
+          if (Pn[i] < 0 && !(im[i] == Mode::Slip && sdir[i].norm() == 0)) { pull = i; break; }
+        if (pull >= 0) { im[pull] = Mode::Slip; sdir[pull].setZero(); solve_set(); continue; }
+        const int worst = worst_outside_cone();
+        if (worst < 0) break;
+        slip_on_cone(worst);
+        solve_set();
+      }
+    }
   }
   for (int i = 0; i < nc; ++i)
     if (!inS[i] && !closed[i] && pre[i] != Mode::Free && enabled_[i]) R.released.push_back(i);
