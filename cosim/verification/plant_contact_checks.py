@@ -207,7 +207,8 @@ def lcp_figures(robots=("rabbit", "cassie", "digit"), n_impacts=8, n_rest=8, n_e
 def lcp_solution_complementary():
     """Contact problems over whole touching sets (RABBIT heel strikes with the stance foot down, Cassie and Digit
     landing flat-footed with random loop-consistent speeds, 8 impacts each at mu = 1): every point satisfies
-    0 <= P_n _|_ v^+_n >= 0 and sticking impulses lie inside the cone, slipping ones on it; 3 cases each at
+    0 <= P_n _|_ v^+_n >= 0 and sticking impulses lie inside the cone, slipping ones on it (a point held by the
+    capture below 1e-4 m/s: v^+_n = 0 and |P_t| <= mu max(P_n, 0), P_n of either sign); 3 cases each at
     mu = 10 enumerated over all 2^n contact sets with an independent numpy solve give the same u^+; 8 resting states
     each at random torques: 0 <= lambda_n _|_ a_n >= 0 and sticking forces inside the cone (points the plant reports
     jammed, held in stick for want of a consistent slip, are counted in the details, not judged). Value: the largest
