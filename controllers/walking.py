@@ -26,7 +26,19 @@ References (3.23)
 -----------------
 ``0, 0, (1-s) h3^init - s dpsi/2, (1-s) h4^init + s dpsi/2, z_H(t), cosine blend from h6,7^init to u,
 parabola through (0, h8^init), (s_cl, D + z_cl), (1, D) with D = k_x u_x + k_y u_y`` (``models.swing``), and
-``atan(k)`` along the heading (the slope; (3.23)'s ``k_x`` is its small-angle form). ``dpsi = turn_rate T_s``.
+``atan(k)`` along the heading (the slope; (3.23)'s ``k_x`` is its small-angle form).
+
+Turning: the thesis's per-step turn is ``dpsi = turn_rate T_s``. Open loop, the heading is an integrator of every
+yaw error of a step (stance hip yaw tracking at the step end, the stance foot twisting on the ground), so the
+mean yaw rate is not the command (measured: 0.377 rad/s for 0.3, a drift of -0.39 rad/s while walking
+sideways; docs/walking.md). The law closes the loop on the heading (project choice): a desired heading
+``psi_des`` starts at the measured heading and advances at every step end by ``turn_rate`` times that step's
+duration; each step's turn, fixed at its start, is ``dpsi = turn_rate T_s + clip(g_psi (psi_des - psi), +-c)``
+(``psi`` the measured heading at the step start, ``g_psi`` = [reference] heading_gain, ``c`` =
+heading_correction_max). Over a step the pelvis turns by ``h3^init + dpsi/2`` relative to the stance foot
+(``h3^init`` ~ the previous step's ``dpsi/2``), so the heading error obeys
+``e_{k+1} = (1 - g_psi/2) e_k - (g_psi/2) e_{k-1} + d_k`` (``d_k`` the step's yaw disturbance): stable for
+``0 < g_psi < 2``, a constant disturbance leaves the constant offset ``d/g_psi`` and no rate error.
 ``z_H(t)`` blends from the initial CoM height to z_H with the Bezier polynomial of the data file over
 ``height_blend_s`` (the standing start).
 
@@ -100,6 +112,8 @@ class WalkingConfig:
     height_bezier: tuple
     step_time_min: float
     step_time_max: float
+    heading_gain: float           # g_psi of the heading feedback (module docstring, "Turning")
+    heading_correction_max: float  # rad: largest heading correction added to one step's turn
     ik_iterations: int
     ik_step_cap: float
     ik_tolerance: float
@@ -157,6 +171,8 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         contact_radius=get("robot", "contact_radius"), z_cl=get("reference", "z_cl"), s_cl=s_cl,
         height_blend_s=get("reference", "height_blend_s"), height_bezier=tuple(c / bez[-1] for c in bez),
         step_time_min=get("reference", "step_time_min"), step_time_max=get("reference", "step_time_max"),
+        heading_gain=get("reference", "heading_gain"),
+        heading_correction_max=get("reference", "heading_correction_max"),
         ik_iterations=iters, ik_step_cap=get("ik", "step_cap"), ik_tolerance=get("ik", "tolerance"), gains=gains,
         stance_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("stance_gains", {}).items()},
         torso_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("torso", {}).items()
@@ -600,6 +616,8 @@ class WalkingController:
         self.t0 = t
         self.stance = int(stance)
         self.z_init = None
+        self.psi_des = self.heading(q)
+        self.dpsi = None  # the first step's turn is set by the first control call (it needs the turn rate)
         self._new_step(t, q, 0.0, 0.0)
         self.q_d = None
         self.steps, self.guard_steps = 0, 0
@@ -610,6 +628,15 @@ class WalkingController:
         self.h_init, _ = self.outputs(q, self.stance, k_x, k_y, psi)
         if self.z_init is None:
             self.z_init = self.h_init[4]
+
+    def step_turn(self, q, turn_rate: float) -> float:
+        """The turn of a step that starts at the measured ``q``: ``turn_rate T_s`` plus the clipped heading
+        feedback ``g_psi (psi_des - psi)`` (module docstring, "Turning")."""
+        cfg = self.cfg
+        psi = self.heading(q)
+        e = math.atan2(math.sin(self.psi_des - psi), math.cos(self.psi_des - psi))
+        c = cfg.heading_correction_max
+        return turn_rate * cfg.alip.T_s + min(max(cfg.heading_gain * e, -c), c)
 
     def step(self, t: float, q, u, in_contact: dict, u_fp, k_x: float = 0.0, k_y: float = 0.0,
              turn_rate: float = 0.0) -> WalkingOutput:
@@ -623,16 +650,19 @@ class WalkingController:
         touched = any(in_contact.get(c, False) for c in self.contact_names(-self.stance))
         if (touched and t_in >= cfg.step_time_min * T_s) or t_in >= cfg.step_time_max * T_s:
             guard = not touched
+            self.psi_des += turn_rate * t_in  # the desired heading advances over the step that ends
+            self.dpsi = None
             self.stance = -self.stance
             self.steps += 1
             self.guard_steps += int(guard)
             self._new_step(t, q, k_x, k_y)
             ended = True
             t_in = 0.0
+        if self.dpsi is None:
+            self.dpsi = self.step_turn(q, turn_rate)
         sigma = self.stance
         psi = self.heading(q)
-        hd, dhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, turn_rate * T_s, psi,
-                             self.z_init)
+        hd, dhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.dpsi, psi, self.z_init)
         h, _ = self.outputs(q, sigma, k_x, k_y, psi)
         q_d, qd_d, res = self.inverse_kinematics(q, self.q_d, hd, dhd, sigma, k_x, k_y, psi)
         self.q_d = q_d

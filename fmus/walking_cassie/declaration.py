@@ -61,7 +61,8 @@ def _params_of(cfg, total_mass) -> dict:
     """The FMU's parameter values from the data files (the defaults)."""
     P = {"T_s": cfg.alip.T_s, "z_H": cfg.alip.z_H, "g": cfg.alip.g, "m": total_mass, "z_cl": cfg.z_cl,
          "s_cl": cfg.s_cl, "height_blend_s": cfg.height_blend_s, "step_time_min": cfg.step_time_min,
-         "step_time_max": cfg.step_time_max, "tarsus_offset": cfg.tarsus_offset,
+         "step_time_max": cfg.step_time_max,
+         "heading_gain": cfg.heading_gain, "heading_correction_max": cfg.heading_correction_max, "tarsus_offset": cfg.tarsus_offset,
          "contact_radius": cfg.contact_radius, "ik_iterations": cfg.ik_iterations, "ik_step_cap": cfg.ik_step_cap,
          "swing_reaction": int(cfg.swing_reaction), "stance0": 1}
     for r in ROLES:
@@ -90,6 +91,7 @@ def _controller_with(P: dict):
                   z_cl=P["z_cl"], s_cl=P["s_cl"], height_blend_s=P["height_blend_s"],
                   height_bezier=tuple(P[f"height_bezier_{i}"] for i in range(6)),
                   step_time_min=P["step_time_min"], step_time_max=P["step_time_max"],
+                  heading_gain=P["heading_gain"], heading_correction_max=P["heading_correction_max"],
                   tarsus_offset=P["tarsus_offset"], contact_radius=P["contact_radius"],
                   ik_iterations=int(P["ik_iterations"]), ik_step_cap=P["ik_step_cap"], gains=gains,
                   stance_gains=stance_gains,
@@ -144,6 +146,8 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
             P["height_blend_s"] = float(rng.uniform(0.0, 0.5))
             P["stance0"] = int(rng.choice([-1, 1]))
             P["kp_knee"] = float(rng.uniform(200, 800))
+            P["heading_gain"] = float(rng.uniform(0.0, 2.0))
+            P["heading_correction_max"] = float(rng.uniform(0.0, 0.3))
         q = q0.copy()
         q[7:] += rng.normal(scale=0.05, size=q.size - 7)
         _unit_ball_quaternions(q, qn)
@@ -205,7 +209,7 @@ def reference(case: Case) -> list[dict]:
             started = True
         ctl.step(t, q, u, ic, *args)
         saved = {a: copy.copy(getattr(ctl, a)) for a in ("stance", "t_start", "t0", "h_init", "z_init", "q_d",
-                                                         "steps", "guard_steps")}
+                                                         "steps", "guard_steps", "psi_des", "dpsi")}
         o = ctl.step(t + case.h, q, u, ic, *args)
         out.append(_row(o, ctl))
         for a, v in saved.items():
@@ -232,6 +236,10 @@ def _variables():
              start=P["step_time_min"], min=0.0, max=1.0),
         Real("step_time_max", "parameter", "fraction of T_s at which the step ends without a touchdown", "1",
              start=P["step_time_max"], min=1.0, max=5.0),
+        Real("heading_gain", "parameter", "heading feedback gain on the per-step turn (0 < g < 2)", "1",
+             start=P["heading_gain"], min=0.0, max=2.0),
+        Real("heading_correction_max", "parameter", "largest heading correction of one step's turn", "rad",
+             start=P["heading_correction_max"], min=0.0, max=1.0),
         Real("tarsus_offset", "parameter", "closed chain: q_tarsus = -q_knee - springs + offset", "rad",
              start=P["tarsus_offset"]),
         Real("contact_radius", "parameter", "contact sphere radius (stance point on the ground)", "m",
@@ -270,7 +278,7 @@ def _variables():
         Real("k_y", "input", "ground slope tan(alpha_y)", "1", start=0.0, min=-1.0, max=1.0),
         Real("v_x_des", "input", "velocity command (for the MPC; not used by the law)", "m/s", start=0.0),
         Real("v_y_des", "input", "velocity command (for the MPC; not used by the law)", "m/s", start=0.0),
-        Real("turn_rate", "input", "turn rate command (dpsi = turn_rate T_s per step)", "rad/s", start=0.0,
+        Real("turn_rate", "input", "turn rate command (dpsi = turn_rate T_s per step plus the heading feedback)", "rad/s", start=0.0,
              min=-3.0, max=3.0),
     ]
     for leg in LEGS:
@@ -302,7 +310,8 @@ The walking law of `controllers/walking.py` (Gibson 2023, Sect. 3.4) for Cassie,
 Inputs: the plant state by the plant FMU's names (`q_*`, `qd_*`), the contact modes (`mode_*`), the MPC's foot
 placement `u_x, u_y`, the slopes `k_x, k_y` and `turn_rate`. Each call: step management (a step ends on a
 touchdown of the swing foot after `step_time_min T_s`, or at `step_time_max T_s`), references (3.23) at phase
-`s = t_in_step / T_s`, IK (`ik_iterations` capped Newton steps, least squares, warm-started, stance foot pinned,
+`s = t_in_step / T_s` with the per-step turn `turn_rate T_s` plus the heading feedback (`heading_gain`,
+`heading_correction_max`), IK (`ik_iterations` capped Newton steps, least squares, warm-started, stance foot pinned,
 `q_tarsus = -q_knee - springs + tarsus_offset`), joint PD plus the stance gravity feedforward along the ALIP
 ground force, torso feedback on the stance hip, passive stance toe. Outputs: the 10 motor torques (names of the
 plant FMU's inputs), `stance`, `t_in_step`, the ALIP state `x_c, y_c, L_x, L_y` about the stance point in the
@@ -311,11 +320,12 @@ feedthrough of the inputs at the current time; `fmi2DoStep` commits the step boo
 computed at the step's start. A coordinate quaternion whose norm is not within 1e-3 of 1 is refused.
 """,
     variables=_variables(),
-    state=[StateField("double[52]", "law", "the law's state, packed (model.c law_pack): started, stance, has_q_d, "
-                      "steps, guard_steps, t_start (s), t0 (s), z_init (m), h_init[9], q_d[35]"),
+    state=[StateField("double[55]", "law", "the law's state, packed (model.c law_pack): started, stance, has_q_d, "
+                      "steps, guard_steps, t_start (s), t0 (s), z_init (m), h_init[9], q_d[35], psi_des (rad), dpsi (rad), "
+                      "dpsi_set"),
            # the law state that the last output calculation produced, reused by doStep when neither the inputs
            # nor the time changed since (one law run per communication step instead of two)
-           StateField("double[52]", "c_law", "cached law state of the last output calculation (packed)"),
+           StateField("double[55]", "c_law", "cached law state of the last output calculation (packed)"),
            StateField("int", "c_valid", "1 when c_law holds the last output calculation's law state"),
            StateField("double", "c_time", "s, the time of that calculation"),
            StateField("double[35]", "kin_q", "the measured q of the cached kinematics"),

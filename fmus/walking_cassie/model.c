@@ -33,8 +33,8 @@ typedef struct {              /* robot layout (indices) per leg, from mf_layout 
 } Layout;
 
 typedef struct {              /* the committed law state (ModelState mirrors it) */
-    int started, stance, has_q_d, steps, guard_steps;
-    double t_start, t0, z_init, h_init[NOUT], q_d[NQ];
+    int started, stance, has_q_d, steps, guard_steps, dpsi_set;
+    double t_start, t0, z_init, h_init[NOUT], q_d[NQ], psi_des, dpsi;
 } Law;
 
 typedef struct {              /* one call's results */
@@ -455,9 +455,20 @@ static void new_step(Ctx *c, Law *w, double t, const double *q, const Kin *K, do
     if (first) w->z_init = w->h_init[4];
 }
 
+/* The turn of a step that starts at q: turn_rate T_s plus the clipped heading feedback (controllers/walking.py,
+ * "Turning"). */
+static double step_turn(const ModelVariables *v, const Law *w, const double *q) {
+    double psi = heading(q), e = atan2(sin(w->psi_des - psi), cos(w->psi_des - psi)), g = v->heading_gain * e,
+        cmax = v->heading_correction_max;
+    return v->turn_rate * v->T_s + (g < -cmax ? -cmax : (g > cmax ? cmax : g));
+}
+
 static void law_start(Ctx *c, Law *w, double t, const double *q, const Kin *K) {
     w->t0 = t;
     w->stance = c->v->stance0;
+    w->psi_des = heading(q);
+    w->dpsi = 0.0;
+    w->dpsi_set = 0;  /* the first step's turn is set by the first law step */
     new_step(c, w, t, q, K, 0.0, 0.0, 1);
     w->has_q_d = 0;
     w->steps = 0;
@@ -474,15 +485,21 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
     kin_measured(c->cache, q, &K);
     if ((touched && t_in >= v->step_time_min * T_s) || t_in >= v->step_time_max * T_s) {
         int guard = !touched;
+        w->psi_des += v->turn_rate * t_in;  /* the desired heading advances over the step that ends */
+        w->dpsi_set = 0;
         w->stance = -w->stance;
         w->steps += 1;
         w->guard_steps += guard;
         new_step(c, w, t, q, &K, kx, ky, 0);
         t_in = 0.0;
     }
+    if (!w->dpsi_set) {
+        w->dpsi = step_turn(v, w, q);
+        w->dpsi_set = 1;
+    }
     sigma = w->stance; st = leg_of(sigma); sw = leg_of(-sigma);
     psi = heading(q);
-    references(v, t_in, t - w->t0, w->h_init, v->u_x, v->u_y, kx, ky, v->turn_rate * T_s, psi, w->z_init, hd, dhd);
+    references(v, t_in, t - w->t0, w->h_init, v->u_x, v->u_y, kx, ky, w->dpsi, psi, w->z_init, hd, dhd);
     outputs(c, q, &K, sigma, kx, ky, psi, h, NULL);
     o->ik_residual = inverse_kinematics(c, q, &K, w->has_q_d ? w->q_d : NULL, hd, dhd, sigma, kx, ky, psi, q_d, qd_d);
     memcpy(w->q_d, q_d, sizeof q_d);
@@ -544,7 +561,7 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
 }
 
 /* ---------------------------------------------------------------------------------------------- FMU glue */
-/* 52 = 8 + NOUT + NQ doubles: the declaration's "law" and "c_law" state fields */
+/* 55 = 8 + NOUT + NQ + 3 doubles: the declaration's "law" and "c_law" state fields */
 
 /* The law state as the flat array of ModelState (ints stored exactly as doubles). */
 static void law_pack(const Law *w, double *a) {
@@ -552,6 +569,7 @@ static void law_pack(const Law *w, double *a) {
     a[5] = w->t_start; a[6] = w->t0; a[7] = w->z_init;
     memcpy(a + 8, w->h_init, sizeof w->h_init);
     memcpy(a + 8 + NOUT, w->q_d, sizeof w->q_d);
+    a[8 + NOUT + NQ] = w->psi_des; a[9 + NOUT + NQ] = w->dpsi; a[10 + NOUT + NQ] = w->dpsi_set;
 }
 
 static void law_unpack(const double *a, Law *w) {
@@ -559,6 +577,7 @@ static void law_unpack(const double *a, Law *w) {
     w->guard_steps = (int)a[4]; w->t_start = a[5]; w->t0 = a[6]; w->z_init = a[7];
     memcpy(w->h_init, a + 8, sizeof w->h_init);
     memcpy(w->q_d, a + 8 + NOUT, sizeof w->q_d);
+    w->psi_des = a[8 + NOUT + NQ]; w->dpsi = a[9 + NOUT + NQ]; w->dpsi_set = (int)a[10 + NOUT + NQ];
 }
 
 /* Reads and checks the plant state; runs the law at time t on the law state w. */
