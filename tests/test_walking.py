@@ -192,6 +192,44 @@ def test_step_ends_on_a_swing_touchdown_after_the_minimum_time_or_at_the_guard(c
     assert out.stance == 1 and out.step_end_by_guard and c.guard_steps == 1 and c.steps == 2
 
 
+def _yawed(q, psi):
+    """``q`` with the pelvis quaternion turned by ``psi`` about the vertical."""
+    q = q.copy()
+    qt = q[0:4]
+    w, x, y, z = math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)
+    q[0:4] = [w * qt[0] - z * qt[3], w * qt[1] - z * qt[2], w * qt[2] + z * qt[1], w * qt[3] + z * qt[0]]
+    return q
+
+
+def test_step_turn_is_the_commanded_turn_plus_the_clipped_heading_feedback(cfg, standing):
+    p, q = standing
+    c = walking_controller("cassie")
+    c.start(0.0, q, stance=1)
+    T, g, cmax = cfg.alip.T_s, cfg.heading_gain, cfg.heading_correction_max
+    assert c.step_turn(q, 0.3) == pytest.approx(0.3 * T, abs=1e-12)  # on the desired heading: (3.23)'s turn
+    for e in (0.05, -0.05, 1.0, -1.0):  # the pelvis behind/ahead of psi_des by e
+        expected = 0.3 * T + min(max(g * e, -cmax), cmax)
+        assert c.step_turn(_yawed(q, -e), 0.3) == pytest.approx(expected, abs=1e-9)
+
+
+def test_desired_heading_advances_by_the_turn_rate_times_each_steps_duration(cfg, standing):
+    p, q = standing
+    c = walking_controller("cassie")
+    c.start(0.0, q, stance=1)
+    down, u = {n: True for n in p.contact_names}, np.zeros(p.core.nu)
+    c.step(0.0, q, u, down, np.zeros(2), turn_rate=0.4)
+    assert c.dpsi == pytest.approx(0.4 * cfg.alip.T_s, abs=1e-12)
+    t_end = 0.7 * cfg.alip.T_s  # a touchdown-ended step shorter than T_s
+    out = c.step(t_end, q, u, down, np.zeros(2), turn_rate=0.4)
+    assert out.step_ended
+    assert c.psi_des == pytest.approx(c.heading(q) + 0.4 * t_end, abs=1e-12)
+    # the heading did not move: the next step's turn adds the feedback on the lag 0.4 t_end
+    assert c.dpsi == pytest.approx(0.4 * cfg.alip.T_s + cfg.heading_gain * 0.4 * t_end, abs=1e-12)
+    # the hip yaw references of the new step end at -+ dpsi / 2
+    hd, _ = references(cfg, cfg.alip.T_s, 5.0, c.h_init, np.zeros(2), 0.0, 0.0, c.dpsi, 0.0, 0.9)
+    assert hd[2] == pytest.approx(-c.dpsi / 2) and hd[3] == pytest.approx(c.dpsi / 2)
+
+
 def test_stance_toe_gets_no_torque(ctl, standing):
     p, q = standing
     c = walking_controller("cassie")
