@@ -25,7 +25,8 @@ state and of output 5 is that point moved by one contact radius onto the ground 
 References (3.23)
 -----------------
 ``0, 0, (1-s) h3^init - s dpsi/2, (1-s) h4^init + s dpsi/2, z_H(t), cosine blend from h6,7^init to u,
-parabola through (0, h8^init), (s_cl, D + z_cl), (1, D) with D = k_x u_x + k_y u_y`` (``models.swing``), and
+parabola through (0, h8^init), (s_cl, D + z_cl), (1, D) with D = k_x u^w_x + k_y u^w_y`` (``models.swing``;
+``u^w = R_z(psi) u`` the placement in world axes, as the slopes are), and
 ``atan(k)`` along the heading (the slope; (3.23)'s ``k_x`` is its small-angle form).
 
 Turning: the thesis's per-step turn is ``dpsi = turn_rate T_s``. Open loop, the heading is an integrator of every
@@ -279,7 +280,8 @@ def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: f
     for i, target in ((5, u[0]), (6, u[1])):
         hd[i] = 0.5 * ((1 + c) * h_init[i] + (1 - c) * target)
         dhd[i] = 0.5 * math.pi * sn * (target - h_init[i]) * ds
-    D = k_x * u[0] + k_y * u[1]
+    cp, sp = math.cos(psi), math.sin(psi)
+    D = k_x * (cp * u[0] - sp * u[1]) + k_y * (sp * u[0] + cp * u[1])  # ground height at u (u: heading frame)
     b1, b2, b3 = swing_z_coefficients(h_init[7], D, cfg.z_cl, cfg.s_cl)
     hd[7] = b1 * s * s + b2 * s + b3
     dhd[7] = (2 * b1 * s + b2) * ds
@@ -611,14 +613,15 @@ class WalkingController:
         return tau
 
     # ---------------------------------------------------------------- one control call
-    def start(self, t: float, q, stance: int = 1) -> None:
-        """Begin walking at time ``t`` from the measured ``q`` (both feet down) with ``stance``."""
+    def start(self, t: float, q, stance: int = 1, k_x: float = 0.0, k_y: float = 0.0) -> None:
+        """Begin walking at time ``t`` from the measured ``q`` (both feet down) with ``stance`` on the ground of
+        slopes ``k_x, k_y`` (the start blend's initial CoM height is measured above that inclined ground)."""
         self.t0 = t
         self.stance = int(stance)
         self.z_init = None
         self.psi_des = self.heading(q)
         self.dpsi = None  # the first step's turn is set by the first control call (it needs the turn rate)
-        self._new_step(t, q, 0.0, 0.0)
+        self._new_step(t, q, k_x, k_y)
         self.q_d = None
         self.steps, self.guard_steps = 0, 0
 

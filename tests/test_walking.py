@@ -46,7 +46,8 @@ def test_references_equal_the_initial_outputs_at_step_start_and_the_targets_at_s
         h0, _ = references(cfg, 0.0, t_after_blend, h_init, u, k_x, k_y, dpsi, psi, 0.9)
         h1, _ = references(cfg, T_s, t_after_blend, h_init, u, k_x, k_y, dpsi, psi, 0.9)
         hc, _ = references(cfg, cfg.s_cl * T_s, t_after_blend, h_init, u, k_x, k_y, dpsi, psi, 0.9)
-        D = k_x * u[0] + k_y * u[1]
+        u_world = rot_z(psi) @ [u[0], u[1], 0.0]  # u is in the heading frame, the slopes in world axes
+        D = k_x * u_world[0] + k_y * u_world[1]
         np.testing.assert_allclose(h0[[2, 3, 5, 6, 7]], h_init[[2, 3, 5, 6, 7]], atol=1e-14)
         np.testing.assert_allclose(h1[[2, 3, 5, 6, 7]], [-dpsi / 2, dpsi / 2, u[0], u[1], D], atol=1e-14)
         assert abs(hc[7] - (D + cfg.z_cl)) < 1e-14  # the clearance point of the parabola

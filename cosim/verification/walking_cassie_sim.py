@@ -16,43 +16,95 @@ import time
 import numpy as np
 
 
+def slope_standing(k_x: float = 0.0, k_y: float = 0.0, mu: float = 1.0, ik_calls: int = 40):
+    """(plant, static equilibrium) of Cassie standing upright on the plane ``z = k_x x + k_y y`` (flat when both are
+    0: the equilibrium of the flat walks).
+
+    The static equilibrium (``controllers.standing.static_equilibrium``) needs a guess whose soles lie on the
+    plane. The flat standing pose turned as a whole onto the plane has them, but its torso leans by the slope; so
+    that pose is solved to equilibrium, then the walking law's own IK (``WalkingController.inverse_kinematics``,
+    left stance foot pinned, the right foot held where it stands) brings the torso upright (pitch, roll 0) at the
+    same CoM height above the inclined ground, and that pose is solved to equilibrium again."""
+    import plant
+    from controllers.standing import static_equilibrium
+    from controllers.standing_pd import STANDING
+    from controllers.walking import quat_mul, walking_controller
+    from cosim.verification.plant_3d_contact_checks import standing_guess
+
+    if k_x == 0.0 and k_y == 0.0:
+        p = plant.Plant("cassie", terrain={"kind": "flat", "mu": mu})
+        return p, static_equilibrium(p, standing_guess(p, "cassie"), STANDING["cassie"]["feet"])
+    p = plant.Plant("cassie", terrain={"kind": "slope", "k_x": k_x, "k_y": k_y, "mu": mu})
+    feet = STANDING["cassie"]["feet"]
+    q = standing_guess(p, "cassie")
+    names = p.core.coordinate_names
+    iq, ip = names.index("qw"), names.index("x")
+    n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(1.0 + k_x * k_x + k_y * k_y)
+    axis = np.cross([0.0, 0.0, 1.0], n)
+    angle = math.asin(min(1.0, float(np.linalg.norm(axis))))
+    rot = np.array([math.cos(angle / 2), *(math.sin(angle / 2) * axis / np.linalg.norm(axis))])
+    q[iq:iq + 4] = quat_mul(rot, q[iq:iq + 4])
+    R = np.eye(3) + 2 * rot[0] * _cross_matrix(rot[1:]) + 2 * _cross_matrix(rot[1:]) @ _cross_matrix(rot[1:])
+    q[ip:ip + 3] = R @ q[ip:ip + 3]
+    # lower (or raise) along z until the lowest contact sphere touches the plane
+    dist = min(float(n @ p.contact_position(c, q)) - sp.radius for c, sp in zip(p.contact_names, p.spec.contacts))
+    q[ip + 2] -= dist / n[2]
+    tilted = static_equilibrium(p, q, feet)
+    ctl = walking_controller("cassie")
+    ctl.start(0.0, tilted.q, stance=1, k_x=k_x, k_y=k_y)
+    psi = ctl.heading(tilted.q)
+    h0, _ = ctl.outputs(tilted.q, 1, k_x, k_y, psi)
+    hd = h0.copy()
+    hd[0] = hd[1] = 0.0
+    q = tilted.q
+    for _ in range(ik_calls):
+        q, _, residual = ctl.inverse_kinematics(q, None, hd, np.zeros_like(hd), 1, k_x, k_y, psi)
+    if residual > 1e-6:
+        raise RuntimeError(f"slope_standing: the upright pose on k_x = {k_x}, k_y = {k_y} is not reached "
+                           f"(IK residual {residual:.2e})")
+    return p, static_equilibrium(p, q, feet)
+
+
+def _cross_matrix(a) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
 def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn_rate: float = 0.0,
          control_dt: float = 1e-3, mpc_every: int = 4, mu: float = 1.0, N_s: int = 4, wall_limit: float = math.inf,
-         settle_s: float = 3.0, ramp_s: float = 0.0, record: bool = False) -> dict:
-    """Walk Cassie from its static standing equilibrium on flat ground; returns the measured quantities. The
-    velocity command rises linearly from 0 over ``ramp_s`` (0: a step to the command at t = 0)."""
+         settle_s: float = 3.0, ramp_s: float = 0.0, record: bool = False, k_x: float = 0.0,
+         k_y: float = 0.0) -> dict:
+    """Walk Cassie from its static standing equilibrium on the plane ``z = k_x x + k_y y`` (flat by default; the
+    law and the MPC are told the slopes); returns the measured quantities. The velocity command rises linearly
+    from 0 over ``ramp_s`` (0: a step to the command at t = 0)."""
     import plant
     from controllers.alip_mpc import MpcInput
     from controllers.walking import euler_zyx, quat_matrix, rot_z, walking_controller
-    from controllers.standing import static_equilibrium
-    from controllers.standing_pd import STANDING
-    from cosim.verification.plant_3d_contact_checks import standing_guess
     from fmus.alip_mpc_fmu import MpcFmu, fmu_params
 
-    p = plant.Plant("cassie", terrain={"kind": "flat", "mu": mu})
-    eq = static_equilibrium(p, standing_guess(p, "cassie"), STANDING["cassie"]["feet"])
+    p, eq = slope_standing(k_x, k_y, mu)
     ctl = walking_controller("cassie")
     cfg = ctl.cfg
     q0 = eq.q.copy()
     p.set_torques(eq.tau)
     p.set_state(q0, np.zeros(p.core.nu), modes={c: "stick" for c in p.contact_names})
     p.core.clear_event_log()
-    ctl.start(0.0, q0, stance=1)
+    ctl.start(0.0, q0, stance=1, k_x=k_x, k_y=k_y)
     mpc = MpcFmu(fmu_params("cassie", N_s=N_s), N_s, h=control_dt * mpc_every)
     iquat = p.core.coordinate_names.index("qw")
-    iz = p.core.coordinate_names.index("z")
+    ix, iy, iz = (p.core.coordinate_names.index(c) for c in "xyz")
 
     def mpc_solve(out):
         ramp = min(p.t / ramp_s, 1.0) if ramp_s > 0 else 1.0
         r = mpc.solve(MpcInput(x=out.alip, t_in_step=out.t_in_step, stance=out.stance, v_x_des=ramp * v_x_des,
-                               v_y_des=ramp * v_y_des, mu=mu))
+                               v_y_des=ramp * v_y_des, k_x=k_x, k_y=k_y, mu=mu,
+                               terrain=np.tile([k_x, k_y, mu], (N_s, 1))))
         return r
 
     u_fp = np.zeros(2)
     first = True
     n = 0
     rec = {k: [] for k in ("t", "stance", "t_in_step", "alip", "errors", "ik_residual", "v", "u_fp", "status",
-                           "tau", "z", "stance_points_down", "q", "com", "p_st")}
+                           "tau", "z", "stance_points_down", "q", "com", "p_st", "yaw")}
     fell_at, fall_reason, integrator_error = None, None, None
     statuses = []
     t_wall = time.perf_counter()
@@ -60,24 +112,24 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
         while p.t < duration - 1e-12 and time.perf_counter() - t_wall < wall_limit:
             q, u = p.q, p.u
             modes = p.modes()
-            out = ctl.step(p.t, q, u, {c: m != "free" for c, m in modes.items()}, u_fp, turn_rate=turn_rate)
+            out = ctl.step(p.t, q, u, {c: m != "free" for c, m in modes.items()}, u_fp, k_x, k_y, turn_rate)
             if first or n % mpc_every == 0:
                 r = mpc_solve(out)
                 statuses.append(r.status)
                 u_fp = np.asarray(r.u, float)
                 if first:  # the first torques already use the MPC's first foot placement
-                    out = ctl.step(p.t, q, u, {c: m != "free" for c, m in modes.items()}, u_fp,
-                                   turn_rate=turn_rate)
+                    out = ctl.step(p.t, q, u, {c: m != "free" for c, m in modes.items()}, u_fp, k_x, k_y,
+                                   turn_rate)
                     first = False
             R = quat_matrix(q[iquat:iquat + 4])
             _, pitch, roll = euler_zyx(R)
             v = rot_z(ctl.heading(q)).T @ p.com_velocity()
-            p_st = ctl.stance_point(q, out.stance, 0.0, 0.0)
-            z_rel = q[iz] - p_st[2]
+            p_st = ctl.stance_point(q, out.stance, k_x, k_y)
+            z_rel = q[iz] - p_st[2] - k_x * (q[ix] - p_st[0]) - k_y * (q[iy] - p_st[1])  # above the plane
             rec["t"].append(p.t), rec["stance"].append(out.stance), rec["t_in_step"].append(out.t_in_step)
             rec["alip"].append(out.alip), rec["errors"].append(out.errors), rec["ik_residual"].append(out.ik_residual)
             rec["v"].append(v), rec["u_fp"].append(u_fp.copy()), rec["status"].append(statuses[-1])
-            rec["tau"].append(out.tau), rec["z"].append(z_rel)
+            rec["tau"].append(out.tau), rec["z"].append(z_rel), rec["yaw"].append(ctl.heading(q))
             rec["q"].append(q.copy()), rec["com"].append(p.com()), rec["p_st"].append(p_st)
             rec["stance_points_down"].append(sum(modes[c] != "free" for c in ctl.contact_names(out.stance)))
             if z_rel < cfg.pelvis_height_min or max(abs(pitch), abs(roll)) > cfg.tilt_max:
@@ -97,6 +149,7 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
     V = np.array(rec["v"]) if rec["v"] else np.zeros((0, 3))
     E = np.array(rec["errors"]) if rec["errors"] else np.zeros((0, 9))
     late = t >= settle_s
+    yaw = np.unwrap(np.array(rec["yaw"])) if rec["yaw"] else np.zeros(0)
     kinds = [e.kind for e in p.event_log]
     res = np.array(rec["ik_residual"]) if rec["ik_residual"] else np.zeros(0)
     out = {
@@ -107,6 +160,7 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
                                              if late.any() else None),
         "mean_velocity_after_settle": V[late, :2].mean(axis=0).tolist() if late.any() else None,
         "mean_velocity_all": V[:, :2].mean(axis=0).tolist() if len(V) else None,
+        "yaw_rate_after_settle": float(np.polyfit(t[late], yaw[late], 1)[0]) if late.sum() > 1 else None,
         "rms_tracking_errors": dict(zip(("torso_pitch", "torso_roll", "stance_hip_yaw", "swing_hip_yaw",
                                          "com_height", "swing_x", "swing_y", "swing_z", "swing_toe_pitch"),
                                         np.sqrt((E ** 2).mean(axis=0)).round(5).tolist())) if len(E) else {},

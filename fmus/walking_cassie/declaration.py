@@ -205,7 +205,7 @@ def reference(case: Case) -> list[dict]:
         q, u, ic = _law_inputs(inp, qn, un, contacts)
         args = (np.array([inp["u_x"], inp["u_y"]]), inp["k_x"], inp["k_y"], inp["turn_rate"])
         if not started:
-            ctl.start(t, q, stance=int(case.params["stance0"]))
+            ctl.start(t, q, stance=int(case.params["stance0"]), k_x=inp["k_x"], k_y=inp["k_y"])
             started = True
         ctl.step(t, q, u, ic, *args)
         saved = {a: copy.copy(getattr(ctl, a)) for a in ("stance", "t_start", "t0", "h_init", "z_init", "q_d",

@@ -439,7 +439,7 @@ static void references(const ModelVariables *v, double t_in, double t, const dou
     dhd[5] = 0.5 * PI * sn * (ux - h_init[5]) * ds;
     hd[6] = 0.5 * ((1 + c) * h_init[6] + (1 - c) * uy);
     dhd[6] = 0.5 * PI * sn * (uy - h_init[6]) * ds;
-    D = kx * ux + ky * uy;
+    D = kx * (cos(psi) * ux - sin(psi) * uy) + ky * (sin(psi) * ux + cos(psi) * uy);
     b1 = -((1.0 - v->s_cl) * (D - h_init[7]) + v->z_cl) / (v->s_cl * (1.0 - v->s_cl));
     b2 = D - h_init[7] - b1;
     b3 = h_init[7];
@@ -469,7 +469,7 @@ static void law_start(Ctx *c, Law *w, double t, const double *q, const Kin *K) {
     w->psi_des = heading(q);
     w->dpsi = 0.0;
     w->dpsi_set = 0;  /* the first step's turn is set by the first law step */
-    new_step(c, w, t, q, K, 0.0, 0.0, 1);
+    new_step(c, w, t, q, K, c->v->k_x, c->v->k_y, 1);
     w->has_q_d = 0;
     w->steps = 0;
     w->guard_steps = 0;
