@@ -202,9 +202,18 @@ def _yawed(q, psi):
     return q
 
 
-def test_step_turn_is_the_commanded_turn_plus_the_clipped_heading_feedback(cfg, standing):
-    p, q = standing
+def _with_heading_feedback(gain=0.5, cap=0.15):
+    """The law with the heading feedback on (the data file's default is off, docs/walking.md)."""
+    from dataclasses import replace
     c = walking_controller("cassie")
+    c.cfg = replace(c.cfg, heading_gain=gain, heading_correction_max=cap)
+    return c
+
+
+def test_step_turn_is_the_commanded_turn_plus_the_clipped_heading_feedback(standing):
+    p, q = standing
+    c = _with_heading_feedback()
+    cfg = c.cfg
     c.start(0.0, q, stance=1)
     T, g, cmax = cfg.alip.T_s, cfg.heading_gain, cfg.heading_correction_max
     assert c.step_turn(q, 0.3) == pytest.approx(0.3 * T, abs=1e-12)  # on the desired heading: (3.23)'s turn
@@ -213,9 +222,10 @@ def test_step_turn_is_the_commanded_turn_plus_the_clipped_heading_feedback(cfg, 
         assert c.step_turn(_yawed(q, -e), 0.3) == pytest.approx(expected, abs=1e-9)
 
 
-def test_desired_heading_advances_by_the_turn_rate_times_each_steps_duration(cfg, standing):
+def test_desired_heading_advances_by_the_turn_rate_times_each_steps_duration(standing):
     p, q = standing
-    c = walking_controller("cassie")
+    c = _with_heading_feedback()
+    cfg = c.cfg
     c.start(0.0, q, stance=1)
     down, u = {n: True for n in p.contact_names}, np.zeros(p.core.nu)
     c.step(0.0, q, u, down, np.zeros(2), turn_rate=0.4)

@@ -24,7 +24,8 @@ def heading_of(r) -> np.ndarray:
 
 def flat_walk(scenario: str, duration: float) -> dict:
     """Run the bundled ``scenario`` for ``duration`` s; the measured quantities. Velocities are the CoM's in the
-    heading frame (pelvis yaw, as the commands are); the yaw rate is the least-squares slope of the heading."""
+    heading frame (pelvis yaw, as the commands are); the yaw rate is the net heading change after SETTLE_S over
+    that time (the mean rate; a least-squares slope weights the slip events' excursions, docs/walking.md)."""
     import cosim
 
     r = cosim.run(scenario, out=False, plots=False, set={"scenario.stop_time": duration})
@@ -38,7 +39,7 @@ def flat_walk(scenario: str, duration: float) -> dict:
     ok = late.sum() > 1
     err = float(np.hypot(vx[late].mean() - vdx[late].mean(), vy[late].mean() - vdy[late].mean())) if ok \
         else float("inf")
-    yaw_rate = float(np.polyfit(t[late], psi[late], 1)[0]) if ok else None
+    yaw_rate = float((psi[late][-1] - psi[late][0]) / (t[late][-1] - t[late][0])) if ok else None
     status = np.asarray(r["controller.status"])
     res = np.asarray(r["walking.ik_residual"])
     return {"scenario": scenario, "duration_s": duration, "simulated_s": float(t[-1]), "fell": bool(m["fell"]),
