@@ -16,7 +16,8 @@ step backwards and the speed run away, measured with the Python loop).
 
 Fall detection (every scenario): the CoM closer than 0.55 m above the stance contact (the plant's ``com_rel_z``,
 valid on slopes, where the world height is not), or the pelvis tilted by more than :data:`TILT_RAD` from upright
-(the rules on the pelvis quaternion below). Regenerate whenever the robot file or the equilibrium solver changes;
+(the rules on the pelvis quaternion below). Events: impacts, steps, MPC status, and every contact point's change
+to slip (``mode_* = 2``, kind ``slip``); the MPC's mu input is logged. Regenerate whenever the robot file or the equilibrium solver changes;
 ``tests/test_cosim_scenario.py`` checks that the files equal this generator's output.
 """
 from __future__ import annotations
@@ -253,6 +254,8 @@ def scenario_text(w: Walk) -> str:
                  f"\n# nominal gait: mu = {w.friction_ahead[1]} where a step lands past x = {w.friction_ahead[0]} m)")
     notes = "".join(f"\n# {n}." for n in w.notes)
     sin_half = math.sin(TILT_RAD / 2.0)
+    slip_events = "".join(f'[[events]]\nsignal = "plant.mode_{c}"\nkind = "slip"\non = "equals"\nvalue = 2.0\n'
+                          for c in ("left_toe", "left_heel", "right_toe", "right_heel"))
     return f"""# Cassie walks {w.title}: plant_cassie.fmu (Simbody + CVODE, 1 kHz
 # communication), walking_cassie.fmu (virtual constraints (3.22)/(3.23), IK, joint PD; 1 kHz) and {fp_doc}. Gauss-Seidel order MPC -> walking -> plant: the MPC reads the walking
 # law's ALIP state of the last base step, the law uses the newest foot placement. The plant starts at the static standing equilibrium on
@@ -374,6 +377,9 @@ on = "rise"
 signal = "status"
 kind = "status"
 on = "nonzero"
+{slip_events}
+[logging]
+variables = ["*", "controller.mu"]
 
 [metrics]
 settle_time = {ramp_s + 1.0!r}
