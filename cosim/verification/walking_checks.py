@@ -2,6 +2,8 @@
 scenarios (plant, walking controller, ALIP-MPC) co-simulated by the master."""
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .registry import check, count
@@ -15,9 +17,7 @@ SETTLE_S = 2.5   # s left out of the velocity error: the 1.5 s command ramp and 
 
 def flat_forward(duration: float) -> dict:
     """Run ``cosim/scenarios/cassie_walk_flat.toml`` for ``duration`` s; the measured quantities."""
-    import cosim
-
-    r = cosim.run("cassie_walk_flat", out=False, plots=False, set={"scenario.stop_time": duration})
+    r = _flat_run(duration)
     m = r.metrics
     t = np.asarray(r.time)
     vx, vy = np.asarray(r["plant.com_vx"]), np.asarray(r["plant.com_vy"])
@@ -48,3 +48,229 @@ def cassie_flat_forward():
     if d["fell"] or d["simulated_s"] < duration - 1e-9:
         return float("inf"), d
     return d["mean_velocity_error_m_s"], d
+
+
+# ---- thesis results R1-R5 (docs/architecture.md) and the ALIP-prediction premise --------------------------
+#
+#: (default, --full) walk lengths of the R checks, s: 10 s (at least 30 steps) by default while the plant is slow,
+#: the issue's 20 s with --full.
+R_SECONDS = (10.0, 20.0)
+STANCE_SETTLED_S = 0.05  # s after a touchdown: the friction ratio of the stance phase leaves out the touchdown
+                         # burst (toe/heel touchdown-release cycles within a few ms, docs/walking.md)
+
+
+def walks(d: dict) -> bool:
+    """A run walked: no fall and the whole duration simulated."""
+    return not d["fell"] and d["simulated_s"] >= d["duration_s"] - 1e-9
+
+
+def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
+    """The measured figures of a walk ``r`` (a :class:`cosim.master.RunResult` of a bundled Cassie scenario):
+    fall and its time, steps, mean CoM velocity after ``settle`` s against the command (world frame), v_z RMS,
+    CoM height above the stance contact, slip events, the friction ratio over the ground's mu (worst, and worst in
+    the stance phase at least STANCE_SETTLED_S after a touchdown; ``on_patch(p_st_x, p_st_y)`` restricts both to
+    stance feet where it is true), MPC status and IK residual."""
+    m = r.metrics
+    t = np.asarray(r.time)
+    col = {n: np.asarray(r[n]) for n in ("plant.com_vx", "plant.com_vy", "plant.com_vz", "plant.com_rel_z",
+                                         "plant.friction_ratio", "plant.p_st_x", "plant.p_st_y", "terrain.mu",
+                                         "walking.t_in_step", "controller.status", "walking.ik_residual",
+                                         "controller.v_x_des", "controller.v_y_des")}
+    late = t >= settle
+    v = [float(col[c][late].mean()) if late.any() else float("nan") for c in ("plant.com_vx", "plant.com_vy")]
+    cmd = [float(col[c][late].mean()) if late.any() else float("nan")
+           for c in ("controller.v_x_des", "controller.v_y_des")]
+    where = np.ones_like(t, bool) if on_patch is None else on_patch(col["plant.p_st_x"], col["plant.p_st_y"])
+    ratio = col["plant.friction_ratio"] / col["terrain.mu"]
+    stance = where & (col["walking.t_in_step"] >= STANCE_SETTLED_S)
+    slip_times = np.array([e["time"] for e in r.events if e["kind"] == "slip"])
+    status = col["controller.status"]
+    return {
+        "duration_s": duration, "simulated_s": float(t[-1]), "fell": bool(m["fell"]), "fell_time": m["fell_time"],
+        "stop_reason": m["stop_reason"], "steps": int(np.asarray(r["walking.steps"])[-1]),
+        "guard_steps": int(np.asarray(r["walking.guard_steps"])[-1]), "settle_s": settle,
+        "mean_velocity_after_settle": v if late.any() else None, "command_after_settle": cmd if late.any() else None,
+        "mean_velocity_error_m_s": float(np.hypot(v[0] - cmd[0], v[1] - cmd[1])) if late.any() else float("inf"),
+        "v_z_rms_after_settle": float(np.sqrt(np.mean(col["plant.com_vz"][late] ** 2))) if late.any() else None,
+        "com_above_stance_mean_std_m": ([float(col["plant.com_rel_z"][late].mean()),
+                                         float(col["plant.com_rel_z"][late].std())] if late.any() else None),
+        "impacts": m["impacts"], "slip_events": int(slip_times.size),
+        "worst_friction_ratio_over_mu": float(ratio[where].max()) if where.any() else None,
+        "worst_stance_friction_ratio_over_mu": float(ratio[stance].max()) if stance.any() else None,
+        "stance_friction_ratio_over_mu_p95": float(np.percentile(ratio[stance], 95)) if stance.any() else None,
+        "mpc_status_nonzero_samples": int(np.count_nonzero(status)),
+        "mpc_status_first_nonzero_s": float(t[np.flatnonzero(status)[0]]) if np.any(status) else None,
+        "mpc_infeasible_samples": int(np.count_nonzero(status == 2)),
+        "ik_residual_max": float(np.asarray(col["walking.ik_residual"]).max()),
+        "wall_s": m["wall_time"], "real_time_factor": m["real_time_factor"]}
+
+
+def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=None) -> dict:
+    """Run the bundled scenario ``name`` for ``duration`` s with the overrides ``settings``; its summary."""
+    import cosim
+
+    r = cosim.run(name, out=False, plots=False, set={"scenario.stop_time": duration, **(settings or {})})
+    return walk_summary(r, duration, r.scenario.data["metrics"]["settle_time"], on_patch)
+
+
+@check("walking.cassie.r1_lateral_slope_hold", tolerance=0.05, unit="m/s", slow=True,
+       equations=("(3.10)", "(3.16)", "(3.23)"))
+def cassie_r1_lateral_slope_hold():
+    """R1 (thesis Fig 3.4a, Sect. 3.5): Cassie on a 5 deg lateral slope (k_y = tan 5 deg), zero velocity command,
+    in the bundled scenarios cassie_r1_lateral_slope5 (ALIP-MPC (3.16), told the slope) and
+    cassie_r1_lateral_slope5_1step (ALIP-1step), both from the static equilibrium on the slope. Value: the
+    ALIP-MPC's downhill drift, |mean v_y| after 2.5 s (m/s, bar 0.05). The check passes only if the MPC walks the
+    whole run and drifts less than the 1-step controller (or the 1-step falls); both runs' figures are reported.
+    Length 10 s by default, 20 s with --full."""
+    duration = count(*R_SECONDS)
+    mpc = run_walk("cassie_r1_lateral_slope5", duration)
+    one = run_walk("cassie_r1_lateral_slope5_1step", duration)
+    drift = {k: abs(d["mean_velocity_after_settle"][1]) if d["mean_velocity_after_settle"] else float("inf")
+             for k, d in (("mpc", mpc), ("1step", one))}
+    ok = walks(mpc) and (not walks(one) or drift["mpc"] < drift["1step"])
+    return (drift["mpc"] if ok else float("inf")), {"alip_mpc": mpc, "alip_1step": one,
+                                                    "drift_m_s": drift, "claims_hold": ok}
+
+
+@check("walking.cassie.r2_steep_lateral", tolerance=0.1, unit="m/s", slow=True,
+       equations=("(3.10)", "(3.16)", "(3.23)"))
+def cassie_r2_steep_lateral():
+    """R2 (thesis Fig 3.4b): Cassie walking sideways downhill at 0.5 m/s on an 11 deg lateral slope, bundled
+    scenarios cassie_r2_lateral_slope11 (ALIP-MPC (3.16)) and cassie_r2_lateral_slope11_1step (ALIP-1step).
+    Value: the ALIP-MPC's mean velocity error after the settle time (|mean v_xy - v_des|, m/s; bar 0.1, the flat
+    walk's). Passes only if the MPC walks the whole run and the 1-step falls or tracks worse; both reported.
+    Length 10 s by default, 20 s with --full."""
+    duration = count(*R_SECONDS)
+    mpc = run_walk("cassie_r2_lateral_slope11", duration)
+    one = run_walk("cassie_r2_lateral_slope11_1step", duration)
+    ok = walks(mpc) and (not walks(one) or one["mean_velocity_error_m_s"] > mpc["mean_velocity_error_m_s"])
+    return (mpc["mean_velocity_error_m_s"] if ok else float("inf")), {"alip_mpc": mpc, "alip_1step": one,
+                                                                      "claims_hold": ok}
+
+
+R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (experiments/cassie_scenarios.py)
+
+
+@check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
+       equations=("(3.16)", "(3.20)", "Fig. 3.5"))
+def cassie_r3_friction_drop():
+    """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
+    bundled scenario cassie_r3_friction_drop: the ALIP-MPC is told the friction of every horizon step
+    (per_step_terrain = 1, a time schedule from the nominal gait), so its slip constraints (3.20) see the drop
+    N_s steps ahead; N_s = 8 (the scenario) against N_s = 2 (--set). Measured on the low-friction patch: the
+    worst stance-phase friction ratio over mu (50 ms after each touchdown on), its 95th percentile and the slip
+    events. Value: worst ratio/mu of N_s = 8 minus that of N_s = 2 (must be < 0: the longer horizon keeps the
+    ratio further under the cone), or -1 if only N_s = 2 falls; inf if N_s = 8 does not walk or the robot never
+    reaches the patch. Length 10 s by default, 20 s with --full."""
+    duration = count(*R_SECONDS)
+
+    def on_low(x, y):
+        return x >= R3_DROP_X
+    runs = {n: run_walk("cassie_r3_friction_drop", duration, {"components.controller.parameters.N_s": n}, on_low)
+            for n in (8, 2)}
+    w8, w2 = (runs[n]["worst_stance_friction_ratio_over_mu"] for n in (8, 2))
+    if not walks(runs[8]) or w8 is None:
+        value = float("inf")
+    elif not walks(runs[2]):
+        value = -1.0
+    else:
+        value = w8 - w2 if w2 is not None and w8 != w2 else float("inf")
+    return value, {"N_s_8": runs[8], "N_s_2": runs[2]}
+
+
+@check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
+       equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
+def cassie_r4_low_friction():
+    """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.35
+    (experiments/cassie_scenarios.py says why 0.35), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
+    the true mu (3.20) against the MPC told mu = 1.0 (--set). Claims: told mu = 1.0 it slips and falls (fall
+    time reported), told the true mu it walks. Value: the number of the two claims that fail (bar 0); slip events
+    and the worst friction ratio of both runs reported. Length 10 s by default, 20 s with --full."""
+    duration = count(*R_SECONDS)
+    true_mu = run_walk("cassie_r4_low_friction", duration)
+    told_1 = run_walk("cassie_r4_low_friction", duration, {"components.controller.parameters.mu": 1.0})
+    failed = int(not walks(true_mu)) + int(walks(told_1) or told_1["slip_events"] == 0)
+    return float(failed), {"told_true_mu": true_mu, "told_mu_1": told_1}
+
+
+#: R5's cases (thesis Sect. 3.7.1, Figs 3.10-3.13): bundled scenario per walk
+R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_forward_slope22",
+            "cassie_r5_lateral_slope22", "cassie_r5_forward_onto_slope13", "cassie_r5_lateral_onto_slope13")
+
+
+@check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"))
+def cassie_r5_steep():
+    """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
+    0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
+    1.0 m/s forward and 0.5 m/s sideways from flat ground onto a 13 deg incline (terrain patches), each from the
+    static equilibrium on its slope (R5_CASES). Value: the number of the six walks that fall or stop early (bar
+    0); each case is listed with its outcome. Length 10 s each by default, 20 s with --full."""
+    duration = count(*R_SECONDS)
+    cases = {name: run_walk(name, duration) for name in R5_CASES}
+    return float(sum(not walks(d) for d in cases.values())), {"cases": cases}
+
+
+@lru_cache(maxsize=2)
+def _flat_run(duration: float):
+    import cosim
+
+    return cosim.run("cassie_walk_flat", out=False, plots=False, set={"scenario.stop_time": duration})
+
+
+def alip_prediction(r, settle: float = SETTLE_S) -> dict:
+    """At every step end of the walk ``r`` (the last logged sample before the plant's stance changes), the 3D-ALIP
+    (3.10) prediction (3.13) of L_x, L_y from the sample nearest mid-step (the plant's CoM offset and angular
+    momentum about the stance contact, world frame; the MPC's m, z_H from models/data/alip_cassie.toml) against
+    the plant's values; and L_c/L, the CoM's own momentum m (p_CoM - p_st) x v_CoM (full-model mass) over the
+    total, at the same step ends. Steps ending before ``settle`` s are left out (the standing start)."""
+    import plant
+    from models.alip import load_alip_params, predict_end_of_step
+
+    p = load_alip_params("cassie")
+    mass = plant.Plant("cassie").total_mass
+    t = np.asarray(r.time)
+    g = {n: np.asarray(r[f"plant.{n}"]) for n in ("stance", "com_rel_x", "com_rel_y", "com_rel_z", "L_x", "L_y",
+                                                    "com_vx", "com_vy", "com_vz")}
+    switches = np.flatnonzero(np.diff(g["stance"]) != 0) + 1
+    err_x, err_y, lc_x, lc_y, rows = [], [], [], [], []
+    for i0, i1 in zip(switches[:-1], switches[1:]):
+        ie = i1 - 1
+        im = int(np.argmin(np.abs(t[i0:i1] - 0.5 * (t[i0] + t[ie])))) + i0
+        if t[ie] < settle or ie <= im:
+            continue
+        x = np.array([g["com_rel_x"][im], g["com_rel_y"][im], g["L_x"][im], g["L_y"][im]])
+        pred = predict_end_of_step(p, x, float(t[ie] - t[im]))
+        Lx, Ly = g["L_x"][ie], g["L_y"][ie]
+        err_x.append(abs(pred[2] - Lx) / abs(Lx))
+        err_y.append(abs(pred[3] - Ly) / abs(Ly))
+        # L_c = m (p_CoM - p_st) x v_CoM, its x and y components
+        lc_x.append(mass * (g["com_rel_y"][ie] * g["com_vz"][ie] - g["com_rel_z"][ie] * g["com_vy"][ie]) / Lx)
+        lc_y.append(mass * (g["com_rel_z"][ie] * g["com_vx"][ie] - g["com_rel_x"][ie] * g["com_vz"][ie]) / Ly)
+        rows.append([round(float(t[ie]), 3), float(Lx), float(pred[2]), float(Ly), float(pred[3])])
+
+    def dist(a):
+        a = np.asarray(a)
+        return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)), "max": float(a.max()),
+                "min": float(a.min())} if a.size else None
+    return {"steps_compared": len(rows), "rel_error_L_x": dist(err_x), "rel_error_L_y": dist(err_y),
+            "L_c_over_L_x": dist(lc_x), "L_c_over_L_y": dist(lc_y),
+            "per_step_t_Lx_pred_Lx_Ly_pred_Ly": rows}
+
+
+@check("walking.cassie.alip_prediction", tolerance=0.1, unit="rel", slow=True,
+       equations=("(3.10)", "(3.13)"))
+def cassie_alip_prediction():
+    """The ALIP premise on the full-order plant (thesis Sect. 3.2): Cassie walking 0.5 m/s forward on flat ground
+    (cassie_walk_flat, the same run as walking.cassie.flat_forward, shared when both run in one process). At each
+    step end after 2.5 s, L_x and L_y predicted by (3.13) with the 3D-ALIP (3.10) from the state at mid-step
+    against the plant's full-order values about the stance contact: relative error distribution (median, p90,
+    max), and L_c/L, the CoM's own momentum over the total. Value: the larger of the two median relative errors
+    (bar 0.1); a fall or a shortened run fails. Length 10 s by default, 20 s with --full."""
+    duration = count(*FLAT_FORWARD_SECONDS)
+    r = _flat_run(duration)
+    d = alip_prediction(r)
+    d.update({"fell": bool(r.metrics["fell"]), "fell_time": r.metrics["fell_time"],
+              "simulated_s": float(np.asarray(r.time)[-1])})
+    if d["fell"] or d["simulated_s"] < duration - 1e-9 or not d["steps_compared"]:
+        return float("inf"), d
+    return max(d["rel_error_L_x"]["median"], d["rel_error_L_y"]["median"]), d
