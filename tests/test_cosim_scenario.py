@@ -261,6 +261,28 @@ def test_every_generated_scenario_file_equals_its_generators_output():
     assert not stale, f"regenerate with `python -m experiments.rabbit_scenarios`: {stale}"
 
 
+def test_every_generated_cassie_scenario_file_equals_its_generators_output():
+    # the generator solves Cassie's static equilibrium on each of the 7 start terrains (about 60 s); that solve is
+    # not bitwise reproducible between processes (measured: coordinates differ by 3e-10 in the well-determined
+    # directions, by 1e-5 in the neutral ones, a rod's spin about its own axis), so the numbers of a generated
+    # file are compared to 1e-4 and everything else exactly
+    import re
+
+    from experiments.cassie_scenarios import WALKS, generated_scenarios
+
+    number = re.compile(r"-?\d+\.\d+(?:e-?\d+)?")
+    files = generated_scenarios()
+    assert len(files) == len(WALKS) + 1 == 17
+    stale = []
+    for path, text in files.items():
+        old = path.read_text()
+        a, b = [float(v) for v in number.findall(old)], [float(v) for v in number.findall(text)]
+        if number.sub("#", old) != number.sub("#", text) or len(a) != len(b) or \
+                any(abs(x - y) > 1e-4 for x, y in zip(a, b)):
+            stale.append(str(path))
+    assert not stale, f"regenerate with `python -m experiments.cassie_scenarios`: {stale}"
+
+
 def test_every_schema_key_is_documented_in_the_scenario_reference():
     from cosim import scenario as s
 
