@@ -84,12 +84,14 @@ def _incline(axis: str, start: float, deg: float, mu: float = 1.0) -> tuple:
             {f"k_{axis}": k, "z_0": -k * start, "mu": mu, axis: [start, math.inf]})
 
 
-#: R4's ground friction: the 1 m/s lateral gait of the MPC on the ALIP model (alip_closed_loop_flat, v_y_des = 1.0,
-#: unconstrained) keeps the CoM up to |y_c| = 0.316 m from the stance contact, a friction ratio |y_c| / z_H = 0.40.
-#: Told mu = 1.0, the (3.20) bound mu z_H = 0.8 m never binds and the gait asks 0.40 of a 0.35 ground: it slips;
-#: told the true 0.35, the bound 0.28 m binds. mu = 0.6 (the issue's example) would not separate the two: its
-#: bound 0.48 m is above what the unconstrained gait uses.
-R4_MU = 0.35
+#: R4's ground friction, the issue's example 0.6. The walking law's own stance-phase friction demand on flat ground
+#: (cassie_walk_flat, 10 s, 50 ms after each touchdown on) is friction ratio 0.27 median, 0.40 p95, 0.85 max
+#: (full-order: the ALIP alone asks |x_c| / z_H < 0.1 at 0.5 m/s): on mu = 0.35 the robot falls in its first
+#: step (0.6 s, measured, whatever mu the MPC is told), so the ground must stay above ~0.45. The 1 m/s lateral
+#: ALIP gait (alip_closed_loop_flat, v_y_des = 1.0) keeps |y_c| <= 0.316 m, an ALIP ratio 0.40: the MPC's (3.20)
+#: bound for mu = 0.6 (0.48 m) does not bind it either, so the ALIP approximation predicts no difference between
+#: told 1.0 and told 0.6 here; what separates them on the full-order plant is measured by the check.
+R4_MU = 0.6
 
 WALKS = (
     Walk("cassie_walk_flat", "forward at 0.5 m/s on flat ground", v_x=0.5, stop_time=4.5),

@@ -65,7 +65,8 @@ def walks(d: dict) -> bool:
 
 
 def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
-    """The measured figures of a walk ``r`` (a :class:`cosim.master.RunResult` of a bundled Cassie scenario):
+    """The measured figures of a walk ``r`` (a :class:`cosim.master.RunResult` or
+    :class:`experiments.run_folder.RunFolder` of a bundled Cassie scenario):
     fall and its time, steps, mean CoM velocity after ``settle`` s against the command (world frame), v_z RMS,
     CoM height above the stance contact, slip events, the friction ratio over the ground's mu (worst, and worst in
     the stance phase at least STANCE_SETTLED_S after a touchdown; ``on_patch(p_st_x, p_st_y)`` restricts both to
@@ -83,7 +84,7 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
     where = np.ones_like(t, bool) if on_patch is None else on_patch(col["plant.p_st_x"], col["plant.p_st_y"])
     ratio = col["plant.friction_ratio"] / col["terrain.mu"]
     stance = where & (col["walking.t_in_step"] >= STANCE_SETTLED_S)
-    slip_times = np.array([e["time"] for e in r.events if e["kind"] == "slip"])
+    slip_times = np.array([float(e["time"]) for e in r.events if e["kind"] == "slip"])
     status = col["controller.status"]
     return {
         "duration_s": duration, "simulated_s": float(t[-1]), "fell": bool(m["fell"]), "fell_time": m["fell_time"],
@@ -106,11 +107,28 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
 
 
 def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=None) -> dict:
-    """Run the bundled scenario ``name`` for ``duration`` s with the overrides ``settings``; its summary."""
-    import cosim
+    """Run the bundled scenario ``name`` for ``duration`` s with the overrides ``settings``; its summary, read
+    from the results folder (also after an FMU error: the run stops, its partial results are kept on disk and the
+    error is reported as ``error``; a run stopped by an error did not walk)."""
+    import tempfile
+    from pathlib import Path
 
-    r = cosim.run(name, out=False, plots=False, set={"scenario.stop_time": duration, **(settings or {})})
-    return walk_summary(r, duration, r.scenario.data["metrics"]["settle_time"], on_patch)
+    import cosim
+    from cosim.master import SimulationError
+    from cosim.scenario import load_scenario
+    from experiments.run_folder import read_run_folder
+
+    settle = load_scenario(name).data["metrics"]["settle_time"]
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "run"
+        try:
+            cosim.run(name, out=folder, plots=False, set={"scenario.stop_time": duration, **(settings or {})})
+            error = None
+        except SimulationError as exc:
+            error = str(exc)
+        d = walk_summary(read_run_folder(folder), duration, settle, on_patch)
+    d["error"] = error
+    return d
 
 
 @check("walking.cassie.r1_lateral_slope_hold", tolerance=0.05, unit="m/s", slow=True,
@@ -181,7 +199,7 @@ def cassie_r3_friction_drop():
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
-    """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.35
+    """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
     (experiments/cassie_scenarios.py says why 0.35), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
     the true mu (3.20) against the MPC told mu = 1.0 (--set). Claims: told mu = 1.0 it slips and falls (fall
     time reported), told the true mu it walks. Value: the number of the two claims that fail (bar 0); slip events
