@@ -160,7 +160,13 @@ def standing_on(k_x: float, k_y: float):
     """(plant, static equilibrium) of Cassie standing upright on the plane z = k_x x + k_y y: the kinematic
     standing pose with the pelvis upright, each foot's toe joint turned so that its toe-heel line lies in the
     plane (a line foot needs nothing else to stand on it), lowered until the lowest contact sphere touches,
-    then :func:`controllers.standing.static_equilibrium` on the plant's terrain (friction does not enter it)."""
+    then :func:`controllers.standing.static_equilibrium` on the plant's terrain (friction does not enter it).
+
+    Measured (pelvis tilt of the equilibrium, Gauss-Newton iterations): 5 deg lateral 0.023 rad (35), 11 deg 0.032
+    (58), 13 deg 0.041 (70), 22 deg 0.096 (65); 6 deg forward 0.009 (6), 22 deg 0.018 (11); residual < 1e-11.
+    (``cosim.verification.walking_cassie_sim.slope_standing``, which straightens the torso by the walking law's
+    IK, leaves 0.003 rad on 5 deg but does not converge on 13 and 22 deg lateral (residual 5e-7, 9e-6) and fails
+    on 22 deg forward (IK residual 0.56), so the scenarios use this one.)"""
     import numpy as np
     from scipy.optimize import brentq
 
