@@ -17,8 +17,8 @@ step backwards and the speed run away, measured with the Python loop).
 Fall detection (every scenario): the CoM closer than 0.55 m above the stance contact (the plant's ``com_rel_z``,
 valid on slopes, where the world height is not), or the pelvis tilted by more than :data:`TILT_RAD` from upright
 (the rules on the pelvis quaternion below). Events: impacts, steps, MPC status, and every contact point's change
-to slip (``mode_* = 2``, kind ``slip``); the MPC's mu input is logged. Regenerate whenever the robot file or the equilibrium solver changes;
-``tests/test_cosim_scenario.py`` checks that the files equal this generator's output.
+to slip (``mode_* = 2``, kind ``slip``); the MPC's mu input is logged. Regenerate whenever the robot file or the
+equilibrium solver changes; ``tests/test_cosim_scenario.py`` checks that the files equal this generator's output.
 """
 from __future__ import annotations
 

@@ -13,6 +13,9 @@
                            (3.20) for the mu the MPC was told (cf. Figs 3.14, 3.15)
 ``walking_footholds.png``  top view: the stance contact point ``p_st`` over the terrain patches, each touchdown
                            (a change of ``stance``) marked, left blue, right red
+``walking_momentum.png``   angular momentum about the stance contact L^x, L^y (the plant's ``L_x``, ``L_y``) and
+                           the CoM's vertical velocity against time, the first touchdown on another terrain
+                           patch (a flat-to-incline transition) marked (cf. Figs 3.10-3.13)
 
 Every figure marks the end of a run that did not reach its stop time: the fall time (``metrics.fell_time``) of a
 fall, or the last logged time of an interrupted run. Each figure function returns the matplotlib figure (its
@@ -37,7 +40,8 @@ from cosim.master import _Terrain
 from experiments.run_folder import ResultsFolderError, RunFolder, read_run_folder
 from models.alip import SlipBoundError, slip_bounds
 
-__all__ = ["foothold_figure", "friction_figure", "make_figures", "slip_figure", "touchdowns", "velocity_figure"]
+__all__ = ["foothold_figure", "friction_figure", "make_figures", "momentum_figure", "patch_change_time",
+           "slip_figure", "touchdowns", "velocity_figure"]
 
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 
@@ -273,8 +277,47 @@ def foothold_figure(runs, plant: str = "plant", out=None):
     return fig
 
 
+def patch_change_time(run: RunFolder, plant: str = "plant") -> float | None:
+    """The first logged time the stance contact ``p_st`` stands on another terrain patch than at the start (a
+    transition, e.g. flat ground to an incline), or None."""
+    ter = _Terrain(run.patches, (None, None))
+    x, y = run[f"{plant}.p_st_x"], run[f"{plant}.p_st_y"]
+    first = ter.patch_at(x[0], y[0])
+    for t, xi, yi in zip(run.time, x, y):
+        if ter.patch_at(xi, yi) is not first:
+            return float(t)
+    return None
+
+
+def momentum_figure(runs, plant: str = "plant", out=None):
+    """L^x, L^y about the stance contact and the CoM's vertical velocity of several runs against time (cf. Figs
+    3.10-3.13, flat ground to an incline); lines labelled ``<label>``, each run's first touchdown on another
+    terrain patch marked ``<label>: onto patch at t s``. Returns the figure (axes: L^x, L^y, v_z)."""
+    runs = _runs(runs)
+    fig, axs = _figure(3, 1, figsize=(8, 7), sharex=True)
+    for (run, label), c in zip(runs, COLOURS * 4):
+        cols = [f"{plant}.L_x", f"{plant}.L_y", f"{plant}.com_vz"]
+        _need(run, cols + [f"{plant}.p_st_x", f"{plant}.p_st_y"], "the momentum figure")
+        t_patch = patch_change_time(run, plant)
+        for ax, col in zip(axs, cols):
+            ax.plot(run.time, run[col], color=c, lw=0.9, label=label)
+            if t_patch is not None:
+                ax.axvline(t_patch, color=c, ls="-.", lw=1.0, label=f"{label}: onto patch at {t_patch:.2f} s")
+            _mark_end(ax, run, c, label)
+    for ax, name in zip(axs, ("L^x (kg m^2/s)", "L^y (kg m^2/s)", "v_z (m/s)")):
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axs[0].legend(fontsize=7, loc="upper right")
+    axs[-1].set_xlabel("time (s)")
+    fig.suptitle("angular momentum about the stance contact and CoM vertical velocity (cf. Figs 3.10-3.13)",
+                 fontsize=10)
+    fig.tight_layout()
+    _save(fig, out)
+    return fig
+
+
 def make_figures(runs, out, plant: str = "plant", mpc: str | None = None) -> list[Path]:
-    """Write the four figures of the module docstring for ``runs`` (folders or (folder, label)) into ``out``."""
+    """Write the five figures of the module docstring for ``runs`` (folders or (folder, label)) into ``out``."""
     import matplotlib.pyplot as plt
 
     runs = _runs(runs)
@@ -283,7 +326,8 @@ def make_figures(runs, out, plant: str = "plant", mpc: str | None = None) -> lis
     for name, f, kw in (("walking_velocity.png", velocity_figure, {"mpc": mpc}),
                         ("walking_friction.png", friction_figure, {"mpc": mpc}),
                         ("walking_slip.png", slip_figure, {"mpc": mpc}),
-                        ("walking_footholds.png", foothold_figure, {})):
+                        ("walking_footholds.png", foothold_figure, {}),
+                        ("walking_momentum.png", momentum_figure, {})):
         paths.append(out / name)
         plt.close(f(runs, plant=plant, out=paths[-1], **kw))
     return paths

@@ -17,8 +17,8 @@ import cosim
 import plant
 from experiments.animation import StickFigure, animate, coordinates, plant_component, terrain_surface
 from experiments.run_folder import ResultsFolderError, read_run_folder
-from experiments.walking_plots import (foothold_figure, friction_figure, make_figures, slip_figure, touchdowns,
-                                       velocity_figure)
+from experiments.walking_plots import (foothold_figure, friction_figure, make_figures, momentum_figure,
+                                       patch_change_time, slip_figure, touchdowns, velocity_figure)
 
 DATA = Path(__file__).resolve().parent / "data" / "walking_plots"
 POSITION_TOL = 1e-12  # m: kinematics vs Simbody, values ~1 m, round-off ~1e-15 (tests/test_kinematics.py)
@@ -172,10 +172,39 @@ def test_figures_plot_the_logged_columns_and_mark_the_fall(cassie_folder, tmp_pa
 
     paths = make_figures(runs, tmp_path / "all")
     assert [p.name for p in paths] == ["walking_velocity.png", "walking_friction.png", "walking_slip.png",
-                                       "walking_footholds.png"]
+                                       "walking_footholds.png", "walking_momentum.png"]
     for p in paths:
         with Image.open(p) as im:
             assert im.format == "PNG" and im.size[0] > 400
+
+
+def test_momentum_figure_plots_the_plants_momenta_and_marks_the_first_stance_on_another_patch(cassie_folder):
+    import dataclasses
+    import math
+
+    import matplotlib.pyplot as plt
+
+    run = read_run_folder(cassie_folder)
+    assert patch_change_time(run) is None                  # one patch: no transition
+    fig = momentum_figure([(run, "drop")])
+    for ax, col in zip(fig.axes, ("plant.L_x", "plant.L_y", "plant.com_vz")):
+        np.testing.assert_array_equal(_lines(ax)["drop"].get_xdata(), run.time)
+        np.testing.assert_array_equal(_lines(ax)["drop"].get_ydata(), run[col])
+    plt.close(fig)
+    # two patches split between the first stance point and a later one: the transition is the first sample past it
+    x = run["plant.p_st_x"]
+    moved = np.flatnonzero(np.abs(x - x[0]) > 1e-3)
+    assert moved.size
+    cut = 0.5 * (x[0] + x[moved[0]])
+    lo, hi = (-math.inf, cut), (cut, math.inf)
+    first, other = (lo, hi) if x[0] < cut else (hi, lo)
+    level = {"k_x": 0.0, "k_y": 0.0, "z_0": 0.0, "y": [-math.inf, math.inf]}
+    terrain = {"patches": [{**level, "mu": 1.0, "x": list(first)}, {**level, "mu": 0.5, "x": list(other)}]}
+    two = dataclasses.replace(run, scenario={**run.scenario, "terrain": terrain})
+    assert patch_change_time(two) == run.time[moved[0]]
+    fig = momentum_figure([(two, "drop")])
+    assert f"drop: onto patch at {run.time[moved[0]]:.2f} s" in _lines(fig.axes[0])
+    plt.close(fig)
 
 
 def test_a_folder_without_plant_coordinates_gives_an_error_naming_it_and_what_is_missing(cassie_folder,
