@@ -98,8 +98,9 @@ def _mark_end(ax, run: RunFolder, colour: str, label: str) -> None:
     if run.fall_time is not None:
         ax.axvline(run.fall_time, color=colour, ls="--", lw=1.2, label=f"{label}: fell at {run.fall_time:.2f} s")
     elif m is None or not m.get("complete", False):
-        ax.axvline(run.time[-1], color=colour, ls=":", lw=1.2,
-                   label=f"{label}: ended at {run.time[-1]:.2f} s ({(m or {}).get('stop_reason', 'no metrics')})")
+        reason = (m or {}).get("stop_reason", "no metrics")
+        reason = reason if len(reason) <= 40 else reason[:37] + "..."   # the whole reason is in metrics.json
+        ax.axvline(run.time[-1], color=colour, ls=":", lw=1.2, label=f"{label}: ended at {run.time[-1]:.2f} s ({reason})")
 
 
 def _save(fig, out) -> None:
