@@ -10,7 +10,10 @@
 #   5. Cassie walking 0.5 m/s on flat ground for 4 s (plant_cassie.fmu + walking_cassie.fmu +
 #      alip_mpc.fmu), the same walk with alip_1step.fmu, their walking figures (velocity, friction ratio, slip,
 #      footholds) and a 3D stick-figure GIF of the MPC walk (about 4 min per walk on a loaded 2-core machine);
-#   6. the quick tier of the verification report (every check except the long plant runs; `cosim verify` runs
+#   6. the flagship Cassie result R2 (thesis Fig 3.4b): sideways downhill at 0.5 m/s on an 11 deg lateral slope,
+#      ALIP-MPC and ALIP-1step, 10 s each (a fall ends a run early; it is a result, not a failed step), with
+#      their figures (velocity, footholds) and a 3D stick-figure GIF of the ALIP-MPC walk on the slope;
+#   7. the quick tier of the verification report (every check except the long plant runs; `cosim verify` runs
 #      them all), printed check by check as it goes, after every result above is written.
 # The exit status is non-zero if any step fails; every step still runs.
 set -uo pipefail
@@ -44,6 +47,9 @@ step "$ROOT/.venv/bin/python" -m experiments.walking_plots "$OUT/cassie_walk_fla
      --label ALIP-MPC --label ALIP-1step --out "$OUT/cassie_walk_figures"
 step "$ROOT/.venv/bin/python" -m experiments.animation "$OUT/cassie_walk_flat_mpc" \
      --out "$OUT/cassie_walk_flat_mpc/cassie_walk.gif"
+step "$ROOT/.venv/bin/python" -m experiments.cassie_results --run --only r2 --dir "$OUT/cassie_r" --summary
+echo "main: R2 written to $OUT/cassie_r at $((SECONDS - STARTED)) s"
+step "$ROOT/.venv/bin/python" -m experiments.animation "$OUT/cassie_r/r2_mpc" --out "$OUT/cassie_r/r2_mpc/cassie_r2.gif"
 step "$COSIM" verify --quick --json "$OUT/verify.json"
 echo
 echo "main: results in $OUT/ (each run: timeseries.csv, events.csv, metrics.json, plots/)"
