@@ -214,9 +214,11 @@ def horizon_schedule(w: Walk) -> list[tuple[float, str, float]]:
     nominal step k (t in [k T_s, (k + 1) T_s)) the foot placement u_j lands at the end of step k + j, at the
     nominal CoM position then plus half a nominal step; mu_j is the low value if that point is past the drop.
     The horizon is told by time (the thesis informs the controller at t = 10.1 s, Fig 3.5); the real steps end
-    on touchdown (about 0.30 s measured), so the schedule runs a few ms per step behind a slower walk."""
+    on touchdown (about 0.30 s measured), so the schedule runs a few ms per step behind a slower walk. Only
+    changes are scheduled, at most one input per step (the start values are parameters: each input set is one
+    MPC solve, tests/test_mpc_solve_count.py)."""
     x_drop, mu_low = w.friction_ahead
-    ramp, out, current = w.ramp(), [], [None] * HORIZON
+    ramp, out, current = w.ramp(), [], [w.patches[0]["mu"]] * HORIZON   # the start values (horizon_start)
     for k in range(int(w.stop_time / T_STEP) + 1):
         for j in range(HORIZON):
             t_land = (k + j + 1) * T_STEP
@@ -246,6 +248,8 @@ def scenario_text(w: Walk) -> str:
     fp_params = fp_params.format(N_s=w.N_s, per_step=per_step)
     fp_doc = fp_doc.format(N_s=w.N_s)
     mu_param = f"mu = {w.mu_told!r}, " if w.mu_told is not None else ""
+    if w.friction_ahead:
+        mu_param += "".join(f"mu_{j} = {w.patches[0]['mu']!r}, " for j in range(HORIZON))
     ramp_s = w.ramp()
     commands = [(target, goal) for target, goal in
                 (("controller.v_x_des", w.v_x), ("controller.v_y_des", w.v_y), ("walking.turn_rate", w.turn_rate))
