@@ -126,7 +126,8 @@ def main(argv=None) -> int:
         if a.run:
             for name in RESULTS[result][0]:
                 error = run_case(name, folder / name, a.stop_time)
-                print(f"{name}: {'stopped by an FMU error: ' + error if error else 'done'}")
+                reason = json.loads((folder / name / "metrics.json").read_text())["stop_reason"]
+                print(f"{name}: {'stopped by an FMU error: ' + error if error else reason}")
         for p in figures(result, folder):
             print(p)
         if a.summary:
