@@ -14,8 +14,13 @@
 #define NM DENSE_QP_NMAX
 #define QP_DEP 1e-10        /* |d_2| <= QP_DEP |d|: the new normal depends on the active ones */
 
-/* w->J[i][j] etc. with a fixed row stride NM */
+/* w->R[i][j] etc. with a fixed row stride NM. J is stored by columns: AT(w->J, k, i) is the paper's J[i][k], so
+ * that a Givens rotation of two columns of J (the inner loop of every update) runs over two contiguous rows. */
 #define AT(M, i, j) ((M)[(i) * NM + (j)])
+
+/* The elementwise loops (rotations, z = J_2 d_2) are vectorised; no reduction is, so the arithmetic and its order
+ * are those of the scalar code. */
+#define VECTORISED __attribute__((optimize("tree-vectorize")))
 
 /* sqrt(a^2 + b^2): libm's hypot only where the plain formula would overflow or underflow (|a|, |b| beyond about
  * 1e154 or all below 1e-154), a quarter of the cost of the Givens rotations otherwise. */
@@ -43,16 +48,16 @@ static int cholesky_block(DenseQpWork *w, const double *Hc, int ldh, int nc)
     return 0;
 }
 
-/* J = L^{-T} (nc x nc, upper triangular, row stride NM) from w->L: column j of L^{-1} by forward substitution,
- * stored transposed. */
+/* J = L^{-T} (nc x nc, upper triangular) from w->L, stored by columns (see AT), i.e. as L^{-1} row-major: column j
+ * of L^{-1} by forward substitution. */
 static void inverse_transpose(const DenseQpWork *w, int nc, double *J)
 {
     for (int j = 0; j < nc; ++j) {
-        for (int i = 0; i < j; ++i) AT(J, j, i) = 0.0;
+        for (int i = 0; i < j; ++i) AT(J, i, j) = 0.0;
         for (int i = j; i < nc; ++i) {
             double t = (i == j) ? 1.0 : 0.0;
-            for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(J, j, k);
-            AT(J, j, i) = t / AT(w->L, i, i);
+            for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(J, k, j);
+            AT(J, i, j) = t / AT(w->L, i, i);
         }
     }
 }
@@ -108,23 +113,28 @@ static void ensure_J(DenseQpWork *w)
 static void activate(DenseQpWork *w, int n, const double *H, int e)
 {
     int r = w->ne++;
-    for (int k = 0; k < r; ++k) AT(w->J, k, r) = AT(w->J, r, k) = 0.0;
+    for (int k = 0; k < r; ++k) AT(w->J, k, r) = AT(w->J, r, k) = 0.0;   /* symmetric: the layout does not matter */
     AT(w->J, r, r) = 1.0 / sqrt(H[e * n + e]);
     w->var[r] = e;
     w->pos[e] = r;
 }
 
-/* d = J^T v for a v in reduced coordinates with non-zero entries only at v_idx[0..nv-1] */
+/* d = J^T v for a v in reduced coordinates with non-zero entries only at v_idx[0..nv-1]: d_k is the dot product of
+ * column k of J (a row of w->J) with v over those entries, summed in their order. */
 static void jt_times(const DenseQpWork *w, const double *v, const int *v_idx, int nv, double *d)
 {
-    int ne = w->ne;
-    for (int k = 0; k < ne; ++k) d[k] = 0.0;
-    for (int q = 0; q < nv; ++q) {
-        int i = v_idx[q];
-        double vi = v[i];
-        if (vi == 0.0) continue;
-        const double *Ji = &w->J[i * NM];
-        for (int k = 0; k < ne; ++k) d[k] += Ji[k] * vi;
+    int ne = w->ne, nz = 0, iz[NM];
+    double vz[NM];
+    for (int q = 0; q < nv; ++q)
+        if (v[v_idx[q]] != 0.0) {
+            iz[nz] = v_idx[q];
+            vz[nz++] = v[v_idx[q]];
+        }
+    for (int k = 0; k < ne; ++k) {
+        const double *Jk = &w->J[k * NM];
+        double s = 0.0;
+        for (int q = 0; q < nz; ++q) s += Jk[iz[q]] * vz[q];
+        d[k] = s;
     }
 }
 
@@ -141,6 +151,17 @@ static int independent(const double *d, int iq, int ne)
     return dd2 > QP_DEP * QP_DEP * dd;
 }
 
+/* Columns a and b of J (rows a, b of w->J) rotated by (cc, ss) with xny = ss / (1 + cc): a' = cc a + ss b,
+ * b' = xny (a + a') - b (the paper's form). */
+VECTORISED static void rotate_pair(double *restrict ja, double *restrict jb, int ne, double cc, double ss, double xny)
+{
+    for (int k = 0; k < ne; ++k) {
+        double t1 = ja[k], t2 = jb[k];
+        ja[k] = t1 * cc + t2 * ss;
+        jb[k] = xny * (t1 + ja[k]) - t2;
+    }
+}
+
 /* Givens rotation of columns a and b of J that moves d[b] into d[a] (d[b] = 0); the caller has d[b] != 0. */
 static void rotate_columns(DenseQpWork *w, double *d, int a, int b)
 {
@@ -155,12 +176,13 @@ static void rotate_columns(DenseQpWork *w, double *d, int a, int b)
     } else {
         d[a] = h;
     }
-    double xny = ss / (1.0 + cc);
-    for (int k = 0; k < w->ne; ++k) {
-        double t1 = AT(w->J, k, a), t2 = AT(w->J, k, b);
-        AT(w->J, k, a) = t1 * cc + t2 * ss;
-        AT(w->J, k, b) = xny * (t1 + AT(w->J, k, a)) - t2;
-    }
+    rotate_pair(&w->J[a * NM], &w->J[b * NM], w->ne, cc, ss, ss / (1.0 + cc));
+}
+
+/* z += a y (n entries) */
+VECTORISED static void axpy(double *restrict z, const double *restrict y, double a, int n)
+{
+    for (int i = 0; i < n; ++i) z[i] += y[i] * a;
 }
 
 /* Append an independent constraint (see independent()) with d = J^T n: rotate the non-zero entries of
@@ -176,9 +198,9 @@ static void add_constraint(DenseQpWork *w, double *d)
     }
     if (q > iq) {
         for (int k = 0; k < ne; ++k) {
-            double t = AT(w->J, k, iq);
-            AT(w->J, k, iq) = AT(w->J, k, q);
-            AT(w->J, k, q) = t;
+            double t = AT(w->J, iq, k);
+            AT(w->J, iq, k) = AT(w->J, q, k);
+            AT(w->J, q, k) = t;
         }
         d[iq] = d[q];
         d[q] = 0.0;
@@ -221,11 +243,7 @@ static void delete_constraint(DenseQpWork *w, int l)
             AT(w->R, j, k) = t1 * cc + t2 * ss;
             AT(w->R, j + 1, k) = xny * (t1 + AT(w->R, j, k)) - t2;
         }
-        for (int k = 0; k < ne; ++k) {
-            double t1 = AT(w->J, k, j), t2 = AT(w->J, k, j + 1);
-            AT(w->J, k, j) = t1 * cc + t2 * ss;
-            AT(w->J, k, j + 1) = xny * (AT(w->J, k, j) + t1) - t2;
-        }
+        rotate_pair(&w->J[j * NM], &w->J[(j + 1) * NM], ne, cc, ss, xny);
     }
 }
 
@@ -316,7 +334,7 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
         jt_times(w, g, idx, nc, w->d);
         for (int i = 0; i < nc; ++i) {
             double s = 0.0;
-            for (int k = i; k < nc; ++k) s += AT(w->J, i, k) * w->d[k];
+            for (int k = i; k < nc; ++k) s += AT(w->J, k, i) * w->d[k];
             w->xu[i] = -s;
         }
     } else {
@@ -367,7 +385,7 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
             for (int i = 0; i < w->ne; ++i) {
                 int vi = w->var[i];
                 double s = w->xu[vi];
-                for (int k = 0; k < w->iq; ++k) s += AT(w->J, i, k) * v[k];
+                for (int k = 0; k < w->iq; ++k) s += AT(w->J, k, i) * v[k];
                 x[vi] = s;
             }
             for (int k = 0; k < w->iq; ++k) w->u[k] = y[k];
@@ -404,11 +422,8 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
             jt_times(w, w->np_, idx, nv, w->d);
             double zn = 0.0;
             for (int i = 0; i < ne; ++i) w->z[i] = 0.0;     /* primal direction z = J_2 d_2 */
-            for (int k = iq; k < ne; ++k) {
-                double dk = w->d[k];
-                if (dk == 0.0) continue;
-                for (int i = 0; i < ne; ++i) w->z[i] += AT(w->J, i, k) * dk;
-            }
+            for (int k = iq; k < ne; ++k)
+                if (w->d[k] != 0.0) axpy(w->z, &w->J[k * NM], w->d[k], ne);
             for (int q = 0; q < nv; ++q) zn += w->z[idx[q]] * w->np_[idx[q]];
             for (int k = iq - 1; k >= 0; --k) {             /* dual direction r = R^{-1} d_1 */
                 double s = w->d[k];

@@ -28,7 +28,7 @@ enum { DENSE_QP_OPTIMAL = 0, DENSE_QP_INFEASIBLE = 1, DENSE_QP_MAXITER = 2, DENS
 
 typedef struct {
     double L[DENSE_QP_NMAX * DENSE_QP_NMAX];  /* Cholesky factor of the coupled block of H (row-major, lower) */
-    double J[DENSE_QP_NMAX * DENSE_QP_NMAX];  /* L^{-T} Q (row-major, rows in the order var), Q orthogonal */
+    double J[DENSE_QP_NMAX * DENSE_QP_NMAX];  /* L^{-T} Q stored by columns (row k = column k; entries in the order var) */
     double R[DENSE_QP_NMAX * DENSE_QP_NMAX];  /* upper triangle of J^T N_active (row-major) */
     double d[DENSE_QP_NMAX], z[DENSE_QP_NMAX], r[DENSE_QP_NMAX], np_[DENSE_QP_NMAX];
     double xu[DENSE_QP_NMAX];                 /* unconstrained minimiser */
@@ -37,11 +37,12 @@ typedef struct {
     int iq;                                   /* number of active constraints */
     int nd, ne;                               /* diagonal variables; variables in the factorisation */
     int have_J;                               /* 0: J not formed yet (only L; formed when a row is violated) */
-    int var[DENSE_QP_NMAX];                   /* row k < ne of J belongs to variable var[k] */
-    int pos[DENSE_QP_NMAX];                   /* row of J of a variable (-1: not in the factorisation) */
+    int var[DENSE_QP_NMAX];                   /* entry k < ne of a column of J belongs to variable var[k] */
+    int pos[DENSE_QP_NMAX];                   /* entry of a variable in the columns of J (-1: not in the factorisation) */
 } DenseQpWork;
 
-/* J_0 = L^{-T} of the leading nc x nc (coupled) block of H = L L^T (row stride DENSE_QP_NMAX, upper triangular):
+/* J_0 = L^{-T} of the leading nc x nc (coupled) block of H = L L^T (row stride DENSE_QP_NMAX, stored by columns
+ * as J, i.e. L^{-1} row-major):
  * computed once by dense_qp_factor and reused by every solve whose coupled block is that matrix. */
 typedef struct {
     int nc;                                   /* size of the block; -1: none */
