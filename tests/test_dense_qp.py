@@ -21,13 +21,14 @@ static DenseQpFactor f;
 __attribute__((visibility("default")))
 int qp_case(int n, int m, const double *H, const double *g, const double *C, const double *b, int n_diag,
             const int *prefix, const int *extra, int use_factor, double tol, const int *warm, int n_warm,
-            int max_iter, double *x, int *active, int *n_active, int *iters) {
+            int direct, int max_iter, double *x, int *active, int *n_active, int *iters) {
     DenseQpStructure st;
     st.n_diag = n_diag;
     st.row_prefix = prefix;
     st.row_extra = extra;
     st.factor = NULL;
     st.tol = tol;
+    st.warm_direct = direct;
     if (use_factor) {
         if (dense_qp_factor(&w, &f, n - n_diag, H, n) != 0) return -1;
         st.factor = &f;
@@ -49,9 +50,9 @@ def qp(tmp_path_factory):
     ip = np.ctypeslib.ndpointer(np.int32, flags="C")
     ci = ctypes.c_int
     lib.qp_case.argtypes = [ci, ci, dp, dp, dp, dp, ci, ctypes.c_void_p, ctypes.c_void_p, ci, ctypes.c_double,
-                            ctypes.c_void_p, ci, ci, dp, ip, ctypes.POINTER(ci), ctypes.POINTER(ci)]
+                            ctypes.c_void_p, ci, ci, ci, dp, ip, ctypes.POINTER(ci), ctypes.POINTER(ci)]
 
-    def solve(H, g, C, b, n_diag=0, prefix=None, extra=None, use_factor=False, tol=0.0, warm=None,
+    def solve(H, g, C, b, n_diag=0, prefix=None, extra=None, use_factor=False, tol=0.0, warm=None, direct=False,
               max_iter=1000):
         n, m = H.shape[0], C.shape[0]
         x, act = np.zeros(n), np.zeros(n + 1, np.int32)
@@ -60,7 +61,8 @@ def qp(tmp_path_factory):
         ptr = [a.ctypes.data if a is not None else None for a in keep]
         code = lib.qp_case(n, m, np.ascontiguousarray(H, float), np.ascontiguousarray(g, float),
                            np.ascontiguousarray(C.reshape(m, n), float), np.ascontiguousarray(b, float), n_diag,
-                           ptr[0], ptr[1], int(use_factor), tol, ptr[2], 0 if warm is None else len(warm), max_iter,
+                           ptr[0], ptr[1], int(use_factor), tol, ptr[2], 0 if warm is None else len(warm),
+                           int(direct), max_iter,
                            x, act, ctypes.byref(na), ctypes.byref(it))
         return code, x, list(act[:na.value + (code == INFEASIBLE)]), it.value
     return solve
@@ -164,6 +166,44 @@ def test_row_structure_diagonal_block_and_cached_factor_give_the_enumerated_poin
                 assert np.max(np.abs(x - x_ref)) <= 1e-9 * (1.0 + np.max(np.abs(x_ref)))
                 solved += 1
     assert solved > 100
+
+
+@pytest.mark.parametrize("use_factor", [False, True])
+def test_direct_warm_start_returns_the_enumerated_point_and_falls_back_when_not_optimal(qp, use_factor):
+    """``warm_direct`` (the warm working set solved by one QR, accepted only if it is optimal): on 300 random
+    structured QPs, warm-started from the enumeration's own active set (the direct answer, no iteration) or from a
+    random working set (then usually not optimal: the iterative warm start takes over), the solver returns the
+    enumeration's outcome, the minimiser to 1e-9 (1 + |x|) on well-conditioned active sets, and, from the optimal
+    set, the iterative warm start's minimiser to 1e-12 (1 + |x|). Both the direct answer and the fallback occur."""
+    rng = np.random.default_rng(1404 + use_factor)
+    direct_answers = fallbacks = 0
+    for _ in range(300):
+        n = int(rng.integers(2, 6))
+        n_diag, m = int(rng.integers(1, n)), int(rng.integers(1, 9))
+        H, g, C, b, prefix, extra = _random_qp(rng, n, m, n_diag, structured=True)
+        x_ref, S = enumerate_kkt(H, g, C, b)
+        for from_optimal in (True, False):
+            if from_optimal:
+                if not S:
+                    continue
+                warm = np.array(S)
+            else:
+                warm = rng.choice(m, size=int(rng.integers(1, min(m, n) + 1)), replace=False)
+            args = dict(n_diag=n_diag, prefix=prefix, extra=extra, use_factor=use_factor, warm=warm)
+            code, x, _, it = qp(H, g, C, b, direct=True, **args)
+            code_it, x_it, _, _ = qp(H, g, C, b, direct=False, **args)
+            assert code == code_it
+            if x_ref is None:
+                assert code == INFEASIBLE
+                continue
+            assert code == OPTIMAL
+            if well_conditioned(C, S):
+                assert np.max(np.abs(x - x_ref)) <= 1e-9 * (1.0 + np.max(np.abs(x_ref)))
+                if from_optimal:
+                    assert np.max(np.abs(x - x_it)) <= 1e-12 * (1.0 + np.max(np.abs(x_ref)))
+            direct_answers += it == 0 and from_optimal
+            fallbacks += it > 0
+    assert direct_answers > 50 and fallbacks > 50
 
 
 def test_infeasible_qp_is_reported_with_a_valid_proof(qp):

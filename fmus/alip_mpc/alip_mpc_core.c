@@ -538,10 +538,10 @@ static double max_violation(const AlipMpcWork *w, int n, int m, const double *z)
     return v;
 }
 
-/* Solve one phase from the working set seed[0..n_seed-1] (NULL: cold); returns the QP code (optimal only if
- * also verified feasible). */
-static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const int *seed, int n_seed, int *iters,
-                       int m_built)
+/* Solve one phase from the working set seed[0..n_seed-1] (NULL: cold; direct: the seed is an optimal active set of
+ * the last call, tried directly first); returns the QP code (optimal only if also verified feasible). */
+static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const int *seed, int n_seed, int direct,
+                       int *iters, int m_built)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nd = soft ? ALIP_MPC_NSLACK * N : 0, n = 2 * N + nd, na = 0, it = 0;
@@ -549,7 +549,8 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
     int m = m_built > 0 ? m_built : build_constraints(w, in, n, soft);   /* m_built: rows already in C, b */
     int *warm = soft ? w->warm_soft : w->warm_hard, *nw = soft ? &w->n_warm_soft : &w->n_warm_hard;
     /* rows in metres: a row is violated above DENSE_QP_TOL = 1e-11 m */
-    DenseQpStructure st = {nd, w->row_prefix, w->row_extra, w->fac.nc == 2 * N ? &w->fac : NULL, DENSE_QP_TOL};
+    DenseQpStructure st = {nd, w->row_prefix, w->row_extra, w->fac.nc == 2 * N ? &w->fac : NULL, DENSE_QP_TOL,
+                           direct};
     int code = dense_qp_solve(&w->qp, n, m, w->H, w->h, w->C, w->b, &st, w->z, seed, n_seed, c->max_iter,
                               w->active, &na, &it);
     *iters += it;
@@ -560,6 +561,7 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
          * likely infeasible in the same way) */
         memcpy(warm, w->active, (size_t)na * sizeof(int));
         *nw = na;
+        if (!soft) w->warm_hard_optimal = code == DENSE_QP_OPTIMAL;
         if (code == DENSE_QP_INFEASIBLE && na == n) warm[(*nw)++] = w->active[na];   /* full-rank proof */
     } else {
         *nw = 0;
@@ -667,7 +669,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         }
         if (m_hard >= 0) {
             code = solve_phase(w, in, 0, c->warm_start ? w->warm_hard : NULL, c->warm_start ? w->n_warm_hard : 0,
-                               &iters, m_hard);
+                               c->warm_start && w->warm_hard_optimal, &iters, m_hard);
             solves++;
         }
     }
@@ -676,8 +678,9 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
          * (No subset of the slacks: a subset problem is infeasible whenever an omitted slack is needed, and its
          * infeasibility proof is the least reliable part of any active-set method.) */
         soft = 1;
-        int seed[ALIP_MPC_QP_NMAX], n_seed = 0;
+        int seed[ALIP_MPC_QP_NMAX], n_seed = 0, direct = 0;
         if (c->warm_start && w->n_warm_soft > 0) {           /* the last call's slack-problem active set */
+            direct = 1;
             n_seed = w->n_warm_soft;
             memcpy(seed, w->warm_soft, (size_t)n_seed * sizeof(int));
         } else if (code == DENSE_QP_INFEASIBLE) {
@@ -685,7 +688,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
             n_seed = w->n_active;
             for (int k = 0; k < n_seed; ++k) seed[k] = soft_row(w, w->active[k]);
         }
-        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, &iters, 0);
+        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, direct, &iters, 0);
         solves++;
     }
     out->qp_code = code;
@@ -710,7 +713,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         /* Fallback: unconstrained minimiser of the hard cost, clipped to the outer foot-placement box. */
         int na = 0, it = 0;
         build_cost(w, nu);
-        DenseQpStructure st = {0, NULL, NULL, w->fac.nc == nu ? &w->fac : NULL, DENSE_QP_TOL};
+        DenseQpStructure st = {0, NULL, NULL, w->fac.nc == nu ? &w->fac : NULL, DENSE_QP_TOL, 0};
         dense_qp_solve(&w->qp, nu, 0, w->H, w->h, w->C, w->b, &st, w->z, NULL, 0, 0, w->active, &na, &it);
         for (int j = 0; j < N; ++j) {
             double side = -(double)in->stance * ((j % 2) ? -1.0 : 1.0);

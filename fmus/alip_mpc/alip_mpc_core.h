@@ -73,6 +73,7 @@ typedef struct {
     int warm_hard[ALIP_MPC_QP_NMAX], n_warm_hard;   /* previous active sets (warm start); 2 N_s + 1 hard rows:
                                                      * a full-rank infeasibility proof, its violated row last */
     int warm_soft[ALIP_MPC_QP_NMAX], n_warm_soft;
+    int warm_hard_optimal;                          /* warm_hard is an optimal active set (not a proof) */
     /* problem data of the current call */
     double c[ALIP_MPC_NMAX + 1][4];                       /* constant part of pre-impact states */
     double G[ALIP_MPC_NMAX + 1][4][2 * ALIP_MPC_NMAX];    /* d(pre-impact state)/d(u) */

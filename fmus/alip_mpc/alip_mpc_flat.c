@@ -34,7 +34,7 @@ int alip_mpc_flat_run(const double *cfgv, const double *inputs, int k, int repea
         if (alip_mpc_check_input(&work, &in, msg, (size_t)len) != 0) return -2 - i;
         for (int r = 0; r < (repeats > 0 ? repeats : 1); ++r) {
             /* each repeat starts from the warm-start state left by the previous input set */
-            int nh = work.n_warm_hard, ns = work.n_warm_soft;
+            int nh = work.n_warm_hard, ns = work.n_warm_soft, ho = work.warm_hard_optimal;
             int wh[ALIP_MPC_QP_NMAX], ws[ALIP_MPC_QP_NMAX];
             memcpy(wh, work.warm_hard, sizeof wh);
             memcpy(ws, work.warm_soft, sizeof ws);
@@ -44,7 +44,7 @@ int alip_mpc_flat_run(const double *cfgv, const double *inputs, int k, int repea
             clock_gettime(CLOCK_MONOTONIC, &t1);
             if (times) times[(size_t)i * repeats + r] = (t1.tv_sec - t0.tv_sec) * 1e6 + (t1.tv_nsec - t0.tv_nsec) * 1e-3;
             if (r + 1 < repeats) {
-                work.n_warm_hard = nh; work.n_warm_soft = ns;
+                work.n_warm_hard = nh; work.n_warm_soft = ns; work.warm_hard_optimal = ho;
                 memcpy(work.warm_hard, wh, sizeof wh);
                 memcpy(work.warm_soft, ws, sizeof ws);
             }

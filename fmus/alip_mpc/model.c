@@ -93,6 +93,7 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     memcpy(w->warm_hard, s->warm_hard, sizeof s->warm_hard);
     memcpy(w->warm_soft, s->warm_soft, sizeof s->warm_soft);
     w->n_warm_hard = s->n_warm_hard;
+    w->warm_hard_optimal = s->warm_hard_optimal;
     w->n_warm_soft = s->n_warm_soft;
     alip_mpc_solve(w, &in, &out);
     memcpy(s->solved_input, key, sizeof key);
@@ -101,6 +102,7 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     memcpy(s->pending_hard, w->warm_hard, sizeof s->pending_hard);
     memcpy(s->pending_soft, w->warm_soft, sizeof s->pending_soft);
     s->n_pending_hard = w->n_warm_hard;
+    s->pending_hard_optimal = w->warm_hard_optimal;
     s->n_pending_soft = w->n_warm_soft;
     v->u_x = out.u[0];
     v->u_y = out.u[1];
@@ -129,6 +131,7 @@ fmi2Status model_do_step(ModelInstance *inst, double t, double h) {
     memcpy(s->warm_hard, s->pending_hard, sizeof s->warm_hard);   /* commit the last solve's active sets */
     memcpy(s->warm_soft, s->pending_soft, sizeof s->warm_soft);
     s->n_warm_hard = s->n_pending_hard;
+    s->warm_hard_optimal = s->pending_hard_optimal;
     s->n_warm_soft = s->n_pending_soft;
     return fmi2OK;
 }

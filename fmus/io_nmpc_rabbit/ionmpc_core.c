@@ -41,6 +41,7 @@ int ionmpc_qp(IonmpcWork *w, int n, int m, int *changes) {
     st.row_extra = NULL;
     st.factor = NULL;
     st.tol = DENSE_QP_TOL * (1.0 + scale);
+    st.warm_direct = 0;
     return dense_qp_solve(&w->qp, n, m, w->H, w->g, w->G, w->h, &st, w->d, NULL, 0, 3 * (n + m), w->qp_active,
                           &n_active, changes) == DENSE_QP_OPTIMAL;
 }

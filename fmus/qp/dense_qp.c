@@ -13,6 +13,7 @@
 
 #define NM DENSE_QP_NMAX
 #define QP_DEP 1e-10        /* |d_2| <= QP_DEP |d|: the new normal depends on the active ones */
+#define DIRECT_DROPS 1      /* rows with negative multipliers the direct warm start drops before it gives up */
 
 /* w->R[i][j] etc. with a fixed row stride NM. J is stored by columns: AT(w->J, k, i) is the paper's J[i][k], so
  * that a Givens rotation of two columns of J (the inner loop of every update) runs over two contiguous rows. */
@@ -308,6 +309,92 @@ static int row_normal(DenseQpWork *w, int n, const double *H, const double *C, i
     return nv;
 }
 
+/* The warm working set solved directly (DenseQpStructure.warm_direct): the whitened normals V = J^T N of the rows of
+ * warm (in that order, a row skipped when its normal depends on the earlier ones, as in the iterative warm start)
+ * are factorised by Householder reflections, V = Q [R; 0], instead of the Givens updates of J; the multipliers follow
+ * from R^T R y = C_W x_u - b_W and the point from x = x_u + J Q [R^{-T}(C_W x_u - b_W); 0], the same formulas as the
+ * iterative warm start. Accepted only if every multiplier is >= 0, every other row holds (C_i x - b_i <= tol) and the
+ * working set's rows hold with equality (|C_i x - b_i| <= tol, a check of the computation itself): then
+ * the working set is optimal and x, w->A, w->u, w->iq are the answer. Returns 1 then, -2 - i if the most negative
+ * multiplier is that of row i (the caller may retry without it), 0 otherwise (w->J untouched;
+ * w->L, w->R, w->A, w->u used as scratch: the caller starts the iterative warm start from iq = 0). J must be the
+ * initial factor (no diagonal variable active). */
+static int warm_direct(DenseQpWork *w, int n, int m, const double *H, const double *C, const double *b,
+                       const RowShape *rs, const int *warm, int n_warm, double tol, double *x)
+{
+    int nc = n - w->nd, ne = nc, k = 0, coord[NM];  /* coord[e]: whitened coordinate of diagonal variable e */
+    int ev[NM];                                     /* the diagonal variable of coordinate ne > nc */
+    double beta[NM + 1], rhs[NM + 1], v[NM + 1], y[NM + 1], wv[NM];
+    unsigned char in_w[DENSE_QP_MMAX];
+    memset(in_w, 0, (size_t)m);
+    for (int e = 0; e < n; ++e) coord[e] = e < nc ? e : -1;
+    for (int q = 0; q < n_warm && k < n; ++q) {
+        int i = warm[q];
+        if (i < 0 || i >= m || in_w[i]) continue;
+        const double *Ci = &C[i * n];
+        int np = rs->prefix[i], pc = np < nc ? np : nc, ex = rs->extra[i];
+        double *a = &AT(w->L, k, 0);                /* column k of V, then its reflector */
+        for (int e = nc; e < np; ++e)
+            if (coord[e] < 0) { ev[ne] = e; coord[e] = ne++; }
+        if (ex >= nc && coord[ex] < 0) { ev[ne] = ex; coord[ex] = ne++; }
+        for (int r = 0; r < n; ++r) a[r] = 0.0;       /* n: every coordinate a later row may bring in */
+        for (int r = 0; r < nc; ++r) {              /* (J^T n)_r = sum_{j <= r} J[j][r] n_j, n = -C_i */
+            double t = 0.0;
+            const double *Jr = &AT(w->J, r, 0);
+            for (int j = 0; j < pc && j <= r; ++j) t -= Jr[j] * Ci[j];
+            if (ex >= 0 && ex < nc && ex <= r) t -= Jr[ex] * Ci[ex];
+            a[r] = t;
+        }
+        for (int e = nc; e < np; ++e) a[coord[e]] = -Ci[e] / sqrt(H[e * n + e]);
+        if (ex >= nc) a[coord[ex]] = -Ci[ex] / sqrt(H[ex * n + ex]);
+        for (int p = 0; p < k; ++p) {               /* apply the accepted reflections */
+            const double *h = &AT(w->L, p, 0);
+            double t = 0.0;
+            for (int r = p; r < ne; ++r) t += h[r] * a[r];
+            axpy(a + p, h + p, -(t * beta[p]), ne - p);
+        }
+        double dd = 0.0, dd2 = 0.0;
+        for (int r = 0; r < ne; ++r) dd += a[r] * a[r];
+        for (int r = k; r < ne; ++r) dd2 += a[r] * a[r];
+        if (!(dd2 > QP_DEP * QP_DEP * dd)) continue; /* depends on the accepted rows: skipped */
+        double sg = sqrt(dd2), alpha = a[k] < 0.0 ? sg : -sg;
+        for (int r = 0; r < k; ++r) AT(w->R, r, k) = a[r];
+        AT(w->R, k, k) = alpha;
+        a[k] -= alpha;                              /* h = a[k:] - alpha e_k, H = I - beta h h^T */
+        beta[k] = 1.0 / (sg * (sg + fabs(a[k] + alpha)));
+        for (int r = 0; r < k; ++r) a[r] = 0.0;
+        w->A[k++] = i;
+        in_w[i] = 1;
+    }
+    if (k == 0) return 0;
+    w->iq = k;
+    for (int q = 0; q < k; ++q) rhs[q] = -row_slack(C, b, n, w->A[q], w->xu, rs);
+    r_solves(w, rhs, v, y);
+    int worst = -1;
+    for (int q = 0; q < k; ++q)
+        if (!(y[q] >= 0.0) && (worst < 0 || y[q] < y[worst])) worst = q;
+    if (worst >= 0) return -2 - w->A[worst];
+    for (int r = 0; r < ne; ++r) wv[r] = r < k ? v[r] : 0.0;   /* wv = Q [v; 0] */
+    for (int p = k - 1; p >= 0; --p) {
+        const double *h = &AT(w->L, p, 0);
+        double t = 0.0;
+        for (int r = p; r < ne; ++r) t += h[r] * wv[r];
+        axpy(wv + p, h + p, -(t * beta[p]), ne - p);
+    }
+    for (int j = 0; j < nc; ++j) {                  /* x = x_u + J wv */
+        double t = w->xu[j];
+        for (int r = j; r < nc; ++r) t += AT(w->J, r, j) * wv[r];
+        x[j] = t;
+    }
+    for (int r = nc; r < ne; ++r) x[ev[r]] = w->xu[ev[r]] + wv[r] / sqrt(H[ev[r] * n + ev[r]]);
+    for (int i = 0; i < m; ++i) {                   /* every other row holds, the working set with equality */
+        double si = row_slack(C, b, n, i, x, rs);
+        if (si < -tol || (in_w[i] && si > tol)) return 0;
+    }
+    for (int q = 0; q < k; ++q) w->u[q] = y[q];
+    return 1;
+}
+
 int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *g, const double *C,
                    const double *b, const DenseQpStructure *st, double *x, const int *warm, int n_warm,
                    int max_iter, int *active, int *n_active, int *iters)
@@ -353,6 +440,22 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
     memcpy(x, w->xu, (size_t)n * sizeof(double));
 
     /* ---- warm start: factorise the given working set, drop negative multipliers, jump to its minimiser --- */
+    if (warm != NULL && n_warm > 0 && st && st->warm_direct) {
+        int list[NM + 1], nl = 0, r = 0;
+        for (int q = 0; q < n_warm && nl <= NM; ++q) list[nl++] = warm[q];
+        ensure_J(w);
+        /* a negative multiplier: its row dropped and the rest solved again, at most DIRECT_DROPS times */
+        for (int drops = 0; drops <= DIRECT_DROPS; ++drops) {
+            r = warm_direct(w, n, m, H, C, b, &rs, list, nl, tol, x);
+            if (r >= 0) break;
+            int q = 0;
+            while (list[q] != -2 - r) ++q;
+            for (--nl; q < nl; ++q) list[q] = list[q + 1];
+        }
+        if (r == 1) goto done;
+        w->iq = 0;                                   /* not optimal: the iterative warm start below */
+        memcpy(x, w->xu, (size_t)n * sizeof(double));
+    }
     if (warm != NULL && n_warm > 0) {
         for (int q = 0; q < n_warm && w->iq < n; ++q) {
             int i = warm[q];
