@@ -538,6 +538,15 @@ static double max_violation(const AlipMpcWork *w, int n, int m, const double *z)
     return v;
 }
 
+/* The variables a hard-layout proof involves: its rows (the last one the violated row) involve u_0 .. u_{p-1} only. */
+static int proof_dim(const AlipMpcWork *w, const int *P, int np)
+{
+    int p = 0;
+    for (int k = 0; k < np; ++k)
+        if (w->row_prefix[P[k]] > p) p = w->row_prefix[P[k]];
+    return p;
+}
+
 /* Solve one phase from the working set seed[0..n_seed-1] (NULL: cold; direct: the seed is an optimal active set of
  * the last call, tried directly first); returns the QP code (optimal only if also verified feasible). */
 static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const int *seed, int n_seed, int direct,
@@ -562,7 +571,8 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
         memcpy(warm, w->active, (size_t)na * sizeof(int));
         *nw = na;
         if (!soft) w->warm_hard_optimal = code == DENSE_QP_OPTIMAL;
-        if (code == DENSE_QP_INFEASIBLE && na == n) warm[(*nw)++] = w->active[na];   /* full-rank proof */
+        if (code == DENSE_QP_INFEASIBLE && na == proof_dim(w, w->active, na + 1))
+            warm[(*nw)++] = w->active[na];                   /* full-rank proof (in its variables) */
     } else {
         *nw = 0;
     }
@@ -584,23 +594,27 @@ static int soft_row(const AlipMpcWork *w, int r)
 }
 
 /* Does the last call's infeasibility proof of the hard problem still hold on this call's rows (C, b of the hard
- * layout, n = 2 N_s)? P[0..n-1] are the proof's active rows, P[n] its violated row. Farkas: with y_{P_n} = 1 and
+ * layout, row stride n_c = 2 N_s)? P[0..n-1] are the proof's active rows, P[n] its violated row (np = n + 1 rows),
+ * all of them in the variables u_0 .. u_{n-1} only (n = proof_dim: the whole horizon, or the first steps for a
+ * proof of the first step's rows, see first_step_proof). Farkas: with y_{P_n} = 1 and
  * y_{P_0..n-1} >= 0 solving sum_k y_k C_{P_k} = -C_{P_n} (LU with partial pivoting), the combination of the rows
  * reads r u <= y'b with a residual r ~ 0. Every feasible u lies in the foot-placement box (those rows are in the
  * problem), where r u >= -sum_k |r_k| U_k; so y'b + sum_k |r_k| U_k < -1e-9 m (1 + sum y) proves that no u
  * satisfies C u <= b, rigorously up to the rounding of that sum. Returns 1 if proven; 0 sends the call to the hard
  * solve. */
-static int proof_holds(const AlipMpcWork *w, int n, int m, const int *P)
+static int proof_holds(const AlipMpcWork *w, int n_c, int m, const int *P, int np)
 {
     const AlipMpcConfig *c = &w->cfg;
     double M[NU_MAX][NU_MAX + 1], y[NU_MAX];
     int perm[NU_MAX];
-    for (int k = 0; k <= n; ++k)
+    for (int k = 0; k < np; ++k)
         if (P[k] < 0 || P[k] >= m) return 0;
+    int n = np - 1;                                          /* the proof's variables u_0 .. u_{n-1} */
+    if (n < 1 || proof_dim(w, P, np) != n) return 0;
     for (int i = 0; i < n; ++i) {                            /* M = [C_P0' ... C_Pn-1' | -C_Pn'] */
         for (int k = 0; k <= n; ++k) {
             int r = P[k];
-            M[i][k] = i < w->row_prefix[r] ? w->C[r * n + i] : 0.0;
+            M[i][k] = i < w->row_prefix[r] ? w->C[r * n_c + i] : 0.0;
         }
         M[i][n] = -M[i][n];
         perm[i] = i;
@@ -632,12 +646,33 @@ static int proof_holds(const AlipMpcWork *w, int n, int m, const int *P)
     }
     double ux = fmax(fabs(c->u_x_min), fabs(c->u_x_max)), uy = fmax(fabs(c->u_y_min), fabs(c->u_y_max));
     for (int i = 0; i < n; ++i) {                            /* residual r_i = C_Pn,i + sum_k y_k C_Pk,i */
-        double r = i < w->row_prefix[P[n]] ? w->C[P[n] * n + i] : 0.0;
+        double r = i < w->row_prefix[P[n]] ? w->C[P[n] * n_c + i] : 0.0;
         for (int k = 0; k < n; ++k)
-            if (i < w->row_prefix[P[k]]) r += y[k] * w->C[P[k] * n + i];
+            if (i < w->row_prefix[P[k]]) r += y[k] * w->C[P[k] * n_c + i];
         yb += fabs(r) * (i % 2 ? uy : ux);
     }
     return yb < -1e-9 * ysum;
+}
+
+/* The rows of the first horizon step (the first 12 rows of the hard layout, C and b built with row stride nu) involve
+ * u_0 only: if they are infeasible, so is the hard problem. A 2-variable QP on them (the u_0 block of Hu, positive
+ * definite when Hu is) decides it in a few cheap iterations; in most hard-infeasible calls the first step alone is
+ * infeasible (the current state leaves no foot placement that keeps this step's CoM inside its bounds). Returns 1
+ * with the Goldfarb-Idnani proof (active rows, then the violated row, indices of the hard layout) in w->active,
+ * w->n_active; 0 if those rows are feasible (or the QP failed): the hard problem then needs its full solve. */
+static int first_step_proof(AlipMpcWork *w, int nu, int *iters)
+{
+    double H0[4] = {w->Hu[0], w->Hu[1], w->Hu[nu], w->Hu[nu + 1]}, C0[12 * 2], x0[2];
+    int na = 0, it = 0;
+    for (int i = 0; i < 12; ++i) {
+        C0[2 * i] = w->C[i * nu];
+        C0[2 * i + 1] = w->C[i * nu + 1];
+    }
+    int code = dense_qp_solve(&w->qp, 2, 12, H0, w->hu, C0, w->b, NULL, x0, NULL, 0, w->cfg.max_iter, w->active, &na,
+                              &it);
+    *iters += it;
+    w->n_active = na;
+    return code == DENSE_QP_INFEASIBLE;
 }
 
 int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
@@ -658,12 +693,26 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     if (c->slack_policy == 0) {
         /* Warm after a hard-infeasible call: if its proof holds on this call's rows, the hard problem is
          * infeasible without a solve (the slack problem below then decides between status 1 and 2). */
-        int m_hard = 0;
-        if (c->warm_start && w->n_warm_hard == nu + 1) {
+        int m_hard = 0, have_warm = c->warm_start && w->n_warm_hard > 0;
+        if (have_warm && !w->warm_hard_optimal) {
             m_hard = build_constraints(w, in, nu, 0);
-            if (proof_holds(w, nu, m_hard, w->warm_hard)) {
-                w->n_active = nu;                            /* the proof's rows seed the slack problem */
-                memcpy(w->active, w->warm_hard, (size_t)nu * sizeof(int));
+            if (proof_holds(w, nu, m_hard, w->warm_hard, w->n_warm_hard)) {
+                w->n_active = w->n_warm_hard - 1;            /* the proof's rows seed the slack problem */
+                memcpy(w->active, w->warm_hard, (size_t)w->n_active * sizeof(int));
+                m_hard = -1;
+            }
+        } else if (!have_warm) {
+            /* No warm start: the first step's rows alone often prove the hard problem infeasible (cheaply) */
+            m_hard = build_constraints(w, in, nu, 0);
+            solves++;
+            if (first_step_proof(w, nu, &iters)) {
+                int na = w->n_active;
+                if (c->warm_start) {                         /* kept as the next call's proof, as in solve_phase */
+                    memcpy(w->warm_hard, w->active, (size_t)na * sizeof(int));
+                    w->n_warm_hard = na;
+                    if (na == proof_dim(w, w->active, na + 1)) w->warm_hard[w->n_warm_hard++] = w->active[na];
+                    w->warm_hard_optimal = 0;
+                }
                 m_hard = -1;
             }
         }
