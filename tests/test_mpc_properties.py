@@ -197,3 +197,39 @@ def test_carried_over_infeasibility_proof_is_used_only_when_the_hard_problem_is_
     assert len(skipped) > 10                                # the proof is used
     assert all(hard_infeasible(seq[k]) for k in skipped)
     assert any(res[k].status == 0 for k in range(1, len(seq), 2))   # and feasible calls are among the tested
+
+
+@pytest.mark.parametrize("impact_map", ["3.12", "4.12"])
+def test_cold_status_zero_exactly_when_the_hard_problem_is_feasible(impact_map):
+    """Cold calls (no warm start) first solve the first horizon step's rows as a 2-variable QP, whose infeasibility
+    proof replaces the hard solve (alip_mpc_core.c first_step_proof). On 200 cases around the slack boundary and
+    near the orbit (Cassie, N_s = 4), status 0 must come exactly when the hard problem is feasible (HiGHS on the
+    reference's endpoint problem, margin 1e-9 m either way); both branches (first step infeasible: 2 QPs; first step
+    feasible, hard problem infeasible: 3 QPs) must occur."""
+    from scipy.optimize import linprog
+
+    from cosim.verification.mpc_checks import _slack_family_input
+
+    cfg = load_config("cassie", N_s=4, impact_map=impact_map)
+    ref = AlipMpcReference(cfg.with_(dt=cfg.p.T_s))
+    rng = np.random.default_rng(1616)
+
+    def hard_lp(inp, margin):
+        qp, _ = ref.build(inp, soft=False, endpoints_only=True)
+        up, lo = np.isfinite(qp.hi), np.isfinite(qp.lo)
+        r = linprog(np.zeros(qp.A.shape[1]), A_ub=np.vstack([qp.A[up], -qp.A[lo]]),
+                    b_ub=np.concatenate([qp.hi[up], -qp.lo[lo]]) + margin, bounds=[(None, None)] * qp.A.shape[1],
+                    method="highs")
+        return r.status == 0                               # feasible
+
+    inputs = [_slack_family_input(rng, cfg.p, cfg.N_s) if k % 3 else _near_orbit(rng, cfg.p, cfg.N_s)
+              for k in range(200)]
+    res, _ = alip_mpc_c.run(cfg, inputs, warm_start=False)
+    branches = set()
+    for inp, r in zip(inputs, res):
+        if r.status == 0:
+            assert hard_lp(inp, 1e-9)
+        else:
+            assert not hard_lp(inp, -1e-9)
+            branches.add(r.qp_solves)
+    assert branches >= {2, 3}
