@@ -174,7 +174,8 @@ def test_direct_warm_start_returns_the_enumerated_point_and_falls_back_when_not_
     structured QPs, warm-started from the enumeration's own active set (the direct answer, no iteration) or from a
     random working set (then usually not optimal: the iterative warm start takes over), the solver returns the
     enumeration's outcome, the minimiser to 1e-9 (1 + |x|) on well-conditioned active sets, and, from the optimal
-    set, the iterative warm start's minimiser to 1e-12 (1 + |x|). Both the direct answer and the fallback occur."""
+    set, the iterative warm start's minimiser to 1e-12 (1 + |x|). Both occur: warm sets that are the answer (no
+    iteration) and sets that are not (iterations follow the fallback)."""
     rng = np.random.default_rng(1404 + use_factor)
     direct_answers = fallbacks = 0
     for _ in range(300):

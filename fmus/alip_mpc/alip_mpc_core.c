@@ -575,6 +575,7 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
             warm[(*nw)++] = w->active[na];                   /* full-rank proof (in its variables) */
     } else {
         *nw = 0;
+        if (!soft) w->warm_hard_optimal = 0;
     }
     return code;
 }
@@ -693,7 +694,8 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
     if (c->slack_policy == 0) {
         /* Warm after a hard-infeasible call: if its proof holds on this call's rows, the hard problem is
          * infeasible without a solve (the slack problem below then decides between status 1 and 2). */
-        int m_hard = 0, have_warm = c->warm_start && w->n_warm_hard > 0;
+        /* (an optimal warm set may be empty: the unconstrained minimiser was the answer) */
+        int m_hard = 0, have_warm = c->warm_start && (w->n_warm_hard > 0 || w->warm_hard_optimal);
         if (have_warm && !w->warm_hard_optimal) {
             m_hard = build_constraints(w, in, nu, 0);
             if (proof_holds(w, nu, m_hard, w->warm_hard, w->n_warm_hard)) {
@@ -776,6 +778,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         out->objective = objective(w, w->z, 0);
         out->status = ALIP_MPC_FALLBACK;
         w->n_warm_hard = w->n_warm_soft = 0;
+        w->warm_hard_optimal = 0;
     }
     out->u[0] = out->U[0][0];
     out->u[1] = out->U[0][1];

@@ -46,6 +46,7 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
     }
     S(inst)->n_warm_hard = S(inst)->n_warm_soft = 0;
     S(inst)->n_pending_hard = S(inst)->n_pending_soft = 0;
+    S(inst)->warm_hard_optimal = S(inst)->pending_hard_optimal = 0;
     S(inst)->solved = 0;       /* parameters may have changed: no cached solve */
     v->solves = 0;
     return fmi2OK;

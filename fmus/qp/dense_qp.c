@@ -13,7 +13,7 @@
 
 #define NM DENSE_QP_NMAX
 #define QP_DEP 1e-10        /* |d_2| <= QP_DEP |d|: the new normal depends on the active ones */
-#define DIRECT_DROPS 1      /* rows with negative multipliers the direct warm start drops before it gives up */
+#define DIRECT_EXTRA 2      /* the direct warm start is tried for at most n_c + DIRECT_EXTRA rows (see warm_direct) */
 
 /* w->R[i][j] etc. with a fixed row stride NM. J is stored by columns: AT(w->J, k, i) is the paper's J[i][k], so
  * that a Givens rotation of two columns of J (the inner loop of every update) runs over two contiguous rows. */
@@ -315,10 +315,12 @@ static int row_normal(DenseQpWork *w, int n, const double *H, const double *C, i
  * from R^T R y = C_W x_u - b_W and the point from x = x_u + J Q [R^{-T}(C_W x_u - b_W); 0], the same formulas as the
  * iterative warm start. Accepted only if every multiplier is >= 0, every other row holds (C_i x - b_i <= tol) and the
  * working set's rows hold with equality (|C_i x - b_i| <= tol, a check of the computation itself): then
- * the working set is optimal and x, w->A, w->u, w->iq are the answer. Returns 1 then, -2 - i if the most negative
- * multiplier is that of row i (the caller may retry without it), 0 otherwise (w->J untouched;
+ * the working set is optimal and x, w->A, w->u, w->iq are the answer. Returns 1 then, 0 otherwise (w->J untouched;
  * w->L, w->R, w->A, w->u used as scratch: the caller starts the iterative warm start from iq = 0). J must be the
- * initial factor (no diagonal variable active). */
+ * initial factor (no diagonal variable active). The QR costs O(k^2 n_e) against the O(k n_e^2) of the Givens updates
+ * it replaces; with more rows than the coupled variables (plus DIRECT_EXTRA) it saves little and, when the set is not
+ * optimal, adds the most to the iterative warm start that follows (measured on the ALIP-MPC slack problem), so the
+ * caller tries it only up to that size. */
 static int warm_direct(DenseQpWork *w, int n, int m, const double *H, const double *C, const double *b,
                        const RowShape *rs, const int *warm, int n_warm, double tol, double *x)
 {
@@ -370,10 +372,8 @@ static int warm_direct(DenseQpWork *w, int n, int m, const double *H, const doub
     w->iq = k;
     for (int q = 0; q < k; ++q) rhs[q] = -row_slack(C, b, n, w->A[q], w->xu, rs);
     r_solves(w, rhs, v, y);
-    int worst = -1;
     for (int q = 0; q < k; ++q)
-        if (!(y[q] >= 0.0) && (worst < 0 || y[q] < y[worst])) worst = q;
-    if (worst >= 0) return -2 - w->A[worst];
+        if (!(y[q] >= 0.0)) return 0;
     for (int r = 0; r < ne; ++r) wv[r] = r < k ? v[r] : 0.0;   /* wv = Q [v; 0] */
     for (int p = k - 1; p >= 0; --p) {
         const double *h = &AT(w->L, p, 0);
@@ -440,19 +440,9 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
     memcpy(x, w->xu, (size_t)n * sizeof(double));
 
     /* ---- warm start: factorise the given working set, drop negative multipliers, jump to its minimiser --- */
-    if (warm != NULL && n_warm > 0 && st && st->warm_direct) {
-        int list[NM + 1], nl = 0, r = 0;
-        for (int q = 0; q < n_warm && nl <= NM; ++q) list[nl++] = warm[q];
+    if (warm != NULL && n_warm > 0 && n_warm <= nc + DIRECT_EXTRA && st && st->warm_direct) {
         ensure_J(w);
-        /* a negative multiplier: its row dropped and the rest solved again, at most DIRECT_DROPS times */
-        for (int drops = 0; drops <= DIRECT_DROPS; ++drops) {
-            r = warm_direct(w, n, m, H, C, b, &rs, list, nl, tol, x);
-            if (r >= 0) break;
-            int q = 0;
-            while (list[q] != -2 - r) ++q;
-            for (--nl; q < nl; ++q) list[q] = list[q + 1];
-        }
-        if (r == 1) goto done;
+        if (warm_direct(w, n, m, H, C, b, &rs, warm, n_warm, tol, x)) goto done;
         w->iq = 0;                                   /* not optimal: the iterative warm start below */
         memcpy(x, w->xu, (size_t)n * sizeof(double));
     }

@@ -60,8 +60,9 @@ typedef struct {
     const int *row_extra;           /* NULL: none */
     const DenseQpFactor *factor;    /* NULL, or the factor of H's coupled block (then that block is not read) */
     double tol;                     /* a row is violated when C_i x - b_i > tol (in the rows' units); 0: DENSE_QP_TOL */
-    int warm_direct;                /* 1: first solve the warm working set directly (one QR, no Givens updates of J)
-                                     * and return it if it is optimal; for a warm start that is usually the answer */
+    int warm_direct;                /* 1: first solve a warm working set of at most n - n_diag + 2 rows directly (one QR,
+                                     * no Givens updates of J) and return it if it is optimal (usually, for a warm start
+                                     * from the last call's answer); else the iterative warm start */
 } DenseQpStructure;
 
 /* Factorise the nc x nc matrix Hc (row stride ldh, lower triangle read) into f (w is scratch). Returns 0, or -1
