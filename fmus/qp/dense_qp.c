@@ -13,9 +13,15 @@
 
 #define NM DENSE_QP_NMAX
 #define QP_DEP 1e-10        /* |d_2| <= QP_DEP |d|: the new normal depends on the active ones */
+#define DIRECT_EXTRA 2      /* the direct warm start is tried for at most n_c + DIRECT_EXTRA rows (see warm_direct) */
 
-/* w->J[i][j] etc. with a fixed row stride NM */
+/* w->R[i][j] etc. with a fixed row stride NM. J is stored by columns: AT(w->J, k, i) is the paper's J[i][k], so
+ * that a Givens rotation of two columns of J (the inner loop of every update) runs over two contiguous rows. */
 #define AT(M, i, j) ((M)[(i) * NM + (j)])
+
+/* The elementwise loops (rotations, z = J_2 d_2) are vectorised; no reduction is, so the arithmetic and its order
+ * are those of the scalar code. */
+#define VECTORISED __attribute__((optimize("tree-vectorize")))
 
 /* sqrt(a^2 + b^2): libm's hypot only where the plain formula would overflow or underflow (|a|, |b| beyond about
  * 1e154 or all below 1e-154), a quarter of the cost of the Givens rotations otherwise. */
@@ -43,16 +49,16 @@ static int cholesky_block(DenseQpWork *w, const double *Hc, int ldh, int nc)
     return 0;
 }
 
-/* J = L^{-T} (nc x nc, upper triangular, row stride NM) from w->L: column j of L^{-1} by forward substitution,
- * stored transposed. */
+/* J = L^{-T} (nc x nc, upper triangular) from w->L, stored by columns (see AT), i.e. as L^{-1} row-major: column j
+ * of L^{-1} by forward substitution. */
 static void inverse_transpose(const DenseQpWork *w, int nc, double *J)
 {
     for (int j = 0; j < nc; ++j) {
-        for (int i = 0; i < j; ++i) AT(J, j, i) = 0.0;
+        for (int i = 0; i < j; ++i) AT(J, i, j) = 0.0;
         for (int i = j; i < nc; ++i) {
             double t = (i == j) ? 1.0 : 0.0;
-            for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(J, j, k);
-            AT(J, j, i) = t / AT(w->L, i, i);
+            for (int k = j; k < i; ++k) t -= AT(w->L, i, k) * AT(J, k, j);
+            AT(J, i, j) = t / AT(w->L, i, i);
         }
     }
 }
@@ -108,23 +114,28 @@ static void ensure_J(DenseQpWork *w)
 static void activate(DenseQpWork *w, int n, const double *H, int e)
 {
     int r = w->ne++;
-    for (int k = 0; k < r; ++k) AT(w->J, k, r) = AT(w->J, r, k) = 0.0;
+    for (int k = 0; k < r; ++k) AT(w->J, k, r) = AT(w->J, r, k) = 0.0;   /* symmetric: the layout does not matter */
     AT(w->J, r, r) = 1.0 / sqrt(H[e * n + e]);
     w->var[r] = e;
     w->pos[e] = r;
 }
 
-/* d = J^T v for a v in reduced coordinates with non-zero entries only at v_idx[0..nv-1] */
+/* d = J^T v for a v in reduced coordinates with non-zero entries only at v_idx[0..nv-1]: d_k is the dot product of
+ * column k of J (a row of w->J) with v over those entries, summed in their order. */
 static void jt_times(const DenseQpWork *w, const double *v, const int *v_idx, int nv, double *d)
 {
-    int ne = w->ne;
-    for (int k = 0; k < ne; ++k) d[k] = 0.0;
-    for (int q = 0; q < nv; ++q) {
-        int i = v_idx[q];
-        double vi = v[i];
-        if (vi == 0.0) continue;
-        const double *Ji = &w->J[i * NM];
-        for (int k = 0; k < ne; ++k) d[k] += Ji[k] * vi;
+    int ne = w->ne, nz = 0, iz[NM];
+    double vz[NM];
+    for (int q = 0; q < nv; ++q)
+        if (v[v_idx[q]] != 0.0) {
+            iz[nz] = v_idx[q];
+            vz[nz++] = v[v_idx[q]];
+        }
+    for (int k = 0; k < ne; ++k) {
+        const double *Jk = &w->J[k * NM];
+        double s = 0.0;
+        for (int q = 0; q < nz; ++q) s += Jk[iz[q]] * vz[q];
+        d[k] = s;
     }
 }
 
@@ -141,6 +152,17 @@ static int independent(const double *d, int iq, int ne)
     return dd2 > QP_DEP * QP_DEP * dd;
 }
 
+/* Columns a and b of J (rows a, b of w->J) rotated by (cc, ss) with xny = ss / (1 + cc): a' = cc a + ss b,
+ * b' = xny (a + a') - b (the paper's form). */
+VECTORISED static void rotate_pair(double *restrict ja, double *restrict jb, int ne, double cc, double ss, double xny)
+{
+    for (int k = 0; k < ne; ++k) {
+        double t1 = ja[k], t2 = jb[k];
+        ja[k] = t1 * cc + t2 * ss;
+        jb[k] = xny * (t1 + ja[k]) - t2;
+    }
+}
+
 /* Givens rotation of columns a and b of J that moves d[b] into d[a] (d[b] = 0); the caller has d[b] != 0. */
 static void rotate_columns(DenseQpWork *w, double *d, int a, int b)
 {
@@ -155,12 +177,13 @@ static void rotate_columns(DenseQpWork *w, double *d, int a, int b)
     } else {
         d[a] = h;
     }
-    double xny = ss / (1.0 + cc);
-    for (int k = 0; k < w->ne; ++k) {
-        double t1 = AT(w->J, k, a), t2 = AT(w->J, k, b);
-        AT(w->J, k, a) = t1 * cc + t2 * ss;
-        AT(w->J, k, b) = xny * (t1 + AT(w->J, k, a)) - t2;
-    }
+    rotate_pair(&w->J[a * NM], &w->J[b * NM], w->ne, cc, ss, ss / (1.0 + cc));
+}
+
+/* z += a y (n entries) */
+VECTORISED static void axpy(double *restrict z, const double *restrict y, double a, int n)
+{
+    for (int i = 0; i < n; ++i) z[i] += y[i] * a;
 }
 
 /* Append an independent constraint (see independent()) with d = J^T n: rotate the non-zero entries of
@@ -176,9 +199,9 @@ static void add_constraint(DenseQpWork *w, double *d)
     }
     if (q > iq) {
         for (int k = 0; k < ne; ++k) {
-            double t = AT(w->J, k, iq);
-            AT(w->J, k, iq) = AT(w->J, k, q);
-            AT(w->J, k, q) = t;
+            double t = AT(w->J, iq, k);
+            AT(w->J, iq, k) = AT(w->J, q, k);
+            AT(w->J, q, k) = t;
         }
         d[iq] = d[q];
         d[q] = 0.0;
@@ -221,11 +244,7 @@ static void delete_constraint(DenseQpWork *w, int l)
             AT(w->R, j, k) = t1 * cc + t2 * ss;
             AT(w->R, j + 1, k) = xny * (t1 + AT(w->R, j, k)) - t2;
         }
-        for (int k = 0; k < ne; ++k) {
-            double t1 = AT(w->J, k, j), t2 = AT(w->J, k, j + 1);
-            AT(w->J, k, j) = t1 * cc + t2 * ss;
-            AT(w->J, k, j + 1) = xny * (AT(w->J, k, j) + t1) - t2;
-        }
+        rotate_pair(&w->J[j * NM], &w->J[(j + 1) * NM], ne, cc, ss, xny);
     }
 }
 
@@ -290,6 +309,92 @@ static int row_normal(DenseQpWork *w, int n, const double *H, const double *C, i
     return nv;
 }
 
+/* The warm working set solved directly (DenseQpStructure.warm_direct): the whitened normals V = J^T N of the rows of
+ * warm (in that order, a row skipped when its normal depends on the earlier ones, as in the iterative warm start)
+ * are factorised by Householder reflections, V = Q [R; 0], instead of the Givens updates of J; the multipliers follow
+ * from R^T R y = C_W x_u - b_W and the point from x = x_u + J Q [R^{-T}(C_W x_u - b_W); 0], the same formulas as the
+ * iterative warm start. Accepted only if every multiplier is >= 0, every other row holds (C_i x - b_i <= tol) and the
+ * working set's rows hold with equality (|C_i x - b_i| <= tol, a check of the computation itself): then
+ * the working set is optimal and x, w->A, w->u, w->iq are the answer. Returns 1 then, 0 otherwise (w->J untouched;
+ * w->L, w->R, w->A, w->u used as scratch: the caller starts the iterative warm start from iq = 0). J must be the
+ * initial factor (no diagonal variable active). The QR costs O(k^2 n_e) against the O(k n_e^2) of the Givens updates
+ * it replaces; with more rows than the coupled variables (plus DIRECT_EXTRA) it saves little and, when the set is not
+ * optimal, adds the most to the iterative warm start that follows (measured on the ALIP-MPC slack problem), so the
+ * caller tries it only up to that size. */
+static int warm_direct(DenseQpWork *w, int n, int m, const double *H, const double *C, const double *b,
+                       const RowShape *rs, const int *warm, int n_warm, double tol, double *x)
+{
+    int nc = n - w->nd, ne = nc, k = 0, coord[NM];  /* coord[e]: whitened coordinate of diagonal variable e */
+    int ev[NM];                                     /* the diagonal variable of coordinate ne > nc */
+    double beta[NM + 1], rhs[NM + 1], v[NM + 1], y[NM + 1], wv[NM];
+    unsigned char in_w[DENSE_QP_MMAX];
+    memset(in_w, 0, (size_t)m);
+    for (int e = 0; e < n; ++e) coord[e] = e < nc ? e : -1;
+    for (int q = 0; q < n_warm && k < n; ++q) {
+        int i = warm[q];
+        if (i < 0 || i >= m || in_w[i]) continue;
+        const double *Ci = &C[i * n];
+        int np = rs->prefix[i], pc = np < nc ? np : nc, ex = rs->extra[i];
+        double *a = &AT(w->L, k, 0);                /* column k of V, then its reflector */
+        for (int e = nc; e < np; ++e)
+            if (coord[e] < 0) { ev[ne] = e; coord[e] = ne++; }
+        if (ex >= nc && coord[ex] < 0) { ev[ne] = ex; coord[ex] = ne++; }
+        for (int r = 0; r < n; ++r) a[r] = 0.0;       /* n: every coordinate a later row may bring in */
+        for (int r = 0; r < nc; ++r) {              /* (J^T n)_r = sum_{j <= r} J[j][r] n_j, n = -C_i */
+            double t = 0.0;
+            const double *Jr = &AT(w->J, r, 0);
+            for (int j = 0; j < pc && j <= r; ++j) t -= Jr[j] * Ci[j];
+            if (ex >= 0 && ex < nc && ex <= r) t -= Jr[ex] * Ci[ex];
+            a[r] = t;
+        }
+        for (int e = nc; e < np; ++e) a[coord[e]] = -Ci[e] / sqrt(H[e * n + e]);
+        if (ex >= nc) a[coord[ex]] = -Ci[ex] / sqrt(H[ex * n + ex]);
+        for (int p = 0; p < k; ++p) {               /* apply the accepted reflections */
+            const double *h = &AT(w->L, p, 0);
+            double t = 0.0;
+            for (int r = p; r < ne; ++r) t += h[r] * a[r];
+            axpy(a + p, h + p, -(t * beta[p]), ne - p);
+        }
+        double dd = 0.0, dd2 = 0.0;
+        for (int r = 0; r < ne; ++r) dd += a[r] * a[r];
+        for (int r = k; r < ne; ++r) dd2 += a[r] * a[r];
+        if (!(dd2 > QP_DEP * QP_DEP * dd)) continue; /* depends on the accepted rows: skipped */
+        double sg = sqrt(dd2), alpha = a[k] < 0.0 ? sg : -sg;
+        for (int r = 0; r < k; ++r) AT(w->R, r, k) = a[r];
+        AT(w->R, k, k) = alpha;
+        a[k] -= alpha;                              /* h = a[k:] - alpha e_k, H = I - beta h h^T */
+        beta[k] = 1.0 / (sg * (sg + fabs(a[k] + alpha)));
+        for (int r = 0; r < k; ++r) a[r] = 0.0;
+        w->A[k++] = i;
+        in_w[i] = 1;
+    }
+    if (k == 0) return 0;
+    w->iq = k;
+    for (int q = 0; q < k; ++q) rhs[q] = -row_slack(C, b, n, w->A[q], w->xu, rs);
+    r_solves(w, rhs, v, y);
+    for (int q = 0; q < k; ++q)
+        if (!(y[q] >= 0.0)) return 0;
+    for (int r = 0; r < ne; ++r) wv[r] = r < k ? v[r] : 0.0;   /* wv = Q [v; 0] */
+    for (int p = k - 1; p >= 0; --p) {
+        const double *h = &AT(w->L, p, 0);
+        double t = 0.0;
+        for (int r = p; r < ne; ++r) t += h[r] * wv[r];
+        axpy(wv + p, h + p, -(t * beta[p]), ne - p);
+    }
+    for (int j = 0; j < nc; ++j) {                  /* x = x_u + J wv */
+        double t = w->xu[j];
+        for (int r = j; r < nc; ++r) t += AT(w->J, r, j) * wv[r];
+        x[j] = t;
+    }
+    for (int r = nc; r < ne; ++r) x[ev[r]] = w->xu[ev[r]] + wv[r] / sqrt(H[ev[r] * n + ev[r]]);
+    for (int i = 0; i < m; ++i) {                   /* every other row holds, the working set with equality */
+        double si = row_slack(C, b, n, i, x, rs);
+        if (si < -tol || (in_w[i] && si > tol)) return 0;
+    }
+    for (int q = 0; q < k; ++q) w->u[q] = y[q];
+    return 1;
+}
+
 int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *g, const double *C,
                    const double *b, const DenseQpStructure *st, double *x, const int *warm, int n_warm,
                    int max_iter, int *active, int *n_active, int *iters)
@@ -316,7 +421,7 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
         jt_times(w, g, idx, nc, w->d);
         for (int i = 0; i < nc; ++i) {
             double s = 0.0;
-            for (int k = i; k < nc; ++k) s += AT(w->J, i, k) * w->d[k];
+            for (int k = i; k < nc; ++k) s += AT(w->J, k, i) * w->d[k];
             w->xu[i] = -s;
         }
     } else {
@@ -335,6 +440,12 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
     memcpy(x, w->xu, (size_t)n * sizeof(double));
 
     /* ---- warm start: factorise the given working set, drop negative multipliers, jump to its minimiser --- */
+    if (warm != NULL && n_warm > 0 && n_warm <= nc + DIRECT_EXTRA && st && st->warm_direct) {
+        ensure_J(w);
+        if (warm_direct(w, n, m, H, C, b, &rs, warm, n_warm, tol, x)) goto done;
+        w->iq = 0;                                   /* not optimal: the iterative warm start below */
+        memcpy(x, w->xu, (size_t)n * sizeof(double));
+    }
     if (warm != NULL && n_warm > 0) {
         for (int q = 0; q < n_warm && w->iq < n; ++q) {
             int i = warm[q];
@@ -367,7 +478,7 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
             for (int i = 0; i < w->ne; ++i) {
                 int vi = w->var[i];
                 double s = w->xu[vi];
-                for (int k = 0; k < w->iq; ++k) s += AT(w->J, i, k) * v[k];
+                for (int k = 0; k < w->iq; ++k) s += AT(w->J, k, i) * v[k];
                 x[vi] = s;
             }
             for (int k = 0; k < w->iq; ++k) w->u[k] = y[k];
@@ -404,11 +515,8 @@ int dense_qp_solve(DenseQpWork *w, int n, int m, const double *H, const double *
             jt_times(w, w->np_, idx, nv, w->d);
             double zn = 0.0;
             for (int i = 0; i < ne; ++i) w->z[i] = 0.0;     /* primal direction z = J_2 d_2 */
-            for (int k = iq; k < ne; ++k) {
-                double dk = w->d[k];
-                if (dk == 0.0) continue;
-                for (int i = 0; i < ne; ++i) w->z[i] += AT(w->J, i, k) * dk;
-            }
+            for (int k = iq; k < ne; ++k)
+                if (w->d[k] != 0.0) axpy(w->z, &w->J[k * NM], w->d[k], ne);
             for (int q = 0; q < nv; ++q) zn += w->z[idx[q]] * w->np_[idx[q]];
             for (int k = iq - 1; k >= 0; --k) {             /* dual direction r = R^{-1} d_1 */
                 double s = w->d[k];
