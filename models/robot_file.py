@@ -47,7 +47,8 @@ class Body:
     ``origin`` (3,) m; ``quat`` (4,) unit (w, x, y, z); ``axis`` (3,) unit, child frame; ``range`` (2,) rad or
     None; ``damping`` N m s/rad; ``frictionloss`` N m; ``mass`` kg; ``com`` (3,) m; ``inertia`` (3,) and
     ``products`` (3,) kg m^2 (xy, xz, yz tensor elements, about the CoM). The base body (the first) has no
-    joint: ``joint = ""``, ``joint_type = "free"``.
+    joint: ``joint = ""``, ``joint_type = "free"``. ``rod_spin_damping`` (ball joints of two-ball rods only):
+    False = the joint damping leaves the rod's spin about its own axis undamped (docs/plant.md, "Rod spin").
     """
 
     name: str
@@ -64,6 +65,7 @@ class Body:
     com: np.ndarray
     inertia: np.ndarray
     products: np.ndarray
+    rod_spin_damping: bool = True
 
     def inertia_matrix(self) -> np.ndarray:
         """Central inertia tensor (3 x 3, kg m^2, body axes)."""
@@ -304,6 +306,7 @@ def _read_body(tb: Table, k: int, kind: str, names: list[str], base_body: str) -
         raise RobotFileError(f"{tb.source}: [base] key 'body': expected the first body '{bname}', got '{base_body}'")
     joint, jtype, origin = "", "free", np.zeros(3)
     quat, axis, rng, damping, friction = np.array([1.0, 0, 0, 0]), np.array([0.0, 1, 0]), None, 0.0, 0.0
+    rod_spin = True
     if k > 0:
         joint = tb.get("joint", "str")
         jtype = tb.get("joint_type", "str", "revolute", lambda v: v in JOINT_NQ, f"one of {sorted(JOINT_NQ)}")
@@ -321,6 +324,9 @@ def _read_body(tb: Table, k: int, kind: str, names: list[str], base_body: str) -
         friction = tb.get("joint_frictionloss", "number", 0.0, lambda v: v >= 0, "a number >= 0 (N m)")
         if jtype == "fixed" and (damping or friction):
             raise tb.err("joint_damping", "no damping or friction on a fixed joint", damping or friction)
+        rod_spin = tb.get("rod_spin_damping", "bool", True)
+        if not rod_spin and jtype != "ball":
+            raise tb.err("rod_spin_damping", "true (the default) on a joint that is not a ball joint", rod_spin)
     mass = tb.get("mass", "number", check=lambda v: v >= 0, expected="a number >= 0 (kg)")
     com = tb.get("com", "vec3", np.zeros(3))
     iyy = tb.get("inertia_yy", "number", None, lambda v: v >= 0, "a number >= 0 (kg m^2)")
@@ -334,7 +340,8 @@ def _read_body(tb: Table, k: int, kind: str, names: list[str], base_body: str) -
         if kind != "planar":
             raise tb.err("inertia_yy", "'inertia' = [ixx, iyy, izz] for a 3d robot", iyy)
         inertia = np.array([iyy, iyy, iyy])  # only iyy acts in planar motion; ixx = izz = iyy keeps it valid
-    b = Body(bname, parent, joint, jtype, origin, quat, axis, rng, damping, friction, mass, com, inertia, products)
+    b = Body(bname, parent, joint, jtype, origin, quat, axis, rng, damping, friction, mass, com, inertia, products,
+             rod_spin)
     point_mass = not (inertia.any() or products.any())
     if mass > 0 and not point_mass:
         ev = np.linalg.eigvalsh(b.inertia_matrix())
@@ -434,6 +441,26 @@ def _read_loops(doc, src, body_of) -> list[Loop]:
     return loops
 
 
+def _check_rods(src, bodies: list[Body], contacts: list[Contact], loops: list[Loop]) -> None:
+    """A body with ``rod_spin_damping = false`` must be a two-ball rod: no child bodies, no contacts, its far end
+    closed by exactly one point loop (its spin about the line to that point then moves nothing else)."""
+    for k, b in enumerate(bodies):
+        if b.rod_spin_damping:
+            continue
+        where = f"{src}: [[body]] #{k + 1} ('{b.name}'): key 'rod_spin_damping': expected a two-ball rod ("
+        children = [c.name for c in bodies if c.parent == b.name]
+        on = [lp for lp in loops if b.name in (lp.body_a, lp.body_b)]
+        if children:
+            raise RobotFileError(where + f"no child bodies), got children {children}")
+        if any(c.body == b.name for c in contacts):
+            raise RobotFileError(where + f"no contacts), got {[c.name for c in contacts if c.body == b.name]}")
+        if len(on) != 1 or on[0].kind != "point":
+            raise RobotFileError(where + f"exactly one point loop on it), got loops {[lp.name for lp in on]}")
+        point = on[0].point_a if on[0].body_a == b.name else on[0].point_b
+        if not np.linalg.norm(point) > 0:
+            raise RobotFileError(where + f"its loop point away from the ball centre), got {point.tolist()}")
+
+
 def read_robot_file(robot) -> RobotData:
     """Read and check a robot file (``models/robots/<robot>.toml`` or a path).
 
@@ -484,6 +511,7 @@ def read_robot_file(robot) -> RobotData:
     contacts = _read_contacts(doc, src, body_of)
     springs = _read_springs(doc, src, joint_of, bodies)
     loops = _read_loops(doc, src, body_of)
+    _check_rods(src, bodies, contacts, loops)
     opts = Table(doc.get("options", {}), "[options]", src)
     reflected = opts.get("reflected_inertia", "bool", False)
     ks = opts.get("joint_stop_stiffness", "number", 0.0, lambda v: v >= 0,

@@ -66,6 +66,7 @@ def robot_spec(data: RobotData, reflected_inertia: bool | None = None,
             if body.range is not None:
                 b.has_range, b.range_lo, b.range_hi = True, body.range[0], body.range[1]
             b.damping, b.frictionloss = body.damping, body.frictionloss
+            b.rod_spin_damping = body.rod_spin_damping
         b.mass, b.com = body.mass, _vec(body.com)
         b.inertia_diag, b.inertia_offdiag = _vec(body.inertia), _vec(body.products)
         bodies.append(b)
@@ -240,7 +241,7 @@ def write_flat_spec(path, robot, terrain=None, **options) -> None:
         lines.append(f"body {b.name} {b.parent} {b.joint or '-'} {b.joint_type} "
                      + nums(*b.joint_origin, *b.joint_quat, *b.joint_axis) + f" {int(b.has_range)} "
                      + nums(b.range_lo, b.range_hi, b.damping, b.frictionloss, b.mass, *b.com, *b.inertia_diag,
-                            *b.inertia_offdiag))
+                            *b.inertia_offdiag) + f" {int(b.rod_spin_damping)}")
     for c in spec.contacts:
         lines.append(f"contact {c.name} {c.body} {nums(*c.pos, c.radius, c.restitution)} {int(c.bilateral)} "
                      f"{int(c.enabled)} {int(c.release_on_impact)} {int(c.ignore_scuffing)}")

@@ -71,6 +71,87 @@ def test_ball_joint_quaternion_coordinates_and_damping(tmp_path):
     assert np.abs(tau - (-0.5 * np.array([0.2, -0.1, 0.4]))).max() < 1e-12
 
 
+def _rod(tmp_path, rod_spin_damping: bool, extra=""):
+    """A rod of length 0.4 m on a ball joint of a fixed base, its far end closed on the base by a point loop: it can
+    only spin about its own axis (body x). Inertia axisymmetric about that axis, CoM on it."""
+    f = tmp_path / "rod.toml"
+    f.write_text('[meta]\nname = "rod"\nkind = "3d"\n[base]\nbody = "a"\ntype = "fixed"\n'
+                 '[[body]]\nname = "a"\nparent = "world"\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\n'
+                 '[[body]]\nname = "rod"\nparent = "a"\njoint = "j"\njoint_type = "ball"\n'
+                 'joint_origin = [0.1, 0.2, 0.3]\njoint_quat_wxyz = [0.8, 0.0, 0.6, 0.0]\njoint_damping = 0.01\n'
+                 f'rod_spin_damping = {str(rod_spin_damping).lower()}\n'
+                 'mass = 0.1\ncom = [0.2, 0.0, 0.0]\ninertia = [2e-6, 1e-3, 1e-3]\n'
+                 '[[loop]]\nname = "tip"\nbody_a = "rod"\npoint_a = [0.4, 0.0, 0.0]\nbody_b = "a"\n'
+                 f'point_b = [{0.1 + 0.4 * 0.28}, 0.2, {0.3 - 0.4 * 0.96}]\n' + extra)
+    return f
+
+
+@pytest.mark.parametrize("name", ["cassie", "digit"])
+def test_rod_joint_damping_leaves_the_spin_about_the_rod_axis_undamped(name):
+    """rod_spin_damping = false: the generalised damping force of a rod's ball joint is -c (w - (e.w) e), e the
+    rod axis (ball centre to loop point) in the joint's F frame; every other joint's force is unchanged."""
+    p = plant.Plant(name)
+    spec = robot.load_robot(name)
+    rods = [b for b in spec.bodies if not b.rod_spin_damping]
+    assert len(rods) == {"cassie": 2, "digit": 6}[name]
+    for b in spec.bodies:
+        b.rod_spin_damping = True
+    damped = plant.Plant(spec)
+    names = list(p.core.coordinate_names)
+    snames = list(p.core.speed_names)
+    rng = np.random.default_rng(17)
+    for _ in range(5):
+        q = p.q.copy()
+        q += 0.2 * rng.normal(size=q.size)
+        for i, n in enumerate(names):
+            if n == "qw" or n.endswith(":qw"):
+                q[i:i + 4] /= np.linalg.norm(q[i:i + 4])
+        u = rng.normal(size=p.core.nu)
+        f, f_all = p.core.spring_force(q, u), damped.core.spring_force(q, u)
+        expected = f_all.copy()
+        for b in rods:
+            lp = next(lp for lp in spec.loops if b.name in (lp.body_a, lp.body_b))
+            point = np.array(lp.point_a if lp.body_a == b.name else lp.point_b)
+            i, k = names.index(f"{b.joint}:qw"), snames.index(f"{b.joint}:wx")
+            e = mjcf.quat_to_matrix(q[i:i + 4]) @ (point / np.linalg.norm(point))  # R_FM: the ball quaternion
+            expected[k:k + 3] += b.damping * (e @ u[k:k + 3]) * e
+            assert abs(e @ f[k:k + 3]) < 1e-15
+        assert np.abs(f - expected).max() < 1e-15
+
+
+@pytest.mark.parametrize("rod_spin_damping", [False, True])
+def test_rod_spin_keeps_its_rate_only_without_spin_damping(tmp_path, rod_spin_damping):
+    """A pinned rod spinning about its axis at 3 rad/s: undamped (rod_spin_damping = false) its rate stays, damped
+    it decays as exp(-c t / I_axis) (c = 0.01 N m s/rad, I = 2e-6 kg m^2, 0.4 ms)."""
+    p = plant.Plant(_rod(tmp_path, rod_spin_damping), rtol=1e-10, atol=1e-12)
+    e = np.array([1.0, 0.0, 0.0])  # the rod axis in F at q = identity (F = the rod's q = 0 frame)
+    p.set_state(np.array([1.0, 0.0, 0.0, 0.0]), 3.0 * e)
+    p.advance(1e-3)
+    spin = float(p.u @ (mjcf.quat_to_matrix(p.q) @ e))
+    assert np.abs(p.u - spin * (mjcf.quat_to_matrix(p.q) @ e)).max() < 1e-9  # a pure spin stays a pure spin
+    if rod_spin_damping:
+        assert spin == pytest.approx(3.0 * math.exp(-0.01 * 1e-3 / 2e-6), rel=1e-5)
+    else:
+        assert spin == pytest.approx(3.0, rel=1e-9)
+
+
+def test_loader_rejects_rod_spin_damping_off_a_two_ball_rod(tmp_path):
+    with pytest.raises(plant.RobotFileError, match=r"key 'rod_spin_damping': expected true \(the default\) on a "
+                                                  r"joint that is not a ball joint"):
+        plant.load_robot(_toy(tmp_path, "rod_spin_damping = false\n"))
+    with pytest.raises(plant.RobotFileError, match=r"'rod'\): key 'rod_spin_damping': expected a two-ball rod "
+                                                  r"\(exactly one point loop on it\), got loops \[\]"):
+        text = _rod(tmp_path, False).read_text()
+        (tmp_path / "r.toml").write_text(text[:text.index("[[loop]]")])
+        plant.load_robot(tmp_path / "r.toml")
+    with pytest.raises(plant.RobotFileError, match=r"two-ball rod \(no contacts\), got \['c'\]"):
+        plant.load_robot(_rod(tmp_path, False, '[[contact]]\nname = "c"\nbody = "rod"\n'))
+    spec = robot.load_robot(_rod(tmp_path, False))  # the C++ model checks the spec again (an edited spec)
+    spec.loops = []
+    with pytest.raises(ValueError, match=r"rod_spin_damping = false needs a two-ball rod \(exactly one loop on it"):
+        plant.Plant(spec)
+
+
 def test_loader_rejects_bad_new_keys(tmp_path):
     with pytest.raises(plant.RobotFileError, match="joint_quat_wxyz.*unit quaternion"):
         plant.load_robot(_toy(tmp_path, "joint_quat_wxyz = [1.0, 0.1, 0.0, 0.0]\n"))

@@ -188,6 +188,9 @@ def test_flat_spec_carries_every_spec_field(tmp_path):
     b = next(b for b in spec.bodies if b.name == "left-hip-roll")
     assert [float(x) for x in body[5:5 + 15]] == [*b.joint_origin, *b.joint_quat, *b.joint_axis, 1.0,
                                                   b.range_lo, b.range_hi, b.damping, b.frictionloss]
+    assert body[-1] == "1"  # rod_spin_damping (default)
+    rod = next(ln.split() for ln in text if ln.startswith("body left-achilles-rod "))
+    assert rod[-1] == "0" and len(rod) == len(body)
     assert any(ln.split()[1:3] == ["left-achilles-rod", "point"] for ln in text if ln.startswith("loop "))
     c = next(ln.split() for ln in text if ln.startswith("contact left-toe "))
     assert float(c[6]) == 0.02  # radius

@@ -49,6 +49,7 @@ def _open_tree_plant(name: str, reflected: bool):
     spec.contacts = []
     for b in spec.bodies:
         b.frictionloss = 0.0
+        b.rod_spin_damping = True  # no loops, no rods: the ball joints damp all three speeds, as the MJCF's
     return plant.Plant(spec), [a.joint for a in acts]
 
 

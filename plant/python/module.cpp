@@ -53,7 +53,8 @@ PYBIND11_MODULE(_plant, m) {
       .def_readwrite("inertia_offdiag", &BodySpec::inertia_offdiag)
       .def_readwrite("joint_quat", &BodySpec::joint_quat).def_readwrite("has_range", &BodySpec::has_range)
       .def_readwrite("range_lo", &BodySpec::range_lo).def_readwrite("range_hi", &BodySpec::range_hi)
-      .def_readwrite("damping", &BodySpec::damping).def_readwrite("frictionloss", &BodySpec::frictionloss);
+      .def_readwrite("damping", &BodySpec::damping).def_readwrite("frictionloss", &BodySpec::frictionloss)
+      .def_readwrite("rod_spin_damping", &BodySpec::rod_spin_damping);
   py::class_<ContactSpec>(m, "ContactSpec")
       .def(py::init<>())
       .def_readwrite("name", &ContactSpec::name).def_readwrite("body", &ContactSpec::body)
@@ -218,6 +219,10 @@ PYBIND11_MODULE(_plant, m) {
       .def("bias", [](HybridPlant& p, const Eigen::VectorXd& q, const Eigen::VectorXd& u) {
         p.model().set_state(q, u);
         return p.model().bias();
+      })
+      .def("spring_force", [](HybridPlant& p, const Eigen::VectorXd& q, const Eigen::VectorXd& u) {
+        p.model().set_state(q, u);  // springs, joint damping and joint stops as a generalised force (nu)
+        return p.model().spring_force();
       })
       .def("station_jacobian", [](HybridPlant& p, const Eigen::VectorXd& q, int body, const Eigen::Vector3d& pt) {
         p.model().set_state(q, Eigen::VectorXd::Zero(p.model().nu()));

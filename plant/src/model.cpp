@@ -182,7 +182,10 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
     const BodySpec& b = spec_.bodies[i];
     if (!(b.damping >= 0) || !std::isfinite(b.damping)) fail(spec_, "body '" + b.name + "': damping must be >= 0");
     if (b.has_range && !(b.range_lo <= b.range_hi)) fail(spec_, "body '" + b.name + "': joint_range lower > upper");
+    if (!b.rod_spin_damping && b.joint_type != "ball")
+      fail(spec_, "body '" + b.name + "': rod_spin_damping = false on a " + b.joint_type + " joint (ball joints only)");
   }
+  for (int k : ball_body_) ball_undamped_axis_.push_back(rod_axis(int(k)));
   for (const ActuatorSpec& a : spec_.actuators)
     if (!(a.torque_limit >= 0)) fail(spec_, "actuator on '" + a.joint + "': torque_limit must be >= 0");
   q_ = VectorXd::Zero(nq_);
@@ -197,6 +200,33 @@ Model::Model(const RobotSpec& spec) : spec_(spec), sb_(new SimbodyParts) {
 }
 
 Model::~Model() = default;
+
+// Rod spin (docs/plant.md, "Rod spin"). A body on a ball joint whose far end is closed by one point loop, with
+// nothing else attached, is a two-ball rod: its rotation about the line through the two ball centres moves no
+// other body and no point of any loop or contact (a null mode). With rod_spin_damping = false the ball joint's
+// damping acts only on the other two components of the relative angular velocity; the unit axis from the ball
+// centre (the body origin, X_BM = I) to the loop point, in the body frame, is returned (zero: damp all three).
+Vector3d Model::rod_axis(int body) const {
+  const BodySpec& b = spec_.bodies[body];
+  if (b.rod_spin_damping) return Vector3d::Zero();
+  const std::string what = "body '" + b.name + "': rod_spin_damping = false needs a two-ball rod (";
+  for (const BodySpec& c : spec_.bodies)
+    if (c.parent == b.name) fail(spec_, what + "no child bodies; '" + c.name + "' is attached)");
+  for (const ContactSpec& c : spec_.contacts)
+    if (c.body == b.name) fail(spec_, what + "no contacts; '" + c.name + "' is on it)");
+  Vector3d axis = Vector3d::Zero();
+  int loops = 0;
+  for (const LoopSpec& l : spec_.loops) {
+    if (l.body_a != b.name && l.body_b != b.name) continue;
+    ++loops;
+    if (l.kind != "point") fail(spec_, what + "a point loop at its far end; loop '" + l.name + "' is a " + l.kind);
+    const Vec3d& p = l.body_a == b.name ? l.point_a : l.point_b;
+    axis = Vector3d(p[0], p[1], p[2]);
+  }
+  if (loops != 1) fail(spec_, what + "exactly one loop on it, found " + std::to_string(loops) + ")");
+  if (!(axis.norm() > 0)) fail(spec_, what + "its loop point away from the ball centre)");
+  return axis.normalized();
+}
 
 int Model::body_index(const std::string& name, const std::string& what) const {
   for (size_t i = 0; i < spec_.bodies.size(); ++i)
@@ -381,7 +411,13 @@ VectorXd Model::spring_force() const {
   }
   for (size_t k = 0; k < ball_u_.size(); ++k) {
     const double c = spec_.bodies[ball_body_[k]].damping;
-    f.segment<3>(ball_u_[k]) -= c * u_.segment<3>(ball_u_[k]);
+    Vector3d w = u_.segment<3>(ball_u_[k]);
+    if (!ball_undamped_axis_[k].isZero()) {  // a rod's spin about its own axis is not damped (rod_axis)
+      const SimTK::Rotation& R_FM = sb_->mobods[ball_body_[k]].getMobilizerTransform(sb_->state).R();
+      const Vector3d e = e3(R_FM * s3(ball_undamped_axis_[k]));  // the rod axis in F, the frame of the speeds
+      w -= e * e.dot(w);
+    }
+    f.segment<3>(ball_u_[k]) -= c * w;
   }
   // Joint stops: outside the range a spring-damper pushes the joint back, -k (q - bound) - c qdot, and never
   // pulls it outward (the damping term cannot make the stop sticky when the joint leaves it).

@@ -90,6 +90,7 @@ class Model {
   std::vector<int> joint_coord_;  ///< per body: user coordinate index of its 1-DoF joint, or -1
   std::vector<int> joint_speed_;  ///< per body: user speed index of its 1-DoF joint, or -1
   std::vector<int> ball_u_, ball_body_;  ///< per ball joint: first user speed index, spec body index
+  std::vector<Vector3d> ball_undamped_axis_;  ///< per ball joint: rod axis (body frame, unit) its damping skips, or 0
   VectorXd rotor_diag_;           ///< reflected inertia per speed (nu)
   std::vector<int> act_speed_;    ///< per actuator: its joint's speed index
   std::vector<int> spring_q_, spring_u_;  ///< per spring: its joint's coordinate and speed index
@@ -100,6 +101,7 @@ class Model {
   std::vector<int> uparent_;      ///< per user speed: the previous speed on the path to ground (-1: none)
   std::vector<int> blast_;        ///< per spec body: the last speed on its path to ground (-1: none)
   std::vector<Eigen::Matrix3d> icentral_;  ///< per spec body: central inertia, body frame
+  Vector3d rod_axis(int body) const;  ///< the undamped spin axis of a rod's ball joint (model.cpp), or 0
   void update_hinges() const;     ///< hinge columns and body origins at the current state (cached)
   mutable Eigen::Matrix<double, 6, Eigen::Dynamic> hinge_;  ///< per user speed: (w, v of the body origin), G
   mutable std::vector<Vector3d> origin_;  ///< per spec body: origin in G

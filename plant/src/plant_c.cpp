@@ -4,7 +4,7 @@
 // Every field of the spec.hpp structs is carried, so the C API builds exactly the model of the Python module.
 //   robot    name base_type gravity reflected_inertia(0|1) joint_stop_stiffness joint_stop_damping
 //   body     name parent joint|- joint_type ox oy oz qw qx qy qz ax ay az has_range(0|1) range_lo range_hi
-//            damping frictionloss mass cx cy cz ixx iyy izz ixy ixz iyz
+//            damping frictionloss mass cx cy cz ixx iyy izz ixy ixz iyz rod_spin_damping(0|1)
 //            (joint_origin, joint_quat (w x y z), joint_axis in the child frame, as BodySpec)
 //   contact  name body px py pz radius restitution bilateral enabled release_on_impact ignore_scuffing
 //   spring   joint stiffness rest damping
@@ -99,6 +99,7 @@ void read_spec(const std::string& path, RobotSpec& robot, TerrainSpec& terrain, 
       b.com = r.vec("com");
       b.inertia_diag = r.vec("inertia");
       b.inertia_offdiag = r.vec("inertia_products");
+      b.rod_spin_damping = r.flag("rod_spin_damping");
       robot.bodies.push_back(b);
     } else if (kind == "contact") {
       ContactSpec c;

@@ -22,6 +22,10 @@ struct BodySpec {
   bool has_range = false;         ///< joint_range given (1-DoF joints)
   double range_lo = 0, range_hi = 0;  ///< limits (rad or m): joint stops when RobotSpec::joint_stop_stiffness > 0
   double damping = 0;             ///< viscous joint damping tau = -c qdot (ball: -c omega), N m s/rad
+  /// Ball joint of a two-ball rod only (no child bodies, no contacts, its far end closed by exactly one point
+  /// loop): false = `damping` acts on the rod's swing only, not on its spin about the line from the ball centre
+  /// to the loop point (a decoupled null mode; docs/plant.md, "Rod spin").
+  bool rod_spin_damping = true;
   double frictionloss = 0;        ///< dry joint friction (N m); recorded, not modelled (docs/plant.md)
   double mass = 0;                ///< kg
   Vec3d com{0, 0, 0};             ///< centre of mass in the body frame (m)
