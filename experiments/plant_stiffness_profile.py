@@ -29,13 +29,17 @@ def stance_eigenvalues(robot: str, n: int = 8) -> np.ndarray:
     return ev[np.argsort(-np.abs(ev))][:n]
 
 
-def run(robot: str, seconds: float, drop: float) -> dict:
+def run(robot: str, seconds: float, drop: float, **options) -> dict:
     """Standing (drop = 0) or a drop landing (drop > 0 m) of ``robot`` for ``seconds``, 1 ms control steps, as the
-    plant checks run them; the q trajectory every 1 ms, the integrator counters and the wall time."""
+    plant checks run them (plant ``options``, e.g. rtol, on top); the q trajectory every 1 ms, the integrator
+    counters and the wall time."""
+    import plant
     from controllers.landing import landing_controller
-    from controllers.standing_pd import CONTROL_DT, standing_controller
-    from cosim.verification.plant_3d_contact_checks import equilibrium, standing_guess
-    p, eq = equilibrium(robot, 0.0, 1.0)
+    from controllers.standing import static_equilibrium
+    from controllers.standing_pd import CONTROL_DT, STANDING, standing_controller
+    from cosim.verification.plant_3d_contact_checks import _terrain, standing_guess
+    p = plant.Plant(robot, terrain=_terrain(0.0, 1.0), **options)
+    eq = static_equilibrium(p, standing_guess(p, robot, 0.0), STANDING[robot]["feet"])
     if drop > 0:
         q0 = standing_guess(p, robot, 0.0)
         q0[p.core.coordinate_names.index("z")] += drop
@@ -59,14 +63,14 @@ def run(robot: str, seconds: float, drop: float) -> dict:
             "simulated_s": p.t, "impacts": p.impact_count}
 
 
-def measure(robots, seconds: float) -> dict:
+def measure(robots, seconds: float, runs=("stand", "drop"), **options) -> dict:
     out = {}
     for robot in robots:
         ev = stance_eigenvalues(robot)
         print(f"{robot}: fastest stance eigenvalues (1/s): " + ", ".join(f"{z.real:.4g}{z.imag:+.4g}i" for z in ev))
         out[f"{robot}/eig"] = ev
-        for label, drop in (("stand", 0.0), ("drop", 0.05)):
-            r = run(robot, seconds, drop)
+        for label in runs:
+            r = run(robot, seconds, {"stand": 0.0, "drop": 0.05}[label], **options)
             st = r["stats_per_s"]
             print(f"{robot} {label} {r['simulated_s']:.3f} s: wall {r['wall_s']:.2f} s (real-time factor "
                   f"{r['simulated_s'] / r['wall_s']:.3f}), impacts {r['impacts']}; per simulated second: "
@@ -107,12 +111,14 @@ def main(argv=None):
     ap.add_argument("--out", help="write the measurements to this .npz file")
     ap.add_argument("--robots", nargs="+", default=["cassie", "digit"])
     ap.add_argument("--seconds", type=float, default=1.0)
+    ap.add_argument("--runs", nargs="+", default=["stand", "drop"], choices=["stand", "drop"])
+    ap.add_argument("--rtol", type=float, help="the plant's rtol (default: the plant's)")
     ap.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"))
     args = ap.parse_args(argv)
     if args.compare:
         compare(*args.compare)
         return
-    out = measure(args.robots, args.seconds)
+    out = measure(args.robots, args.seconds, args.runs, **({} if args.rtol is None else {"rtol": args.rtol}))
     if args.out:
         np.savez(args.out, **out)
 

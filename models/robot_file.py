@@ -441,9 +441,16 @@ def _read_loops(doc, src, body_of) -> list[Loop]:
     return loops
 
 
+#: m: a rod whose spin is left undamped must have its CoM this close to the line through its ball centres, so that
+#: gravity exerts no torque about it (the spin is a null mode); Digit's toe rods are 4e-4 m off and swing as pendula
+ROD_COM_OFF_AXIS_TOL = 1e-9
+
+
 def _check_rods(src, bodies: list[Body], contacts: list[Contact], loops: list[Loop]) -> None:
-    """A body with ``rod_spin_damping = false`` must be a two-ball rod: no child bodies, no contacts, its far end
-    closed by exactly one point loop (its spin about the line to that point then moves nothing else)."""
+    """A body with ``rod_spin_damping = false`` must be a two-ball rod whose spin is a null mode: no child bodies,
+    no contacts, its far end closed by exactly one point loop, its CoM on the line from the ball centre to that
+    point (within ROD_COM_OFF_AXIS_TOL). Its spin about that line then moves nothing else and gravity has no torque
+    about it."""
     for k, b in enumerate(bodies):
         if b.rod_spin_damping:
             continue
@@ -459,6 +466,11 @@ def _check_rods(src, bodies: list[Body], contacts: list[Contact], loops: list[Lo
         point = on[0].point_a if on[0].body_a == b.name else on[0].point_b
         if not np.linalg.norm(point) > 0:
             raise RobotFileError(where + f"its loop point away from the ball centre), got {point.tolist()}")
+        e = point / np.linalg.norm(point)
+        off = float(np.linalg.norm(b.com - (b.com @ e) * e))
+        if off > ROD_COM_OFF_AXIS_TOL:
+            raise RobotFileError(where + f"its CoM on the line from the ball centre to the loop point within "
+                                         f"{ROD_COM_OFF_AXIS_TOL:g} m), got {off:.3g} m off it")
 
 
 def read_robot_file(robot) -> RobotData:

@@ -86,14 +86,15 @@ def _rod(tmp_path, rod_spin_damping: bool, extra=""):
     return f
 
 
-@pytest.mark.parametrize("name", ["cassie", "digit"])
-def test_rod_joint_damping_leaves_the_spin_about_the_rod_axis_undamped(name):
-    """rod_spin_damping = false: the generalised damping force of a rod's ball joint is -c (w - (e.w) e), e the
-    rod axis (ball centre to loop point) in the joint's F frame; every other joint's force is unchanged."""
+def test_rod_joint_damping_leaves_the_spin_about_the_rod_axis_undamped():
+    """rod_spin_damping = false (Cassie's achilles rods): the generalised damping force of a rod's ball joint is
+    -c (w - (e.w) e), e the rod axis (ball centre to loop point) in the joint's F frame; every other joint's force
+    is unchanged."""
+    name = "cassie"
     p = plant.Plant(name)
     spec = robot.load_robot(name)
     rods = [b for b in spec.bodies if not b.rod_spin_damping]
-    assert len(rods) == {"cassie": 2, "digit": 6}[name]
+    assert [b.name for b in rods] == ["left-achilles-rod", "right-achilles-rod"]
     for b in spec.bodies:
         b.rod_spin_damping = True
     damped = plant.Plant(spec)
@@ -146,6 +147,12 @@ def test_loader_rejects_rod_spin_damping_off_a_two_ball_rod(tmp_path):
         plant.load_robot(tmp_path / "r.toml")
     with pytest.raises(plant.RobotFileError, match=r"two-ball rod \(no contacts\), got \['c'\]"):
         plant.load_robot(_rod(tmp_path, False, '[[contact]]\nname = "c"\nbody = "rod"\n'))
+    text = _rod(tmp_path, False).read_text()
+    (tmp_path / "off.toml").write_text(text.replace("com = [0.2, 0.0, 0.0]", "com = [0.2, 1e-6, 0.0]"))
+    with pytest.raises(plant.RobotFileError, match=r"'rod'\): key 'rod_spin_damping': expected a two-ball rod \(its "
+                                                  r"CoM on the line from the ball centre to the loop point within "
+                                                  r"1e-09 m\), got 1e-06 m off it"):
+        plant.load_robot(tmp_path / "off.toml")
     spec = robot.load_robot(_rod(tmp_path, False))  # the C++ model checks the spec again (an edited spec)
     spec.loops = []
     with pytest.raises(ValueError, match=r"rod_spin_damping = false needs a two-ball rod \(exactly one loop on it"):
