@@ -87,17 +87,16 @@ def _rod(tmp_path, rod_spin_damping: bool, extra=""):
 
 
 def test_rod_joint_damping_leaves_the_spin_about_the_rod_axis_undamped():
-    """rod_spin_damping = false (Cassie's achilles rods): the generalised damping force of a rod's ball joint is
+    """rod_spin_damping = false on Cassie's achilles rods: the generalised damping force of a rod's ball joint is
     -c (w - (e.w) e), e the rod axis (ball centre to loop point) in the joint's F frame; every other joint's force
     is unchanged."""
-    name = "cassie"
-    p = plant.Plant(name)
-    spec = robot.load_robot(name)
-    rods = [b for b in spec.bodies if not b.rod_spin_damping]
-    assert [b.name for b in rods] == ["left-achilles-rod", "right-achilles-rod"]
-    for b in spec.bodies:
-        b.rod_spin_damping = True
-    damped = plant.Plant(spec)
+    damped = plant.Plant("cassie")
+    spec = robot.load_robot("cassie")
+    assert all(b.rod_spin_damping for b in spec.bodies)  # the file's default (docs/plant.md, "Rod spin")
+    rods = [b for b in spec.bodies if b.name in ("left-achilles-rod", "right-achilles-rod")]
+    for b in rods:
+        b.rod_spin_damping = False
+    p = plant.Plant(spec)
     names = list(p.core.coordinate_names)
     snames = list(p.core.speed_names)
     rng = np.random.default_rng(17)

@@ -189,7 +189,9 @@ def test_flat_spec_carries_every_spec_field(tmp_path):
     assert [float(x) for x in body[5:5 + 15]] == [*b.joint_origin, *b.joint_quat, *b.joint_axis, 1.0,
                                                   b.range_lo, b.range_hi, b.damping, b.frictionloss]
     assert body[-1] == "1"  # rod_spin_damping (default)
-    rod = next(ln.split() for ln in text if ln.startswith("body left-achilles-rod "))
+    next(b for b in spec.bodies if b.name == "left-achilles-rod").rod_spin_damping = False
+    write_flat_spec(f, spec)
+    rod = next(ln.split() for ln in f.read_text().splitlines() if ln.startswith("body left-achilles-rod "))
     assert rod[-1] == "0" and len(rod) == len(body)
     assert any(ln.split()[1:3] == ["left-achilles-rod", "point"] for ln in text if ln.startswith("loop "))
     c = next(ln.split() for ln in text if ln.startswith("contact left-toe "))
