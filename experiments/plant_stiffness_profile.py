@@ -96,9 +96,11 @@ def compare(before: str, after: str) -> None:
         in_quat = {i + k for i in quats for k in range(4)}
         joints = [i for i in range(len(names)) if i not in in_quat and i not in pos]
 
-        def angle(i):
-            d = np.abs(np.sum(qa[:, i:i + 4] * qb[:, i:i + 4], axis=1)).clip(0, 1)
-            return float(np.max(2 * np.arccos(d)))
+        def angle(i):  # rotation angle between the unit quaternions, 4 asin(chord / 2) (no arccos rounding floor)
+            a, b = qa[:, i:i + 4], qb[:, i:i + 4]
+            sign = np.where(np.sum(a * b, axis=1) < 0, -1.0, 1.0)[:, None]
+            chord = np.linalg.norm(a - sign * b, axis=1).clip(0, 2)
+            return float(np.max(4 * np.arcsin(chord / 2)))
         dj = np.abs(qa[:, joints] - qb[:, joints]).max(axis=0)
         worst = int(np.argmax(dj))
         print(f"{key} ({n} samples): base position {np.abs(qa[:, pos] - qb[:, pos]).max():.3g} m, base orientation "
