@@ -219,12 +219,11 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   // the tail of a rocking sequence: a rebound below the capture velocity is stopped), so that no flight shorter
   // than the integrator's resolution follows. It is held like every point of S: sticking if its impulse is inside
   // the cone, else slipping on it; one held by a pulling impulse (of the size of its effective mass times its
-  // separation speed) gets no friction and keeps sliding. (Captured points used to be held sticking whatever the impulse: at the end of a
-  // toe-heel rocking burst of Cassie's flat walk a sliding heel captured at 1.2e-4 m/s took an impulse of
-  // 0.065 N s, against about 1e-4 N s at the impacts before it, the foot then slid for 30 ms and the walk drifted
-  // sideways at 0.3 m/s.)
-  // A point already at rest along n (|v^+_n| <= vel_tol, the complementary alternative P_n = 0 of a point in S)
-  // needs no row and simply stays closed.
+  // separation speed) gets no friction and keeps sliding. (Captured points used to be held sticking whatever the
+  // impulse: at the end of a toe-heel rocking burst of Cassie's flat walk a sliding heel captured at 1.2e-4 m/s
+  // took an impulse of 0.065 N s, against about 1e-4 N s at the impacts before it, the foot then slid for 30 ms
+  // and the walk drifted sideways at 0.3 m/s.) A point already at rest along n (|v^+_n| <= vel_tol, the
+  // complementary alternative P_n = 0 of a point in S) needs no row and simply stays closed.
   std::vector<char> closed(nc, 0);
   {
     bool captured = false;
