@@ -79,7 +79,11 @@ def cassie_flat_forward():
     return (d["mean_velocity_error_m_s"] if _walked(d, duration) else float("inf")), d
 
 
-@check("walking.cassie.flat_lateral", tolerance=0.1, unit="m/s", slow=True, equations=("(3.21)", "(3.22)", "(3.23)"))
+@check("walking.cassie.flat_lateral", tolerance=0.1, unit="m/s", slow=True,
+       equations=("(3.21)", "(3.22)", "(3.23)"),
+       known_failure=("issue 19: walks 10 s (33 steps) since the contact rework, but drifts forward: mean velocity "
+                      "(0.109, 0.276) m/s for (0, 0.3), error 0.112 (bar 0.1); the same 0.11 m/s forward drift when "
+                      "stepping in place (R1), cause not found (docs/walking.md)"))
 def cassie_flat_lateral():
     """Cassie walks sideways at 0.3 m/s on flat ground (mu = 1) in the bundled scenario cassie_walk_flat_lateral
     (the three FMUs as in walking.cassie.flat_forward; the lateral command enters the MPC through L^x,offset of
@@ -189,6 +193,9 @@ def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=
 
 
 @check("walking.cassie.r1_lateral_slope_hold", tolerance=0.05, unit="m/s", slow=True,
+       known_failure=("issue 19: both controllers walk 10 s and hold the slope equally (|v_y| 0.0029226 m/s ALIP-MPC,"
+                      " 0.0029200 ALIP-1step): the 1-step does not drift downhill, so the thesis claim (MPC drifts "
+                      "less) does not reproduce; both drift forward 0.11 m/s"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r1_lateral_slope_hold():
     """R1 (thesis Fig 3.4a, Sect. 3.5): Cassie on a 5 deg lateral slope (k_y = tan 5 deg), zero velocity command,
@@ -208,6 +215,8 @@ def cassie_r1_lateral_slope_hold():
 
 
 @check("walking.cassie.r2_steep_lateral", tolerance=0.1, unit="m/s", slow=True,
+       known_failure=("issue 19: the ALIP-MPC falls at 5.926 s (MPC status non-zero from 3.98 s, IK residual up to "
+                      "0.41) while ALIP-1step walks 10 s (error 0.081 m/s): the opposite of the thesis result"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r2_steep_lateral():
     """R2 (thesis Fig 3.4b): Cassie walking sideways downhill at 0.5 m/s on an 11 deg lateral slope, bundled
@@ -227,6 +236,8 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
+       known_failure=("issue 19: N_s = 8 and N_s = 2 walk the same (no slip constraint active before the ice) and "
+                      "both fall on the mu = 0.2 patch at 7.49 s (143 slip events each)"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
@@ -254,6 +265,8 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
+       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s (272 and 271 slip events): the slip bound of mu = "
+                      "0.6 does not bind the 1 m/s lateral gait, so the controller told mu = 1.0 does not fall"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
@@ -273,7 +286,10 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
             "cassie_r5_lateral_slope22", "cassie_r5_forward_onto_slope13", "cassie_r5_lateral_onto_slope13")
 
 
-@check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"))
+@check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
+       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 4.706 s, 22 deg forward at 5.051 s, "
+                      "22 deg lateral at 5.592 s, lateral onto 13 deg at 5.952 s); lateral 13 deg and forward onto 13"
+                      " deg walk 10 s"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
