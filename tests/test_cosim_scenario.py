@@ -12,6 +12,8 @@ ROOT = Path(__file__).resolve().parents[1]
 FMUS = ROOT / "fmus"
 needs_fmus = pytest.mark.skipif(not (FMUS / "alip_model.fmu").is_file() or not (FMUS / "alip_1step.fmu").is_file(),
                                 reason="FMUs not built (cosim fmus build)")
+needs_plant_cassie = pytest.mark.skipif(not (FMUS / "plant_cassie.fmu").is_file(),
+                                        reason="FMUs not built (cosim fmus build)")
 
 
 def base_doc():
@@ -332,7 +334,7 @@ def plant_terrain_doc(**component):
                                      "mu": 0.2}]}}
 
 
-@pytest.mark.skipif(not (FMUS / "plant_cassie.fmu").is_file(), reason="FMUs not built (cosim fmus build)")
+@needs_plant_cassie
 def test_terrain_parameters_give_the_plant_the_scenarios_patches():
     sc = load_scenario(plant_terrain_doc())
     got = sc.data["components"]["plant"]["parameters"]
@@ -344,7 +346,7 @@ def test_terrain_parameters_give_the_plant_the_scenarios_patches():
     assert got["patch_1_z_0"] == pytest.approx(0.17497732705184802, abs=1e-15)
 
 
-@pytest.mark.skipif(not (FMUS / "plant_cassie.fmu").is_file(), reason="FMUs not built (cosim fmus build)")
+@needs_plant_cassie
 @pytest.mark.parametrize("change, expected", [
     (lambda d: d["components"]["plant"]["parameters"].update(terrain_kind=1),
      r"components.plant.parameters.terrain_kind.*terrain_parameters = true"),
