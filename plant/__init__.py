@@ -158,6 +158,12 @@ class Plant:
     def impact_count(self) -> int:
         return self.core.impact_count
 
+    @property
+    def frictionless_fallback_count(self) -> int:
+        """Impacts whose impulse needed the impact map's frictionless fallback at a point (``impact_map()``'s
+        ``frictionless``): reported, never counted as slipping impacts on the cone."""
+        return self.core.frictionless_fallback_count
+
     # ------------------------------------------------------------------ white-box queries
     def _qu(self, q, u):
         q = self.q if q is None else np.asarray(q, float)
@@ -199,7 +205,10 @@ class Plant:
         """Generalised impact map (A.3) applied to (q, u^-) with the points ``impacting`` touching down.
 
         ``modes`` gives the pre-impact mode of the other points (default free). Returns a dict with
-        ``u_plus`` (nu), ``impulse`` (per contact, world, N s), ``impact_mode``, ``post_mode``, ``released``.
+        ``u_plus`` (nu), ``impulse`` (per contact, world, N s), ``impact_mode``, ``post_mode``, ``released``,
+        ``captured`` (held by the capture rule) and ``frictionless`` (contact indices whose pushing, sliding
+        impulse is frictionless: the active set's fallback, off the Coulomb cone by mu, never a solution; their
+        ``impact_mode`` is ``"frictionless"``).
         """
         pre = ["free"] * len(self.contact_names)
         for c, m in (modes or {}).items():

@@ -101,3 +101,29 @@ def test_cop_classification_of_a_square_foot_and_a_line_foot():
     line = np.array([[0.0, 0.0], [1.0, 0.0]])
     assert classify_cop(np.array([0.5, 0.0]), line, 1.0) == "inside"
     assert classify_cop(np.array([1.0, 0.0]), line, 1.0) == "edge"
+
+
+def test_frictionless_fallback_impulses_are_listed_and_never_reported_as_slips_on_the_cone():
+    # (A.3) with Coulomb friction: a slipping impulse lies on the cone, |P_t| = mu P_n. When the active set finds no
+    # such impulse for a pushing point (it entered slipping more than 4 times, or its slipping impulse pulled), the
+    # impact map falls back to a frictionless impulse. 200 flat-footed Digit landings (seed 7, mu = 1; 8 of them
+    # need the fallback): every impulse the map reports as a slip lies on the cone to 1e-9, every one it lists in
+    # ``frictionless`` (impact mode "frictionless") has no tangential part and pushes, and the event log names it.
+    p = plant.Plant("digit", terrain={"kind": "flat", "mu": 1.0})
+    listed = 0
+    for q, u in _touching_states(p, "digit", 200, seed=7):
+        r = p.impact_map(q, u, p.contact_names)
+        for i, mode in enumerate(r["impact_mode"]):
+            Pn, Pt = r["impulse"][i][2], float(np.hypot(*r["impulse"][i][:2]))
+            if i in r["frictionless"]:
+                listed += 1
+                assert mode == "frictionless" and Pn > 0 and Pt <= 1e-12 * Pn
+            elif mode == "slip" and Pn > 0:
+                assert abs(Pt - Pn) <= 1e-9 * Pn
+    assert listed >= 1, "no landing of the set needs the fallback: the test no longer exercises it"
+    q, u = _touching_states(p, "digit", 200, seed=7)[5]       # a landing that needs it at contact 6
+    p.set_state(q, u)
+    events = p.advance(2e-4)
+    fallback = [e for e in events if e.kind == "frictionless_impact"]
+    assert [e.contact for e in fallback] == [6]
+    assert any(e.kind == "impact" and e.contact == 6 and "frictionless" in e.detail for e in events)

@@ -139,7 +139,7 @@ def lcp_figures(robots=("rabbit", "cassie", "digit"), n_impacts=8, n_rest=8, n_e
         rng = np.random.default_rng(seed)
         p = plant.Plant(robot, terrain={"kind": "flat", "mu": mu})
         comp = cone = 0.0
-        captured = slipping = 0
+        captured = slipping = fallbacks = 0
         for q, u in _touching_states(p, robot, n_impacts, seed):
             modes = {"left_foot": "stick"} if robot == "rabbit" else None
             hit = ["right_foot"] if robot == "rabbit" else p.contact_names
@@ -147,6 +147,7 @@ def lcp_figures(robots=("rabbit", "cassie", "digit"), n_impacts=8, n_rest=8, n_e
             c1, c2, cap = _impact_conditions(p, q, u, r, mu)
             comp, cone, captured = max(comp, c1), max(cone, c2), captured + cap
             slipping += sum(m == "slip" for m in r["impact_mode"])
+            fallbacks += sum(m == "frictionless" for m in r["impact_mode"])
         # enumeration (mu = 10: every impulse sticks, so the sets of normal rows are all there is to choose)
         p10 = plant.Plant(robot, terrain={"kind": "flat", "mu": 10.0})
         enum_err, n_sol, n_done, n_skipped = 0.0, 0, 0, 0
@@ -156,7 +157,7 @@ def lcp_figures(robots=("rabbit", "cassie", "digit"), n_impacts=8, n_rest=8, n_e
             modes = {"left_foot": "stick"} if robot == "rabbit" else None
             hit = ["right_foot"] if robot == "rabbit" else p10.contact_names
             r = p10.impact_map(q, u, hit, modes=modes)
-            if any(m == "slip" for m in r["impact_mode"]):
+            if any(m in ("slip", "frictionless") for m in r["impact_mode"]):
                 n_skipped += 1  # sticking would pull: the enumeration of sticking sets does not apply
                 continue
             sols = enumerate_impact(p10, q, u, robot == "rabbit")
@@ -194,7 +195,8 @@ def lcp_figures(robots=("rabbit", "cassie", "digit"), n_impacts=8, n_rest=8, n_e
                 if m == "stick" and lam[i] > 0 and i not in jammed:
                     acc_cone = max(acc_cone, (float(np.hypot(f[0], f[1])) - mu * lam[i]) / lam[i])
         det[robot] = {"impacts": n_impacts, "impact_complementarity_rel": comp, "impulse_cone_rel": cone,
-                      "slipping_impulses": slipping, "captured_points": captured,
+                      "slipping_impulses": slipping, "frictionless_fallback_impulses": fallbacks,
+                      "captured_points": captured,
                       "enumerated_cases": n_done, "enumeration_cases_skipped_slipping": n_skipped, "complementary_sets_found": n_sol,
                       "enumeration_u_plus_difference_rel": enum_err,
                       "resting_states": n_rest, "force_complementarity_rel": acc_comp, "force_cone_rel": acc_cone,
@@ -211,8 +213,10 @@ def lcp_solution_complementary():
     capture below 1e-4 m/s: v^+_n = 0 and |P_t| <= mu max(P_n, 0), P_n of either sign); 3 cases each at
     mu = 10 enumerated over all 2^n contact sets with an independent numpy solve give the same u^+; 8 resting states
     each at random torques: 0 <= lambda_n _|_ a_n >= 0 and sticking forces inside the cone (points the plant reports
-    jammed, held in stick for want of a consistent slip, are counted in the details, not judged). Value: the largest
-    violation (relative to the largest impulse, speed, force or acceleration of its case)."""
+    jammed, held in stick for want of a consistent slip, are counted in the details, not judged). An impulse the
+    impact map reports as its frictionless fallback is counted in the details and still judged: it is off the cone
+    by mu, so a case that needs the fallback fails the check. Value: the largest violation (relative to the largest
+    impulse, speed, force or acceleration of its case)."""
     return lcp_figures()
 
 

@@ -169,7 +169,8 @@ def pd_drop(robot: str, duration: float, drop: float = 0.05, mu: float = 1.0, or
     split["released_into_terrain"] = sum(1 for e in log if e.kind == "disarm" and "released" in e.detail)
     return {
         "robot": robot, "drop_m": drop, "simulated_s": p.t, "wall_s": time.perf_counter() - t0,
-        "impact_resets": p.impact_count, "impacts_per_point": dict(zip(names, impacts_per_point)),
+        "impact_resets": p.impact_count, "frictionless_fallback_impacts": p.frictionless_fallback_count,
+        "impacts_per_point": dict(zip(names, impacts_per_point)),
         "zeno_events": kinds.count("zeno"), "liftoffs": len(lifts), "liftoff_cop_split": split,
         "liftoffs_after_rest": sum(1 for x in lifts if t_rest is not None and x["t"] >= t_rest),
         "slips": kinds.count("stick_to_slip"), "deepest_penetration_m": depth,

@@ -160,6 +160,7 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
         "com_above_stance_mean_std_m": ([float(col["plant.com_rel_z"][late].mean()),
                                          float(col["plant.com_rel_z"][late].std())] if late.any() else None),
         "impacts": m["impacts"], "slip_events": int(slip_times.size),
+        "frictionless_fallback_impacts": int(np.asarray(r["plant.frictionless_fallbacks"])[-1]),
         "worst_friction_ratio_over_mu": float(ratio[where].max()) if where.any() else None,
         "worst_stance_friction_ratio_over_mu": float(ratio[stance].max()) if stance.any() else None,
         "stance_friction_ratio_over_mu_p95": float(np.percentile(ratio[stance], 95)) if stance.any() else None,

@@ -170,7 +170,9 @@ def robot_variables(robot: str, q0, what: str) -> list:
               Real(f"F_t1_{s}", "output", f"{c} contact force along the terrain tangent t1", "N"),
               Real(f"F_t2_{s}", "output", f"{c} contact force along the terrain tangent t2 = n x t1", "N")]
     V += [Real("friction_ratio", "output", "max |F_t|/F_n over points in contact (0 if none)", "1"),
-          Integer("impact_count", "output", "impacts since initialisation")]
+          Integer("impact_count", "output", "impacts since initialisation"),
+          Integer("frictionless_fallbacks", "output", "impacts since initialisation whose impulse needed the impact "
+                  "map's frictionless fallback (off the Coulomb cone by mu; not a slip on the cone)")]
     return V
 
 
@@ -259,6 +261,7 @@ def python_outputs(p, held: int) -> tuple[dict, int]:
             ratio = max(ratio, math.hypot(ft1, ft2) / fn)
     out["friction_ratio"] = ratio
     out["impact_count"] = p.impact_count
+    out["frictionless_fallbacks"] = p.frictionless_fallback_count
     return out, held
 
 
@@ -416,7 +419,9 @@ actuators and contact points, with `-` and `:` of those names written `_`.
   per contact point `mode_<point>` (0 free, 1 stick, 2 slip) and the contact force on the robot along the
   terrain normal `F_n_<point>` and tangents `F_t1_<point>`, `F_t2_<point>` (`n = (-k_x, -k_y, 1)/|.|`,
   `t1 = (1, 0, k_x)/|.|`, `t2 = n x t1`; from the inputs held over the last step); `friction_ratio` = max
-  `sqrt(F_t1^2 + F_t2^2)/F_n` over points in contact; `impact_count`; `n_contacts` (points in contact).
+  `sqrt(F_t1^2 + F_t2^2)/F_n` over points in contact; `impact_count`; `frictionless_fallbacks` (impacts whose
+  impulse needed the impact map's frictionless fallback, off the Coulomb cone by mu); `n_contacts` (points in
+  contact).
 - **Stance contact** (what ALIP-based controllers read): the feet are the contact points named `left-*` and
   `right-*` ({feet}). `stance` is the stance foot (-1 right, +1 left): it is kept while one of its points is in
   contact (stick or slip), also in double support; when all its points are free it becomes the foot of the

@@ -8,7 +8,8 @@
 //   inputs      tau_<actuated joint> (required), F_push_x [F_push_y] F_push_z (base body origin, world)
 //   outputs     q_<coordinate>, qd_<speed>, com_{x,y,z}, com_v{x,y,z}, stance, n_contacts, p_st_{x,y,z},
 //               com_rel_{x,y,z}, L_{x,y,z}, mode_<contact>, F_n_<contact>, F_t_<contact> (= F_t1),
-//               F_t1_<contact>, F_t2_<contact>, friction_ratio, impact_count        (each one if declared)
+//               F_t1_<contact>, F_t2_<contact>, friction_ratio, impact_count,
+//               frictionless_fallbacks     (each one if declared)
 // The per-FMU model.c only names the robot resource (plant_fmu_spec_file).
 //
 // The C++ plant object lives on the heap behind inst->model_data (model_instantiate/model_free). The FMU
@@ -50,7 +51,7 @@ struct Bindings {
   // outputs (-1: not declared)
   std::vector<int> q, qd, mode, f_n, f_t, f_t1, f_t2;
   int com[3], com_v[3], p_st[3], com_rel[3], L[3];
-  int stance = -1, n_contacts = -1, friction_ratio = -1, impact_count = -1;
+  int stance = -1, n_contacts = -1, friction_ratio = -1, impact_count = -1, frictionless_fallbacks = -1;
 };
 
 struct PlantFmu {
@@ -163,6 +164,7 @@ fmi2Status bind_plant(ModelInstance* inst) {
   b.n_contacts = find_var("n_contacts");
   b.friction_ratio = find_var("friction_ratio");
   b.impact_count = find_var("impact_count");
+  b.frictionless_fallbacks = find_var("frictionless_fallbacks");
   if (!need.names.empty()) {
     fmu_log(inst, fmi2Error, "logStatusError", "%s does not match the FMU's variables: missing %s",
             pf->spec_path.c_str(), need.names.c_str());
@@ -428,6 +430,7 @@ fmi2Status model_calculate_outputs(ModelInstance* inst) {
   }
   set_value(inst, b.friction_ratio, o.friction_ratio);
   set_value(inst, b.impact_count, double(plant_impact_count(pf->plant)));
+  set_value(inst, b.frictionless_fallbacks, double(plant_frictionless_fallback_count(pf->plant)));
   return fmi2OK;
 }
 

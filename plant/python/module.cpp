@@ -177,6 +177,7 @@ PYBIND11_MODULE(_plant, m) {
       .def_property_readonly("event_log", &HybridPlant::event_log)
       .def("clear_event_log", &HybridPlant::clear_event_log)
       .def_property_readonly("impact_count", &HybridPlant::impact_count)
+      .def_property_readonly("frictionless_fallback_count", &HybridPlant::frictionless_fallback_count)
       .def_property_readonly("impact_energies", &HybridPlant::impact_energies)  // [(t, T-, T+)] per impact reset
       .def_property_readonly("max_constraint_drift", &HybridPlant::max_constraint_drift)
       .def("reset_constraint_drift", &HybridPlant::reset_constraint_drift)
@@ -286,11 +287,13 @@ PYBIND11_MODULE(_plant, m) {
         d["impulse"] = imp;
         std::vector<std::string> im, pm;
         for (Mode x : r.impact_mode) im.push_back(mode_name(x));
+        for (int i : r.frictionless) im[i] = "frictionless";  // the active set's fallback, not a slip on the cone
         for (Mode x : r.post_mode) pm.push_back(mode_name(x));
         d["impact_mode"] = im;
         d["post_mode"] = pm;
         d["released"] = r.released;
         d["captured"] = r.captured;
+        d["frictionless"] = r.frictionless;
         d["iterations"] = r.iterations;
         return d;
       });

@@ -88,6 +88,10 @@ struct ImpactResult {
   std::vector<Mode> post_mode;      ///< per contact mode after the impact
   std::vector<int> released;        ///< contacts released for a pulling impulse
   std::vector<int> captured;        ///< contacts held by the capture rule (a separation below the capture speed)
+  /// Contacts of S whose impulse is frictionless although they push (P_n > 0) and slide: the fallback of the
+  /// active set when no slipping impulse on the cone was found for them (entered slipping more than 4 times, or
+  /// the slipping impulse pulled). Their impulse is off the Coulomb cone by mu; impact_mode says Slip.
+  std::vector<int> frictionless;
   int iterations = 0;
 };
 
@@ -171,6 +175,8 @@ class HybridPlant {
   const std::vector<Event>& event_log() const { return log_; }
   void clear_event_log() { log_.clear(); impact_energy_.clear(); }
   long impact_count() const { return impacts_; }
+  /// Impacts whose impulse needed the active set's frictionless fallback (ImpactResult::frictionless) at a point.
+  long frictionless_fallback_count() const { return fallback_impacts_; }
   /// Every impact reset since construction (or the last clear_event_log): time, kinetic energy before and after
   /// (J); positions do not jump, so this is the mechanical energy change across the impact.
   const std::vector<std::array<double, 3>>& impact_energies() const { return impact_energy_; }
@@ -253,6 +259,7 @@ class HybridPlant {
   std::vector<std::array<double, 3>> impact_energy_;
   std::vector<Event>* sink_ = nullptr;
   long impacts_ = 0;
+  long fallback_impacts_ = 0;
   double max_drift_ = 0;
   long nrhs_ = 0;
   static constexpr int kMemo = 4;  ///< solves remembered

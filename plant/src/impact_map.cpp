@@ -267,6 +267,11 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     R.impact_mode[i] = im[i];
     R.impulse[i] = (im[i] == Mode::Stick) ? Vector3d(Pn[i] * n[i] + Pt[i][0] * t1[i] + Pt[i][1] * t2[i])
                                           : Vector3d(Pn[i] * (n[i] - mu[i] * sdir[i]));
+    // a pushing, sliding point left with a frictionless impulse is the active set's fallback, not a solution of
+    // the friction problem: listed so that it is never reported as a slipping impact on the cone
+    const bool captured_i = std::find(R.captured.begin(), R.captured.end(), i) != R.captured.end();
+    if (im[i] == Mode::Slip && sdir[i].norm() == 0 && Pn[i] > 0 && mu[i] > 0 && !captured_i)
+      R.frictionless.push_back(i);
     const Vector3d vp = J.middleRows(3 * i, 3) * up;
     const double vnp = n[i].dot(vp);
     if (isImp[i] && e_eff[i] > 0 && vnp > opt_.vel_tol) { R.post_mode[i] = Mode::Free; continue; }  // rebound
@@ -316,13 +321,22 @@ void HybridPlant::apply_impact(double t, const std::vector<int>& touching, const
   const double T_minus = model_.kinetic_energy();
   ImpactResult R = impact_map(q, u, touching, modes(), e);
   ++impacts_;
+  if (!R.frictionless.empty()) ++fallback_impacts_;
   x_.tail(model_.nu()) = R.u_plus;
   load(t, x_.data());
   impact_energy_.push_back({t, T_minus, model_.kinetic_energy()});
   model_.stations(cbody_, cpos_, J, Jdotu, pos, vel);
   for (int i = 0; i < nc; ++i) {
     const bool was = cs_[i].mode != Mode::Free;
-    if (R.impact_mode[i] != Mode::Free) log(t, "impact", i, R.impulse[i].norm(), std::string("impulse mode ") + mode_name(R.impact_mode[i]));
+    // the fallback of the active set is logged as such (an impact whose impulse is frictionless, and an event
+    // of its own kind for counting), never as a slipping impact on the cone
+    const bool fallback = std::find(R.frictionless.begin(), R.frictionless.end(), i) != R.frictionless.end();
+    if (R.impact_mode[i] != Mode::Free)
+      log(t, "impact", i, R.impulse[i].norm(), fallback ? std::string("impulse frictionless (fallback)")
+                                                       : std::string("impulse mode ") + mode_name(R.impact_mode[i]));
+    if (fallback)
+      log(t, "frictionless_impact", i, R.impulse[i].norm(),
+          "fallback: no slipping impulse on the friction cone found; the impulse is frictionless");
     if (std::find(R.released.begin(), R.released.end(), i) != R.released.end())
       log(t, "release", i, 0, "pulling impulse: released");
     const Mode pm = R.post_mode[i];

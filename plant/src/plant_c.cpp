@@ -271,6 +271,7 @@ int plant_get_udot(PlantC* p, double* udot) {
   });
 }
 long plant_impact_count(const PlantC* p) { return p->p->impact_count(); }
+long plant_frictionless_fallback_count(const PlantC* p) { return p->p->frictionless_fallback_count(); }
 int plant_state_size(const PlantC* p) { return int(p->p->serialize().size()); }
 int plant_get_state(const PlantC* p, double* data) {
   const std::vector<double> s = p->p->serialize();

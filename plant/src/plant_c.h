@@ -45,6 +45,8 @@ PLANT_C_API const char *plant_contact_name(const PlantC *p, int i);
 PLANT_C_API int plant_mass_matrix(PlantC *p, double *D);
 PLANT_C_API int plant_get_udot(PlantC *p, double *udot);
 PLANT_C_API long plant_impact_count(const PlantC *p);
+/* Impacts whose impulse needed the impact map's frictionless fallback (off the Coulomb cone by mu). */
+PLANT_C_API long plant_frictionless_fallback_count(const PlantC *p);
 PLANT_C_API int plant_state_size(const PlantC *p);
 PLANT_C_API int plant_get_state(const PlantC *p, double *data);
 PLANT_C_API int plant_set_state(PlantC *p, const double *data);

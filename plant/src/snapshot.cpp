@@ -43,6 +43,7 @@ std::vector<double> HybridPlant::serialize() const {
   for (const PatchSpec& p : terrain_.spec().patches) d.push_back(p.mu);
   d.push_back(double(next_fc_));
   d.push_back(double(impacts_));
+  d.push_back(double(fallback_impacts_));
   d.push_back(max_drift_);
   return d;
 }
@@ -84,6 +85,7 @@ void HybridPlant::deserialize(const std::vector<double>& d) {
   for (PatchSpec& p : terrain_.spec().patches) p.mu = d[k++];
   next_fc_ = size_t(d[k++]);
   impacts_ = long(d[k++]);
+  fallback_impacts_ = long(d[k++]);
   max_drift_ = d[k++];
   load(t_, x_.data());
 }
