@@ -202,6 +202,91 @@ def static_equilibrium(p, q_guess, feet, centre_cop: bool = True, force_weight: 
                        joint_deviation=float(np.max(np.abs(z[iq_act] - qg[iq_act]))))
 
 
+def standing_state(p, robot: str, height: float = 0.0, fixed: dict | None = None):
+    """(q, u = 0) of the plant ``p`` in the kinematic standing pose of ``standing_pd.STANDING`` (the MuJoCo side's
+    pose), with the lowest contact sphere ``height`` m above the flat ground z = 0; ``fixed`` (joint -> rad)
+    overrides held joints of ``STANDING`` (e.g. Digit's walking pose, experiments/digit_standing.py)."""
+    from models import mjcf
+
+    from .standing_pd import STANDING
+    cfg = STANDING[robot]
+    data = mjcf.load_robot_data(robot)
+    qj, qb, base, _ = mjcf.standing_pose(data, {**cfg["fixed"], **(fixed or {})}, cfg["solve"], cfg["feet"],
+                                         cfg["mirror"], guess=cfg["guess"])
+    q = []
+    for n in p.core.coordinate_names:
+        if n in ("qw", "qx", "qy", "qz"):
+            q.append(1.0 if n == "qw" else 0.0)
+        elif n in ("x", "y", "z"):
+            q.append(base["xyz".index(n)])
+        elif ":q" in n:  # ball joint quaternion, MuJoCo's ball qpos = the plant's R_FM
+            j, c = n.split(":q")
+            q.append(qb[j]["wxyz".index(c)])
+        else:
+            q.append(qj.get(n, 0.0))
+    q = np.array(q)
+    iz = p.core.coordinate_names.index("z")
+    low = min(p.core.station_position(q, p.core.body_index(c.body), np.array(c.pos))[2] - c.radius
+              for c in p.spec.contacts)
+    q[iz] += height - low
+    return q, np.zeros(p.core.nu)
+
+
+def standing_guess(p, robot: str, slope_deg: float = 0.0, fixed: dict | None = None):
+    """The kinematic standing pose (springs at rest; ``fixed`` as :func:`standing_state`) pitched by the slope so
+    that the soles lie on z = k_x x, lowered until the lowest contact sphere touches it: a guess for
+    :func:`static_equilibrium` on a forward slope (the whole robot leans with it)."""
+    q, _ = standing_state(p, robot, fixed=fixed)
+    names = p.core.coordinate_names
+    iq, iz = names.index("qw"), names.index("z")
+    a = -math.radians(slope_deg)  # rotation about y by -slope: the foot's x axis climbs the slope
+    q[iq:iq + 4] = [math.cos(a / 2), 0.0, math.sin(a / 2), 0.0]
+    k = math.tan(math.radians(slope_deg))
+    low = min((p.contact_position(c, q)[2] - k * p.contact_position(c, q)[0]) * math.cos(math.radians(slope_deg))
+              - s.radius for c, s in zip(p.contact_names, p.spec.contacts))
+    q[iz] -= low / math.cos(math.radians(slope_deg))
+    return q
+
+
+def cassie_standing_on_plane(k_x: float = 0.0, k_y: float = 0.0, mu: float = 1.0, max_iterations: int = 200):
+    """(plant, static equilibrium) of Cassie standing with its pelvis upright on the plane z = k_x x + k_y y
+    (the plant's terrain, friction ``mu``; flat when both slopes are 0): the kinematic standing pose
+    (:func:`standing_guess`), each foot's toe joint turned so that its toe-heel line lies in the plane (a line
+    foot needs nothing else to stand on it), lowered until the lowest contact sphere touches the plane, then
+    :func:`static_equilibrium` (friction does not enter it; ``max_iterations``: the 11-22 deg lateral slopes
+    need more than 40 Gauss-Newton iterations). The standing start of the bundled walking scenarios
+    (experiments/cassie_scenarios.py) and of the Python walking loop (cosim/verification/walking_cassie_sim.py).
+
+    Measured (pelvis tilt of the equilibrium, Gauss-Newton iterations): 5 deg lateral 0.023 rad (35), 11 deg 0.032
+    (58), 13 deg 0.041 (70), 22 deg 0.096 (65); 6 deg forward 0.009 (6), 22 deg 0.018 (11); residual < 1e-11."""
+    from scipy.optimize import brentq
+
+    import plant
+
+    from .standing_pd import STANDING
+    terrain = ({"kind": "flat", "mu": mu} if k_x == k_y == 0.0 else
+               {"kind": "slope", "k_x": k_x, "k_y": k_y, "mu": mu})
+    p = plant.Plant("cassie", terrain=terrain)
+    feet = STANDING["cassie"]["feet"]
+    q = standing_guess(p, "cassie")
+    if k_x or k_y:
+        names = p.core.coordinate_names
+        n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(1.0 + k_x * k_x + k_y * k_y)
+        for toe, heel in feet:
+            it, ih = p.contact_names.index(toe), p.contact_names.index(heel)
+            j = names.index(toe.split("-")[0] + "-foot")
+
+            def along_normal(a, j=j, it=it, ih=ih):
+                qq = q.copy()
+                qq[j] = a
+                return float((np.asarray(p.contact_position(it, qq)) - np.asarray(p.contact_position(ih, qq))) @ n)
+            q[j] = brentq(along_normal, q[j] - 0.6, q[j] + 0.6, xtol=1e-14)
+        low = min(float(np.asarray(p.contact_position(i, q)) @ n) - c.radius
+                  for i, c in enumerate(p.spec.contacts))
+        q[names.index("z")] -= low / n[2]
+    return p, static_equilibrium(p, q, feet, max_iterations=max_iterations)
+
+
 def terrain_normal(p, point) -> np.ndarray:
     """Unit upward normal of the plant's terrain patch below a world point."""
     t = p.terrain_plane(point)

@@ -24,7 +24,7 @@ import numpy as np
 from .cli import UserError
 from .component import Component, FMUCallError, fmu_record
 from .metrics import MetricsAccumulator
-from .results import ResultsWriter
+from .results import LoggedColumns, ResultsWriter
 from .scenario import TIME_RTOL, Scenario
 from .wiring import Plan, build_plan
 
@@ -34,8 +34,9 @@ class SimulationError(UserError, RuntimeError):
 
 
 @dataclass
-class RunResult:
-    """What a run produced (also on disk in ``folder`` when it was written).
+class RunResult(LoggedColumns):
+    """What a run produced (also on disk in ``folder`` when it was written); ``result["plant.q_x"]`` is a logged
+    column (:class:`cosim.results.LoggedColumns`).
 
     Attributes
     ----------
@@ -60,14 +61,6 @@ class RunResult:
     fmus: dict
     folder: Path | None = None
     scenario: Scenario | None = field(default=None, repr=False)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        if name == "time":
-            return self.time
-        try:
-            return self.values[:, self.names.index(name)]
-        except ValueError:
-            raise KeyError(f"{name!r} was not logged; logged: {', '.join(self.names)}") from None
 
 
 class _Rows:

@@ -23,6 +23,7 @@ import json
 import math
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -171,3 +172,77 @@ def read_metrics(folder: Path) -> dict | None:
         return None
     with open(path) as fh:
         return json.load(fh)
+
+
+class ResultsFolderError(ValueError):
+    """A results folder lacks a file or a signal that a reader needs; the message names the folder and it."""
+
+
+class ColumnNotLogged(ResultsFolderError, KeyError):
+    """A signal asked of a run (:class:`LoggedColumns`) that the run did not log."""
+
+
+class LoggedColumns:
+    """The logged signals of a run by name: ``run["time"]`` the times, ``run["component.variable"]`` a column;
+    for classes with ``names`` (list of str), ``time`` (ndarray (n,)), ``values`` (ndarray (n, len(names))) and
+    ``folder`` (Path or None)."""
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        if column == "time":
+            return self.time
+        try:
+            return self.values[:, self.names.index(column)]
+        except ValueError:
+            where = f"{self.folder / TIMESERIES}: " if self.folder is not None else ""
+            raise ColumnNotLogged(f"{where}no column '{column}'; logged: {', '.join(self.names)}") from None
+
+    def has(self, column: str) -> bool:
+        return column == "time" or column in self.names
+
+
+@dataclass
+class ResultsFolder(LoggedColumns):
+    """The files of one results folder read back, also a partial run's (a fall, an interruption, an FMU error).
+
+    Attributes
+    ----------
+    folder : Path
+    names : list of str
+        Logged columns (``component.variable``), without ``time``.
+    time : ndarray (n,)
+        Logged times (s).
+    values : ndarray (n, len(names))
+    events : list of dict
+        ``time, kind, source, value, message`` (``events.csv``; empty if the file is missing).
+    metrics : dict or None
+        ``metrics.json`` (None when the run was killed before writing it).
+    """
+
+    folder: Path
+    names: list
+    time: np.ndarray
+    values: np.ndarray
+    events: list
+    metrics: dict | None
+
+    def events_of(self, kind: str) -> list[dict]:
+        return [e for e in self.events if e["kind"] == kind]
+
+
+def read_results_folder(folder) -> ResultsFolder:
+    """Read the time series, events and metrics of the results folder ``folder``.
+
+    Raises
+    ------
+    ResultsFolderError
+        If the folder or its ``timeseries.csv`` does not exist, or the time series has no rows.
+    """
+    folder = Path(folder)
+    if not (folder / TIMESERIES).is_file():
+        what = "does not exist" if not folder.is_dir() else f"has no {TIMESERIES}"
+        raise ResultsFolderError(f"{folder}: {what}; expected a results folder written by `cosim run --out`")
+    header, data = read_timeseries(folder)
+    if header[0] != "time" or data.shape[0] == 0:
+        raise ResultsFolderError(f"{folder / TIMESERIES}: no logged rows (header {header[:4]}...)")
+    events = read_events(folder) if (folder / EVENTS).is_file() else []
+    return ResultsFolder(folder, header[1:], data[:, 0], data[:, 1:], events, read_metrics(folder))

@@ -48,7 +48,6 @@ FALL_HEIGHT_M = 0.55   # CoM above the stance contact (the walking height z_H is
 HORIZON = 8            # the MPC's per-step terrain inputs mu_0..mu_7 (fmus/alip_mpc)
 T_STEP = 0.3           # s, the nominal step duration (models/data/alip_cassie.toml), for the horizon schedule
 RESIDUAL_BOUND = 1e-10  # the equilibrium's residual stated in each header (its last digits vary between runs)
-MAX_ITERATIONS = 200    # Gauss-Newton iterations of the equilibrium (the 11-22 deg lateral slopes need more than 40)
 
 
 @dataclass(frozen=True)
@@ -157,43 +156,11 @@ def _plant_terrain(patches: tuple) -> dict:
 
 @lru_cache(maxsize=None)
 def standing_on(k_x: float, k_y: float):
-    """(plant, static equilibrium) of Cassie standing upright on the plane z = k_x x + k_y y: the kinematic
-    standing pose with the pelvis upright, each foot's toe joint turned so that its toe-heel line lies in the
-    plane (a line foot needs nothing else to stand on it), lowered until the lowest contact sphere touches,
-    then :func:`controllers.standing.static_equilibrium` on the plant's terrain (friction does not enter it).
+    """(plant, static equilibrium) of Cassie standing upright on the plane z = k_x x + k_y y
+    (``controllers.standing.cassie_standing_on_plane``), solved once per plane for all the walks that start on it."""
+    from controllers.standing import cassie_standing_on_plane
 
-    Measured (pelvis tilt of the equilibrium, Gauss-Newton iterations): 5 deg lateral 0.023 rad (35), 11 deg 0.032
-    (58), 13 deg 0.041 (70), 22 deg 0.096 (65); 6 deg forward 0.009 (6), 22 deg 0.018 (11); residual < 1e-11.
-    (``cosim.verification.walking_cassie_sim.slope_standing``, which straightens the torso by the walking law's
-    IK, leaves 0.003 rad on 5 deg but does not converge on 13 and 22 deg lateral (residual 5e-7, 9e-6) and fails
-    on 22 deg forward (IK residual 0.56), so the scenarios use this one.)"""
-    import numpy as np
-    from scipy.optimize import brentq
-
-    import plant
-    from controllers.standing import static_equilibrium
-    from controllers.standing_pd import STANDING
-    from cosim.verification.plant_3d_contact_checks import standing_guess
-
-    terrain = {"kind": "flat"} if k_x == k_y == 0.0 else {"kind": "slope", "k_x": k_x, "k_y": k_y}
-    p = plant.Plant("cassie", terrain=terrain)
-    q = standing_guess(p, "cassie")
-    if k_x or k_y:
-        names = p.core.coordinate_names
-        n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(1.0 + k_x * k_x + k_y * k_y)
-        for toe, heel in STANDING["cassie"]["feet"]:
-            it, ih = p.contact_names.index(toe), p.contact_names.index(heel)
-            j = names.index(toe.split("-")[0] + "-foot")
-
-            def along_normal(a, j=j, it=it, ih=ih):
-                qq = q.copy()
-                qq[j] = a
-                return float((np.asarray(p.contact_position(it, qq)) - np.asarray(p.contact_position(ih, qq))) @ n)
-            q[j] = brentq(along_normal, q[j] - 0.6, q[j] + 0.6, xtol=1e-14)
-        low = min(float(np.asarray(p.contact_position(i, q)) @ n) - c.radius
-                  for i, c in enumerate(p.spec.contacts))
-        q[names.index("z")] -= low / n[2]
-    return p, static_equilibrium(p, q, STANDING["cassie"]["feet"], max_iterations=MAX_ITERATIONS)
+    return cassie_standing_on_plane(k_x, k_y)
 
 
 def _fmt(v) -> str:

@@ -30,7 +30,7 @@ def walking_pose_knee(z_H: float, guess: float, tol: float = 1e-7) -> tuple[floa
     """(left knee angle, CoM height) of the kinematic walking pose: secant on the knee so that the CoM is ``z_H``
     above the soles (m); raises RuntimeError if it does not converge in 20 steps."""
     import plant
-    from cosim.verification.plant_3d_contact_checks import standing_state
+    from controllers.standing import standing_state
 
     p = plant.Plant("digit")
 

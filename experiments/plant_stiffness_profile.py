@@ -35,9 +35,9 @@ def run(robot: str, seconds: float, drop: float, **options) -> dict:
     counters and the wall time."""
     import plant
     from controllers.landing import landing_controller
-    from controllers.standing import static_equilibrium
+    from controllers.standing import standing_guess, static_equilibrium
     from controllers.standing_pd import CONTROL_DT, STANDING, standing_controller
-    from cosim.verification.plant_3d_contact_checks import _terrain, standing_guess
+    from cosim.verification.plant_3d_contact_checks import _terrain
     p = plant.Plant(robot, terrain=_terrain(0.0, 1.0), **options)
     eq = static_equilibrium(p, standing_guess(p, robot, 0.0), STANDING[robot]["feet"])
     if drop > 0:

@@ -17,8 +17,9 @@ import numpy as np
 
 def toe_pull(robot: str) -> dict:
     import plant
+    from controllers.standing import standing_guess
     from controllers.standing_pd import standing_controller
-    from cosim.verification.plant_3d_contact_checks import equilibrium, standing_guess
+    from cosim.verification.plant_3d_contact_checks import equilibrium
 
     p, eq = equilibrium(robot, 0.0, 1.0)
     q0 = standing_guess(p, robot)

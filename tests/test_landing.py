@@ -7,8 +7,8 @@ import pytest
 pytest.importorskip("plant._plant")
 import plant  # noqa: E402
 from controllers.landing import ContactSafetyFilter, StanceLQR, StanceModel, landing_controller  # noqa: E402
-from controllers.standing import loop_closures  # noqa: E402
-from cosim.verification.plant_3d_contact_checks import equilibrium, standing_guess  # noqa: E402
+from controllers.standing import loop_closures, standing_guess  # noqa: E402
+from cosim.verification.plant_3d_contact_checks import equilibrium  # noqa: E402
 
 
 @pytest.fixture(scope="module")

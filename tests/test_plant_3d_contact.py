@@ -6,8 +6,8 @@ import pytest
 
 pytest.importorskip("plant._plant")
 import plant  # noqa: E402
+from controllers.standing import standing_state  # noqa: E402
 from controllers.standing_pd import StandingPD  # noqa: E402
-from cosim.verification.plant_3d_contact_checks import standing_state  # noqa: E402
 
 
 def _com_acceleration_times_mass(p, q, udot):

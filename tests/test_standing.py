@@ -1,12 +1,15 @@
-"""controllers/standing.py: the static equilibrium solver and the standing PD law (the plant-level checks
-plant.cassie.standing_equilibrium and plant.cassie.stands_{flat,slope5} run through tests/test_verification_checks.py)."""
+"""controllers/standing.py: the static equilibrium solver, the standing starts and the standing PD law (the
+plant-level checks plant.cassie.standing_equilibrium and plant.cassie.stands_{flat,slope5} run through
+tests/test_verification_checks.py)."""
+import math
+
 import numpy as np
 import pytest
 
 pytest.importorskip("plant._plant")
-from controllers.standing import StandingController  # noqa: E402
+from controllers.standing import StandingController, cassie_standing_on_plane, standing_guess  # noqa: E402
 from controllers.standing_pd import standing_controller  # noqa: E402
-from cosim.verification.plant_3d_contact_checks import equilibrium, standing_guess  # noqa: E402
+from cosim.verification.plant_3d_contact_checks import equilibrium  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -53,3 +56,28 @@ def test_controller_rejects_gains_of_the_wrong_size(cassie_eq):
     p, eq = cassie_eq
     with pytest.raises(ValueError, match="one gain per actuator"):
         StandingController(p, eq, kp=[1.0, 2.0], kd=[1.0, 2.0])
+
+
+def test_standing_on_a_lateral_slope_is_a_static_equilibrium_with_every_sphere_on_the_plane():
+    """Cassie's standing start on a 5 deg lateral slope (R1's ground, the bundled scenarios' start): equilibrium
+    residual, every contact sphere touching z = k_y y and carrying load, the pelvis near upright (the toe joints
+    take the slope; the whole robot turned onto the plane would roll by the slope, 0.087 rad)."""
+    from controllers.walking import euler_zyx, quat_matrix
+
+    k_y = math.tan(math.radians(5.0))
+    p, eq = cassie_standing_on_plane(0.0, k_y)
+    assert eq.residual < 1e-9
+    _, pitch, roll = euler_zyx(quat_matrix(eq.q[0:4]))
+    assert abs(pitch) < 0.01 and abs(roll) < 0.03  # measured 0.0045 and 0.0225 rad
+    n = np.array([0.0, -k_y, 1.0]) / math.hypot(1.0, k_y)
+    for c, spec in zip(p.contact_names, p.spec.contacts):
+        assert abs(n @ p.contact_position(c, eq.q) - spec.radius) < 1e-9
+    assert np.all(eq.forces[:, 2] > 10.0)  # every sphere carries load (measured 75-87 N)
+
+
+def test_standing_on_flat_ground_is_the_flat_standing_equilibrium(cassie_eq):
+    """On flat ground the standing start of the walks is the equilibrium of the standing checks (friction does
+    not enter it), to 1e-12."""
+    _, eq = cassie_eq
+    _, flat = cassie_standing_on_plane(0.0, 0.0)
+    np.testing.assert_allclose(flat.q, eq.q, rtol=0.0, atol=1e-12)

@@ -264,19 +264,3 @@ def test_bad_configuration_names_the_file_and_the_key(tmp_path):
     with pytest.raises(ParameterError, match=r"\[gains\] knee"):
         load_walking_config("cassie", bad)
 
-
-def test_slope_standing_is_an_upright_static_equilibrium_with_every_sphere_on_the_plane(ctl):
-    """The standing start on a 5 deg lateral slope (R1's ground): equilibrium residual, torso upright (the law's
-    targets 0), each contact sphere touching z = k_y y."""
-    from cosim.verification.walking_cassie_sim import slope_standing
-    from controllers.walking import euler_zyx, quat_matrix
-
-    k_y = math.tan(math.radians(5.0))
-    p, eq = slope_standing(0.0, k_y)
-    assert eq.residual < 1e-9
-    _, pitch, roll = euler_zyx(quat_matrix(eq.q[0:4]))
-    assert abs(pitch) < 0.01 and abs(roll) < 0.01  # measured -0.002, -0.002 rad; the tilted pose rolls 0.087
-    n = np.array([0.0, -k_y, 1.0]) / math.hypot(1.0, k_y)
-    for c, spec in zip(p.contact_names, p.spec.contacts):
-        assert abs(n @ p.contact_position(c, eq.q) - spec.radius) < 1e-9
-    assert np.all(eq.forces[:, 2] > 10.0)  # every sphere carries load (measured 81-82 N)

@@ -6,7 +6,7 @@ Standing starts at the robot's static equilibrium on its terrain (:func:`equilib
 benchmark's) about that equilibrium plus its torques as feedforward (``standing_pd.standing_controller``; balance
 terms: ``standing_pd.PLANT_BALANCE``), torques recomputed every control step (1 ms, held in between: CVODE
 restarts at every step). The impact checks use the kinematic standing pose of ``standing_pd.STANDING``
-(:func:`standing_state`: loops closed, soles flat, CoM over the feet).
+(``controllers.standing.standing_state``: loops closed, soles flat, CoM over the feet).
 
 * ``plant.cassie.standing_equilibrium``: the plant's accelerations at the equilibrium (flat and 5 degrees).
 * ``plant.{cassie,digit}.stands_{flat,slope5}``: 2 s (10 s with --full) on flat ground or a 5 degree slope, mu = 0.8; value = the number
@@ -26,38 +26,11 @@ import math
 import numpy as np
 
 from controllers.landing import landing_controller
+from controllers.standing import standing_guess, standing_state
 from controllers.standing_pd import CONTROL_DT, STANDING, standing_controller
 
 from .plant_checks import impulse_cone_violation
 from .registry import check, count
-
-
-def standing_state(p, robot: str, height: float = 0.0, fixed: dict | None = None):
-    """(q, u = 0) of the plant ``p`` in the kinematic standing pose of ``STANDING`` (the MuJoCo side's pose), with
-    the lowest contact sphere ``height`` m above the flat ground z = 0; ``fixed`` (joint -> rad) overrides held
-    joints of ``STANDING`` (e.g. Digit's walking pose, experiments/digit_standing.py)."""
-    from models import mjcf
-    cfg = STANDING[robot]
-    data = mjcf.load_robot_data(robot)
-    qj, qb, base, _ = mjcf.standing_pose(data, {**cfg["fixed"], **(fixed or {})}, cfg["solve"], cfg["feet"],
-                                         cfg["mirror"], guess=cfg["guess"])
-    q = []
-    for n in p.core.coordinate_names:
-        if n in ("qw", "qx", "qy", "qz"):
-            q.append(1.0 if n == "qw" else 0.0)
-        elif n in ("x", "y", "z"):
-            q.append(base["xyz".index(n)])
-        elif ":q" in n:  # ball joint quaternion, MuJoCo's ball qpos = the plant's R_FM
-            j, c = n.split(":q")
-            q.append(qb[j]["wxyz".index(c)])
-        else:
-            q.append(qj.get(n, 0.0))
-    q = np.array(q)
-    iz = p.core.coordinate_names.index("z")
-    low = min(p.core.station_position(q, p.core.body_index(c.body), np.array(c.pos))[2] - c.radius
-              for c in p.spec.contacts)
-    q[iz] += height - low
-    return q, np.zeros(p.core.nu)
 
 
 # ------------------------------------------------------------------------------------------- single-point impacts
@@ -268,24 +241,9 @@ def _terrain(slope_deg: float, mu: float) -> dict:
     return {"kind": "flat", "mu": mu}
 
 
-def standing_guess(p, robot: str, slope_deg: float = 0.0, fixed: dict | None = None):
-    """The kinematic standing pose (springs at rest; ``fixed`` as :func:`standing_state`) pitched by the slope so
-    that the soles lie on z = k_x x, lowered until the lowest contact sphere touches it."""
-    q, _ = standing_state(p, robot, fixed=fixed)
-    names = p.core.coordinate_names
-    iq, iz = names.index("qw"), names.index("z")
-    a = -math.radians(slope_deg)  # rotation about y by -slope: the foot's x axis climbs the slope
-    q[iq:iq + 4] = [math.cos(a / 2), 0.0, math.sin(a / 2), 0.0]
-    k = math.tan(math.radians(slope_deg))
-    low = min((p.contact_position(c, q)[2] - k * p.contact_position(c, q)[0]) * math.cos(math.radians(slope_deg))
-              - s.radius for c, s in zip(p.contact_names, p.spec.contacts))
-    q[iz] -= low / math.cos(math.radians(slope_deg))
-    return q
-
-
 def equilibrium(robot: str, slope_deg: float = 0.0, mu: float = 0.8, fixed: dict | None = None):
     """(plant, static equilibrium) of ``robot`` standing on flat ground or a slope (``fixed``: held joints that
-    override ``STANDING``'s, as :func:`standing_state`)."""
+    override ``STANDING``'s, as ``controllers.standing.standing_state``)."""
     import plant
     from controllers.standing import static_equilibrium
     p = plant.Plant(robot, terrain=_terrain(slope_deg, mu))

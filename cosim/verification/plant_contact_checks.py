@@ -99,7 +99,7 @@ def _touching_states(p, robot, n, seed):
     if robot == "rabbit":
         from plant.scenarios import rabbit_pre_impact_states
         return rabbit_pre_impact_states(p, n, seed=seed)
-    from .plant_3d_contact_checks import standing_guess
+    from controllers.standing import standing_guess
     q = standing_guess(p, robot)
     L = _loop_rows(p, q)
     _, sv, Vt = np.linalg.svd(L)
@@ -123,7 +123,7 @@ def _torques_case(p, robot, rng):
         q, _ = rabbit_pre_impact_states(p, 1, seed=int(rng.integers(1 << 30)))[0]
         limit = np.full(len(p.actuated_joints), 30.0)
     else:
-        from .plant_3d_contact_checks import standing_guess
+        from controllers.standing import standing_guess
         q = standing_guess(p, robot)
         limit = np.array([a.torque_limit for a in p.spec.actuators])
     p.set_torques(rng.uniform(-0.3, 0.3, len(limit)) * limit)

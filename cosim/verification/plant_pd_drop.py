@@ -108,9 +108,10 @@ def pd_drop(robot: str, duration: float, drop: float = 0.05, mu: float = 1.0, or
     time from which the kinetic energy stays below ``settle_ke``, lift-offs after the feet settled, energy changes
     across impacts, per-point impact counts, wall time."""
     import plant
+    from controllers.standing import standing_guess
     from controllers.standing_pd import STANDING, standing_controller
 
-    from .plant_3d_contact_checks import equilibrium, standing_guess
+    from .plant_3d_contact_checks import equilibrium
     spec = None
     if order is not None:
         spec = plant.load_robot(robot)

@@ -49,14 +49,14 @@ def load_run(folder) -> RunResult | None:
     """The run written by ``cosim run ... --out folder`` (None if the folder holds no complete run)."""
     from pathlib import Path
 
-    from cosim.results import read_events, read_metrics, read_timeseries
+    from cosim.results import read_metrics, read_results_folder
 
     folder = Path(folder)
     metrics = read_metrics(folder)
     if metrics is None or not metrics.get("complete"):
         return None
-    header, data = read_timeseries(folder)
-    return RunResult(header[1:], data[:, 0], data[:, 1:], read_events(folder), metrics, {}, folder)
+    r = read_results_folder(folder)
+    return RunResult(r.names, r.time, r.values, r.events, r.metrics, {}, folder)
 
 
 def run_scenario(scenario, sets: dict | None = None, out=None) -> RunResult:

@@ -16,72 +16,21 @@ import time
 import numpy as np
 
 
-def slope_standing(k_x: float = 0.0, k_y: float = 0.0, mu: float = 1.0, ik_calls: int = 40):
-    """(plant, static equilibrium) of Cassie standing upright on the plane ``z = k_x x + k_y y`` (flat when both are
-    0: the equilibrium of the flat walks).
-
-    The static equilibrium (``controllers.standing.static_equilibrium``) needs a guess whose soles lie on the
-    plane. The flat standing pose turned as a whole onto the plane has them, but its torso leans by the slope; so
-    that pose is solved to equilibrium, then the walking law's own IK (``WalkingController.inverse_kinematics``,
-    left stance foot pinned, the right foot held where it stands) brings the torso upright (pitch, roll 0) at the
-    same CoM height above the inclined ground, and that pose is solved to equilibrium again."""
-    import plant
-    from controllers.standing import static_equilibrium
-    from controllers.standing_pd import STANDING
-    from controllers.walking import quat_mul, walking_controller
-    from cosim.verification.plant_3d_contact_checks import standing_guess
-
-    if k_x == 0.0 and k_y == 0.0:
-        p = plant.Plant("cassie", terrain={"kind": "flat", "mu": mu})
-        return p, static_equilibrium(p, standing_guess(p, "cassie"), STANDING["cassie"]["feet"])
-    p = plant.Plant("cassie", terrain={"kind": "slope", "k_x": k_x, "k_y": k_y, "mu": mu})
-    feet = STANDING["cassie"]["feet"]
-    q = standing_guess(p, "cassie")
-    names = p.core.coordinate_names
-    iq, ip = names.index("qw"), names.index("x")
-    n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(1.0 + k_x * k_x + k_y * k_y)
-    axis = np.cross([0.0, 0.0, 1.0], n)
-    angle = math.asin(min(1.0, float(np.linalg.norm(axis))))
-    rot = np.array([math.cos(angle / 2), *(math.sin(angle / 2) * axis / np.linalg.norm(axis))])
-    q[iq:iq + 4] = quat_mul(rot, q[iq:iq + 4])
-    R = np.eye(3) + 2 * rot[0] * _cross_matrix(rot[1:]) + 2 * _cross_matrix(rot[1:]) @ _cross_matrix(rot[1:])
-    q[ip:ip + 3] = R @ q[ip:ip + 3]
-    # lower (or raise) along z until the lowest contact sphere touches the plane
-    dist = min(float(n @ p.contact_position(c, q)) - sp.radius for c, sp in zip(p.contact_names, p.spec.contacts))
-    q[ip + 2] -= dist / n[2]
-    tilted = static_equilibrium(p, q, feet)
-    ctl = walking_controller("cassie")
-    ctl.start(0.0, tilted.q, stance=1, k_x=k_x, k_y=k_y)
-    psi = ctl.heading(tilted.q)
-    h0, _ = ctl.outputs(tilted.q, 1, k_x, k_y, psi)
-    hd = h0.copy()
-    hd[0] = hd[1] = 0.0
-    q = tilted.q
-    for _ in range(ik_calls):
-        q, _, residual = ctl.inverse_kinematics(q, None, hd, np.zeros_like(hd), 1, k_x, k_y, psi)
-    if residual > 1e-6:
-        raise RuntimeError(f"slope_standing: the upright pose on k_x = {k_x}, k_y = {k_y} is not reached "
-                           f"(IK residual {residual:.2e})")
-    return p, static_equilibrium(p, q, feet)
-
-
-def _cross_matrix(a) -> np.ndarray:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
 def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn_rate: float = 0.0,
          control_dt: float = 1e-3, mpc_every: int = 4, mu: float = 1.0, N_s: int = 4, wall_limit: float = math.inf,
          settle_s: float = 3.0, ramp_s: float = 0.0, record: bool = False, k_x: float = 0.0,
          k_y: float = 0.0) -> dict:
-    """Walk Cassie from its static standing equilibrium on the plane ``z = k_x x + k_y y`` (flat by default; the
-    law and the MPC are told the slopes); returns the measured quantities. The velocity command rises linearly
+    """Walk Cassie from its static standing equilibrium on the plane ``z = k_x x + k_y y``
+    (``controllers.standing.cassie_standing_on_plane``, the bundled scenarios' start; flat by default; the law and
+    the MPC are told the slopes); returns the measured quantities. The velocity command rises linearly
     from 0 over ``ramp_s`` (0: a step to the command at t = 0)."""
     import plant
     from controllers.alip_mpc import MpcInput
+    from controllers.standing import cassie_standing_on_plane
     from controllers.walking import euler_zyx, quat_matrix, rot_z, walking_controller
     from fmus.alip_mpc_fmu import MpcFmu, fmu_params
 
-    p, eq = slope_standing(k_x, k_y, mu)
+    p, eq = cassie_standing_on_plane(k_x, k_y, mu)
     ctl = walking_controller("cassie")
     cfg = ctl.cfg
     q0 = eq.q.copy()

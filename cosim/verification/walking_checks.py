@@ -130,7 +130,7 @@ def walks(d: dict) -> bool:
 
 def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
     """The measured figures of a walk ``r`` (a :class:`cosim.master.RunResult` or
-    the :class:`_RunFiles` of its results folder; a bundled Cassie scenario):
+    its results folder read by :func:`cosim.results.read_results_folder`; a bundled Cassie scenario):
     fall and its time, steps, mean CoM velocity after ``settle`` s against the command (world frame), v_z RMS,
     CoM height above the stance contact, slip events, the friction ratio over the ground's mu (worst, and worst in
     the stance phase at least STANCE_SETTLED_S after a touchdown; ``on_patch(p_st_x, p_st_y)`` restricts both to
@@ -170,23 +170,6 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
         "wall_s": m["wall_time"], "real_time_factor": m["real_time_factor"]}
 
 
-class _RunFiles:
-    """The files of one results folder as :func:`walk_summary` reads them: columns by name, events, metrics
-    (read with cosim.results, the one reader of those files; also a partial run's)."""
-
-    def __init__(self, folder):
-        from cosim.results import read_events, read_metrics, read_timeseries
-
-        names, data = read_timeseries(folder)
-        self.columns = dict(zip(names, data.T))
-        self.time = self.columns["time"]
-        self.events = read_events(folder)
-        self.metrics = read_metrics(folder)
-
-    def __getitem__(self, name: str):
-        return self.columns[name]
-
-
 def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=None) -> dict:
     """Run the bundled scenario ``name`` for ``duration`` s with the overrides ``settings``; its summary, read
     from the results folder (also after an FMU error: the run stops, its partial results are kept on disk and the
@@ -196,6 +179,7 @@ def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=
 
     import cosim
     from cosim.master import SimulationError
+    from cosim.results import read_results_folder
     from cosim.scenario import load_scenario
 
     settle = load_scenario(name).data["metrics"]["settle_time"]
@@ -206,7 +190,7 @@ def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=
             error = None
         except SimulationError as exc:
             error = str(exc)
-        d = walk_summary(_RunFiles(folder), duration, settle, on_patch)
+        d = walk_summary(read_results_folder(folder), duration, settle, on_patch)
     d["error"] = error
     return d
 
