@@ -104,6 +104,18 @@ def _random_state(rng, data, p):
     return np.array(q), u, np.array(qpos), qvel, T
 
 
+def _kinetic_energy_vs_mujoco(m, d, M, p, q, u, qpos, qvel):
+    """(plant kinetic energy, |T - T_mj| / T_mj) at the state (q, u) of plant ``p`` and (qpos, qvel) of the MuJoCo
+    model ``m`` (its data ``d`` is set to that state and forwarded; ``M`` (nv x nv) receives its mass matrix)."""
+    import mujoco
+    d.qpos[:], d.qvel[:] = qpos, qvel
+    mujoco.mj_forward(m, d)
+    mujoco.mj_fullM(m, d, M)
+    ke_mj = 0.5 * qvel @ M @ qvel
+    ke = p.core.kinematics(q, u)["kinetic_energy"]
+    return ke, abs(ke - ke_mj) / ke_mj
+
+
 def _dynamics_vs_mujoco(name: str):
     import mujoco
     data = mjcf.load_robot_data(name)
@@ -123,19 +135,11 @@ def _dynamics_vs_mujoco(name: str):
     g = np.array([0, 0, -data.gravity])
     for _ in range(N_STATES):
         q, u, qpos, qvel, T = _random_state(rng, data, p)
-        # kinetic energy
-        d.qpos[:], d.qvel[:] = qpos, qvel
-        mujoco.mj_forward(m, d)
-        mujoco.mj_fullM(m, d, M)
-        ke_mj = 0.5 * qvel @ M @ qvel
-        ke = p.core.kinematics(q, u)["kinetic_energy"]
-        err["kinetic_energy"] = max(err["kinetic_energy"], abs(ke - ke_mj) / ke_mj)
-        da.qpos[:], da.qvel[:] = qpos, qvel
-        mujoco.mj_forward(ma, da)
-        mujoco.mj_fullM(ma, da, M)
-        ke_mja = 0.5 * qvel @ M @ qvel
-        kea = pa.core.kinematics(q, u)["kinetic_energy"]
-        err["kinetic_energy_armature"] = max(err["kinetic_energy_armature"], abs(kea - ke_mja) / ke_mja)
+        # kinetic energy, without and with the rotors' armature
+        ke, e_ke = _kinetic_energy_vs_mujoco(m, d, M, p, q, u, qpos, qvel)
+        kea, e_kea = _kinetic_energy_vs_mujoco(ma, da, M, pa, q, u, qpos, qvel)
+        err["kinetic_energy"] = max(err["kinetic_energy"], e_ke)
+        err["kinetic_energy_armature"] = max(err["kinetic_energy_armature"], e_kea)
         arm = max(arm, (kea - ke) / ke)  # the armature's share: it must enter, and be what MuJoCo adds
         # body velocities (checks the velocity map itself)
         frames = p.core.body_frames(q, u)

@@ -113,6 +113,7 @@ Positions are not regulated and no constraints are imposed. `mu` is accepted for
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
+    extra_sources=("fmus/fmi2/stateless_model.c",),  # model_exit_initialization, model_do_step
     codegen_sources=("models/alip_casadi.py", "controllers/alip_1step.py", "fmus/alip_ports.py"),
     step_size=4e-3,
     lifecycle_inputs={"x_c": 0.05, "L_y": 10.0, "L_x": -2.0, "t_in_step": 0.1, "v_x_des": 0.5},

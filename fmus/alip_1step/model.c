@@ -1,14 +1,10 @@
-/* alip_1step: one-step-ahead deadbeat ALIP foot placement [8]. Stateless, direct feedthrough; the numerics are
- * controllers/alip_1step.py generated to C (mf_foot_placement). Equations: fmus/alip_1step/README.md. */
+/* alip_1step: one-step-ahead deadbeat ALIP foot placement [8]. Stateless, direct feedthrough (the other two hooks:
+ * fmus/fmi2/stateless_model.c); the numerics are controllers/alip_1step.py generated to C (mf_foot_placement).
+ * Equations: fmus/alip_1step/README.md. */
 #include <math.h>
 
 #include "fmu_instance.h"
 #include "model_functions.h"
-
-fmi2Status model_exit_initialization(ModelInstance *inst) {
-    (void)inst;
-    return fmi2OK;
-}
 
 fmi2Status model_calculate_outputs(ModelInstance *inst) {
     ModelVariables *v = V(inst);
@@ -33,10 +29,5 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     v->u_y = u[1];
     v->status = 0;
     v->iterations = 0;
-    return fmi2OK;
-}
-
-fmi2Status model_do_step(ModelInstance *inst, double t, double h) {
-    (void)inst; (void)t; (void)h;
     return fmi2OK;
 }

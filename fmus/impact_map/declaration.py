@@ -85,6 +85,7 @@ Reference: `models.alip.apply_impact` with `impact_B_312` / `impact_B_412`.
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
+    extra_sources=("fmus/fmi2/stateless_model.c",),  # model_exit_initialization, model_do_step
     codegen_sources=("models/alip_casadi.py", "fmus/alip_ports.py"),
     step_size=1e-3,
 )

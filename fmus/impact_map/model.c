@@ -1,13 +1,9 @@
-/* impact_map: x+ = x- + B u, (3.11) with (3.12) or (4.12). Stateless; see fmus/impact_map/README.md. */
+/* impact_map: x+ = x- + B u, (3.11) with (3.12) or (4.12). Stateless (the other two hooks:
+ * fmus/fmi2/stateless_model.c); see fmus/impact_map/README.md. */
 #include <math.h>
 
 #include "fmu_instance.h"
 #include "model_functions.h"
-
-fmi2Status model_exit_initialization(ModelInstance *inst) {
-    (void)inst;
-    return fmi2OK;
-}
 
 fmi2Status model_calculate_outputs(ModelInstance *inst) {
     ModelVariables *v = V(inst);
@@ -35,10 +31,5 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     v->y_c_plus = xp[1];
     v->L_x_plus = xp[2];
     v->L_y_plus = xp[3];
-    return fmi2OK;
-}
-
-fmi2Status model_do_step(ModelInstance *inst, double t, double h) {
-    (void)inst; (void)t; (void)h;
     return fmi2OK;
 }

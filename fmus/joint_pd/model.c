@@ -1,13 +1,9 @@
-/* joint_pd: tau = sat(K_p (q_ref - q - T_d qd), tau_max) per joint. Stateless; see fmus/joint_pd/README.md. */
+/* joint_pd: tau = sat(K_p (q_ref - q - T_d qd), tau_max) per joint. Stateless (the other two hooks:
+ * fmus/fmi2/stateless_model.c); see fmus/joint_pd/README.md. */
 #include <math.h>
 
 #include "fmu_instance.h"
 #include "model_functions.h"
-
-fmi2Status model_exit_initialization(ModelInstance *inst) {
-    (void)inst;
-    return fmi2OK;
-}
 
 fmi2Status model_calculate_outputs(ModelInstance *inst) {
     ModelVariables *v = V(inst);
@@ -36,10 +32,5 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     v->tau_left_hip = tau[2];
     v->tau_left_knee = tau[3];
     v->saturated = n_sat;
-    return fmi2OK;
-}
-
-fmi2Status model_do_step(ModelInstance *inst, double t, double h) {
-    (void)inst; (void)t; (void)h;
     return fmi2OK;
 }
