@@ -37,8 +37,7 @@ def run(robot: str, seconds: float, drop: float, **options) -> dict:
     from controllers.landing import landing_controller
     from controllers.standing import standing_guess, static_equilibrium
     from controllers.standing_pd import CONTROL_DT, STANDING, standing_controller
-    from cosim.verification.plant_3d_contact_checks import _terrain
-    p = plant.Plant(robot, terrain=_terrain(0.0, 1.0), **options)
+    p = plant.Plant(robot, terrain={"kind": "flat", "mu": 1.0}, **options)
     eq = static_equilibrium(p, standing_guess(p, robot, 0.0), STANDING[robot]["feet"])
     if drop > 0:
         q0 = standing_guess(p, robot, 0.0)

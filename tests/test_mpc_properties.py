@@ -168,7 +168,7 @@ def test_carried_over_infeasibility_proof_is_used_only_when_the_hard_problem_is_
     hard problem (HiGHS on the reference's endpoint problem), including calls moved towards feasible states."""
     from scipy.optimize import linprog
 
-    from cosim.verification.mpc_checks import _slack_family_input
+    from cosim.verification.mpc_checks import slack_family_input
 
     cfg = load_config("cassie", N_s=4, impact_map="4.12")
     ref = AlipMpcReference(cfg.with_(dt=cfg.p.T_s))
@@ -184,7 +184,7 @@ def test_carried_over_infeasibility_proof_is_used_only_when_the_hard_problem_is_
 
     seq = []
     while len(seq) < 2 * 120:
-        a = _slack_family_input(rng, cfg.p, cfg.N_s)
+        a = slack_family_input(rng, cfg.p, cfg.N_s)
         if not hard_infeasible(a):
             continue
         o = _near_orbit(rng, cfg.p, cfg.N_s)
@@ -208,7 +208,7 @@ def test_cold_status_zero_exactly_when_the_hard_problem_is_feasible(impact_map):
     feasible, hard problem infeasible: 3 QPs) must occur."""
     from scipy.optimize import linprog
 
-    from cosim.verification.mpc_checks import _slack_family_input
+    from cosim.verification.mpc_checks import slack_family_input
 
     cfg = load_config("cassie", N_s=4, impact_map=impact_map)
     ref = AlipMpcReference(cfg.with_(dt=cfg.p.T_s))
@@ -222,7 +222,7 @@ def test_cold_status_zero_exactly_when_the_hard_problem_is_feasible(impact_map):
                     method="highs")
         return r.status == 0                               # feasible
 
-    inputs = [_slack_family_input(rng, cfg.p, cfg.N_s) if k % 3 else _near_orbit(rng, cfg.p, cfg.N_s)
+    inputs = [slack_family_input(rng, cfg.p, cfg.N_s) if k % 3 else _near_orbit(rng, cfg.p, cfg.N_s)
               for k in range(200)]
     res, _ = alip_mpc_c.run(cfg, inputs, warm_start=False)
     branches = set()

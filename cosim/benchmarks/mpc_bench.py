@@ -92,7 +92,7 @@ def _path_cases():
     0.1 kg m^2/s), whose solve provides the warm start."""
     from controllers.alip_mpc import MpcInput, load_config
     from controllers.alip_mpc_reference import AlipMpcReference
-    from cosim.verification.mpc_checks import SEED, _random_input, _slack_family_input, slack_scale
+    from cosim.verification.mpc_checks import SEED, random_input, slack_family_input, slack_scale
     from models import alip
 
     cfg = load_config("cassie", N_s=4, impact_map="4.12")
@@ -102,9 +102,9 @@ def _path_cases():
     while min(len(v) for v in cases.values()) < PATH_CASES:
         r = rng.random()
         if r < 0.4:
-            inp = _random_input(rng, cfg.p, cfg.N_s, hard_states=r < 0.2)
+            inp = random_input(rng, cfg.p, cfg.N_s, hard_states=r < 0.2)
         else:
-            inp = _slack_family_input(rng, cfg.p, cfg.N_s)
+            inp = slack_family_input(rng, cfg.p, cfg.N_s)
         qp, _ = ref.build(inp, soft=False, endpoints_only=True)
         if qp.violation(np.linalg.solve(qp.H, -qp.f)) <= 0.0:
             kind = "free"

@@ -14,7 +14,7 @@ N_CASES = 500
 CONFIGS = [(robot, N) for robot in ("cassie", "digit") for N in (2, 4, 8)]
 
 
-def _random_input(rng, p, N, hard_states=False):
+def random_input(rng, p, N, hard_states=False):
     """A state around the commanded periodic orbit, per-step terrain (slopes up to 15 deg, mu in [0.5, 1])."""
     from controllers.alip_mpc import MpcInput
     from models import alip
@@ -49,7 +49,7 @@ def _sample():
         with MpcFmu(fmu_params(robot, N_s=N), N, instance_name=f"{robot}{N}") as fmu:
             n = 0
             while n < per and len(out) < N_CASES:
-                inp = _random_input(rng, cfg.p, N)
+                inp = random_input(rng, cfg.p, N)
                 rr = ref.solve(inp)
                 if rr.status == 2:      # not a feasible case (the fallback is no optimum); draw again
                     continue
@@ -211,7 +211,7 @@ def infeasible_reports_status():
         with MpcFmu(fmu_params(robot, N_s=N), N, instance_name=f"inf{robot}{N}") as fmu:
             for i in range(40):
                 # far too fast for the step-length bounds, or low friction on steep ground ahead
-                inp = _random_input(rng, p, N, hard_states=True)
+                inp = random_input(rng, p, N, hard_states=True)
                 if i % 2:
                     v = rng.uniform(1.2, 3.0) * rng.choice([-1, 1])
                     L_y, _ = alip.desired_momenta(p, v, 0.0)
@@ -267,7 +267,7 @@ def _issue16_input():
     return MpcInput(x=np.array(c.pop("x")), terrain=np.tile([c["k_x"], c["k_y"], c["mu"]], (8, 1)), **c)
 
 
-def _slack_family_input(rng, p, N):
+def slack_family_input(rng, p, N):
     """A state far from the commanded orbit on sloped, low-friction ground: most such hard problems are
     infeasible, and their slack problems lie on either side of the slack limits."""
     from controllers.alip_mpc import MpcInput
@@ -368,7 +368,7 @@ def slack_problem_never_reported_failed():
             ref = AlipMpcReference(cfg.with_(dt=cfg.p.T_s))  # one sample per step: same endpoint problem, faster
             cases = []
             while len(cases) < SLACK_FAMILY:
-                inp = _slack_family_input(rng, cfg.p, cfg.N_s)
+                inp = slack_family_input(rng, cfg.p, cfg.N_s)
                 tau, qs = slack_scale(ref, inp)
                 if 0.0 < tau <= 2.0:
                     cases.append((inp, tau, qs))
