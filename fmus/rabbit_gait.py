@@ -10,13 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-from fmus.toolchain import Real
+from fmus.toolchain import Integer, Real
 
 COORDS = ("x", "z", "pitch", "right_hip", "right_knee", "left_hip", "left_knee")   # models/rabbit_symbolic.py
 JOINTS = COORDS[3:]
 ROWS = ("st_hip", "st_knee", "sw_hip", "sw_knee")        # stance-relative output order of the gait
 DEGREE = 5                                               # Bezier degree of the gaits (26 gait parameters)
 DEFAULT_GAIT = "flat_v050"                               # the parameters' start values
+START_Q = (0.0, 0.75, 0.0, np.pi, 0.2, np.pi, 0.2)       # start value of the state input q (COORDS order)
 _GAITS_DIR = Path(__file__).resolve().parents[1] / "models" / "gaits"
 
 
@@ -55,6 +56,33 @@ def gait_parameter_variables() -> list:
             Real("theta_begin", "parameter", "stance-leg angle at s = 0 (A.7)", "rad",
                  start=float(data["theta_begin"])),
             Real("theta_end", "parameter", "stance-leg angle at s = 1 (A.7)", "rad", start=float(data["theta_end"]))]
+
+
+def output_dynamics_parameters(damping_min: float, damping_note: str = "") -> list:
+    """The declarations of the output dynamics (A.11) that both RABBIT controllers impose on the virtual
+    constraints: its 2 % settling time and damping ratio (at least ``damping_min``; ``damping_note`` ends the
+    description)."""
+    return [Real("settling_time", "parameter", "2 % settling time of the output dynamics (A.11)", "s", start=0.1,
+                 min=1e-3, max=10.0),
+            Real("damping", "parameter", f"damping ratio of the output dynamics (A.11){damping_note}", "1",
+                 start=1.0, min=damping_min, max=10.0)]
+
+
+def state_unit(name: str) -> str:
+    """Unit of the state variable ``q_<coordinate>`` or ``qd_<coordinate>``."""
+    c = name.split("_", 1)[1]
+    if name.startswith("q_"):
+        return "m" if c in ("x", "z") else "rad"
+    return "m/s" if c in ("x", "z") else "rad/s"
+
+
+def state_inputs() -> list:
+    """The declarations of the RABBIT controllers' measured inputs: the generalised coordinates ``q_<c>`` and
+    speeds ``qd_<c>`` in COORDS order (start: :data:`START_Q`, at rest) and the stance leg."""
+    return [*[Real(f"q_{c}", "input", f"generalised coordinate {c}", state_unit(f"q_{c}"), start=s0)
+              for c, s0 in zip(COORDS, START_Q)],
+            *[Real(f"qd_{c}", "input", f"generalised speed {c}", state_unit(f"qd_{c}"), start=0.0) for c in COORDS],
+            Integer("stance", "input", "stance leg: +1 left, -1 right", start=-1, min=-1, max=1, allowed=(-1, 1))]
 
 
 def state_near_gait(rng, g, leg, s_range, speed_range, foot_x, noise_q=0.01, noise_dq=0.1):

@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from fmus.rabbit_gait import (COORDS, DEGREE, JOINTS, ROWS, gait_library, gait_parameter_variables,  # noqa: F401
-                              gait_parameters, rabbit_model, state_near_gait)
+                              gait_parameters, output_dynamics_parameters, rabbit_model, state_inputs,
+                              state_near_gait)
 from fmus.toolchain import Case, FMUDeclaration, Integer, Real
 
 _README = Path(__file__).with_name("README.md")
@@ -97,16 +98,9 @@ FMU = FMUDeclaration(
     doc=_README.read_text().split("\n", 2)[2],
     variables=[
         *gait_parameter_variables(),
-        Real("settling_time", "parameter", "2 % settling time of the output dynamics (A.11)", "s", start=0.1,
-             min=1e-3, max=10.0),
-        Real("damping", "parameter", "damping ratio of the output dynamics (A.11)", "1", start=1.0, min=1e-2,
-             max=10.0),
+        *output_dynamics_parameters(damping_min=1e-2),
         Real("tau_max", "parameter", "torque saturation of every joint", "N.m", start=1e4, min=0.0),
-        *[Real(f"q_{c}", "input", f"generalised coordinate {c}", "m" if c in ("x", "z") else "rad",
-               start=s0) for c, s0 in zip(COORDS, (0.0, 0.75, 0.0, np.pi, 0.2, np.pi, 0.2))],
-        *[Real(f"qd_{c}", "input", f"generalised speed {c}", "m/s" if c in ("x", "z") else "rad/s", start=0.0)
-          for c in COORDS],
-        Integer("stance", "input", "stance leg: +1 left, -1 right", start=-1, min=-1, max=1, allowed=(-1, 1)),
+        *state_inputs(),
         *[Real(f"tau_{j}", "output", f"motor torque at {j}", "N.m") for j in JOINTS],
         *[Real(f"y_{r}", "output", f"virtual-constraint error (A.5), {r.replace('_', ' ')}", "rad")
           for r in ROWS],

@@ -8,7 +8,7 @@ import numpy as np
 
 from fmus import rabbit_gait
 from fmus.rabbit_gait import (COORDS, DEGREE, JOINTS, ROWS, gait_library, gait_parameter_variables,  # noqa: F401
-                              gait_parameters, rabbit_model)
+                              gait_parameters, output_dynamics_parameters, rabbit_model, state_inputs, state_unit)
 from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
 
 STATE_NAMES = tuple(f"q_{c}" for c in COORDS) + tuple(f"qd_{c}" for c in COORDS)
@@ -135,23 +135,13 @@ def reference(case: Case) -> list[dict]:
     return out
 
 
-def _unit(name):
-    c = name.split("_", 1)[1]
-    if name.startswith("q_"):
-        return "m" if c in ("x", "z") else "rad"
-    return "m/s" if c in ("x", "z") else "rad/s"
-
-
 FMU = FMUDeclaration(
     name="io_nmpc_rabbit",
     description="RABBIT input-output NMPC (Gibson 2023, (A.12)-(A.18)): Gauss-Newton SQP, dual active-set QP",
     doc=_README.read_text().split("\n", 2)[2],
     variables=[
         *gait_parameter_variables(),
-        Real("settling_time", "parameter", "2 % settling time of the output dynamics (A.11)", "s", start=0.1,
-             min=1e-3, max=10.0),
-        Real("damping", "parameter", "damping ratio (A.11), >= 1/sqrt(2) for the LQR terminal cost", "1",
-             start=1.0, min=0.7072, max=10.0),
+        *output_dynamics_parameters(damping_min=0.7072, damping_note=", >= 1/sqrt(2) for the LQR terminal cost"),
         Integer("N", "parameter", "prediction horizon (before shrinking)", start=10, min=1, max=N_MAX),
         Real("dt", "parameter", "forward-Euler step of the prediction", "s", start=5e-3, min=1e-4, max=0.05),
         Real("mu", "parameter", "friction coefficient of (A.17.1)", "1", start=10.0, min=1e-3),
@@ -168,13 +158,10 @@ FMU = FMUDeclaration(
                 max=200),
         Real("tol", "parameter", "SQP stop: max |step| / (1 + max |u|)", "1", start=1e-8, min=0.0),
         Integer("warm_start", "parameter", "1: start from the shifted previous solution", start=1, min=0, max=1),
-        *[Real(nm, "input", f"state {nm}", _unit(nm),
-               start=(0.0, 0.75, 0.0, np.pi, 0.2, np.pi, 0.2)[i] if i < 7 else 0.0)
-          for i, nm in enumerate(STATE_NAMES)],
-        Integer("stance", "input", "stance leg: +1 left, -1 right", start=-1, min=-1, max=1, allowed=(-1, 1)),
+        *state_inputs(),
         Integer("preview_step", "input", "node k_td of the disturbance preview (A.16); 0 = none", start=0,
                 min=0, max=N_MAX),
-        *[Real(f"preview_w_{nm}", "input", f"disturbance w of (A.16), component {nm}", _unit(nm), start=0.0)
+        *[Real(f"preview_w_{nm}", "input", f"disturbance w of (A.16), component {nm}", state_unit(nm), start=0.0)
           for nm in STATE_NAMES],
         *[Real(f"tau_{j}", "output", f"motor torque at {j}", "N.m") for j in JOINTS],
         Integer("status", "output", "0 solved, 1 iteration limit, 2 QP failed and fell back to IO-L"),
