@@ -16,6 +16,12 @@ toe and heel). These are hard equations; the actuated joints are kept as close a
 allow to the kinematic standing pose (soft, least squares). The unknowns are q, the joint torques tau, the
 contact forces lambda_c (world frame, at the contact sphere centres) and the loop multipliers lambda_L.
 
+The guesses it starts from: :func:`standing_state`, the kinematic standing pose of ``standing_pd.STANDING``
+(springs at rest, loops closed, soles flat); :func:`standing_guess`, that pose pitched onto a forward slope; and
+for Cassie on any plane :func:`cassie_standing_on_plane`, the pose with the pelvis upright and the toe joints
+turned onto the plane, solved to equilibrium (the standing start of the walking scenarios and of the Python
+walking loop).
+
 :class:`StandingController` is the joint PD law ``tau = tau* + kp (q* - q) - kd qdot`` about that equilibrium
 (q*, tau*), clipped to the torque limits, with Cassie's pelvis pitch and roll terms (gains in
 ``controllers/standing_pd.py``) measured from the equilibrium's orientation.
