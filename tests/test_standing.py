@@ -77,7 +77,12 @@ def test_standing_on_a_lateral_slope_is_a_static_equilibrium_with_every_sphere_o
 
 def test_standing_on_flat_ground_is_the_flat_standing_equilibrium(cassie_eq):
     """On flat ground the standing start of the walks is the equilibrium of the standing checks (friction does
-    not enter it), to 1e-12."""
+    not enter it). The solve is not bitwise reproducible between calls (the kinematic guess's least squares runs
+    on BLAS kernels whose rounding depends on the arrays' alignment; measured over 40 processes: three outcomes,
+    pelvis pose and 1-DoF joints within 2.3e-8, the achilles rods' ball joints (their spin about their own axis
+    is a neutral direction of the equilibrium) within 2.5e-5), so the pelvis pose is compared to 1e-7 and every
+    coordinate to 1e-4."""
     _, eq = cassie_eq
     _, flat = cassie_standing_on_plane(0.0, 0.0)
-    np.testing.assert_allclose(flat.q, eq.q, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(flat.q[:7], eq.q[:7], rtol=0.0, atol=1e-7)
+    np.testing.assert_allclose(flat.q, eq.q, rtol=0.0, atol=1e-4)
