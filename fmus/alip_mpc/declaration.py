@@ -30,11 +30,15 @@ def _reference_solver(key):
     from controllers.alip_mpc_reference import AlipMpcReference
     from models.alip import AlipParams
 
-    robot, N_s, form, impact, period, policy, m, z_H, T_s, W, g, dt = key
+    robot, N_s, form, impact, period, policy, m, z_H, T_s, W, g, dt, u_x_max, x_com_max = key
     p = load_config(ROBOTS[robot]).p
     p = AlipParams(m=m if m > 0 else p.m, z_H=z_H if z_H > 0 else p.z_H, T_s=T_s if T_s > 0 else p.T_s,
                    W=W if W >= 0 else p.W, g=g if g > 0 else p.g)
     over = dict(p=p, dt=dt, slack_policy=policy)
+    if u_x_max > 0:
+        over.update(u_x_min=-u_x_max, u_x_max=u_x_max)
+    if x_com_max > 0:
+        over.update(x_com_min=-x_com_max, x_com_max=x_com_max)
     if N_s > 0:
         over["N_s"] = N_s
     if form >= 0:
@@ -52,23 +56,25 @@ def reference_solver(params: dict):
     P.update(params)
     key = (int(P["robot"]), int(P["N_s"]), int(P["form"]), int(P["impact_map"]), int(P["terminal_period"]),
            int(P["slack_policy"]), float(P["m"]), float(P["z_H"]), float(P["T_s"]), float(P["W"]), float(P["g"]),
-           float(P["dt"]))
+           float(P["dt"]), float(P["u_x_max"]), float(P["x_com_max"]))
     return _reference_solver(key)
 
 
 def mpc_input(params: dict, inp: dict):
-    """:class:`controllers.alip_mpc.MpcInput` from FMU input values (missing ones at their start values)."""
+    """:class:`controllers.alip_mpc.MpcInput` from FMU input values (missing ones at their start values); every
+    friction coefficient divided by the parameter ``mu_margin`` (the under-approximated mu of (3.20))."""
     from controllers.alip_mpc import MpcInput
 
     I = {v.name: v.start for v in FMU.variables if v.causality == "input"}
     I.update(inp)
+    margin = float(params.get("mu_margin", 1.0))
     per_step = int(params.get("per_step_terrain", 0))
     if per_step:
-        terrain = np.array([[I[f"k_x_{j}"], I[f"k_y_{j}"], I[f"mu_{j}"]] for j in range(N_MAX)])
+        terrain = np.array([[I[f"k_x_{j}"], I[f"k_y_{j}"], I[f"mu_{j}"] / margin] for j in range(N_MAX)])
     else:
-        terrain = np.tile([I["k_x"], I["k_y"], I["mu"]], (N_MAX, 1))
+        terrain = np.tile([I["k_x"], I["k_y"], I["mu"] / margin], (N_MAX, 1))
     return MpcInput(x=np.array([I[s] for s in STATE]), t_in_step=I["t_in_step"], stance=int(I["stance"]),
-                    v_x_des=I["v_x_des"], v_y_des=I["v_y_des"], k_x=I["k_x"], k_y=I["k_y"], mu=I["mu"],
+                    v_x_des=I["v_x_des"], v_y_des=I["v_y_des"], k_x=I["k_x"], k_y=I["k_y"], mu=I["mu"] / margin,
                     terrain=terrain)
 
 
@@ -111,6 +117,9 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
         params = {"robot": robot, "N_s": int(rng.integers(1, 3)), "form": int(rng.integers(-1, 2)),
                   "impact_map": int(rng.integers(-1, 2)), "per_step_terrain": int(rng.integers(0, 2)),
                   "slack_policy": int(rng.integers(0, 2))}
+        if i % 3 == 1:   # the bound and friction-margin parameters (the R5 and R3/R4 scenarios set them)
+            params.update(u_x_max=float(rng.uniform(0.15, 0.5)), x_com_max=float(rng.uniform(0.1, 0.25)),
+                          mu_margin=float(rng.uniform(1.0, 1.4)))  # mu / margin > tan 15 deg
         steps = []
         for _ in range(3):
             vx, vy = float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.3, 0.3))
@@ -190,6 +199,13 @@ def _variables():
           for j in range(N_MAX) for a in ("x", "y")]
     V.append(Integer("solves", "output", "MPC solves since initialisation: one per distinct set of inputs (reading "
                      "the outputs again, or a doStep with unchanged inputs, reuses the last solve)"))
+    V += [  # declared last: the earlier variables keep their value references
+        Real("u_x_max", "parameter", "sagittal foot-placement bound: -u_x_max <= u_x <= u_x_max; 0 = the robot's",
+             "m", start=0.0, min=0.0),
+        Real("x_com_max", "parameter", "mechanical bound -x_com_max <= x_c <= x_com_max; 0 = the robot's", "m",
+             start=0.0, min=0.0),
+        Real("mu_margin", "parameter", "the slip bounds (3.20) use mu / mu_margin for every friction input (an "
+             "under-approximated mu, Sect. 3.3.2); 1 = the thesis's literal (3.20)", "1", start=1.0, min=1.0)]
     return V
 
 

@@ -31,6 +31,14 @@ fmi2Status model_exit_initialization(ModelInstance *inst) {
     if (v->T_s > 0.0) cfg.T_s = v->T_s;
     if (v->W >= 0.0) cfg.W = v->W;
     if (v->g > 0.0) cfg.g = v->g;
+    if (v->u_x_max > 0.0) {          /* symmetric sagittal foot-placement box, as the data files' */
+        cfg.u_x_min = -v->u_x_max;
+        cfg.u_x_max = v->u_x_max;
+    }
+    if (v->x_com_max > 0.0) {        /* symmetric mechanical box on x_c */
+        cfg.x_com_min = -v->x_com_max;
+        cfg.x_com_max = v->x_com_max;
+    }
     cfg.slack_policy = v->slack_policy;
     cfg.warm_start = v->warm_start;
     cfg.max_iter = v->max_iter;
@@ -74,11 +82,11 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     in.v_y_des = v->v_y_des;
     in.k_x = v->k_x;
     in.k_y = v->k_y;
-    in.mu = v->mu;
+    in.mu = v->mu / v->mu_margin;   /* the under-approximated friction coefficient of (3.20), Sect. 3.3.2 */
     for (int j = 0; j < ALIP_MPC_NMAX; ++j) {    /* per-step terrain (Fig. 3.5) or the current one repeated */
         in.terrain[j][0] = v->per_step_terrain ? kx[j] : v->k_x;
         in.terrain[j][1] = v->per_step_terrain ? ky[j] : v->k_y;
-        in.terrain[j][2] = v->per_step_terrain ? mu[j] : v->mu;
+        in.terrain[j][2] = (v->per_step_terrain ? mu[j] : v->mu) / v->mu_margin;
     }
     /* One solve per distinct input set: the outputs (and the pending warm start) still hold the solve of these
      * very inputs, e.g. when a master reads the outputs and then calls doStep with unchanged inputs. Parameters
