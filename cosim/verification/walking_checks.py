@@ -121,6 +121,53 @@ def cassie_flat_turn():
 R_SECONDS = (10.0, 20.0)
 STANCE_SETTLED_S = 0.05  # s after a touchdown: the friction ratio of the stance phase leaves out the touchdown
                          # burst (toe/heel touchdown-release cycles within a few ms, docs/walking.md)
+#: Cassie's contact points by foot (the plant's contact order) and the foot's sign in ``walking.stance``
+FOOT_POINTS = {1: ("left_toe", "left_heel"), -1: ("right_toe", "right_heel")}
+
+
+def stance_friction(r) -> dict:
+    """Per logged sample, the friction demand at the walking law's stance foot (``walking.stance``) from the
+    plant's per-point contact forces (terrain frame: ``F_n``, ``F_t1``, ``F_t2``) and modes:
+
+    * ``single``: single support (every point of the other foot free, the stance foot in contact);
+    * ``foot``: the stance foot's resultant ratio ``|sum F_t| / sum F_n``, the quantity (3.18)-(3.20) bound;
+    * ``point``: the largest ``|F_t| / F_n`` over the stance foot's points in contact, the one that decides a slip
+      (a point slips on its own); it exceeds ``foot`` by the torsion about the normal, which a line foot carries
+      as opposite tangential forces at toe and heel (docs/walking.md, "Friction demand");
+    * ``alip``: the 3D-ALIP's demand at the plant's state: its leg force along ``r = p_CoM - p_st`` (3.17)/(3.18)
+      split on the ground under the stance contact (normal ``n`` of ``terrain.k_x, k_y``),
+      ``|r - (r.n) n| / (r.n)``; on flat ground ``|r_xy| / r_z``.
+
+    The plant's ``friction_ratio`` output is the largest point ratio over both feet: in double support it also
+    holds the landing or lifting foot (1.0 = mu in the touchdown bursts)."""
+    stance = np.asarray(r["walking.stance"])
+    n = stance.size
+    inc = {f: np.zeros(n, bool) for f in FOOT_POINTS}
+    fn = {f: np.zeros(n) for f in FOOT_POINTS}
+    ft = {f: np.zeros((2, n)) for f in FOOT_POINTS}
+    point = {f: np.zeros(n) for f in FOOT_POINTS}
+    for f, names in FOOT_POINTS.items():
+        for c in names:
+            on = np.asarray(r[f"plant.mode_{c}"]) != 0
+            N = np.asarray(r[f"plant.F_n_{c}"])
+            T = np.array([np.asarray(r[f"plant.F_t1_{c}"]), np.asarray(r[f"plant.F_t2_{c}"])])
+            inc[f] |= on
+            fn[f] += np.where(on, N, 0.0)
+            ft[f] += np.where(on, T, 0.0)
+            loaded = on & (N > 0)
+            point[f] = np.maximum(point[f], np.where(loaded, np.hypot(*T) / np.where(loaded, N, 1.0), 0.0))
+    left = stance > 0
+    sel = lambda a, b: np.where(left, a, b)  # noqa: E731 - the stance foot's value per sample
+    N_st = sel(fn[1], fn[-1])
+    T_st = np.where(left, ft[1], ft[-1])
+    single = sel(inc[1], inc[-1]) & ~sel(inc[-1], inc[1]) & (N_st > 0)
+    rel = np.array([np.asarray(r[f"plant.com_rel_{a}"]) for a in "xyz"])
+    k_x, k_y = np.asarray(r["terrain.k_x"]), np.asarray(r["terrain.k_y"])
+    normal = np.array([-k_x, -k_y, np.ones_like(k_x)]) / np.sqrt(1.0 + k_x ** 2 + k_y ** 2)
+    r_n = (rel * normal).sum(0)
+    r_t = np.sqrt(np.maximum((rel * rel).sum(0) - r_n ** 2, 0.0))
+    return {"single": single, "foot": np.hypot(*T_st) / np.where(N_st > 0, N_st, 1.0),
+            "point": sel(point[1], point[-1]), "alip": r_t / r_n}
 
 
 def walks(d: dict) -> bool:
@@ -132,9 +179,11 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
     """The measured figures of a walk ``r`` (a :class:`cosim.master.RunResult` or
     the :class:`_RunFiles` of its results folder; a bundled Cassie scenario):
     fall and its time, steps, mean CoM velocity after ``settle`` s against the command (world frame), v_z RMS,
-    CoM height above the stance contact, slip events, the friction ratio over the ground's mu (worst, and worst in
-    the stance phase at least STANCE_SETTLED_S after a touchdown; ``on_patch(p_st_x, p_st_y)`` restricts both to
-    stance feet where it is true), MPC status and IK residual."""
+    CoM height above the stance contact, slip events, the friction ratio over the ground's mu (the plant's
+    largest point ratio, worst; and in single support at least STANCE_SETTLED_S after a touchdown, from
+    :func:`stance_friction`: the stance foot's largest point ratio, its resultant ratio and the ALIP's (3.18)
+    demand, worst and 95th percentile; ``on_patch(p_st_x, p_st_y)`` restricts all of them to stance feet where it
+    is true), MPC status and IK residual."""
     m = r.metrics
     t = np.asarray(r.time)
     col = {n: np.asarray(r[n]) for n in ("plant.com_vx", "plant.com_vy", "plant.com_vz", "plant.com_rel_z",
@@ -147,7 +196,12 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
            for c in ("controller.v_x_des", "controller.v_y_des")]
     where = np.ones_like(t, bool) if on_patch is None else on_patch(col["plant.p_st_x"], col["plant.p_st_y"])
     ratio = col["plant.friction_ratio"] / col["terrain.mu"]
-    stance = where & (col["walking.t_in_step"] >= STANCE_SETTLED_S)
+    demand = stance_friction(r)
+    stance = where & (col["walking.t_in_step"] >= STANCE_SETTLED_S) & demand["single"]
+
+    def over_mu(kind: str, q: float | None = None):
+        x = demand[kind][stance] / col["terrain.mu"][stance]
+        return None if not x.size else float(x.max() if q is None else np.percentile(x, q))
     slip_times = np.array([float(e["time"]) for e in r.events if e["kind"] == "slip"])
     status = col["controller.status"]
     return {
@@ -161,8 +215,12 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
                                          float(col["plant.com_rel_z"][late].std())] if late.any() else None),
         "impacts": m["impacts"], "slip_events": int(slip_times.size),
         "worst_friction_ratio_over_mu": float(ratio[where].max()) if where.any() else None,
-        "worst_stance_friction_ratio_over_mu": float(ratio[stance].max()) if stance.any() else None,
-        "stance_friction_ratio_over_mu_p95": float(np.percentile(ratio[stance], 95)) if stance.any() else None,
+        "single_support_stance_samples": int(stance.sum()),
+        "worst_stance_friction_ratio_over_mu": over_mu("point"),
+        "stance_friction_ratio_over_mu_p95": over_mu("point", 95),
+        "worst_stance_foot_ratio_over_mu": over_mu("foot"),
+        "stance_foot_ratio_over_mu_p95": over_mu("foot", 95),
+        "stance_alip_ratio_over_mu_p95": over_mu("alip", 95),
         "mpc_status_nonzero_samples": int(np.count_nonzero(status)),
         "mpc_status_first_nonzero_s": float(t[np.flatnonzero(status)[0]]) if np.any(status) else None,
         "mpc_infeasible_samples": int(np.count_nonzero(status == 2)),
@@ -262,9 +320,11 @@ def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
     bundled scenario cassie_r3_friction_drop: the ALIP-MPC is told the friction of every horizon step
     (per_step_terrain = 1, a time schedule from the nominal gait), so its slip constraints (3.20) see the drop
-    N_s steps ahead; N_s = 8 (the scenario) against N_s = 2 (--set). Measured on the low-friction patch: the
-    worst stance-phase friction ratio over mu (50 ms after each touchdown on), its 95th percentile and the slip
-    events. Value: worst ratio/mu of N_s = 8 minus that of N_s = 2 (must be < 0: the longer horizon keeps the
+    N_s steps ahead, with the measured margin mu / 1.8 (``mu_margin``, experiments/cassie_scenarios.py);
+    N_s = 8 (the scenario) against N_s = 2 (--set). Measured on the low-friction patch, in single support 50 ms
+    after each touchdown on (:func:`stance_friction`): the stance foot's resultant friction ratio over mu (the
+    quantity (3.20) bounds), worst and 95th percentile, its largest point ratio (what slips) and the slip events.
+    Value: worst resultant ratio/mu of N_s = 8 minus that of N_s = 2 (must be < 0: the longer horizon keeps the
     ratio further under the cone), or -1 if only N_s = 2 falls; inf if N_s = 8 does not walk or the robot never
     reaches the patch. Length 10 s by default, 20 s with --full."""
     duration = count(*R_SECONDS)
@@ -273,7 +333,7 @@ def cassie_r3_friction_drop():
         return x >= R3_DROP_X
     runs = {n: run_walk("cassie_r3_friction_drop", duration, {"components.controller.parameters.N_s": n}, on_low)
             for n in (8, 2)}
-    w8, w2 = (runs[n]["worst_stance_friction_ratio_over_mu"] for n in (8, 2))
+    w8, w2 = (runs[n]["worst_stance_foot_ratio_over_mu"] for n in (8, 2))
     if not walks(runs[8]) or w8 is None:
         value = float("inf")
     elif not walks(runs[2]):
