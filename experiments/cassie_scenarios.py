@@ -67,6 +67,7 @@ class Walk:
     friction_ahead: tuple | None = None  # (x_drop, mu after): the MPC's horizon told by a time schedule
     stop_time: float = 10.0
     ramp_s: float | None = None      # default: 1.5 s per 0.5 m/s, at least 1.5 s
+    mpc_settings: tuple = ()         # further alip_mpc.fmu parameters, (name, value) pairs
     notes: tuple = field(default_factory=tuple)
 
     def ramp(self) -> float:
@@ -93,6 +94,22 @@ def _incline(axis: str, start: float, deg: float, mu: float = 1.0) -> tuple:
 #: told 1.0 and told 0.6 here; what separates them on the full-order plant is measured by the check.
 R4_MU = 0.6
 
+#: The ALIP-MPC's friction margin in R3 and R4 (alip_mpc.fmu ``mu_margin``: the slip bounds (3.20) use mu / 1.8),
+#: the under-approximated mu the thesis recommends after (3.20), sized by measurement: on the flat walk
+#: (cassie_walk_flat, 10 s, single support 50 ms after each touchdown on) the stance foot's largest point friction
+#: ratio, the one that decides a slip, is 0.387 at its 95th percentile where the ALIP's (3.18) demand at the same
+#: samples is 0.217 (1.78 times; docs/walking.md, "Friction demand").
+FRICTION_MARGIN = 1.8
+
+#: R5's foot-placement bounds (alip_mpc.fmu ``u_x_max``, ``x_com_max``). The data file's |u_x| <= 0.25 m (the
+#: public controller passes ufp_x_max / 2 = 0.25 m) caps the periodic speed at u_x / T_s = 0.83 m/s at T_s = 0.3 s,
+#: below the thesis's Cassie walks at the same T_s (Sect. 3.7: 1.5 m/s up 6 deg, Sect. 3.7.1; up to 2.1 m/s, Fig
+#: 3.6c; 1.0 m/s up 22 deg and onto 13 deg), which need |u_x| >= 0.45 m and |x_c| up to 0.225 m. R5 takes the
+#: public code's ufp_x_max = 0.5 m itself (its comment: "max is 0.8 with ratio = 1") and its mechanical rule
+#: x_c,max = ufp_max / 2 (formulate_alip_mpc_fp_opt.m) = 0.25 m; the default stays 0.25 m, the bound under which
+#: the thesis's Fig 3.5 restricts the 2-step horizon (mpc.friction_drop_horizon).
+R5_BOUNDS = (("u_x_max", 0.5), ("x_com_max", 0.25))
+
 WALKS = (
     Walk("cassie_walk_flat", "forward at 0.5 m/s on flat ground", v_x=0.5, stop_time=4.5),
     Walk("cassie_walk_flat_1step", "forward at 0.5 m/s on flat ground", v_x=0.5, foot_placement="1step",
@@ -115,27 +132,27 @@ WALKS = (
     Walk("cassie_r3_friction_drop",
          "forward at 0.5 m/s on flat ground onto mu = 0.2 from x = 3 m (R3, Fig 3.5)", v_x=0.5,
          patches=({"mu": 1.0, "x": [-math.inf, 3.0]}, {"mu": 0.2, "x": [3.0, math.inf]}), N_s=8,
-         mu_told=None, friction_ahead=(3.0, 0.2),
+         mu_told=None, friction_ahead=(3.0, 0.2), mpc_settings=(("mu_margin", FRICTION_MARGIN),),
          notes=("N_s = 2: --set components.controller.parameters.N_s=2",)),
     # R4 (Figs 3.14/3.15): 1 m/s lateral on low friction; the MPC told the true mu here, mu = 1.0 by --set
     Walk("cassie_r4_low_friction", f"sideways at 1.0 m/s on flat ground with mu = {R4_MU} (R4, Figs 3.14/3.15)",
-         v_y=1.0, patches=({"mu": R4_MU},), mu_told=R4_MU,
+         v_y=1.0, patches=({"mu": R4_MU},), mu_told=R4_MU, mpc_settings=(("mu_margin", FRICTION_MARGIN),),
          notes=("the MPC told mu = 1.0: --set components.controller.parameters.mu=1.0",)),
     # R5 (Sect. 3.7.1, Figs 3.10-3.13): steep walks
     Walk("cassie_r5_forward_slope6", "forward uphill at 1.5 m/s on a 6 deg incline (R5)", v_x=1.5,
-         patches=({"k_x": _deg(6.0), "mu": 1.0},)),
+         patches=({"k_x": _deg(6.0), "mu": 1.0},), mpc_settings=R5_BOUNDS),
     Walk("cassie_r5_lateral_slope13", "sideways uphill at 0.5 m/s on a 13 deg lateral incline (R5)", v_y=0.5,
-         patches=({"k_y": _deg(13.0), "mu": 1.0},)),
+         patches=({"k_y": _deg(13.0), "mu": 1.0},), mpc_settings=R5_BOUNDS),
     Walk("cassie_r5_forward_slope22", "forward uphill at 1.0 m/s on a 22 deg incline (R5)", v_x=1.0,
-         patches=({"k_x": _deg(22.0), "mu": 1.0},)),
+         patches=({"k_x": _deg(22.0), "mu": 1.0},), mpc_settings=R5_BOUNDS),
     Walk("cassie_r5_lateral_slope22", "sideways uphill at 0.3 m/s on a 22 deg lateral incline (R5)", v_y=0.3,
-         patches=({"k_y": _deg(22.0), "mu": 1.0},)),
+         patches=({"k_y": _deg(22.0), "mu": 1.0},), mpc_settings=R5_BOUNDS),
     Walk("cassie_r5_forward_onto_slope13",
          "forward at 1.0 m/s from flat ground onto a 13 deg incline at x = 2 m (R5, Figs 3.10/3.11)", v_x=1.0,
-         patches=_incline("x", 2.0, 13.0)),
+         patches=_incline("x", 2.0, 13.0), mpc_settings=R5_BOUNDS),
     Walk("cassie_r5_lateral_onto_slope13",
          "sideways at 0.5 m/s from flat ground onto a 13 deg lateral incline at y = 1.5 m (R5, Figs 3.12/3.13)",
-         v_y=0.5, patches=_incline("y", 1.5, 13.0)),
+         v_y=0.5, patches=_incline("y", 1.5, 13.0), mpc_settings=R5_BOUNDS),
 )
 
 
@@ -246,6 +263,7 @@ def scenario_text(w: Walk) -> str:
     fp_fmu, fp_params, fp_doc = FOOT_PLACEMENT[w.foot_placement]
     per_step = 1 if w.friction_ahead else 0
     fp_params = fp_params.format(N_s=w.N_s, per_step=per_step)
+    fp_params += "".join(f"{k} = {v!r}, " for k, v in w.mpc_settings)
     fp_doc = fp_doc.format(N_s=w.N_s)
     mu_param = f"mu = {w.mu_told!r}, " if w.mu_told is not None else ""
     if w.friction_ahead:
@@ -270,7 +288,11 @@ def scenario_text(w: Walk) -> str:
     if w.friction_ahead:
         told += (f" and the friction of each horizon step (per_step_terrain = 1, mu_j by a time schedule from the"
                  f"\n# nominal gait: mu = {w.friction_ahead[1]} where a step lands past x = {w.friction_ahead[0]} m)")
+    settings_note = {"mu_margin": "the slip bounds (3.20) use mu / {v} (a measured margin)",
+                     "u_x_max": "|u_x| <= {v} m", "x_com_max": "|x_c| <= {v} m"}
     notes = "".join(f"\n# {n}." for n in w.notes)
+    if w.mpc_settings:
+        notes += "\n# The ALIP-MPC: " + ", ".join(settings_note[k].format(v=v) for k, v in w.mpc_settings) + "."
     sin_half = math.sin(TILT_RAD / 2.0)
     slip_events = "".join(f'[[events]]\nsignal = "plant.mode_{c}"\nkind = "slip"\non = "equals"\nvalue = 2.0\n'
                           for c in ("left_toe", "left_heel", "right_toe", "right_heel"))
