@@ -88,10 +88,11 @@ def _incline(axis: str, start: float, deg: float, mu: float = 1.0) -> tuple:
 #: R4's ground friction, the issue's example 0.6. The walking law's own stance-phase friction demand on flat ground
 #: (cassie_walk_flat, 10 s, 50 ms after each touchdown on) is friction ratio 0.27 median, 0.40 p95, 0.85 max
 #: (full-order: the ALIP alone asks |x_c| / z_H < 0.1 at 0.5 m/s): on mu = 0.35 the robot falls in its first
-#: step (0.6 s, measured, whatever mu the MPC is told), so the ground must stay above ~0.45. The 1 m/s lateral
-#: ALIP gait (alip_closed_loop_flat, v_y_des = 1.0) keeps |y_c| <= 0.316 m, an ALIP ratio 0.40: the MPC's (3.20)
-#: bound for mu = 0.6 (0.48 m) does not bind it either, so the ALIP approximation predicts no difference between
-#: told 1.0 and told 0.6 here; what separates them on the full-order plant is measured by the check.
+#: step (0.6 s, measured, whatever mu the MPC is told), on 0.5 told mu = 1.0 at 0.569 s (first step, command 0.19
+#: m/s), on 0.55 told 1.0 it walks the 10 s (264 slip events): the law cannot start below ~0.5, and wherever it
+#: starts the MPC told 1.0 did not fall. The 1 m/s lateral ALIP gait (alip_closed_loop_flat, v_y_des = 1.0) keeps
+#: |y_c| <= 0.316 m, an ALIP ratio 0.40: with the margin below, told 0.6 bounds |y_c| by 0.27 m and binds it, told
+#: 1.0 (0.44 m) does not.
 R4_MU = 0.6
 
 #: The ALIP-MPC's friction margin in R3 and R4 (alip_mpc.fmu ``mu_margin``: the slip bounds (3.20) use mu / 1.8),

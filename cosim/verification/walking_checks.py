@@ -349,10 +349,11 @@ def cassie_r3_friction_drop():
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
-    (experiments/cassie_scenarios.py says why 0.35), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
-    the true mu (3.20) against the MPC told mu = 1.0 (--set). Claims: told mu = 1.0 it slips and falls (fall
-    time reported), told the true mu it walks. Value: the number of the two claims that fail (bar 0); slip events
-    and the worst friction ratio of both runs reported. Length 10 s by default, 20 s with --full."""
+    (experiments/cassie_scenarios.py says why 0.6), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
+    the true mu (3.20) against the MPC told mu = 1.0 (--set), both with the measured margin mu / 1.8
+    (``mu_margin``). Claims: told mu = 1.0 it slips and falls (fall time reported), told the true mu it walks.
+    Value: the number of the two claims that fail (bar 0); slip events and the friction ratios of both runs
+    reported. Length 10 s by default, 20 s with --full."""
     duration = count(*R_SECONDS)
     true_mu = run_walk("cassie_r4_low_friction", duration)
     told_1 = run_walk("cassie_r4_low_friction", duration, {"components.controller.parameters.mu": 1.0})
