@@ -367,15 +367,17 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
 
 
 @check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
-       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 4.706 s, 22 deg forward at 5.051 s, "
-                      "22 deg lateral at 5.592 s, lateral onto 13 deg at 5.952 s); lateral 13 deg and forward onto 13"
-                      " deg walk 10 s"))
+       known_failure=("issue 19: 4 of the 6 walks fall (22 deg forward at 7.188 s, 22 deg lateral at 5.381 s, forward "
+                      "onto 13 deg at 8.763 s, lateral onto 13 deg at 9.848 s); 6 deg forward (1.06 m/s for 1.5) and "
+                      "lateral 13 deg walk 10 s"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
     1.0 m/s forward and 0.5 m/s sideways from flat ground onto a 13 deg incline (terrain patches), each from the
-    static equilibrium on its slope (R5_CASES). Value: the number of the six walks that fall or stop early (bar
-    0); each case is listed with its outcome. Length 10 s each by default, 20 s with --full."""
+    static equilibrium on its slope (R5_CASES), the MPC with the public controller's step bounds |u_x| <= 0.5 m,
+    |x_c| <= 0.25 m (``R5_BOUNDS`` in experiments/cassie_scenarios.py: 0.25 m caps the periodic speed at 0.83 m/s).
+    Value: the number of the six walks that fall or stop early (bar 0); each case is listed with its outcome.
+    Length 10 s each by default, 20 s with --full."""
     duration = count(*R_SECONDS)
     cases = {name: run_walk(name, duration) for name in R5_CASES}
     return float(sum(not walks(d) for d in cases.values())), {"cases": cases}
