@@ -313,8 +313,9 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: N_s = 8 and N_s = 2 walk the same (no slip constraint active before the ice) and "
-                      "both fall on the mu = 0.2 patch at 7.49 s (143 slip events each)"),
+       known_failure=("issue 19: with the margin mu / 1.8 the horizons differ (mean v 0.462 and 0.473 m/s) but both "
+                      "fall on the mu = 0.2 patch (N_s = 8 at 7.879 s, N_s = 2 at 7.743 s; 158 and 153 slip events): "
+                      "the walking law's own point friction demand (line-foot torsion) exceeds 0.2"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
