@@ -345,8 +345,9 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s (272 and 271 slip events): the slip bound of mu = "
-                      "0.6 does not bind the 1 m/s lateral gait, so the controller told mu = 1.0 does not fall"),
+       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s: told 0.6 (margin 1.8) the slip bound binds (v_y "
+                      "0.627 m/s, 287 slip events), told 1.0 it does not (v_y 0.704, 271 slip events) and does not "
+                      "fall; on 0.5 the law falls in its first step whatever it is told"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
