@@ -54,3 +54,19 @@ def test_alip_demand_is_the_leg_force_split_on_the_slope():
     c, s = 1 / np.hypot(1, k), k / np.hypot(1, k)
     assert d["alip"][0] == pytest.approx(abs((c * fx + s * fz) / (-s * fx + c * fz)), rel=1e-12)
     assert stance_friction(_columns({"left_toe": (100.0, 0.0, 0.0)}, stance=1))["alip"][0] == pytest.approx(0.125)
+
+
+def test_moment_balance_closes_on_a_logged_walk(tmp_path):
+    """experiments.friction_demand on 1 s of the flat walk logged every base step: the stance foot's friction
+    ratio equals the ALIP term about its centre of pressure plus the centroidal momentum term (the moment balance
+    about the CoM) to the numerical differentiation of L_G; a wrong sign or axis in that term leaves ~0.1."""
+    import cosim
+    from experiments.friction_demand import decompose
+
+    out = tmp_path / "walk"
+    cosim.run("cassie_walk_flat", out=out, plots=False, set={"scenario.stop_time": 1.0, "logging.interval": 0.001})
+    d = decompose(out)
+    res = d["residual"][d["single"]]
+    assert d["single"].sum() > 300
+    assert np.median(res) < 0.02
+    assert np.all(d["point"][d["single"]] >= d["foot"][d["single"]] - 1e-12)   # a point never below its foot
