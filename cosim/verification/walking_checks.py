@@ -313,9 +313,9 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: with the margin mu / 1.8 the horizons differ (mean v 0.462 and 0.473 m/s) but both "
-                      "fall on the mu = 0.2 patch (N_s = 8 at 7.879 s, N_s = 2 at 7.743 s; 158 and 153 slip events): "
-                      "the walking law's own point friction demand (line-foot torsion) exceeds 0.2"),
+       known_failure=("issue 19: with the margin mu / 1.8 both horizons place the same feet up to the patch (one "
+                      "narrower step meets the lateral bound) and both fall on the mu = 0.2 patch (N_s = 8 at 7.879 s,"
+                      " N_s = 2 at 7.743 s; 158 and 153 slip events): the law's own point friction demand exceeds 0.2"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
@@ -347,7 +347,7 @@ def cassie_r3_friction_drop():
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
        known_failure=("issue 19: on mu = 0.6 both runs walk 10 s: told 0.6 (margin 1.8) the slip bound binds (v_y "
                       "0.627 m/s, 287 slip events), told 1.0 it does not (v_y 0.704, 271 slip events) and does not "
-                      "fall; on 0.5 the law falls in its first step whatever it is told"),
+                      "fall; on mu = 0.5 told 1.0 falls at 0.569 s, in its first step"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
