@@ -121,6 +121,53 @@ def cassie_flat_turn():
 R_SECONDS = (10.0, 20.0)
 STANCE_SETTLED_S = 0.05  # s after a touchdown: the friction ratio of the stance phase leaves out the touchdown
                          # burst (toe/heel touchdown-release cycles within a few ms, docs/walking.md)
+#: Cassie's contact points by foot (the plant's contact order) and the foot's sign in ``walking.stance``
+FOOT_POINTS = {1: ("left_toe", "left_heel"), -1: ("right_toe", "right_heel")}
+
+
+def stance_friction(r) -> dict:
+    """Per logged sample, the friction demand at the walking law's stance foot (``walking.stance``) from the
+    plant's per-point contact forces (terrain frame: ``F_n``, ``F_t1``, ``F_t2``) and modes:
+
+    * ``single``: single support (every point of the other foot free, the stance foot in contact);
+    * ``foot``: the stance foot's resultant ratio ``|sum F_t| / sum F_n``, the quantity (3.18)-(3.20) bound;
+    * ``point``: the largest ``|F_t| / F_n`` over the stance foot's points in contact, the one that decides a slip
+      (a point slips on its own); it exceeds ``foot`` by the torsion about the normal, which a line foot carries
+      as opposite tangential forces at toe and heel (docs/walking.md, "Friction demand");
+    * ``alip``: the 3D-ALIP's demand at the plant's state: its leg force along ``r = p_CoM - p_st`` (3.17)/(3.18)
+      split on the ground under the stance contact (normal ``n`` of ``terrain.k_x, k_y``),
+      ``|r - (r.n) n| / (r.n)``; on flat ground ``|r_xy| / r_z``.
+
+    The plant's ``friction_ratio`` output is the largest point ratio over both feet: in double support it also
+    holds the landing or lifting foot (1.0 = mu in the touchdown bursts)."""
+    stance = np.asarray(r["walking.stance"])
+    n = stance.size
+    inc = {f: np.zeros(n, bool) for f in FOOT_POINTS}
+    fn = {f: np.zeros(n) for f in FOOT_POINTS}
+    ft = {f: np.zeros((2, n)) for f in FOOT_POINTS}
+    point = {f: np.zeros(n) for f in FOOT_POINTS}
+    for f, names in FOOT_POINTS.items():
+        for c in names:
+            on = np.asarray(r[f"plant.mode_{c}"]) != 0
+            N = np.asarray(r[f"plant.F_n_{c}"])
+            T = np.array([np.asarray(r[f"plant.F_t1_{c}"]), np.asarray(r[f"plant.F_t2_{c}"])])
+            inc[f] |= on
+            fn[f] += np.where(on, N, 0.0)
+            ft[f] += np.where(on, T, 0.0)
+            loaded = on & (N > 0)
+            point[f] = np.maximum(point[f], np.where(loaded, np.hypot(*T) / np.where(loaded, N, 1.0), 0.0))
+    left = stance > 0
+    sel = lambda a, b: np.where(left, a, b)  # noqa: E731 - the stance foot's value per sample
+    N_st = sel(fn[1], fn[-1])
+    T_st = np.where(left, ft[1], ft[-1])
+    single = sel(inc[1], inc[-1]) & ~sel(inc[-1], inc[1]) & (N_st > 0)
+    rel = np.array([np.asarray(r[f"plant.com_rel_{a}"]) for a in "xyz"])
+    k_x, k_y = np.asarray(r["terrain.k_x"]), np.asarray(r["terrain.k_y"])
+    normal = np.array([-k_x, -k_y, np.ones_like(k_x)]) / np.sqrt(1.0 + k_x ** 2 + k_y ** 2)
+    r_n = (rel * normal).sum(0)
+    r_t = np.sqrt(np.maximum((rel * rel).sum(0) - r_n ** 2, 0.0))
+    return {"single": single, "foot": np.hypot(*T_st) / np.where(N_st > 0, N_st, 1.0),
+            "point": sel(point[1], point[-1]), "alip": r_t / r_n}
 
 
 def walks(d: dict) -> bool:
@@ -132,9 +179,11 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
     """The measured figures of a walk ``r`` (a :class:`cosim.master.RunResult` or
     its results folder read by :func:`cosim.results.read_results_folder`; a bundled Cassie scenario):
     fall and its time, steps, mean CoM velocity after ``settle`` s against the command (world frame), v_z RMS,
-    CoM height above the stance contact, slip events, the friction ratio over the ground's mu (worst, and worst in
-    the stance phase at least STANCE_SETTLED_S after a touchdown; ``on_patch(p_st_x, p_st_y)`` restricts both to
-    stance feet where it is true), MPC status and IK residual."""
+    CoM height above the stance contact, slip events, the friction ratio over the ground's mu (the plant's
+    largest point ratio, worst; and in single support at least STANCE_SETTLED_S after a touchdown, from
+    :func:`stance_friction`: the stance foot's largest point ratio, its resultant ratio and the ALIP's (3.18)
+    demand, worst and 95th percentile; ``on_patch(p_st_x, p_st_y)`` restricts all of them to stance feet where it
+    is true), MPC status and IK residual."""
     m = r.metrics
     t = np.asarray(r.time)
     col = {n: np.asarray(r[n]) for n in ("plant.com_vx", "plant.com_vy", "plant.com_vz", "plant.com_rel_z",
@@ -147,7 +196,12 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
            for c in ("controller.v_x_des", "controller.v_y_des")]
     where = np.ones_like(t, bool) if on_patch is None else on_patch(col["plant.p_st_x"], col["plant.p_st_y"])
     ratio = col["plant.friction_ratio"] / col["terrain.mu"]
-    stance = where & (col["walking.t_in_step"] >= STANCE_SETTLED_S)
+    demand = stance_friction(r)
+    stance = where & (col["walking.t_in_step"] >= STANCE_SETTLED_S) & demand["single"]
+
+    def over_mu(kind: str, q: float | None = None):
+        x = demand[kind][stance] / col["terrain.mu"][stance]
+        return None if not x.size else float(x.max() if q is None else np.percentile(x, q))
     slip_times = np.array([float(e["time"]) for e in r.events if e["kind"] == "slip"])
     status = col["controller.status"]
     return {
@@ -162,8 +216,12 @@ def walk_summary(r, duration: float, settle: float, on_patch=None) -> dict:
         "impacts": m["impacts"], "slip_events": int(slip_times.size),
         "frictionless_fallback_impacts": int(np.asarray(r["plant.frictionless_fallbacks"])[-1]),
         "worst_friction_ratio_over_mu": float(ratio[where].max()) if where.any() else None,
-        "worst_stance_friction_ratio_over_mu": float(ratio[stance].max()) if stance.any() else None,
-        "stance_friction_ratio_over_mu_p95": float(np.percentile(ratio[stance], 95)) if stance.any() else None,
+        "single_support_stance_samples": int(stance.sum()),
+        "worst_stance_friction_ratio_over_mu": over_mu("point"),
+        "stance_friction_ratio_over_mu_p95": over_mu("point", 95),
+        "worst_stance_foot_ratio_over_mu": over_mu("foot"),
+        "stance_foot_ratio_over_mu_p95": over_mu("foot", 95),
+        "stance_alip_ratio_over_mu_p95": over_mu("alip", 95),
         "mpc_status_nonzero_samples": int(np.count_nonzero(status)),
         "mpc_status_first_nonzero_s": float(t[np.flatnonzero(status)[0]]) if np.any(status) else None,
         "mpc_infeasible_samples": int(np.count_nonzero(status == 2)),
@@ -240,16 +298,19 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: N_s = 8 and N_s = 2 walk the same (no slip constraint active before the ice) and "
-                      "both fall on the mu = 0.2 patch at 7.49 s (143 slip events each)"),
+       known_failure=("issue 19: with the margin mu / 1.8 both horizons place the same feet up to the patch (one "
+                      "narrower step meets the lateral bound) and both fall on the mu = 0.2 patch (N_s = 8 at 7.879 s,"
+                      " N_s = 2 at 7.743 s; 158 and 153 slip events): the law's own point friction demand exceeds 0.2"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
     bundled scenario cassie_r3_friction_drop: the ALIP-MPC is told the friction of every horizon step
     (per_step_terrain = 1, a time schedule from the nominal gait), so its slip constraints (3.20) see the drop
-    N_s steps ahead; N_s = 8 (the scenario) against N_s = 2 (--set). Measured on the low-friction patch: the
-    worst stance-phase friction ratio over mu (50 ms after each touchdown on), its 95th percentile and the slip
-    events. Value: worst ratio/mu of N_s = 8 minus that of N_s = 2 (must be < 0: the longer horizon keeps the
+    N_s steps ahead, with the measured margin mu / 1.8 (``mu_margin``, experiments/cassie_scenarios.py);
+    N_s = 8 (the scenario) against N_s = 2 (--set). Measured on the low-friction patch, in single support 50 ms
+    after each touchdown on (:func:`stance_friction`): the stance foot's resultant friction ratio over mu (the
+    quantity (3.20) bounds), worst and 95th percentile, its largest point ratio (what slips) and the slip events.
+    Value: worst resultant ratio/mu of N_s = 8 minus that of N_s = 2 (must be < 0: the longer horizon keeps the
     ratio further under the cone), or -1 if only N_s = 2 falls; inf if N_s = 8 does not walk or the robot never
     reaches the patch. Length 10 s by default, 20 s with --full."""
     duration = count(*R_SECONDS)
@@ -258,7 +319,7 @@ def cassie_r3_friction_drop():
         return x >= R3_DROP_X
     runs = {n: run_walk("cassie_r3_friction_drop", duration, {"components.controller.parameters.N_s": n}, on_low)
             for n in (8, 2)}
-    w8, w2 = (runs[n]["worst_stance_friction_ratio_over_mu"] for n in (8, 2))
+    w8, w2 = (runs[n]["worst_stance_foot_ratio_over_mu"] for n in (8, 2))
     if not walks(runs[8]) or w8 is None:
         value = float("inf")
     elif not walks(runs[2]):
@@ -269,15 +330,17 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s (272 and 271 slip events): the slip bound of mu = "
-                      "0.6 does not bind the 1 m/s lateral gait, so the controller told mu = 1.0 does not fall"),
+       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s: told 0.6 (margin 1.8) the slip bound binds (v_y "
+                      "0.627 m/s, 287 slip events), told 1.0 it does not (v_y 0.704, 271 slip events) and does not "
+                      "fall; on mu = 0.5 told 1.0 falls at 0.569 s, in its first step"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
-    (experiments/cassie_scenarios.py says why 0.35), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
-    the true mu (3.20) against the MPC told mu = 1.0 (--set). Claims: told mu = 1.0 it slips and falls (fall
-    time reported), told the true mu it walks. Value: the number of the two claims that fail (bar 0); slip events
-    and the worst friction ratio of both runs reported. Length 10 s by default, 20 s with --full."""
+    (experiments/cassie_scenarios.py says why 0.6), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
+    the true mu (3.20) against the MPC told mu = 1.0 (--set), both with the measured margin mu / 1.8
+    (``mu_margin``). Claims: told mu = 1.0 it slips and falls (fall time reported), told the true mu it walks.
+    Value: the number of the two claims that fail (bar 0); slip events and the friction ratios of both runs
+    reported. Length 10 s by default, 20 s with --full."""
     duration = count(*R_SECONDS)
     true_mu = run_walk("cassie_r4_low_friction", duration)
     told_1 = run_walk("cassie_r4_low_friction", duration, {"components.controller.parameters.mu": 1.0})
@@ -291,15 +354,17 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
 
 
 @check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
-       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 4.706 s, 22 deg forward at 5.051 s, "
-                      "22 deg lateral at 5.592 s, lateral onto 13 deg at 5.952 s); lateral 13 deg and forward onto 13"
-                      " deg walk 10 s"))
+       known_failure=("issue 19: 4 of the 6 walks fall (22 deg forward at 7.188 s, 22 deg lateral at 5.381 s, forward "
+                      "onto 13 deg at 8.763 s, lateral onto 13 deg at 9.848 s); 6 deg forward (1.06 m/s for 1.5) and "
+                      "lateral 13 deg walk 10 s"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
     1.0 m/s forward and 0.5 m/s sideways from flat ground onto a 13 deg incline (terrain patches), each from the
-    static equilibrium on its slope (R5_CASES). Value: the number of the six walks that fall or stop early (bar
-    0); each case is listed with its outcome. Length 10 s each by default, 20 s with --full."""
+    static equilibrium on its slope (R5_CASES), the MPC with the public controller's step bounds |u_x| <= 0.5 m,
+    |x_c| <= 0.25 m (``R5_BOUNDS`` in experiments/cassie_scenarios.py: 0.25 m caps the periodic speed at 0.83 m/s).
+    Value: the number of the six walks that fall or stop early (bar 0); each case is listed with its outcome.
+    Length 10 s each by default, 20 s with --full."""
     duration = count(*R_SECONDS)
     cases = {name: run_walk(name, duration) for name in R5_CASES}
     return float(sum(not walks(d) for d in cases.values())), {"cases": cases}
