@@ -90,13 +90,16 @@ def test_rod_joint_damping_leaves_the_spin_about_the_rod_axis_undamped():
     """rod_spin_damping = false on Cassie's achilles rods: the generalised damping force of a rod's ball joint is
     -c (w - (e.w) e), e the rod axis (ball centre to loop point) in the joint's F frame; every other joint's force
     is unchanged."""
-    damped = plant.Plant("cassie")
+    rod_names = ("left-achilles-rod", "right-achilles-rod")
     spec = robot.load_robot("cassie")
-    assert all(b.rod_spin_damping for b in spec.bodies)  # the file's default (docs/plant.md, "Rod spin")
-    rods = [b for b in spec.bodies if b.name in ("left-achilles-rod", "right-achilles-rod")]
-    for b in rods:
-        b.rod_spin_damping = False
+    # the file's choice since issue 17 (docs/plant.md, "Rod spin"): the two achilles rods only
+    assert [b.name for b in spec.bodies if not b.rod_spin_damping] == list(rod_names)
+    rods = [b for b in spec.bodies if b.name in rod_names]
     p = plant.Plant(spec)
+    damped_spec = robot.load_robot("cassie")
+    for b in damped_spec.bodies:
+        b.rod_spin_damping = True
+    damped = plant.Plant(damped_spec)
     names = list(p.core.coordinate_names)
     snames = list(p.core.speed_names)
     rng = np.random.default_rng(17)

@@ -55,18 +55,19 @@ def _ptr(a):
     return a.ctypes.data_as(D)
 
 
-def test_c_api_reproduces_the_python_plant_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("first_step", [{}, {"init_step": 2e-4}])  # CVODE's estimate; a fixed first step
+def test_c_api_reproduces_the_python_plant_bit_for_bit(tmp_path, first_step):
     lib = _lib()
     spec = tmp_path / "rabbit.spec"
     terrain = {"kind": "slope", "k_x": -0.03, "mu": 0.9}
-    write_flat_spec(spec, "rabbit", terrain, rtol=1e-9, atol=1e-10)
+    write_flat_spec(spec, "rabbit", terrain, rtol=1e-9, atol=1e-10, **first_step)
     h = lib.plant_create(str(spec).encode())
     assert h, lib.plant_create_error().decode()
     try:
         q0 = np.array([0.0, 0.85, 0.05, math.pi - 0.25, 0.3, math.pi + 0.2, 0.2])
         u0 = np.zeros(7)
         tau = np.array([3.0, -2.0, 1.0, 0.5])
-        py = plant.Plant("rabbit", terrain=terrain, rtol=1e-9, atol=1e-10)
+        py = plant.Plant("rabbit", terrain=terrain, rtol=1e-9, atol=1e-10, **first_step)
         py.set_state(q0, u0)
         py.set_torques(tau)
         assert lib.plant_set_configuration(h, 0.0, _ptr(q0), _ptr(u0)) == 0

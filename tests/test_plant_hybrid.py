@@ -131,6 +131,54 @@ def test_save_restore_continues_bit_identically():
         p.restore(snap[:-1])
 
 
+def test_fixed_first_step_takes_one_cvode_step_per_quiet_input_and_restores_bit_identically():
+    """init_step: CVODE's first step after every restart. A block resting on the ground (sticking) needs one 1 ms
+    step per 1 ms input with init_step = 1 ms, three with CVODE's own estimate; a RABBIT landing run with a fixed
+    first step, saved between inputs, continues bit-identically (the option is all the first step depends on)."""
+    def rest(**opt):
+        p = plant.Plant("block", **opt)
+        p.set_state([0.0, 0.0, 0.0], np.zeros(3), modes={"bottom": "stick"})
+        s0 = p.core.integrator_stats()
+        for _ in range(20):
+            p.advance(p.t + 1e-3)
+        s1 = p.core.integrator_stats()
+        return {k: s1[k] - s0[k] for k in s1}
+    fixed, estimated = rest(init_step=1e-3), rest()
+    assert fixed["steps"] == 20 and fixed["err_test_fails"] == 0 and fixed["reinits"] == 20
+    assert estimated["steps"] == 60
+    p = plant.Plant("rabbit", init_step=2e-4)
+    p.set_state([0.0, 0.9, 0.05, math.pi - 0.25, 0.3, math.pi + 0.2, 0.2], np.zeros(7))
+    p.set_torques([5.0, -3.0, 2.0, 1.0])
+    for _ in range(100):
+        p.advance(p.t + 1e-3)
+    snap = p.save()
+    for _ in range(300):  # through the landing
+        p.advance(p.t + 1e-3)
+    q1, u1, n1 = p.q, p.u, p.impact_count
+    assert n1 > 0
+    p.restore(snap)
+    for _ in range(300):
+        p.advance(p.t + 1e-3)
+    assert np.array_equal(p.q, q1) and np.array_equal(p.u, u1) and p.impact_count == n1
+    with pytest.raises(ValueError, match=r"init_step must be a finite number >= 0"):
+        plant.Plant("rabbit", init_step=-1e-3)
+
+
+def test_a_zero_push_leaves_the_dynamics_bit_identical():
+    """The plant FMUs hold a push on the base at every step (zero when their inputs are): the accelerations with
+    a zero push are bitwise those without one."""
+    q = [0.0, 0.9, 0.05, math.pi - 0.25, 0.3, math.pi + 0.2, 0.2]
+    out = []
+    for push in (False, True):
+        p = plant.Plant("rabbit")
+        p.set_state(q, np.linspace(-0.5, 0.5, 7))
+        p.set_torques([5.0, -3.0, 2.0, 1.0])
+        if push:
+            p.push("torso", force=[0.0, 0.0, 0.0])
+        out.append(p.core.eval_rhs(1))
+    assert np.array_equal(out[0], out[1])
+
+
 @pytest.mark.parametrize("mu", [0.1, 0.5])
 def test_3d_block_on_a_compound_slope_slides_down_the_steepest_line(mu):
     # free (quaternion) base, 3D contact frame (n, t1, t2): a = g (sin a - mu cos a) along the steepest descent

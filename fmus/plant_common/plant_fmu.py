@@ -64,6 +64,8 @@ def sanitise(name: str) -> str:
 
 
 MAX_PATCHES = 8   # PG_MAX_PATCHES of plant_glue.h
+#: the plant FMUs' default first step after a restart (s): plant.Plant's default init_step (docs/plant.md)
+INIT_STEP = 0.0
 UNBOUNDED = 1e300  # the patch bound meaning "no bound" (as plant.robot.terrain_spec)
 
 
@@ -110,6 +112,8 @@ def terrain_parameters(k_y: bool) -> list:
         Real("atol", "parameter", "CVODE absolute tolerance", "1", start=1e-9, min=1e-16, max=1.0),
         Integer("max_num_steps", "parameter", "integrator steps allowed in one fmi2DoStep (more: the step fails "
                 "with fmi2Error and a message naming the time reached)", start=500000, min=1, max=2147483647),
+        Real("init_step", "parameter", "CVODE's first step after every restart (each fmi2DoStep and each event); "
+             "0: CVODE's own estimate", "s", start=INIT_STEP, min=0.0, max=1.0),
         *patch_parameters(k_y),
     ]
 
@@ -269,7 +273,7 @@ def reference(decl, robot: str, case: Case) -> list[dict]:
 
     terrain, v = terrain_dict(decl, case.params)
     p = plant.Plant(robot, terrain=terrain, rtol=float(v["rtol"]), atol=float(v["atol"]),
-                    max_num_steps=int(v.get("max_num_steps", 500000)))
+                    max_num_steps=int(v.get("max_num_steps", 500000)), init_step=float(v.get("init_step", INIT_STEP)))
     inputs = {x.name: x.start for x in decl.variables if x.causality == "input"}
     declared = [x.name for x in decl.variables if x.causality == "output"]
     p.set_state([v[f"q0_{sanitise(c)}"] for c in p.coordinate_names],
@@ -403,7 +407,7 @@ actuators and contact points, with `-` and `:` of those names written `_`.
   patch_i_y_max)` with friction `patch_i_mu`; the first containing patch wins and the last used one extends beyond
   every box; a scenario component with `terrain_parameters = true` gets them from `[terrain].patches`), friction
   `mu` (kinds 0-2), one friction change (`friction_change_time`
-  >= 0, to `friction_change_mu`; negative: none), CVODE `rtol`/`atol`, initial state `q0_<coordinate>` and
+  >= 0, to `friction_change_mu`; negative: none), CVODE `rtol`/`atol` and `init_step` (the first step after every restart, 0: CVODE's estimate), initial state `q0_<coordinate>` and
   `qd0_<speed>`. Coordinates: base quaternion `qw, qx, qy, qz` (world from base; normalised by the plant) and
   base origin `x, y, z` (m, world), then the joints in body order (ball joints: `<joint>_qw .. _qz`). Speeds:
   base angular velocity `wx, wy, wz` and origin velocity `vx, vy, vz`, both in world axes, then the joints

@@ -68,6 +68,7 @@ std::string terrain_records(const PgTerrain& t) {
   if (t.fc_time >= 0) s += "friction_change " + num(t.fc_time) + " " + num(t.fc_mu) + " -1\n";
   s += "option rtol " + num(t.rtol) + "\noption atol " + num(t.atol) + "\n";
   s += "option max_num_steps " + std::to_string(t.max_num_steps) + "\n";
+  s += "option init_step " + num(t.init_step) + "\n";
   return s;
 }
 

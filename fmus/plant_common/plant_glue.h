@@ -40,6 +40,7 @@ typedef struct {
     PgPatch patch[PG_MAX_PATCHES];
     double rtol, atol;          /* CVODE tolerances */
     long max_num_steps;         /* integrator steps allowed in one advance (one fmi2DoStep) */
+    double init_step;           /* CVODE's first step after every restart (s), 0: its own estimate */
 } PgTerrain;
 
 typedef struct {

@@ -109,6 +109,7 @@ PYBIND11_MODULE(_plant, m) {
       .def(py::init<>())
       .def_readwrite("method", &Options::method).def_readwrite("rtol", &Options::rtol)
       .def_readwrite("atol", &Options::atol).def_readwrite("max_step", &Options::max_step)
+      .def_readwrite("init_step", &Options::init_step)
       .def_readwrite("max_num_steps", &Options::max_num_steps)
       .def_readwrite("baumgarte_omega", &Options::baumgarte_omega)
       .def_readwrite("zeno_speed", &Options::zeno_speed).def_readwrite("zeno_count", &Options::zeno_count)

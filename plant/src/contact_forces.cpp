@@ -217,6 +217,9 @@ Dynamics HybridPlant::compute_dynamics(double t, const std::vector<Mode>& modes)
   Dynamics d;
   VectorXd rhs = model_.actuation(tau_) + model_.spring_force() - model_.bias();
   for (const ExternalForce& e : ext_) {
+    // A zero push adds nothing (the plant FMUs hold one on the base at every step when their push inputs are 0):
+    // no station Jacobian for it.
+    if (e.force.isZero(0.0) && e.rate.isZero(0.0)) continue;
     const Vector3d F = e.force + e.rate * (t - e.t0);
     rhs += model_.station_jacobian(e.body, e.point).transpose() * F;
   }

@@ -4,6 +4,8 @@
 #include "cvode_glue.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <string>
 
 namespace plant {
 
@@ -54,6 +56,11 @@ void HybridPlant::init_cvode() {
   }
   cv_check(CVodeSetMaxNumSteps(cv_->mem, opt_.max_num_steps), "CVodeSetMaxNumSteps");
   if (opt_.max_step > 0) cv_check(CVodeSetMaxStep(cv_->mem, opt_.max_step), "CVodeSetMaxStep");
+  if (!(opt_.init_step >= 0) || !std::isfinite(opt_.init_step))
+    throw std::invalid_argument("options: init_step must be a finite number >= 0 (s; 0 = CVODE's estimate), got " +
+                                std::to_string(opt_.init_step));
+  // A fixed first step depends on nothing but the options, so a restored snapshot continues bit-identically.
+  cv_check(CVodeSetInitStep(cv_->mem, opt_.init_step), "CVodeSetInitStep");
   const int nr = 2 * num_contacts();
   if (nr > 0) {
     cv_check(CVodeRootInit(cv_->mem, nr, cv_roots), "CVodeRootInit");

@@ -330,6 +330,9 @@ void Model::factor_mass() {
 
 void Model::solve_lt(double* x) const {  // L^T y = x: from the leaves to the root
   for (int i = nu_ - 1; i >= 0; --i) {
+    // A zero stays zero and adds nothing to its ancestors: a station row (non-zero only on its body's path to
+    // ground) skips every other branch.
+    if (x[i] == 0.0) continue;
     x[i] /= L_(i, i);
     for (int j = uparent_[i]; j >= 0; j = uparent_[j]) x[j] -= L_(i, j) * x[i];
   }

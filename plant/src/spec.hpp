@@ -117,6 +117,7 @@ struct Options {
   double rtol = 1e-8;
   double atol = 1e-9;
   double max_step = 0.0;          ///< s, 0 = unlimited
+  double init_step = 0.0;         ///< s: first step after every restart (CVodeReInit), 0 = CVODE's estimate
   long max_num_steps = 500000;    ///< per advance() call
   double baumgarte_omega = 20.0;  ///< rad/s, constraint stabilisation a + 2 w v + w^2 p = 0 (0 = off)
   double zeno_speed = 1e-6;       ///< m/s: an impact slower than this is plastic (sustained contact)
