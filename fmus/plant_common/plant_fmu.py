@@ -112,8 +112,6 @@ def terrain_parameters(k_y: bool) -> list:
         Real("atol", "parameter", "CVODE absolute tolerance", "1", start=1e-9, min=1e-16, max=1.0),
         Integer("max_num_steps", "parameter", "integrator steps allowed in one fmi2DoStep (more: the step fails "
                 "with fmi2Error and a message naming the time reached)", start=500000, min=1, max=2147483647),
-        Real("init_step", "parameter", "CVODE's first step after every restart (each fmi2DoStep and each event); "
-             "0: CVODE's own estimate", "s", start=INIT_STEP, min=0.0, max=1.0),
         *patch_parameters(k_y),
     ]
 
@@ -141,6 +139,19 @@ def standing_state(robot: str, clearance: float = 0.0):
     low = min(p.contact_position(c, q)[2] - p.spec.contacts[i].radius for i, c in enumerate(p.contact_names))
     q[p.coordinate_names.index("z")] += clearance - low
     return p, q, np.zeros(p.nu)
+
+
+def solver_parameters() -> list:
+    """Integrator parameters declared last (after every output), so that the value references of the older
+    variables stay as they were."""
+    return [Real("init_step", "parameter", "CVODE's first step after every restart (each fmi2DoStep and each "
+                 "event); 0: CVODE's own estimate", "s", start=INIT_STEP, min=0.0, max=1.0)]
+
+
+def first_step_parameter(j: int) -> dict:
+    """init_step of random case j: a fixed first step of 0.2 ms in every fourth case, else the default; drawn
+    without the random generator, so that the other parameters of the cases stay as they were."""
+    return {"init_step": 2e-4} if j % 4 == 3 else {}
 
 
 def robot_variables(robot: str, q0, what: str) -> list:
@@ -318,7 +329,7 @@ def random_drops(rng, n: int, decl, robot: str, q0, torque: float = 20.0) -> lis
     for j in range(n + max(1, n // 4)):
         kind = int(rng.integers(0, 3)) if j < n else 3
         params = {"terrain_kind": kind, "mu": float(rng.uniform(0.4, 1.5)),
-                  "rtol": float(10 ** rng.uniform(-9, -7)), "atol": 1e-9}
+                  "rtol": float(10 ** rng.uniform(-9, -7)), "atol": 1e-9, **first_step_parameter(j)}
         # tilt: a small rotation about a random horizontal axis, composed with the standing orientation
         ang = float(rng.uniform(0.0, 0.05))
         ax = rng.normal(size=2)
@@ -469,7 +480,7 @@ def declaration_3d(robot: str, title: str, description: str, state_max: int, che
 
     decl = FMUDeclaration(
         name=f"plant_{robot}", description=description, doc=doc,
-        variables=[*terrain_parameters(k_y=True), *robot_variables(robot, q0, title)],
+        variables=[*terrain_parameters(k_y=True), *robot_variables(robot, q0, title), *solver_parameters()],
         state=state_fields(state_max), random_cases=random_fn, reference=reference_fn,
         **build_settings(robot), step_size=1e-3, lifecycle_cycles=lifecycle_cycles, check_cases=check_cases)
     return decl

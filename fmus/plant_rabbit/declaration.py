@@ -39,11 +39,12 @@ def random_cases(rng, n: int) -> list[Case]:
     """Short RABBIT drops (up to 0.16 s, most touch down): random posture near the drop pose (lowest foot
     1-6 cm above the ground), speeds, torques, pushes, terrain and tolerances."""
     cases = []
-    for _ in range(n):
+    for j in range(n):
         kind = int(rng.integers(0, 3))
         params = {"terrain_kind": kind, "mu": float(rng.uniform(0.4, 1.5)),
                   "q0_z": float(rng.uniform(0.80, 0.85)), "q0_x": float(rng.uniform(-0.1, 0.1)),
                   "rtol": float(10 ** rng.uniform(-10, -7)), "atol": 1e-9}
+        params.update(plant_fmu.first_step_parameter(j))
         for i, c in enumerate(COORDS[2:]):
             params[f"q0_{c}"] = Q0[2 + i] + float(rng.uniform(-0.1, 0.1))
         for c in COORDS:
@@ -87,7 +88,7 @@ the Python `plant.Plant`; `plant.fmu.matches_python_plant` checks the FMU reprod
   `fmi2Error` by the generic layer.
 - **Parameters:** terrain `terrain_kind` 0 flat / 1 slope `z = k_x x` / 2 stairs (`rise`, `run`, `count`,
   `direction` +1 up / -1 down, `start_x`), friction `mu`, one friction change (`friction_change_time` >= 0, to
-  `friction_change_mu`; negative: none), CVODE `rtol`/`atol`, initial state `q0_<coord>`, `qd0_<coord>`
+  `friction_change_mu`; negative: none), CVODE `rtol`/`atol` and `init_step` (the first step after every restart, 0: CVODE's estimate), initial state `q0_<coord>`, `qd0_<coord>`
   (coordinates x, z, pitch, right_hip, right_knee, left_hip, left_knee; points touching and pressed start in
   stick).
 - **Outputs** at the communication point: `q_<coord>`, `qd_<coord>`; CoM `com_x, com_z, com_vx, com_vz`;
@@ -143,6 +144,7 @@ FMU = FMUDeclaration(
             Real(f"F_t_{c}", "output", f"{c} contact force along the terrain tangent t1", "N"))],
         Real("friction_ratio", "output", "max |F_t|/F_n over points in contact (0 if none)", "1"),
         Integer("impact_count", "output", "impacts since initialisation"),
+        *plant_fmu.solver_parameters(),
     ],
     state=plant_fmu.state_fields(STATE_MAX), random_cases=random_cases, reference=reference,
     **plant_fmu.build_settings("rabbit"),

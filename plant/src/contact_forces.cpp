@@ -195,7 +195,7 @@ void HybridPlant::solve_key(double t, const std::vector<Mode>& modes, std::vecto
   for (const auto& patch : terrain_.spec().patches) key.push_back(patch.mu);
 }
 
-Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
+const Dynamics& HybridPlant::solve(double t, const std::vector<Mode>& modes) {
   solve_key(t, modes, key_);
   for (int k = 0; k < kMemo; ++k)
     if (key_.size() == memo_key_[k].size() &&

@@ -109,7 +109,7 @@ int HybridPlant::rhs(double t, const double* x, double* xdot) {
   try {
     ++nrhs_;
     load(t, x);
-    Dynamics d = solve(t, modes());
+    const Dynamics& d = solve(t, modes());  // no copy: nothing else is solved before d is used
     const int nq = model_.nq(), nu = model_.nu();
     Eigen::Map<VectorXd>(xdot, nq) = model_.qdot(model_.u());
     Eigen::Map<VectorXd>(xdot + nq, nu) = d.udot;

@@ -15,7 +15,7 @@ constexpr double kHysteresis = 1e-13;  ///< m, touchdown guard offset (see roots
 int HybridPlant::roots(double t, const double* x, double* g) {
   try {
     load(t, x);
-    Dynamics d = solve(t, modes());
+    const Dynamics& d = solve(t, modes());  // no copy: nothing else is solved before d is used
     for (int i = 0; i < num_contacts(); ++i) {
       double ga = 1.0, gb = 1.0;
       const ContactState& c = cs_[i];

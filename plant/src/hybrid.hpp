@@ -204,7 +204,7 @@ class HybridPlant {
   /// The constrained dynamics at the model's current (q, u) for the given modes; returns one of the last few
   /// results when every input is bitwise the same (solve_key), e.g. CVODE's first right-hand side and guards
   /// after a restart at the state the mode consistency pass has just solved.
-  Dynamics solve(double t, const std::vector<Mode>& modes);
+  const Dynamics& solve(double t, const std::vector<Mode>& modes);  ///< valid until kMemo further solves
   Dynamics compute_dynamics(double t, const std::vector<Mode>& modes);
   /// Every input of compute_dynamics as doubles: t, q, u, torques, pushes, and per contact the mode, enabled flag,
   /// anchor, slip direction, patch, and the friction of every patch.
