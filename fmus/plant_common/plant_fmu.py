@@ -64,6 +64,8 @@ def sanitise(name: str) -> str:
 
 
 MAX_PATCHES = 8   # PG_MAX_PATCHES of plant_glue.h
+#: the plant FMUs' default first step after a restart (s): plant.Plant's default init_step (docs/plant.md)
+INIT_STEP = 0.0
 UNBOUNDED = 1e300  # the patch bound meaning "no bound" (as plant.robot.terrain_spec)
 
 
@@ -137,6 +139,19 @@ def standing_state(robot: str, clearance: float = 0.0):
     low = min(p.contact_position(c, q)[2] - p.spec.contacts[i].radius for i, c in enumerate(p.contact_names))
     q[p.coordinate_names.index("z")] += clearance - low
     return p, q, np.zeros(p.nu)
+
+
+def solver_parameters() -> list:
+    """Integrator parameters declared last (after every output), so that the value references of the older
+    variables stay as they were."""
+    return [Real("init_step", "parameter", "CVODE's first step after every restart (each fmi2DoStep and each "
+                 "event); 0: CVODE's own estimate", "s", start=INIT_STEP, min=0.0, max=1.0)]
+
+
+def first_step_parameter(j: int) -> dict:
+    """init_step of random case j: a fixed first step of 0.2 ms in every fourth case, else the default; drawn
+    without the random generator, so that the other parameters of the cases stay as they were."""
+    return {"init_step": 2e-4} if j % 4 == 3 else {}
 
 
 def robot_variables(robot: str, q0, what: str) -> list:
@@ -272,7 +287,7 @@ def reference(decl, robot: str, case: Case) -> list[dict]:
 
     terrain, v = terrain_dict(decl, case.params)
     p = plant.Plant(robot, terrain=terrain, rtol=float(v["rtol"]), atol=float(v["atol"]),
-                    max_num_steps=int(v.get("max_num_steps", 500000)))
+                    max_num_steps=int(v.get("max_num_steps", 500000)), init_step=float(v.get("init_step", INIT_STEP)))
     inputs = {x.name: x.start for x in decl.variables if x.causality == "input"}
     declared = [x.name for x in decl.variables if x.causality == "output"]
     p.set_state([v[f"q0_{sanitise(c)}"] for c in p.coordinate_names],
@@ -317,7 +332,7 @@ def random_drops(rng, n: int, decl, robot: str, q0, torque: float = 20.0) -> lis
     for j in range(n + max(1, n // 4)):
         kind = int(rng.integers(0, 3)) if j < n else 3
         params = {"terrain_kind": kind, "mu": float(rng.uniform(0.4, 1.5)),
-                  "rtol": float(10 ** rng.uniform(-9, -7)), "atol": 1e-9}
+                  "rtol": float(10 ** rng.uniform(-9, -7)), "atol": 1e-9, **first_step_parameter(j)}
         # tilt: a small rotation about a random horizontal axis, composed with the standing orientation
         ang = float(rng.uniform(0.0, 0.05))
         ax = rng.normal(size=2)
@@ -406,7 +421,7 @@ actuators and contact points, with `-` and `:` of those names written `_`.
   patch_i_y_max)` with friction `patch_i_mu`; the first containing patch wins and the last used one extends beyond
   every box; a scenario component with `terrain_parameters = true` gets them from `[terrain].patches`), friction
   `mu` (kinds 0-2), one friction change (`friction_change_time`
-  >= 0, to `friction_change_mu`; negative: none), CVODE `rtol`/`atol`, initial state `q0_<coordinate>` and
+  >= 0, to `friction_change_mu`; negative: none), CVODE `rtol`/`atol` and `init_step` (the first step after every restart, 0: CVODE's estimate), initial state `q0_<coordinate>` and
   `qd0_<speed>`. Coordinates: base quaternion `qw, qx, qy, qz` (world from base; normalised by the plant) and
   base origin `x, y, z` (m, world), then the joints in body order (ball joints: `<joint>_qw .. _qz`). Speeds:
   base angular velocity `wx, wy, wz` and origin velocity `vx, vy, vz`, both in world axes, then the joints
@@ -470,7 +485,7 @@ def declaration_3d(robot: str, title: str, description: str, state_max: int, che
 
     decl = FMUDeclaration(
         name=f"plant_{robot}", description=description, doc=doc,
-        variables=[*terrain_parameters(k_y=True), *robot_variables(robot, q0, title)],
+        variables=[*terrain_parameters(k_y=True), *robot_variables(robot, q0, title), *solver_parameters()],
         state=state_fields(state_max), random_cases=random_fn, reference=reference_fn,
         **build_settings(robot), step_size=1e-3, lifecycle_cycles=lifecycle_cycles, check_cases=check_cases)
     return decl

@@ -195,7 +195,7 @@ void HybridPlant::solve_key(double t, const std::vector<Mode>& modes, std::vecto
   for (const auto& patch : terrain_.spec().patches) key.push_back(patch.mu);
 }
 
-Dynamics HybridPlant::solve(double t, const std::vector<Mode>& modes) {
+const Dynamics& HybridPlant::solve(double t, const std::vector<Mode>& modes) {
   solve_key(t, modes, key_);
   for (int k = 0; k < kMemo; ++k)
     if (key_.size() == memo_key_[k].size() &&
@@ -217,6 +217,9 @@ Dynamics HybridPlant::compute_dynamics(double t, const std::vector<Mode>& modes)
   Dynamics d;
   VectorXd rhs = model_.actuation(tau_) + model_.spring_force() - model_.bias();
   for (const ExternalForce& e : ext_) {
+    // A zero push adds nothing (the plant FMUs hold one on the base at every step when their push inputs are 0):
+    // no station Jacobian for it.
+    if (e.force.isZero(0.0) && e.rate.isZero(0.0)) continue;
     const Vector3d F = e.force + e.rate * (t - e.t0);
     rhs += model_.station_jacobian(e.body, e.point).transpose() * F;
   }
