@@ -19,8 +19,18 @@ Outputs (3.22), all measured in the heading frame (yaw of the pelvis, ``R_z(psi)
 6.-8. ``p_st->sw``: swing foot point minus stance foot point, in the heading frame,
 9. absolute swing toe pitch: the angle of the swing foot's heel->toe line above the horizontal, along the heading.
 
-The foot point of a leg is the midpoint of its toe and heel contact sphere centres; the stance point of the ALIP
-state and of output 5 is that point moved by one contact radius onto the ground (along the terrain normal).
+Foot point
+----------
+The foot point of a leg is ``heel + f (toe - heel)`` on the line of its toe and heel contact sphere centres; the
+stance point of the ALIP state and of output 5 is that point moved by one contact radius onto the ground (along
+the terrain normal). ``f`` ([robot] foot_point of the data file): ``"under_joint"`` puts the point on the line
+nearest to the foot joint's axis (robot file; 0.375 from the heel on Cassie). With the stance toe passive the
+joint carries no torque, so the ground force of a flat stance foot passes through its axis and the centre of
+pressure lies under it (plus ``h F_x/F_z``, h = 0.057 m the axis height, zero on average over a step): the ALIP
+pivot of (3.10) is there. The midpoint (``"midpoint"``, f = 0.5, the law before) is 0.02 m ahead of it on Cassie,
+and the ALIP state measured about it carried that offset in x_c: a forward drift of 0.06 m/s at zero command
+(docs/walking.md, "The forward drift"). The swing target (outputs 6-8, the MPC's contact to contact placement) and
+the gravity feedforward use the same point.
 
 References (3.23)
 -----------------
@@ -109,6 +119,7 @@ class WalkingConfig:
     toe: str
     heel: str
     contact_radius: float
+    foot_point_fraction: float  # the foot point heel + f (toe - heel) (module docstring, "Foot point")
     z_cl: float
     s_cl: float
     height_blend_s: float
@@ -171,7 +182,10 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         chain_springs=tuple(get("robot", "chain_springs", list)),
         tarsus_offset=math.radians(get("robot", "tarsus_offset_deg")), pelvis=get("robot", "pelvis", str),
         foot_body=get("robot", "foot_body", str), toe=get("robot", "toe", str), heel=get("robot", "heel", str),
-        contact_radius=get("robot", "contact_radius"), z_cl=get("reference", "z_cl"), s_cl=s_cl,
+        contact_radius=get("robot", "contact_radius"),
+        foot_point_fraction=foot_point_fraction(robot, get("robot", "foot_point", str), path.name,
+                                                get("robot", "toe", str), get("robot", "heel", str)),
+        z_cl=get("reference", "z_cl"), s_cl=s_cl,
         height_blend_s=get("reference", "height_blend_s"), height_bezier=tuple(c / bez[-1] for c in bez),
         step_time_min=get("reference", "step_time_min"), step_time_max=get("reference", "step_time_max"),
         heading_gain=get("reference", "heading_gain"),
@@ -182,6 +196,43 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
                      if k in ("pitch", "roll")},
         swing_reaction=bool(data.get("torso", {}).get("swing_reaction", False)),
         pelvis_height_min=get("fall", "pelvis_height_min"), tilt_max=get("fall", "tilt_max"))
+
+
+def foot_point_fraction(robot: str, rule: str, source: str, toe: str, heel: str) -> float:
+    """The fraction ``f`` of a foot's heel->toe line (sphere centres) where the law's foot point sits
+    (``heel + f (toe - heel)``): ``"midpoint"`` 0.5; ``"under_joint"`` the point of the line nearest to the foot
+    joint's axis in the robot file (the foot body's joint; its axis passes through the body frame origin), the
+    same on both feet (module docstring, "Foot point")."""
+    if rule == "midpoint":
+        return 0.5
+    if rule != "under_joint":
+        raise ParameterError(f"{source}: [robot] foot_point: expected 'under_joint' or 'midpoint', got {rule!r}")
+    from models.robot_file import read_robot_file
+
+    data = read_robot_file(robot)
+    contacts = {c.name: c for c in data.contacts}
+    fractions = []
+    for name, c in contacts.items():
+        if not name.endswith("-" + toe):
+            continue
+        h = contacts.get(name[: -len(toe)] + heel)
+        if h is None or h.body != c.body:
+            raise ParameterError(f"{source}: [robot] foot_point: contact {name!r} has no heel "
+                                 f"{name[: -len(toe)] + heel!r} on its body {c.body!r} in the robot file")
+        axis = data.body(c.body).axis
+        e = np.asarray(c.pos, float) - np.asarray(h.pos, float)
+        # closest point of the line heel + f e to the axis line through the origin: (heel + f e) . (I - a a^T)
+        # is orthogonal to e in the plane normal to a
+        P = np.eye(3) - np.outer(axis, axis)
+        ee = e @ P @ e
+        if ee < 1e-12 * (e @ e):
+            raise ParameterError(f"{source}: [robot] foot_point: the toe-heel line of {c.body!r} is parallel to "
+                                 f"its joint axis; 'under_joint' needs them crossed")
+        fractions.append(float(-(np.asarray(h.pos, float) @ P @ e) / ee))
+    if not fractions or max(fractions) - min(fractions) > 1e-9:
+        raise ParameterError(f"{source}: [robot] foot_point 'under_joint': the feet give fractions {fractions}; "
+                             "expected one value for all feet")
+    return fractions[0]
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -443,11 +494,17 @@ class WalkingController:
         """(toe, heel) sphere centres of the foot of ``sigma`` (world)."""
         return tuple(self.kin.position(*self.points[c], q) for c in self.contact_names(sigma))
 
+    def foot_point(self, toe, heel):
+        """The foot point ``heel + f (toe - heel)`` of a foot's toe and heel (positions or Jacobians: the point is
+        fixed in the foot, so its Jacobian is the same combination)."""
+        f = self.cfg.foot_point_fraction
+        return f * toe + (1.0 - f) * heel
+
     def stance_point(self, q, sigma: int, k_x: float, k_y: float) -> np.ndarray:
-        """Midpoint of the stance foot's sphere centres moved one radius onto the ground (the ALIP pivot)."""
+        """The stance foot point moved one radius onto the ground (the ALIP pivot)."""
         toe, heel = self.foot_points(sigma, q)
         n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(1 + k_x * k_x + k_y * k_y)
-        return 0.5 * (toe + heel) - self.cfg.contact_radius * n
+        return self.foot_point(toe, heel) - self.cfg.contact_radius * n
 
     def heading(self, q) -> float:
         return euler_zyx(quat_matrix(q[self.iquat:self.iquat + 4]))[0]
@@ -499,7 +556,7 @@ class WalkingController:
         c_st, c_sw = self.contact_names(sigma), self.contact_names(-sigma)
         p_st = self.stance_point(q, sigma, k_x, k_y)
         toe_sw, heel_sw = (self.kin.position(*self.points[c], q) for c in c_sw)
-        p_sw = 0.5 * (toe_sw + heel_sw)
+        p_sw = self.foot_point(toe_sw, heel_sw)
         p_st_c = p_st + self.cfg.contact_radius * np.array([-k_x, -k_y, 1.0]) / math.sqrt(1 + k_x**2 + k_y**2)
         com = self.kin.com(q)
         rel = com - p_st
@@ -514,11 +571,11 @@ class WalkingController:
         J[0:2] = er @ S[self.iw:self.iw + 3]
         J[2] = S[self.iu[self.jname(st, "hip_yaw")]]
         J[3] = S[self.iu[self.jname(sw, "hip_yaw")]]
-        Jst = 0.5 * sum(self.kin.point_jacobian(*self.points[c], q) for c in c_st) @ S
+        Jst = self.foot_point(*(self.kin.point_jacobian(*self.points[c], q) for c in c_st)) @ S
         Jtoe, Jheel = (self.kin.point_jacobian(*self.points[c], q) @ S for c in c_sw)
         Jcom = self.kin.com_jacobian(q, S)
         J[4] = np.array([-k_x, -k_y, 1.0]) @ (Jcom - Jst)
-        J[5:8] = Rh @ (0.5 * (Jtoe + Jheel) - Jst)
+        J[5:8] = Rh @ (self.foot_point(Jtoe, Jheel) - Jst)
         dd = Rh @ (Jtoe - Jheel)
         # pitch = atan2(d_z, d_x), d the heel->toe line in the heading frame: d pitch = (d_x dd_z - d_z dd_x)/(d_x^2 + d_z^2)
         J[8] = (d[0] * dd[2] - d[2] * dd[0]) / (d[0] * d[0] + d[2] * d[2])
@@ -583,7 +640,7 @@ class WalkingController:
         ``tau = -J_leg^T F`` (module docstring)."""
         st = self.leg(sigma)
         tau = np.zeros(len(self.motor_joints))
-        Jst = 0.5 * sum(self.kin.point_jacobian(*self.points[c], q) for c in self.contact_names(sigma))
+        Jst = self.foot_point(*(self.kin.point_jacobian(*self.points[c], q) for c in self.contact_names(sigma)))
         rel = self.kin.com(q) - self.stance_point(q, sigma, k_x, k_y)
         F = self.mass * self.cfg.alip.g * rel / rel[2]
         for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee"):

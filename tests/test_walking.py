@@ -170,9 +170,45 @@ def test_alip_state_at_rest_is_the_com_offset_with_zero_momentum(ctl, standing):
     p, q = standing
     x = ctl.alip_state(q, np.zeros(p.core.nu), 1, 0.0, 0.0)
     toe, heel = p.contact_position("left-toe", q), p.contact_position("left-heel", q)
-    rel = rot_z(ctl.heading(q)).T @ (p.com(q, np.zeros(p.core.nu)) - (0.5 * (toe + heel) - [0.0, 0.0, 0.02]))
+    f = ctl.cfg.foot_point_fraction
+    rel = rot_z(ctl.heading(q)).T @ (p.com(q, np.zeros(p.core.nu)) - (heel + f * (toe - heel) - [0.0, 0.0, 0.02]))
     np.testing.assert_allclose(x[:2], rel[:2], atol=1e-12)
     assert np.abs(x[2:]).max() < 1e-12
+
+
+def test_foot_point_lies_under_the_foot_joint_axis(cfg, ctl, standing):
+    """The law's foot point ('under_joint'): the point of the toe-heel line nearest the passive foot joint's
+    axis, where a flat stance foot's ground force acts (the joint carries no torque). In the world at the
+    standing pose: the line from the joint axis to the point is perpendicular to the toe-heel line and to the
+    axis (both feet); Cassie's point is 0.375 of the line from the heel."""
+    from models.kinematics import Kinematics
+    from models.robot_file import read_robot_file
+
+    p, q = standing
+    k = Kinematics("cassie")
+    data = read_robot_file("cassie")
+    assert cfg.foot_point_fraction == pytest.approx(0.375, abs=1e-4)
+    for sigma, leg in ((1, "left"), (-1, "right")):
+        toe, heel = ctl.foot_points(sigma, q)
+        point = ctl.foot_point(toe, heel)
+        body = f"{leg}-foot"
+        joint = np.array(k.function(f"j_{leg}", {"p": k.position(body, np.zeros(3))})(q=q)["p"]).ravel()
+        R = np.array(k.function(f"R_{leg}", {"R": k.rotation(body)})(q=q)["R"])
+        axis = R @ data.body(body).axis
+        d = point - joint
+        assert abs(d @ (toe - heel)) < 1e-12 and abs(d @ axis) < 1e-12
+        assert np.linalg.norm(d) > 0.02  # the axis is above the line (0.037 m on Cassie): a real offset
+
+
+def test_foot_point_midpoint_rule_and_bad_rule(tmp_path):
+    from controllers.walking import DATA_DIR
+    text = (DATA_DIR / "walking_cassie.toml").read_text()
+    bad = tmp_path / "walking_cassie.toml"
+    bad.write_text(text.replace('foot_point = "under_joint"', 'foot_point = "midpoint"'))
+    assert load_walking_config("cassie", bad).foot_point_fraction == 0.5
+    bad.write_text(text.replace('foot_point = "under_joint"', 'foot_point = "ankle"'))
+    with pytest.raises(ParameterError, match=r"walking_cassie.toml: \[robot\] foot_point: expected"):
+        load_walking_config("cassie", bad)
 
 
 def test_step_ends_on_a_swing_touchdown_after_the_minimum_time_or_at_the_guard(cfg, standing):

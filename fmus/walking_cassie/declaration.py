@@ -63,7 +63,8 @@ def _params_of(cfg, total_mass) -> dict:
          "s_cl": cfg.s_cl, "height_blend_s": cfg.height_blend_s, "step_time_min": cfg.step_time_min,
          "step_time_max": cfg.step_time_max,
          "heading_gain": cfg.heading_gain, "heading_correction_max": cfg.heading_correction_max, "tarsus_offset": cfg.tarsus_offset,
-         "contact_radius": cfg.contact_radius, "ik_iterations": cfg.ik_iterations, "ik_step_cap": cfg.ik_step_cap,
+         "contact_radius": cfg.contact_radius,
+         "foot_point_fraction": cfg.foot_point_fraction, "ik_iterations": cfg.ik_iterations, "ik_step_cap": cfg.ik_step_cap,
          "swing_reaction": int(cfg.swing_reaction), "stance0": 1}
     for r in ROLES:
         kp, kd = cfg.gains[cfg.joint[r]]
@@ -93,6 +94,7 @@ def _controller_with(P: dict):
                   step_time_min=P["step_time_min"], step_time_max=P["step_time_max"],
                   heading_gain=P["heading_gain"], heading_correction_max=P["heading_correction_max"],
                   tarsus_offset=P["tarsus_offset"], contact_radius=P["contact_radius"],
+                  foot_point_fraction=P["foot_point_fraction"],
                   ik_iterations=int(P["ik_iterations"]), ik_step_cap=P["ik_step_cap"], gains=gains,
                   stance_gains=stance_gains,
                   torso_gains={a: (P[f"kp_torso_{a}"], P[f"kd_torso_{a}"]) for a in ("pitch", "roll")},
@@ -148,6 +150,7 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
             P["kp_knee"] = float(rng.uniform(200, 800))
             P["heading_gain"] = float(rng.uniform(0.0, 2.0))
             P["heading_correction_max"] = float(rng.uniform(0.0, 0.3))
+            P["foot_point_fraction"] = float(rng.uniform(0.3, 0.7))
         q = q0.copy()
         q[7:] += rng.normal(scale=0.05, size=q.size - 7)
         _unit_ball_quaternions(q, qn)
@@ -244,6 +247,9 @@ def _variables():
              start=P["tarsus_offset"]),
         Real("contact_radius", "parameter", "contact sphere radius (stance point on the ground)", "m",
              start=P["contact_radius"], min=0.0),
+        Real("foot_point_fraction", "parameter", "foot point = heel + f (toe - heel): ALIP pivot, outputs 5-8, "
+             "gravity feedforward (data: under the foot joint)", "1", start=P["foot_point_fraction"], min=0.0,
+             max=1.0),
         Integer("ik_iterations", "parameter", "Newton steps of the IK per call", start=P["ik_iterations"], min=1,
                 max=20),
         Real("ik_step_cap", "parameter", "largest IK step per component", "rad", start=P["ik_step_cap"], min=1e-6),

@@ -166,11 +166,16 @@ static void normal_of(double kx, double ky, double *n) {
     n[0] = -kx / d; n[1] = -ky / d; n[2] = 1.0 / d;
 }
 
+/* the foot point heel + f (toe - heel) of a toe and a heel value (position or Jacobian entry) */
+static double foot_point(const ModelVariables *v, double toe, double heel) {
+    return v->foot_point_fraction * toe + (1.0 - v->foot_point_fraction) * heel;
+}
+
 static void stance_point(const ModelVariables *v, const Kin *K, int sigma, double kx, double ky, double *p) {
     double n[3];
     int i, a = pt_toe(sigma);
     normal_of(kx, ky, n);
-    for (i = 0; i < 3; i++) p[i] = 0.5 * (K->p[a][i] + K->p[a + 1][i]) - v->contact_radius * n[i];
+    for (i = 0; i < 3; i++) p[i] = foot_point(v, K->p[a][i], K->p[a + 1][i]) - v->contact_radius * n[i];
 }
 
 /* IK column k -> (speed a, tarsus speed b or -1) */
@@ -198,7 +203,7 @@ static void outputs(const Ctx *c, const double *q, const Kin *K, int sigma, doub
     stance_point(v, K, sigma, kx, ky, p_st);
     normal_of(kx, ky, n);
     for (i = 0; i < 3; i++) {
-        p_sw[i] = 0.5 * (K->p[w][i] + K->p[w + 1][i]);
+        p_sw[i] = foot_point(v, K->p[w][i], K->p[w + 1][i]);
         p_st_c[i] = p_st[i] + v->contact_radius * n[i];
         rel[i] = K->com[i] - p_st[i];
         dvec[i] = K->p[w][i] - K->p[w + 1][i];
@@ -214,7 +219,7 @@ static void outputs(const Ctx *c, const double *q, const Kin *K, int sigma, doub
     {
         double er[2][3], Jm[3 * NU];
         euler_rate_rows(yaw, pitch, er);
-        for (i = 0; i < 3 * NU; i++) Jm[i] = 0.5 * (K->J[a][i] + K->J[a + 1][i]);
+        for (i = 0; i < 3 * NU; i++) Jm[i] = foot_point(v, K->J[a][i], K->J[a + 1][i]);
         for (k = 0; k < NC; k++) {
             int ca, cb;
             double jst[3], jt[3], jh[3], jc[3], x[3], y[3];
@@ -228,7 +233,7 @@ static void outputs(const Ctx *c, const double *q, const Kin *K, int sigma, doub
             colJ(K->J[w + 1], ca, cb, jh);
             colJ(K->Jcom, ca, cb, jc);
             J[4][k] = -kx * (jc[0] - jst[0]) + -ky * (jc[1] - jst[1]) + 1.0 * (jc[2] - jst[2]);
-            for (i = 0; i < 3; i++) x[i] = 0.5 * (jt[i] + jh[i]) - jst[i];
+            for (i = 0; i < 3; i++) x[i] = foot_point(v, jt[i], jh[i]) - jst[i];
             rot_zT(psi, x, y);
             J[5][k] = y[0]; J[6][k] = y[1]; J[7][k] = y[2];
             for (i = 0; i < 3; i++) x[i] = jt[i] - jh[i];
@@ -521,7 +526,7 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
     {
         double Jst[3 * NU], F[3], g[10] = {0};
         int a = pt_toe(sigma), i;
-        for (i = 0; i < 3 * NU; i++) Jst[i] = 0.5 * (K.J[a][i] + K.J[a + 1][i]);
+        for (i = 0; i < 3 * NU; i++) Jst[i] = foot_point(v, K.J[a][i], K.J[a + 1][i]);
         stance_point(v, &K, sigma, kx, ky, p_st);
         for (i = 0; i < 3; i++) rel[i] = K.com[i] - p_st[i];
         for (i = 0; i < 3; i++) F[i] = v->m * v->g * rel[i] / rel[2];
