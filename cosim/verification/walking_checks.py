@@ -80,10 +80,7 @@ def cassie_flat_forward():
 
 
 @check("walking.cassie.flat_lateral", tolerance=0.1, unit="m/s", slow=True,
-       equations=("(3.21)", "(3.22)", "(3.23)"),
-       known_failure=("issue 19: walks 10 s (33 steps) since the contact rework, but drifts forward: mean velocity "
-                      "(0.109, 0.276) m/s for (0, 0.3), error 0.112 (bar 0.1); the same 0.11 m/s forward drift when "
-                      "stepping in place (R1), cause not found (docs/walking.md)"))
+       equations=("(3.21)", "(3.22)", "(3.23)"))
 def cassie_flat_lateral():
     """Cassie walks sideways at 0.3 m/s on flat ground (mu = 1) in the bundled scenario cassie_walk_flat_lateral
     (the three FMUs as in walking.cassie.flat_forward; the lateral command enters the MPC through L^x,offset of
