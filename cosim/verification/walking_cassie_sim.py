@@ -72,17 +72,18 @@ def _cross_matrix(a) -> np.ndarray:
 def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn_rate: float = 0.0,
          control_dt: float = 1e-3, mpc_every: int = 4, mu: float = 1.0, N_s: int = 4, wall_limit: float = math.inf,
          settle_s: float = 3.0, ramp_s: float = 0.0, record: bool = False, k_x: float = 0.0,
-         k_y: float = 0.0) -> dict:
+         k_y: float = 0.0, controller=None) -> dict:
     """Walk Cassie from its static standing equilibrium on the plane ``z = k_x x + k_y y`` (flat by default; the
     law and the MPC are told the slopes); returns the measured quantities. The velocity command rises linearly
-    from 0 over ``ramp_s`` (0: a step to the command at t = 0)."""
+    from 0 over ``ramp_s`` (0: a step to the command at t = 0). ``controller``: the walking law (default
+    ``walking_controller("cassie")``, the data file's law)."""
     import plant
     from controllers.alip_mpc import MpcInput
     from controllers.walking import euler_zyx, quat_matrix, rot_z, walking_controller
     from fmus.alip_mpc_fmu import MpcFmu, fmu_params
 
     p, eq = slope_standing(k_x, k_y, mu)
-    ctl = walking_controller("cassie")
+    ctl = controller if controller is not None else walking_controller("cassie")
     cfg = ctl.cfg
     q0 = eq.q.copy()
     p.set_torques(eq.tau)
@@ -104,7 +105,8 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
     first = True
     n = 0
     rec = {k: [] for k in ("t", "stance", "t_in_step", "alip", "errors", "ik_residual", "v", "u_fp", "status",
-                           "tau", "z", "stance_points_down", "q", "com", "p_st", "yaw")}
+                           "tau", "z", "stance_points_down", "q", "com", "p_st", "yaw", "u", "step_ended",
+                           "contact_forces", "contact_positions")}
     fell_at, fall_reason, integrator_error = None, None, None
     statuses = []
     t_wall = time.perf_counter()
@@ -132,12 +134,17 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
             rec["tau"].append(out.tau), rec["z"].append(z_rel), rec["yaw"].append(ctl.heading(q))
             rec["q"].append(q.copy()), rec["com"].append(p.com()), rec["p_st"].append(p_st)
             rec["stance_points_down"].append(sum(modes[c] != "free" for c in ctl.contact_names(out.stance)))
+            rec["u"].append(u.copy()), rec["step_ended"].append(out.step_ended)
             if z_rel < cfg.pelvis_height_min or max(abs(pitch), abs(roll)) > cfg.tilt_max:
                 fell_at = p.t
                 fall_reason = (f"pelvis {z_rel:.3f} m above the stance point" if z_rel < cfg.pelvis_height_min
                                else f"pelvis tilt pitch {pitch:.3f} roll {roll:.3f} rad")
                 break
             p.set_torques(out.tau)
+            if record:  # the contact forces under these torques (world, on the robot) and the sphere centres
+                forces = p.contact_forces()
+                rec["contact_forces"].append([forces[c] for c in p.contact_names])
+                rec["contact_positions"].append([p.contact_position(c, q) for c in p.contact_names])
             p.advance(p.t + control_dt)
             n += 1
     except plant.IntegratorError as exc:  # reported, the run stops with its results
@@ -172,5 +179,6 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
     }
     if record:
         out["record"] = {k: np.array(v) for k, v in rec.items()}
+        out["record"]["contact_names"] = list(p.contact_names)
         out["event_log"] = [(e.t, e.kind, getattr(e, "contact", None)) for e in p.event_log]
     return out
