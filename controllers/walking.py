@@ -59,9 +59,14 @@ Inverse kinematics (Appendix B.1 style)
 ---------------------------------------
 Unknowns: the pelvis pose (6, in the plant's speed coordinates: world angular and linear velocity) and the nine
 motor joints other than the stance toe (stance hip roll, yaw, pitch, knee; swing hip roll, yaw, pitch, knee, toe).
-Cassie's closed chain is approximated by ``q_tarsus = -q_knee - q_shin - q_heel_spring + 13 deg`` (the spring
-deflections held at their measured values; with the springs at rest it is the public code's rule), so a knee
-step moves the tarsus by minus the same amount. The stance toe joint and the springs are held at their measured
+Cassie's closed chain is approximated by its slope: a knee step moves the tarsus by minus the same amount (the
+public code's rule ``q_tarsus = -q_knee + 13 deg``, the springs held), anchored at the measured state:
+``q_tarsus = q_tarsus,meas - (q_knee - q_knee,meas)``, so the IK's model of the robot is exact at the measured
+state. (The rule's absolute form ``q_tarsus = -q_knee - q_shin - q_heel_spring + 13 deg``, which the law used
+before, is 3.6 mrad off at the standing equilibrium but 17 mrad off on a loaded stance leg and -10 mrad on the
+swing leg while walking: the IK then saw a pelvis pitched 17 mrad from the measured one and held the torso
+leaning forward by about that, which put the swing foot 1.2 cm short of the placement at touchdown; measured,
+docs/walking.md.) The stance toe joint and the springs are held at their measured
 values, and the stance foot's pose is pinned at its measured pose (its toe, heel and a third point one
 decimetre off the toe-heel line: 9 rows of rank 6). Rows: the nine outputs at their references and the nine pin
 rows; Newton steps ``dz = J^+ r`` (least squares by Householder QR: J has full column rank), each component
@@ -537,8 +542,18 @@ class WalkingController:
                 q[self.iq[n.replace(self.cfg.joint["knee"], self.cfg.joint["tarsus"])]] -= dz[6 + k]
         return q
 
+    def chain_from_measured(self, q, q_meas) -> np.ndarray:
+        """Set each tarsus of ``q`` by the closed chain's slope from the measured state:
+        ``q_tarsus = q_tarsus,meas - (q_knee - q_knee,meas)`` (module docstring, "Inverse kinematics")."""
+        q = q.copy()
+        for leg in self.cfg.legs:
+            t, k = self.iq[self.jname(leg, "tarsus")], self.iq[self.jname(leg, "knee")]
+            q[t] = q_meas[t] - (q[k] - q_meas[k])
+        return q
+
     def enforce_chain(self, q) -> np.ndarray:
-        """Set each tarsus by the closed-chain rule from its knee and the measured springs."""
+        """Set each tarsus by the closed-chain rule's absolute form from its knee and the measured springs (the
+        public rule; the IK uses :meth:`chain_from_measured`)."""
         q = q.copy()
         for leg in self.cfg.legs:
             springs = sum(q[self.iq[f"{leg}-{s}"]] for s in self.cfg.chain_springs)
@@ -601,7 +616,7 @@ class WalkingController:
             for n in names:
                 if n != self.jname(st, "foot"):
                     q[self.iq[n]] = q_warm[self.iq[n]]
-        q = self.enforce_chain(q)
+        q = self.chain_from_measured(q, q_meas)
         pin_target, _ = self._pins(q_meas, sigma)
         cap = self.cfg.ik_step_cap
         for _ in range(self.cfg.ik_iterations):

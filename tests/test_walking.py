@@ -166,6 +166,23 @@ def test_closed_chain_rule_is_within_4_mrad_at_the_standing_equilibrium(ctl, sta
     assert max(err) < 4e-3
 
 
+def test_ik_closed_chain_is_exact_at_the_measured_state(ctl, standing):
+    """The IK anchors the closed chain at the measured tarsus (slope -1 in the knee): a measured state whose tarsus
+    is off the public rule (here by 20 mrad, walking measured 17 on the stance leg) with its own outputs as
+    targets is already a solution, so the IK returns it unchanged (the rule's absolute form would reset the
+    tarsus and move the pelvis, knee and hip to compensate)."""
+    p, q = standing
+    q = q.copy()
+    for leg in ("left", "right"):
+        q[ctl.iq[f"{leg}-tarsus"]] += 0.02
+    psi = ctl.heading(q)
+    for sigma in (1, -1):
+        h, _ = ctl.outputs(q, sigma, 0.0, 0.0, psi)
+        q_d, _, res = ctl.inverse_kinematics(q, None, h, np.zeros(N_OUT), sigma, 0.0, 0.0, psi)
+        assert res < 1e-10
+        np.testing.assert_allclose(q_d, q, atol=1e-10)
+
+
 def test_alip_state_at_rest_is_the_com_offset_with_zero_momentum(ctl, standing):
     p, q = standing
     x = ctl.alip_state(q, np.zeros(p.core.nu), 1, 0.0, 0.0)

@@ -62,7 +62,7 @@ def _params_of(cfg, total_mass) -> dict:
     P = {"T_s": cfg.alip.T_s, "z_H": cfg.alip.z_H, "g": cfg.alip.g, "m": total_mass, "z_cl": cfg.z_cl,
          "s_cl": cfg.s_cl, "height_blend_s": cfg.height_blend_s, "step_time_min": cfg.step_time_min,
          "step_time_max": cfg.step_time_max,
-         "heading_gain": cfg.heading_gain, "heading_correction_max": cfg.heading_correction_max, "tarsus_offset": cfg.tarsus_offset,
+         "heading_gain": cfg.heading_gain, "heading_correction_max": cfg.heading_correction_max,
          "contact_radius": cfg.contact_radius,
          "foot_point_fraction": cfg.foot_point_fraction, "ik_iterations": cfg.ik_iterations, "ik_step_cap": cfg.ik_step_cap,
          "swing_reaction": int(cfg.swing_reaction), "stance0": 1}
@@ -93,7 +93,7 @@ def _controller_with(P: dict):
                   height_bezier=tuple(P[f"height_bezier_{i}"] for i in range(6)),
                   step_time_min=P["step_time_min"], step_time_max=P["step_time_max"],
                   heading_gain=P["heading_gain"], heading_correction_max=P["heading_correction_max"],
-                  tarsus_offset=P["tarsus_offset"], contact_radius=P["contact_radius"],
+                  contact_radius=P["contact_radius"],
                   foot_point_fraction=P["foot_point_fraction"],
                   ik_iterations=int(P["ik_iterations"]), ik_step_cap=P["ik_step_cap"], gains=gains,
                   stance_gains=stance_gains,
@@ -243,8 +243,6 @@ def _variables():
              start=P["heading_gain"], min=0.0, max=2.0),
         Real("heading_correction_max", "parameter", "largest heading correction of one step's turn", "rad",
              start=P["heading_correction_max"], min=0.0, max=1.0),
-        Real("tarsus_offset", "parameter", "closed chain: q_tarsus = -q_knee - springs + offset", "rad",
-             start=P["tarsus_offset"]),
         Real("contact_radius", "parameter", "contact sphere radius (stance point on the ground)", "m",
              start=P["contact_radius"], min=0.0),
         Real("foot_point_fraction", "parameter", "foot point = heel + f (toe - heel): ALIP pivot, outputs 5-8, "
@@ -318,7 +316,7 @@ placement `u_x, u_y`, the slopes `k_x, k_y` and `turn_rate`. Each call: step man
 touchdown of the swing foot after `step_time_min T_s`, or at `step_time_max T_s`), references (3.23) at phase
 `s = t_in_step / T_s` with the per-step turn `turn_rate T_s` plus the heading feedback (`heading_gain`,
 `heading_correction_max`), IK (`ik_iterations` capped Newton steps, least squares, warm-started, stance foot pinned,
-`q_tarsus = -q_knee - springs + tarsus_offset`), joint PD plus the stance gravity feedforward along the ALIP
+`q_tarsus = q_tarsus,meas - (q_knee - q_knee,meas)`), joint PD plus the stance gravity feedforward along the ALIP
 ground force, torso feedback on the stance hip, passive stance toe. Outputs: the 10 motor torques (names of the
 plant FMU's inputs), `stance`, `t_in_step`, the ALIP state `x_c, y_c, L_x, L_y` about the stance point in the
 heading frame, the tracking errors `err_0..8` of (3.22), `ik_residual`, step counters. Outputs are direct

@@ -294,12 +294,12 @@ static void apply_step(const Ctx *c, double *q, const double *dz, int sigma) {
     }
 }
 
-static void enforce_chain(const Ctx *c, double *q) {
+/* the closed chain's slope anchored at the measured state: q_tarsus = q_tarsus,meas - (q_knee - q_knee,meas) */
+static void chain_from_measured(const Ctx *c, double *q, const double *q_meas) {
     int leg;
     for (leg = 0; leg < 2; leg++) {
-        double springs = 0.0 + q[c->L.iq_spring[leg][0]];
-        springs = springs + q[c->L.iq_spring[leg][1]];
-        q[c->L.iq_tarsus[leg]] = -q[c->L.iq[leg][3]] - springs + c->v->tarsus_offset;
+        int t = c->L.iq_tarsus[leg], k = c->L.iq[leg][3];
+        q[t] = q_meas[t] - (q[k] - q_meas[k]);
     }
 }
 
@@ -368,7 +368,7 @@ static double inverse_kinematics(Ctx *c, const double *q_meas, const Kin *K_meas
             q[c->L.iq[leg][role]] = q_warm[c->L.iq[leg][role]];
         }
     }
-    enforce_chain(c, q);
+    chain_from_measured(c, q, q_meas);
     pins(c, K_meas, sigma, target, NULL);
     for (it = 0; it < v->ik_iterations; it++) {
         double dz[NC];
