@@ -140,6 +140,7 @@ class WalkingConfig:
     stance_gains: dict     # joint suffix -> (kp, kd) on the stance leg where they differ (Digit: Table 4.3)
     torso_gains: dict      # "pitch", "roll" -> (kp, kd): torso feedback on the stance hip
     swing_reaction: bool   # the stance hip pitch and roll also take minus the swing hip's torque
+    swing_inertia: tuple   # (hip pitch, knee, hip pitch-knee, hip roll), kg m^2: the swing leg's inertial feedforward
     pelvis_height_min: float
     tilt_max: float
 
@@ -200,6 +201,7 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         torso_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("torso", {}).items()
                      if k in ("pitch", "roll")},
         swing_reaction=bool(data.get("torso", {}).get("swing_reaction", False)),
+        swing_inertia=tuple(get("swing_inertia", k) for k in ("hip_pitch", "knee", "hip_pitch_knee", "hip_roll")),
         pelvis_height_min=get("fall", "pelvis_height_min"), tilt_max=get("fall", "tilt_max"))
 
 
@@ -318,8 +320,10 @@ def height_reference(cfg: WalkingConfig, t: float, z_init: float) -> tuple[float
 
 
 def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: float, k_y: float,
-               dpsi: float, psi: float, z_init: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(h_d, dh_d/dt)`` of (3.23) at ``t_in_step`` (phase ``s = t_in_step / T_s`` clipped to [0, 1]).
+               dpsi: float, psi: float, z_init: float, accelerations: bool = False):
+    """``(h_d, dh_d/dt)`` of (3.23) at ``t_in_step`` (phase ``s = t_in_step / T_s`` clipped to [0, 1]); with
+    ``accelerations`` also ``d^2 h_d/dt^2`` of the swing rows 6-8 (the cosine blends and the parabola; the
+    others 0), for the swing leg's inertial feedforward.
 
     ``h_init``: the outputs at the step start; ``u``: foot placement (heading frame); ``dpsi``: turn per step;
     ``psi``: heading (for the slope along it); ``z_init``: CoM height at t = 0 (start blend, ``t`` the time since
@@ -344,7 +348,13 @@ def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: f
     hd[7] = b1 * s * s + b2 * s + b3
     dhd[7] = (2 * b1 * s + b2) * ds
     hd[8] = math.atan(k_x * math.cos(psi) + k_y * math.sin(psi))
-    return hd, dhd
+    if not accelerations:
+        return hd, dhd
+    ddhd = np.zeros(N_OUT)
+    for i, target in ((5, u[0]), (6, u[1])):
+        ddhd[i] = 0.5 * math.pi * math.pi * c * (target - h_init[i]) * ds * ds
+    ddhd[7] = 2 * b1 * ds * ds
+    return hd, dhd, ddhd
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -607,8 +617,10 @@ class WalkingController:
         return pos, np.vstack([self.kin.point_jacobian(body, pt, q) @ S for pt in pts])
 
     # ---------------------------------------------------------------- IK
-    def inverse_kinematics(self, q_meas, q_warm, hd, dhd, sigma, k_x, k_y, psi):
-        """(q_d, qd_d over the motors, residual). Newton with pseudo-inverse, capped steps, fixed iterations."""
+    def inverse_kinematics(self, q_meas, q_warm, hd, dhd, sigma, k_x, k_y, psi, ddhd=None):
+        """(q_d, qd_d over the motors, residual). Newton with pseudo-inverse, capped steps, fixed iterations.
+        ``ddhd``: the references' accelerations; their joint image ``J^+ [d^2 h_d/dt^2; 0]`` (the velocity-product
+        term of the output acceleration left out) is kept in ``self.qdd_d``."""
         S, names = self._columns(sigma)
         q = q_meas.copy()
         st = self.leg(sigma)
@@ -631,11 +643,14 @@ class WalkingController:
         pins, Jp = self._pins(q, sigma, S)
         res = float(max(np.max(np.abs(hd - h)), np.max(np.abs(pin_target - pins))))
         J = np.vstack([Jh, Jp])
-        rhs = np.zeros((J.shape[0], 3))
+        rhs = np.zeros((J.shape[0], 4))
         rhs[:N_OUT, 0] = dhd
         rhs[0, 1] = rhs[1, 2] = 1.0
+        if ddhd is not None:
+            rhs[:N_OUT, 3] = ddhd
         sol = least_squares(J, rhs)
         qd = S @ sol[:, 0]
+        self.qdd_d = S @ sol[:, 3]
         self.torso_sensitivity = (S @ sol[:, 1], S @ sol[:, 2])  # joint motion per unit torso pitch, roll
         return q, qd, res
 
@@ -664,6 +679,21 @@ class WalkingController:
             if r == "knee":
                 col -= Jst[:, self.iu[self.jname(st, "tarsus")]]
             tau[self.motor_joints.index(n)] = -col @ F
+        return tau
+
+    def swing_inertia_torques(self, sigma) -> np.ndarray:
+        """The swing leg's inertial feedforward ``M_sw qdd_d`` on its hip pitch and knee (the 2 x 2 sagittal block
+        of the joint-space inertia, with the knee's tarsus coupling) and hip roll (its diagonal entry), constants of
+        the data file at the standing pose; ``qdd_d`` the IK's joint image of the references' accelerations. The
+        joint PD alone, fed the reference velocity only, let the swing hip pitch overshoot its target by 0.05 rad
+        at touchdown at 0.5 m/s (the cosine blend's deceleration, docs/walking.md)."""
+        i_hp, i_kn, i_hk, i_hr = self.cfg.swing_inertia
+        sw = self.leg(-sigma)
+        a_hp, a_kn, a_hr = (self.qdd_d[self.iu[self.jname(sw, r)]] for r in ("hip_pitch", "knee", "hip_roll"))
+        tau = np.zeros(len(self.motor_joints))
+        tau[self.motor_joints.index(self.jname(sw, "hip_pitch"))] = i_hp * a_hp + i_hk * a_kn
+        tau[self.motor_joints.index(self.jname(sw, "knee"))] = i_hk * a_hp + i_kn * a_kn
+        tau[self.motor_joints.index(self.jname(sw, "hip_roll"))] = i_hr * a_hr
         return tau
 
     def torso_torques(self, q, u, sigma, psi) -> np.ndarray:
@@ -739,15 +769,17 @@ class WalkingController:
             self.dpsi = self.step_turn(q, turn_rate)
         sigma = self.stance
         psi = self.heading(q)
-        hd, dhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.dpsi, psi, self.z_init)
+        hd, dhd, ddhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.dpsi, psi, self.z_init,
+                                   accelerations=True)
         h, _ = self.outputs(q, sigma, k_x, k_y, psi)
-        q_d, qd_d, res = self.inverse_kinematics(q, self.q_d, hd, dhd, sigma, k_x, k_y, psi)
+        q_d, qd_d, res = self.inverse_kinematics(q, self.q_d, hd, dhd, sigma, k_x, k_y, psi, ddhd)
         self.q_d = q_d
         iqm = [self.iq[n] for n in self.motor_joints]
         ium = [self.iu[n] for n in self.motor_joints]
         kp, kd = self.gains(sigma)
         tau = kp * (q_d[iqm] - q[iqm]) + kd * (qd_d[ium] - u[ium]) + self.gravity_torques(q, sigma, k_x, k_y)
         tau += self.torso_torques(q, u, sigma, psi)
+        tau += self.swing_inertia_torques(sigma)
         if cfg.swing_reaction:  # the hips' reactions on the pelvis add up (same joint frames on both sides)
             for r in ("hip_pitch", "hip_roll"):
                 tau[self.motor_joints.index(self.jname(self.leg(sigma), r))] -= \

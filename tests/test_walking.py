@@ -78,6 +78,31 @@ def test_reference_rates_are_the_time_derivatives_of_the_references(cfg):
         np.testing.assert_allclose(dh, (hp - hm) / (2 * eps), atol=2e-6)
 
 
+def test_swing_reference_accelerations_are_the_time_derivatives_of_the_rates(cfg):
+    """d^2 h_d/dt^2 of the swing rows 6-8 (cosine blends, parabola) against central differences of dh_d/dt."""
+    rng = np.random.default_rng(4)
+    eps = 1e-6
+    for _ in range(20):
+        h_init, u, k_x, k_y, dpsi, psi = _random_case(rng)
+        t_in = rng.uniform(0.01, 0.29)
+        _, _, ddh = references(cfg, t_in, 5.0, h_init, u, k_x, k_y, dpsi, psi, 0.9, accelerations=True)
+        _, dp = references(cfg, t_in + eps, 5.0, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        _, dm = references(cfg, t_in - eps, 5.0, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        np.testing.assert_allclose(ddh[5:8], ((dp - dm) / (2 * eps))[5:8], rtol=1e-6, atol=1e-5)
+        assert np.all(ddh[[0, 1, 2, 3, 4, 8]] == 0.0)
+
+
+def test_swing_inertia_is_the_plant_joint_space_inertia_at_the_standing_pose(cfg, ctl, standing):
+    """The data file's swing-leg inertia (hip pitch, knee, their coupling, hip roll) against the plant's mass
+    matrix at the standing equilibrium, the knee column moving the tarsus by minus the knee; both legs, 1e-3."""
+    p, q = standing
+    M = p.mass_matrix(q)
+    for sigma in (1, -1):
+        S, _ = ctl._columns(sigma)
+        Mss = S[:, 10:15].T @ M @ S[:, 10:15]  # swing hip roll, yaw, pitch, knee, toe
+        np.testing.assert_allclose(cfg.swing_inertia, [Mss[2, 2], Mss[3, 3], Mss[2, 3], Mss[0, 0]], rtol=1e-3)
+
+
 def test_height_blend_runs_from_the_initial_height_to_z_H_monotonically(cfg):
     z0 = 0.865
     ts = np.linspace(0.0, cfg.height_blend_s, 101)

@@ -11,6 +11,7 @@ from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
 ROBOT = "cassie"
 ROLES = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot")
 LEGS = ("left", "right")
+SWING_INERTIA = ("hip_pitch", "knee", "hip_pitch_knee", "hip_roll")  # the order of WalkingConfig.swing_inertia
 OUTPUT_DOC = ("torso pitch", "torso roll", "stance hip yaw", "swing hip yaw",
               "CoM height above the inclined ground", "swing foot x (heading frame) rel. stance foot",
               "swing foot y (heading frame) rel. stance foot", "swing foot z rel. stance foot",
@@ -66,6 +67,8 @@ def _params_of(cfg, total_mass) -> dict:
          "contact_radius": cfg.contact_radius,
          "foot_point_fraction": cfg.foot_point_fraction, "ik_iterations": cfg.ik_iterations, "ik_step_cap": cfg.ik_step_cap,
          "swing_reaction": int(cfg.swing_reaction), "stance0": 1}
+    for k, val in zip(SWING_INERTIA, cfg.swing_inertia):
+        P[f"swing_inertia_{k}"] = val
     for r in ROLES:
         kp, kd = cfg.gains[cfg.joint[r]]
         P[f"kp_{r}"], P[f"kd_{r}"] = kp, kd
@@ -98,7 +101,8 @@ def _controller_with(P: dict):
                   ik_iterations=int(P["ik_iterations"]), ik_step_cap=P["ik_step_cap"], gains=gains,
                   stance_gains=stance_gains,
                   torso_gains={a: (P[f"kp_torso_{a}"], P[f"kd_torso_{a}"]) for a in ("pitch", "roll")},
-                  swing_reaction=bool(P["swing_reaction"]))
+                  swing_reaction=bool(P["swing_reaction"]),
+                  swing_inertia=tuple(P[f"swing_inertia_{k}"] for k in SWING_INERTIA))
     ctl.cfg = cfg
     ctl.mass = P["m"]
     ctl.kp = np.array([gains[cfg.joint[r]][0] for _ in LEGS for r in ROLES])
@@ -151,6 +155,7 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
             P["heading_gain"] = float(rng.uniform(0.0, 2.0))
             P["heading_correction_max"] = float(rng.uniform(0.0, 0.3))
             P["foot_point_fraction"] = float(rng.uniform(0.3, 0.7))
+            P["swing_inertia_hip_pitch_knee"] = float(rng.uniform(0.0, 0.6))
         q = q0.copy()
         q[7:] += rng.normal(scale=0.05, size=q.size - 7)
         _unit_ball_quaternions(q, qn)
@@ -258,6 +263,8 @@ def _variables():
         *[Real(f"{g}_torso_{a}", "parameter", f"torso {a} feedback on the stance hip "
                f"({'stiffness' if g == 'kp' else 'damping'})", "N.m/rad" if g == "kp" else "N.m.s/rad",
                start=P[f"{g}_torso_{a}"], min=0.0) for a in ("pitch", "roll") for g in ("kp", "kd")],
+        *[Real(f"swing_inertia_{k}", "parameter", f"swing leg inertial feedforward: {k.replace('_', ' ')} entry of "
+               "the joint-space inertia", "kg.m2", start=P[f"swing_inertia_{k}"]) for k in SWING_INERTIA],
         Integer("swing_reaction", "parameter", "1: the stance hip pitch and roll cancel the swing hip's torque",
                 start=P["swing_reaction"], min=0, max=1, allowed=(0, 1)),
         Integer("stance0", "parameter", "stance of the first step: +1 left, -1 right", start=1, min=-1, max=1,

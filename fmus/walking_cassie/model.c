@@ -309,7 +309,7 @@ static void chain_from_measured(const Ctx *c, double *q, const double *q_meas) {
 #if defined(__GNUC__) && !defined(__clang__)
 __attribute__((optimize("tree-vectorize")))
 #endif
-static void lsq(double A[NROW][NC], double B[NROW][3], int nrhs, double X[NC][3]) {
+static void lsq(double A[NROW][NC], double B[NROW][4], int nrhs, double X[NC][4]) {
     int j, i, r, k;
     for (j = 0; j < NC; j++) {
         double nrm = 0.0, alpha, vnorm2, vk[NROW];
@@ -354,11 +354,11 @@ static void assemble(double Jh[NOUT][NC], double Jp[NPIN][NC], double A[NROW][NC
 }
 
 static double inverse_kinematics(Ctx *c, const double *q_meas, const Kin *K_meas, const double *q_warm,
-                                 const double *hd, const double *dhd, int sigma, double kx, double ky, double psi,
-                                 double *q_out, double *qd_out) {
+                                 const double *hd, const double *dhd, const double *ddhd, int sigma, double kx,
+                                 double ky, double psi, double *q_out, double *qd_out, double *qdd_out) {
     const ModelVariables *v = c->v;
-    double q[NQ], target[NPIN], h[NOUT], Jh[NOUT][NC], pp[NPIN], Jp[NPIN][NC], A[NROW][NC], B[NROW][3],
-        X[NC][3], res = 0.0, cap = v->ik_step_cap;
+    double q[NQ], target[NPIN], h[NOUT], Jh[NOUT][NC], pp[NPIN], Jp[NPIN][NC], A[NROW][NC], B[NROW][4],
+        X[NC][4], res = 0.0, cap = v->ik_step_cap;
     int it, i, k, st = leg_of(sigma), sw = leg_of(-sigma);
     Kin K;
     memcpy(q, q_meas, sizeof q);
@@ -392,15 +392,19 @@ static double inverse_kinematics(Ctx *c, const double *q_meas, const Kin *K_meas
         res = fmax(res, rp);
     }
     assemble(Jh, Jp, A);
-    for (i = 0; i < NROW; i++) { B[i][0] = i < NOUT ? dhd[i] : 0.0; B[i][1] = 0.0; B[i][2] = 0.0; }
+    for (i = 0; i < NROW; i++) {
+        B[i][0] = i < NOUT ? dhd[i] : 0.0; B[i][1] = 0.0; B[i][2] = 0.0; B[i][3] = i < NOUT ? ddhd[i] : 0.0;
+    }
     B[0][1] = 1.0; B[1][2] = 1.0;
-    lsq(A, B, 3, X);
-    for (i = 0; i < NU; i++) { qd_out[i] = 0.0; c->sens[0][i] = 0.0; c->sens[1][i] = 0.0; }
+    lsq(A, B, 4, X);
+    for (i = 0; i < NU; i++) { qd_out[i] = 0.0; c->sens[0][i] = 0.0; c->sens[1][i] = 0.0; qdd_out[i] = 0.0; }
     for (k = 0; k < NC; k++) {
         int ca, cb;
         column(c, sigma, k, &ca, &cb);
-        qd_out[ca] += X[k][0]; c->sens[0][ca] += X[k][1]; c->sens[1][ca] += X[k][2];
-        if (cb >= 0) { qd_out[cb] -= X[k][0]; c->sens[0][cb] -= X[k][1]; c->sens[1][cb] -= X[k][2]; }
+        qd_out[ca] += X[k][0]; c->sens[0][ca] += X[k][1]; c->sens[1][ca] += X[k][2]; qdd_out[ca] += X[k][3];
+        if (cb >= 0) {
+            qd_out[cb] -= X[k][0]; c->sens[0][cb] -= X[k][1]; c->sens[1][cb] -= X[k][2]; qdd_out[cb] -= X[k][3];
+        }
     }
     memcpy(q_out, q, sizeof q);
     return res;
@@ -415,14 +419,15 @@ static double comb(int n, int k) {
 }
 
 static void references(const ModelVariables *v, double t_in, double t, const double *h_init, double ux, double uy,
-                       double kx, double ky, double dpsi, double psi, double z_init, double *hd, double *dhd) {
+                       double kx, double ky, double dpsi, double psi, double z_init, double *hd, double *dhd,
+                       double *ddhd) {
     double T_s = v->T_s, s = t_in / T_s, ds, c, sn, D, b1, b2, b3;
     const double coefs[6] = {v->height_bezier_0, v->height_bezier_1, v->height_bezier_2, v->height_bezier_3,
                              v->height_bezier_4, v->height_bezier_5};
     int i;
     s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
     ds = (0.0 < t_in / T_s && t_in / T_s < 1.0) ? 1.0 / T_s : 0.0;
-    for (i = 0; i < NOUT; i++) { hd[i] = 0.0; dhd[i] = 0.0; }
+    for (i = 0; i < NOUT; i++) { hd[i] = 0.0; dhd[i] = 0.0; ddhd[i] = 0.0; }
     hd[2] = (1 - s) * h_init[2] - s * 0.5 * dpsi;
     dhd[2] = (-h_init[2] - 0.5 * dpsi) * ds;
     hd[3] = (1 - s) * h_init[3] + s * 0.5 * dpsi;
@@ -451,6 +456,10 @@ static void references(const ModelVariables *v, double t_in, double t, const dou
     hd[7] = b1 * s * s + b2 * s + b3;
     dhd[7] = (2 * b1 * s + b2) * ds;
     hd[8] = atan(kx * cos(psi) + ky * sin(psi));
+    /* the swing rows' accelerations (the inertial feedforward) */
+    ddhd[5] = 0.5 * PI * PI * c * (ux - h_init[5]) * ds * ds;
+    ddhd[6] = 0.5 * PI * PI * c * (uy - h_init[6]) * ds * ds;
+    ddhd[7] = 2 * b1 * ds * ds;
 }
 
 /* ---------------------------------------------------------------------------------------------- the law */
@@ -483,8 +492,8 @@ static void law_start(Ctx *c, Law *w, double t, const double *q, const Kin *K) {
 
 static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u, const int *down, LawOut *o) {
     const ModelVariables *v = c->v;
-    double kx = v->k_x, ky = v->k_y, T_s = v->T_s, t_in = t - w->t_start, psi, hd[NOUT], dhd[NOUT], h[NOUT],
-        q_d[NQ], qd_d[NU], kp[10], kd[10], yaw, pitch, roll, er[2][3], rates[2], p_st[3], rel[3], Lw[3], tmp[3];
+    double kx = v->k_x, ky = v->k_y, T_s = v->T_s, t_in = t - w->t_start, psi, hd[NOUT], dhd[NOUT], ddhd[NOUT],
+        h[NOUT], q_d[NQ], qd_d[NU], qdd_d[NU], kp[10], kd[10], yaw, pitch, roll, er[2][3], rates[2], p_st[3], rel[3], Lw[3], tmp[3];
     int sw_pt = pt_toe(-w->stance), touched = down[sw_pt / 3 * 2] || down[sw_pt / 3 * 2 + 1], sigma, st, sw, k, r;
     Kin K;
     kin_measured(c->cache, q, &K);
@@ -504,9 +513,10 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
     }
     sigma = w->stance; st = leg_of(sigma); sw = leg_of(-sigma);
     psi = heading(q);
-    references(v, t_in, t - w->t0, w->h_init, v->u_x, v->u_y, kx, ky, w->dpsi, psi, w->z_init, hd, dhd);
+    references(v, t_in, t - w->t0, w->h_init, v->u_x, v->u_y, kx, ky, w->dpsi, psi, w->z_init, hd, dhd, ddhd);
     outputs(c, q, &K, sigma, kx, ky, psi, h, NULL);
-    o->ik_residual = inverse_kinematics(c, q, &K, w->has_q_d ? w->q_d : NULL, hd, dhd, sigma, kx, ky, psi, q_d, qd_d);
+    o->ik_residual = inverse_kinematics(c, q, &K, w->has_q_d ? w->q_d : NULL, hd, dhd, ddhd, sigma, kx, ky, psi, q_d,
+                                        qd_d, qdd_d);
     memcpy(w->q_d, q_d, sizeof q_d);
     w->has_q_d = 1;
     /* gains: swing values on every motor, the stance leg's own on the stance hip and knee */
@@ -548,6 +558,15 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
         tt[jp] += -copysign(1.0, cp) * (v->kp_torso_pitch * pitch + v->kd_torso_pitch * rates[0]);
         tt[jr] += -copysign(1.0, cr) * (v->kp_torso_roll * roll + v->kd_torso_roll * rates[1]);
         for (k = 0; k < 10; k++) o->tau[k] += tt[k];
+    }
+    /* the swing leg's inertial feedforward: sagittal 2 x 2 block (hip pitch, knee) and the hip roll diagonal */
+    {
+        double ti[10] = {0};
+        double a_hp = qdd_d[c->L.iu[sw][2]], a_kn = qdd_d[c->L.iu[sw][3]], a_hr = qdd_d[c->L.iu[sw][0]];
+        ti[5 * sw + 2] = v->swing_inertia_hip_pitch * a_hp + v->swing_inertia_hip_pitch_knee * a_kn;
+        ti[5 * sw + 3] = v->swing_inertia_hip_pitch_knee * a_hp + v->swing_inertia_knee * a_kn;
+        ti[5 * sw + 0] = v->swing_inertia_hip_roll * a_hr;
+        for (k = 0; k < 10; k++) o->tau[k] += ti[k];
     }
     if (v->swing_reaction) {
         o->tau[5 * st + 2] -= o->tau[5 * sw + 2];
