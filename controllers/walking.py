@@ -77,6 +77,8 @@ Joint PD
 --------
 ``tau = kp (q_d - q) + kd (qd_d - qd) + tau_g`` on the nine motors ([gains], with [stance_gains] on the stance
 leg), plus the torso feedback on the stance hip, ``-(kp e + kd e_dot)`` for pitch and roll (targets 0; [torso]),
+plus the swing leg's inertial feedforward ``M_sw qdd_d`` on its hip pitch, knee and hip roll
+(:meth:`WalkingController.swing_inertia_torques`; ``qdd_d = J^+ [d^2 h_d/dt^2; 0]``, [swing_inertia]),
 and, with ``swing_reaction``, the stance hip pitch and roll minus the swing hip's (the two hips' reaction
 torques on the pelvis add up); the stance toe gets 0 (passive).
 ``tau_g = -J_leg^T F`` with ``J_leg`` the stance foot point's Jacobian over the stance leg's motor joints

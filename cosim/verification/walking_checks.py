@@ -92,8 +92,8 @@ def cassie_flat_lateral():
 
 
 @check("walking.cassie.flat_turn", tolerance=0.1, unit="m/s", slow=True, equations=("(3.22)", "(3.23)"),
-       known_failure=("issue 19: walks 10 s (33 steps, velocity error 0.061 m/s) but turns at 0.264 rad/s for 0.3: "
-                      "yaw-rate error 0.036 rad/s over its bar of 0.03 (stance-foot twist slips, 183 slip events; "
+       known_failure=("issue 19: walks 10 s (33 steps, velocity error 0.055 m/s) but turns at 0.370 rad/s for 0.3: "
+                      "yaw-rate error 0.070 rad/s over its bar of 0.03 (stance-foot twist slips, 179 slip events; "
                       "docs/walking.md)"))
 def cassie_flat_turn():
     """Cassie walks 0.5 m/s forward turning at 0.3 rad/s on flat ground (mu = 1) in the bundled scenario
