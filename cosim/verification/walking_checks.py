@@ -209,9 +209,10 @@ def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=
 
 
 @check("walking.cassie.r1_lateral_slope_hold", tolerance=0.05, unit="m/s", slow=True,
-       known_failure=("issue 19: both controllers walk 10 s and hold the slope equally (|v_y| 0.0029226 m/s ALIP-MPC,"
-                      " 0.0029200 ALIP-1step): the 1-step does not drift downhill, so the thesis claim (MPC drifts "
-                      "less) does not reproduce; both drift forward 0.11 m/s"),
+       known_failure=("issue 19: both controllers walk 10 s and hold the slope equally (|v_y| 0.0099085 m/s ALIP-MPC,"
+                      " 0.0099056 ALIP-1step): the 1-step does not drift downhill, so the thesis claim (MPC drifts "
+                      "less) does not reproduce; both walk 0.049 m/s backward (the 0.11 m/s forward drift is fixed, "
+                      "docs/walking.md)"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r1_lateral_slope_hold():
     """R1 (thesis Fig 3.4a, Sect. 3.5): Cassie on a 5 deg lateral slope (k_y = tan 5 deg), zero velocity command,
@@ -231,8 +232,8 @@ def cassie_r1_lateral_slope_hold():
 
 
 @check("walking.cassie.r2_steep_lateral", tolerance=0.1, unit="m/s", slow=True,
-       known_failure=("issue 19: the ALIP-MPC falls at 5.926 s (MPC status non-zero from 3.98 s, IK residual up to "
-                      "0.41) while ALIP-1step walks 10 s (error 0.081 m/s): the opposite of the thesis result"),
+       known_failure=("issue 19: both walk 10 s, but the ALIP-MPC tracks worse (error 0.147 m/s, v (-0.146, -0.510) "
+                      "for (0, -0.5)) than the ALIP-1step (0.112): the opposite of the thesis result"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r2_steep_lateral():
     """R2 (thesis Fig 3.4b): Cassie walking sideways downhill at 0.5 m/s on an 11 deg lateral slope, bundled
@@ -253,7 +254,7 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
        known_failure=("issue 19: N_s = 8 and N_s = 2 walk the same (no slip constraint active before the ice) and "
-                      "both fall on the mu = 0.2 patch at 7.49 s (143 slip events each)"),
+                      "both fall on the mu = 0.2 patch, at 8.137 s and 8.124 s (138 and 143 slip events)"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
@@ -281,8 +282,9 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s (272 and 271 slip events): the slip bound of mu = "
-                      "0.6 does not bind the 1 m/s lateral gait, so the controller told mu = 1.0 does not fall"),
+       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s (237 and 241 slip events; mean v (-0.67, 0.72) and "
+                      "(-0.64, 0.76) m/s for (0, 1.0)): the slip bound of mu = 0.6 does not bind the 1 m/s lateral "
+                      "gait, so the controller told mu = 1.0 does not fall"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
@@ -303,9 +305,9 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
 
 
 @check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
-       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 4.706 s, 22 deg forward at 5.051 s, "
-                      "22 deg lateral at 5.592 s, lateral onto 13 deg at 5.952 s); lateral 13 deg and forward onto 13"
-                      " deg walk 10 s"))
+       known_failure=("issue 19: 5 of the 6 walks fall (lateral 13 deg at 6.161 s, 22 deg forward at 4.475 s, 22 deg "
+                      "lateral at 1.467 s, forward onto 13 deg at 6.280 s, lateral onto 13 deg at 5.352 s); 6 deg "
+                      "forward walks 10 s at 0.972 m/s for 1.5 (u_x bound 0.25 m)"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
