@@ -18,7 +18,7 @@ heading frame (pelvis yaw), sagittal, the measured step-end L_y (about the law's
 with l = sqrt(g/z_H) and the MPC's m, z_H (models/data/alip_cassie.toml). The terms add up to L_end - L_des by
 construction; a periodic orbit with step-end L_y walks at v = L_y / (m z_H l T_s / (2 tanh(l T_s / 2))).
 
-Run: ``python -m experiments.walking_budget [--duration 4] [--v-x 0] [--settle 1.5] [--foot-point midpoint]``
+Run: ``python -m experiments.walking_budget [--duration 4] [--v-x 0] [--v-y 0] [--settle 1.5] [--foot-point 0.5]``
 (the Python loop of cosim/verification/walking_cassie_sim.py, flat ground, mu = 1).
 """
 from __future__ import annotations
@@ -99,6 +99,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=4.0)
     ap.add_argument("--v-x", type=float, default=0.0)
+    ap.add_argument("--v-y", type=float, default=0.0, help="lateral command (the budget stays sagittal)")
     ap.add_argument("--settle", type=float, default=1.5, help="leave out the steps starting before (s)")
     ap.add_argument("--foot-point", type=float, default=None,
                     help="foot point fraction of heel->toe (default: the data file's; 0.5 = the midpoint)")
@@ -106,7 +107,7 @@ def main(argv=None) -> None:
     ctl = walking_controller("cassie")
     if args.foot_point is not None:
         ctl.cfg = replace(ctl.cfg, foot_point_fraction=args.foot_point)
-    res = walk(args.duration, v_x_des=args.v_x, ramp_s=1.5, record=True, settle_s=args.settle, controller=ctl)
+    res = walk(args.duration, v_x_des=args.v_x, v_y_des=args.v_y, ramp_s=1.5, record=True, settle_s=args.settle, controller=ctl)
     rows, means = step_budget(res["record"], ctl, args.v_x, args.settle)  # (its geometry; stateless calls)
     print(f"walk: fell at {res['fell_at_s']}, steps {res['steps']}, mean v after {args.settle} s "
           f"{res['mean_velocity_after_settle']}, wall {res['wall_s']:.0f} s")
