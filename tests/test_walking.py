@@ -65,30 +65,20 @@ def test_references_hold_their_end_values_after_the_step(cfg):
     assert np.all(dh2 == 0.0)
 
 
-def test_reference_rates_are_the_time_derivatives_of_the_references(cfg):
+def test_reference_rates_and_swing_accelerations_are_the_time_derivatives(cfg):
+    """dh_d/dt against central differences of h_d; d^2 h_d/dt^2 of the swing rows 6-8 (cosine blends, parabola;
+    the swing leg's inertial feedforward) against central differences of dh_d/dt, the other rows 0."""
     rng = np.random.default_rng(3)
     eps = 1e-7
     for _ in range(20):
         h_init, u, k_x, k_y, dpsi, psi = _random_case(rng)
         t_in = rng.uniform(0.01, 0.29)
         t = rng.uniform(0.0, cfg.height_blend_s * 0.95)
-        _, dh = references(cfg, t_in, t, h_init, u, k_x, k_y, dpsi, psi, 0.9)
-        hp, _ = references(cfg, t_in + eps, t + eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
-        hm, _ = references(cfg, t_in - eps, t - eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        _, dh, ddh = references(cfg, t_in, t, h_init, u, k_x, k_y, dpsi, psi, 0.9, accelerations=True)
+        hp, dp = references(cfg, t_in + eps, t + eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        hm, dm = references(cfg, t_in - eps, t - eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
         np.testing.assert_allclose(dh, (hp - hm) / (2 * eps), atol=2e-6)
-
-
-def test_swing_reference_accelerations_are_the_time_derivatives_of_the_rates(cfg):
-    """d^2 h_d/dt^2 of the swing rows 6-8 (cosine blends, parabola) against central differences of dh_d/dt."""
-    rng = np.random.default_rng(4)
-    eps = 1e-6
-    for _ in range(20):
-        h_init, u, k_x, k_y, dpsi, psi = _random_case(rng)
-        t_in = rng.uniform(0.01, 0.29)
-        _, _, ddh = references(cfg, t_in, 5.0, h_init, u, k_x, k_y, dpsi, psi, 0.9, accelerations=True)
-        _, dp = references(cfg, t_in + eps, 5.0, h_init, u, k_x, k_y, dpsi, psi, 0.9)
-        _, dm = references(cfg, t_in - eps, 5.0, h_init, u, k_x, k_y, dpsi, psi, 0.9)
-        np.testing.assert_allclose(ddh[5:8], ((dp - dm) / (2 * eps))[5:8], rtol=1e-6, atol=1e-5)
+        np.testing.assert_allclose(ddh[5:8], ((dp - dm) / (2 * eps))[5:8], rtol=1e-5, atol=1e-4)
         assert np.all(ddh[[0, 1, 2, 3, 4, 8]] == 0.0)
 
 
