@@ -19,8 +19,18 @@ Outputs (3.22), all measured in the heading frame (yaw of the pelvis, ``R_z(psi)
 6.-8. ``p_st->sw``: swing foot point minus stance foot point, in the heading frame,
 9. absolute swing toe pitch: the angle of the swing foot's heel->toe line above the horizontal, along the heading.
 
-The foot point of a leg is the midpoint of its toe and heel contact sphere centres; the stance point of the ALIP
-state and of output 5 is that point moved by one contact radius onto the ground (along the terrain normal).
+Foot point
+----------
+The foot point of a leg is ``heel + f (toe - heel)`` on the line of its toe and heel contact sphere centres; the
+stance point of the ALIP state and of output 5 is that point moved by one contact radius onto the ground (along
+the terrain normal). ``f`` ([robot] foot_point of the data file): ``"under_joint"`` puts the point on the line
+nearest to the foot joint's axis (robot file; 0.375 from the heel on Cassie). With the stance toe passive the
+joint carries no torque, so the ground force of a flat stance foot passes through its axis and the centre of
+pressure lies under it (plus ``h F_x/F_z``, h = 0.057 m the axis height, zero on average over a step): the ALIP
+pivot of (3.10) is there. The midpoint (``"midpoint"``, f = 0.5, the law before) is 0.02 m ahead of it on Cassie,
+and the ALIP state measured about it carried that offset in x_c: a forward drift of 0.06 m/s at zero command
+(docs/walking.md, "The forward drift"). The swing target (outputs 6-8, the MPC's contact to contact placement) and
+the gravity feedforward use the same point.
 
 References (3.23)
 -----------------
@@ -49,9 +59,14 @@ Inverse kinematics (Appendix B.1 style)
 ---------------------------------------
 Unknowns: the pelvis pose (6, in the plant's speed coordinates: world angular and linear velocity) and the nine
 motor joints other than the stance toe (stance hip roll, yaw, pitch, knee; swing hip roll, yaw, pitch, knee, toe).
-Cassie's closed chain is approximated by ``q_tarsus = -q_knee - q_shin - q_heel_spring + 13 deg`` (the spring
-deflections held at their measured values; with the springs at rest it is the public code's rule), so a knee
-step moves the tarsus by minus the same amount. The stance toe joint and the springs are held at their measured
+Cassie's closed chain is approximated by its slope: a knee step moves the tarsus by minus the same amount (the
+public code's rule ``q_tarsus = -q_knee + 13 deg``, the springs held), anchored at the measured state:
+``q_tarsus = q_tarsus,meas - (q_knee - q_knee,meas)``, so the IK's model of the robot is exact at the measured
+state. (The rule's absolute form ``q_tarsus = -q_knee - q_shin - q_heel_spring + 13 deg``, which the law used
+before, is 3.6 mrad off at the standing equilibrium but 17 mrad off on a loaded stance leg and -10 mrad on the
+swing leg while walking: the IK then saw a pelvis pitched 17 mrad from the measured one and held the torso
+leaning forward by about that, which put the swing foot 1.2 cm short of the placement at touchdown; measured,
+docs/walking.md.) The stance toe joint and the springs are held at their measured
 values, and the stance foot's pose is pinned at its measured pose (its toe, heel and a third point one
 decimetre off the toe-heel line: 9 rows of rank 6). Rows: the nine outputs at their references and the nine pin
 rows; Newton steps ``dz = J^+ r`` (least squares by Householder QR: J has full column rank), each component
@@ -62,6 +77,8 @@ Joint PD
 --------
 ``tau = kp (q_d - q) + kd (qd_d - qd) + tau_g`` on the nine motors ([gains], with [stance_gains] on the stance
 leg), plus the torso feedback on the stance hip, ``-(kp e + kd e_dot)`` for pitch and roll (targets 0; [torso]),
+plus the swing leg's inertial feedforward ``M_sw qdd_d`` on its hip pitch, knee and hip roll
+(:meth:`WalkingController.swing_inertia_torques`; ``qdd_d = J^+ [d^2 h_d/dt^2; 0]``, [swing_inertia]),
 and, with ``swing_reaction``, the stance hip pitch and roll minus the swing hip's (the two hips' reaction
 torques on the pelvis add up); the stance toe gets 0 (passive).
 ``tau_g = -J_leg^T F`` with ``J_leg`` the stance foot point's Jacobian over the stance leg's motor joints
@@ -109,6 +126,7 @@ class WalkingConfig:
     toe: str
     heel: str
     contact_radius: float
+    foot_point_fraction: float  # the foot point heel + f (toe - heel) (module docstring, "Foot point")
     z_cl: float
     s_cl: float
     height_blend_s: float
@@ -124,6 +142,7 @@ class WalkingConfig:
     stance_gains: dict     # joint suffix -> (kp, kd) on the stance leg where they differ (Digit: Table 4.3)
     torso_gains: dict      # "pitch", "roll" -> (kp, kd): torso feedback on the stance hip
     swing_reaction: bool   # the stance hip pitch and roll also take minus the swing hip's torque
+    swing_inertia: tuple   # (hip pitch, knee, hip pitch-knee, hip roll), kg m^2: the swing leg's inertial feedforward
     pelvis_height_min: float
     tilt_max: float
 
@@ -171,7 +190,10 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         chain_springs=tuple(get("robot", "chain_springs", list)),
         tarsus_offset=math.radians(get("robot", "tarsus_offset_deg")), pelvis=get("robot", "pelvis", str),
         foot_body=get("robot", "foot_body", str), toe=get("robot", "toe", str), heel=get("robot", "heel", str),
-        contact_radius=get("robot", "contact_radius"), z_cl=get("reference", "z_cl"), s_cl=s_cl,
+        contact_radius=get("robot", "contact_radius"),
+        foot_point_fraction=foot_point_fraction(robot, get("robot", "foot_point", str), path.name,
+                                                get("robot", "toe", str), get("robot", "heel", str)),
+        z_cl=get("reference", "z_cl"), s_cl=s_cl,
         height_blend_s=get("reference", "height_blend_s"), height_bezier=tuple(c / bez[-1] for c in bez),
         step_time_min=get("reference", "step_time_min"), step_time_max=get("reference", "step_time_max"),
         heading_gain=get("reference", "heading_gain"),
@@ -181,7 +203,45 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         torso_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("torso", {}).items()
                      if k in ("pitch", "roll")},
         swing_reaction=bool(data.get("torso", {}).get("swing_reaction", False)),
+        swing_inertia=tuple(get("swing_inertia", k) for k in ("hip_pitch", "knee", "hip_pitch_knee", "hip_roll")),
         pelvis_height_min=get("fall", "pelvis_height_min"), tilt_max=get("fall", "tilt_max"))
+
+
+def foot_point_fraction(robot: str, rule: str, source: str, toe: str, heel: str) -> float:
+    """The fraction ``f`` of a foot's heel->toe line (sphere centres) where the law's foot point sits
+    (``heel + f (toe - heel)``): ``"midpoint"`` 0.5; ``"under_joint"`` the point of the line nearest to the foot
+    joint's axis in the robot file (the foot body's joint; its axis passes through the body frame origin), the
+    same on both feet (module docstring, "Foot point")."""
+    if rule == "midpoint":
+        return 0.5
+    if rule != "under_joint":
+        raise ParameterError(f"{source}: [robot] foot_point: expected 'under_joint' or 'midpoint', got {rule!r}")
+    from models.robot_file import read_robot_file
+
+    data = read_robot_file(robot)
+    contacts = {c.name: c for c in data.contacts}
+    fractions = []
+    for name, c in contacts.items():
+        if not name.endswith("-" + toe):
+            continue
+        h = contacts.get(name[: -len(toe)] + heel)
+        if h is None or h.body != c.body:
+            raise ParameterError(f"{source}: [robot] foot_point: contact {name!r} has no heel "
+                                 f"{name[: -len(toe)] + heel!r} on its body {c.body!r} in the robot file")
+        axis = data.body(c.body).axis
+        e = np.asarray(c.pos, float) - np.asarray(h.pos, float)
+        # closest point of the line heel + f e to the axis line through the origin: (heel + f e) . (I - a a^T)
+        # is orthogonal to e in the plane normal to a
+        P = np.eye(3) - np.outer(axis, axis)
+        ee = e @ P @ e
+        if ee < 1e-12 * (e @ e):
+            raise ParameterError(f"{source}: [robot] foot_point: the toe-heel line of {c.body!r} is parallel to "
+                                 f"its joint axis; 'under_joint' needs them crossed")
+        fractions.append(float(-(np.asarray(h.pos, float) @ P @ e) / ee))
+    if not fractions or max(fractions) - min(fractions) > 1e-9:
+        raise ParameterError(f"{source}: [robot] foot_point 'under_joint': the feet give fractions {fractions}; "
+                             "expected one value for all feet")
+    return fractions[0]
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -262,8 +322,10 @@ def height_reference(cfg: WalkingConfig, t: float, z_init: float) -> tuple[float
 
 
 def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: float, k_y: float,
-               dpsi: float, psi: float, z_init: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(h_d, dh_d/dt)`` of (3.23) at ``t_in_step`` (phase ``s = t_in_step / T_s`` clipped to [0, 1]).
+               dpsi: float, psi: float, z_init: float, accelerations: bool = False):
+    """``(h_d, dh_d/dt)`` of (3.23) at ``t_in_step`` (phase ``s = t_in_step / T_s`` clipped to [0, 1]); with
+    ``accelerations`` also ``d^2 h_d/dt^2`` of the swing rows 6-8 (the cosine blends and the parabola; the
+    others 0), for the swing leg's inertial feedforward.
 
     ``h_init``: the outputs at the step start; ``u``: foot placement (heading frame); ``dpsi``: turn per step;
     ``psi``: heading (for the slope along it); ``z_init``: CoM height at t = 0 (start blend, ``t`` the time since
@@ -288,7 +350,13 @@ def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: f
     hd[7] = b1 * s * s + b2 * s + b3
     dhd[7] = (2 * b1 * s + b2) * ds
     hd[8] = math.atan(k_x * math.cos(psi) + k_y * math.sin(psi))
-    return hd, dhd
+    if not accelerations:
+        return hd, dhd
+    ddhd = np.zeros(N_OUT)
+    for i, target in ((5, u[0]), (6, u[1])):
+        ddhd[i] = 0.5 * math.pi * math.pi * c * (target - h_init[i]) * ds * ds
+    ddhd[7] = 2 * b1 * ds * ds
+    return hd, dhd, ddhd
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -443,11 +511,17 @@ class WalkingController:
         """(toe, heel) sphere centres of the foot of ``sigma`` (world)."""
         return tuple(self.kin.position(*self.points[c], q) for c in self.contact_names(sigma))
 
+    def foot_point(self, toe, heel):
+        """The foot point ``heel + f (toe - heel)`` of a foot's toe and heel (positions or Jacobians: the point is
+        fixed in the foot, so its Jacobian is the same combination)."""
+        f = self.cfg.foot_point_fraction
+        return f * toe + (1.0 - f) * heel
+
     def stance_point(self, q, sigma: int, k_x: float, k_y: float) -> np.ndarray:
-        """Midpoint of the stance foot's sphere centres moved one radius onto the ground (the ALIP pivot)."""
+        """The stance foot point moved one radius onto the ground (the ALIP pivot)."""
         toe, heel = self.foot_points(sigma, q)
         n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(1 + k_x * k_x + k_y * k_y)
-        return 0.5 * (toe + heel) - self.cfg.contact_radius * n
+        return self.foot_point(toe, heel) - self.cfg.contact_radius * n
 
     def heading(self, q) -> float:
         return euler_zyx(quat_matrix(q[self.iquat:self.iquat + 4]))[0]
@@ -480,8 +554,18 @@ class WalkingController:
                 q[self.iq[n.replace(self.cfg.joint["knee"], self.cfg.joint["tarsus"])]] -= dz[6 + k]
         return q
 
+    def chain_from_measured(self, q, q_meas) -> np.ndarray:
+        """Set each tarsus of ``q`` by the closed chain's slope from the measured state:
+        ``q_tarsus = q_tarsus,meas - (q_knee - q_knee,meas)`` (module docstring, "Inverse kinematics")."""
+        q = q.copy()
+        for leg in self.cfg.legs:
+            t, k = self.iq[self.jname(leg, "tarsus")], self.iq[self.jname(leg, "knee")]
+            q[t] = q_meas[t] - (q[k] - q_meas[k])
+        return q
+
     def enforce_chain(self, q) -> np.ndarray:
-        """Set each tarsus by the closed-chain rule from its knee and the measured springs."""
+        """Set each tarsus by the closed-chain rule's absolute form from its knee and the measured springs (the
+        public rule; the IK uses :meth:`chain_from_measured`)."""
         q = q.copy()
         for leg in self.cfg.legs:
             springs = sum(q[self.iq[f"{leg}-{s}"]] for s in self.cfg.chain_springs)
@@ -499,7 +583,7 @@ class WalkingController:
         c_st, c_sw = self.contact_names(sigma), self.contact_names(-sigma)
         p_st = self.stance_point(q, sigma, k_x, k_y)
         toe_sw, heel_sw = (self.kin.position(*self.points[c], q) for c in c_sw)
-        p_sw = 0.5 * (toe_sw + heel_sw)
+        p_sw = self.foot_point(toe_sw, heel_sw)
         p_st_c = p_st + self.cfg.contact_radius * np.array([-k_x, -k_y, 1.0]) / math.sqrt(1 + k_x**2 + k_y**2)
         com = self.kin.com(q)
         rel = com - p_st
@@ -514,11 +598,11 @@ class WalkingController:
         J[0:2] = er @ S[self.iw:self.iw + 3]
         J[2] = S[self.iu[self.jname(st, "hip_yaw")]]
         J[3] = S[self.iu[self.jname(sw, "hip_yaw")]]
-        Jst = 0.5 * sum(self.kin.point_jacobian(*self.points[c], q) for c in c_st) @ S
+        Jst = self.foot_point(*(self.kin.point_jacobian(*self.points[c], q) for c in c_st)) @ S
         Jtoe, Jheel = (self.kin.point_jacobian(*self.points[c], q) @ S for c in c_sw)
         Jcom = self.kin.com_jacobian(q, S)
         J[4] = np.array([-k_x, -k_y, 1.0]) @ (Jcom - Jst)
-        J[5:8] = Rh @ (0.5 * (Jtoe + Jheel) - Jst)
+        J[5:8] = Rh @ (self.foot_point(Jtoe, Jheel) - Jst)
         dd = Rh @ (Jtoe - Jheel)
         # pitch = atan2(d_z, d_x), d the heel->toe line in the heading frame: d pitch = (d_x dd_z - d_z dd_x)/(d_x^2 + d_z^2)
         J[8] = (d[0] * dd[2] - d[2] * dd[0]) / (d[0] * d[0] + d[2] * d[2])
@@ -535,8 +619,10 @@ class WalkingController:
         return pos, np.vstack([self.kin.point_jacobian(body, pt, q) @ S for pt in pts])
 
     # ---------------------------------------------------------------- IK
-    def inverse_kinematics(self, q_meas, q_warm, hd, dhd, sigma, k_x, k_y, psi):
-        """(q_d, qd_d over the motors, residual). Newton with pseudo-inverse, capped steps, fixed iterations."""
+    def inverse_kinematics(self, q_meas, q_warm, hd, dhd, sigma, k_x, k_y, psi, ddhd=None):
+        """(q_d, qd_d over the motors, residual). Newton with pseudo-inverse, capped steps, fixed iterations.
+        ``ddhd``: the references' accelerations; their joint image ``J^+ [d^2 h_d/dt^2; 0]`` (the velocity-product
+        term of the output acceleration left out) is kept in ``self.qdd_d``."""
         S, names = self._columns(sigma)
         q = q_meas.copy()
         st = self.leg(sigma)
@@ -544,7 +630,7 @@ class WalkingController:
             for n in names:
                 if n != self.jname(st, "foot"):
                     q[self.iq[n]] = q_warm[self.iq[n]]
-        q = self.enforce_chain(q)
+        q = self.chain_from_measured(q, q_meas)
         pin_target, _ = self._pins(q_meas, sigma)
         cap = self.cfg.ik_step_cap
         for _ in range(self.cfg.ik_iterations):
@@ -559,11 +645,14 @@ class WalkingController:
         pins, Jp = self._pins(q, sigma, S)
         res = float(max(np.max(np.abs(hd - h)), np.max(np.abs(pin_target - pins))))
         J = np.vstack([Jh, Jp])
-        rhs = np.zeros((J.shape[0], 3))
+        rhs = np.zeros((J.shape[0], 4))
         rhs[:N_OUT, 0] = dhd
         rhs[0, 1] = rhs[1, 2] = 1.0
+        if ddhd is not None:
+            rhs[:N_OUT, 3] = ddhd
         sol = least_squares(J, rhs)
         qd = S @ sol[:, 0]
+        self.qdd_d = S @ sol[:, 3]
         self.torso_sensitivity = (S @ sol[:, 1], S @ sol[:, 2])  # joint motion per unit torso pitch, roll
         return q, qd, res
 
@@ -583,7 +672,7 @@ class WalkingController:
         ``tau = -J_leg^T F`` (module docstring)."""
         st = self.leg(sigma)
         tau = np.zeros(len(self.motor_joints))
-        Jst = 0.5 * sum(self.kin.point_jacobian(*self.points[c], q) for c in self.contact_names(sigma))
+        Jst = self.foot_point(*(self.kin.point_jacobian(*self.points[c], q) for c in self.contact_names(sigma)))
         rel = self.kin.com(q) - self.stance_point(q, sigma, k_x, k_y)
         F = self.mass * self.cfg.alip.g * rel / rel[2]
         for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee"):
@@ -592,6 +681,21 @@ class WalkingController:
             if r == "knee":
                 col -= Jst[:, self.iu[self.jname(st, "tarsus")]]
             tau[self.motor_joints.index(n)] = -col @ F
+        return tau
+
+    def swing_inertia_torques(self, sigma) -> np.ndarray:
+        """The swing leg's inertial feedforward ``M_sw qdd_d`` on its hip pitch and knee (the 2 x 2 sagittal block
+        of the joint-space inertia, with the knee's tarsus coupling) and hip roll (its diagonal entry), constants of
+        the data file at the standing pose; ``qdd_d`` the IK's joint image of the references' accelerations. The
+        joint PD alone, fed the reference velocity only, let the swing hip pitch overshoot its target by 0.05 rad
+        at touchdown at 0.5 m/s (the cosine blend's deceleration, docs/walking.md)."""
+        i_hp, i_kn, i_hk, i_hr = self.cfg.swing_inertia
+        sw = self.leg(-sigma)
+        a_hp, a_kn, a_hr = (self.qdd_d[self.iu[self.jname(sw, r)]] for r in ("hip_pitch", "knee", "hip_roll"))
+        tau = np.zeros(len(self.motor_joints))
+        tau[self.motor_joints.index(self.jname(sw, "hip_pitch"))] = i_hp * a_hp + i_hk * a_kn
+        tau[self.motor_joints.index(self.jname(sw, "knee"))] = i_hk * a_hp + i_kn * a_kn
+        tau[self.motor_joints.index(self.jname(sw, "hip_roll"))] = i_hr * a_hr
         return tau
 
     def torso_torques(self, q, u, sigma, psi) -> np.ndarray:
@@ -667,15 +771,17 @@ class WalkingController:
             self.dpsi = self.step_turn(q, turn_rate)
         sigma = self.stance
         psi = self.heading(q)
-        hd, dhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.dpsi, psi, self.z_init)
+        hd, dhd, ddhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.dpsi, psi, self.z_init,
+                                   accelerations=True)
         h, _ = self.outputs(q, sigma, k_x, k_y, psi)
-        q_d, qd_d, res = self.inverse_kinematics(q, self.q_d, hd, dhd, sigma, k_x, k_y, psi)
+        q_d, qd_d, res = self.inverse_kinematics(q, self.q_d, hd, dhd, sigma, k_x, k_y, psi, ddhd)
         self.q_d = q_d
         iqm = [self.iq[n] for n in self.motor_joints]
         ium = [self.iu[n] for n in self.motor_joints]
         kp, kd = self.gains(sigma)
         tau = kp * (q_d[iqm] - q[iqm]) + kd * (qd_d[ium] - u[ium]) + self.gravity_torques(q, sigma, k_x, k_y)
         tau += self.torso_torques(q, u, sigma, psi)
+        tau += self.swing_inertia_torques(sigma)
         if cfg.swing_reaction:  # the hips' reactions on the pelvis add up (same joint frames on both sides)
             for r in ("hip_pitch", "hip_roll"):
                 tau[self.motor_joints.index(self.jname(self.leg(sigma), r))] -= \

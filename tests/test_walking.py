@@ -65,17 +65,32 @@ def test_references_hold_their_end_values_after_the_step(cfg):
     assert np.all(dh2 == 0.0)
 
 
-def test_reference_rates_are_the_time_derivatives_of_the_references(cfg):
+def test_reference_rates_and_swing_accelerations_are_the_time_derivatives(cfg):
+    """dh_d/dt against central differences of h_d; d^2 h_d/dt^2 of the swing rows 6-8 (cosine blends, parabola;
+    the swing leg's inertial feedforward) against central differences of dh_d/dt, the other rows 0."""
     rng = np.random.default_rng(3)
     eps = 1e-7
     for _ in range(20):
         h_init, u, k_x, k_y, dpsi, psi = _random_case(rng)
         t_in = rng.uniform(0.01, 0.29)
         t = rng.uniform(0.0, cfg.height_blend_s * 0.95)
-        _, dh = references(cfg, t_in, t, h_init, u, k_x, k_y, dpsi, psi, 0.9)
-        hp, _ = references(cfg, t_in + eps, t + eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
-        hm, _ = references(cfg, t_in - eps, t - eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        _, dh, ddh = references(cfg, t_in, t, h_init, u, k_x, k_y, dpsi, psi, 0.9, accelerations=True)
+        hp, dp = references(cfg, t_in + eps, t + eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
+        hm, dm = references(cfg, t_in - eps, t - eps, h_init, u, k_x, k_y, dpsi, psi, 0.9)
         np.testing.assert_allclose(dh, (hp - hm) / (2 * eps), atol=2e-6)
+        np.testing.assert_allclose(ddh[5:8], ((dp - dm) / (2 * eps))[5:8], rtol=1e-5, atol=1e-4)
+        assert np.all(ddh[[0, 1, 2, 3, 4, 8]] == 0.0)
+
+
+def test_swing_inertia_is_the_plant_joint_space_inertia_at_the_standing_pose(cfg, ctl, standing):
+    """The data file's swing-leg inertia (hip pitch, knee, their coupling, hip roll) against the plant's mass
+    matrix at the standing equilibrium, the knee column moving the tarsus by minus the knee; both legs, 1e-3."""
+    p, q = standing
+    M = p.mass_matrix(q)
+    for sigma in (1, -1):
+        S, _ = ctl._columns(sigma)
+        Mss = S[:, 10:15].T @ M @ S[:, 10:15]  # swing hip roll, yaw, pitch, knee, toe
+        np.testing.assert_allclose(cfg.swing_inertia, [Mss[2, 2], Mss[3, 3], Mss[2, 3], Mss[0, 0]], rtol=1e-3)
 
 
 def test_height_blend_runs_from_the_initial_height_to_z_H_monotonically(cfg):
@@ -166,13 +181,66 @@ def test_closed_chain_rule_is_within_4_mrad_at_the_standing_equilibrium(ctl, sta
     assert max(err) < 4e-3
 
 
+def test_ik_closed_chain_is_exact_at_the_measured_state(ctl, standing):
+    """The IK anchors the closed chain at the measured tarsus (slope -1 in the knee): a measured state whose tarsus
+    is off the public rule (here by 20 mrad, walking measured 17 on the stance leg) with its own outputs as
+    targets is already a solution, so the IK returns it unchanged (the rule's absolute form would reset the
+    tarsus and move the pelvis, knee and hip to compensate)."""
+    p, q = standing
+    q = q.copy()
+    for leg in ("left", "right"):
+        q[ctl.iq[f"{leg}-tarsus"]] += 0.02
+    psi = ctl.heading(q)
+    for sigma in (1, -1):
+        h, _ = ctl.outputs(q, sigma, 0.0, 0.0, psi)
+        q_d, _, res = ctl.inverse_kinematics(q, None, h, np.zeros(N_OUT), sigma, 0.0, 0.0, psi)
+        assert res < 1e-10
+        np.testing.assert_allclose(q_d, q, atol=1e-10)
+
+
 def test_alip_state_at_rest_is_the_com_offset_with_zero_momentum(ctl, standing):
     p, q = standing
     x = ctl.alip_state(q, np.zeros(p.core.nu), 1, 0.0, 0.0)
     toe, heel = p.contact_position("left-toe", q), p.contact_position("left-heel", q)
-    rel = rot_z(ctl.heading(q)).T @ (p.com(q, np.zeros(p.core.nu)) - (0.5 * (toe + heel) - [0.0, 0.0, 0.02]))
+    f = ctl.cfg.foot_point_fraction
+    rel = rot_z(ctl.heading(q)).T @ (p.com(q, np.zeros(p.core.nu)) - (heel + f * (toe - heel) - [0.0, 0.0, 0.02]))
     np.testing.assert_allclose(x[:2], rel[:2], atol=1e-12)
     assert np.abs(x[2:]).max() < 1e-12
+
+
+def test_foot_point_lies_under_the_foot_joint_axis(cfg, ctl, standing):
+    """The law's foot point ('under_joint'): the point of the toe-heel line nearest the passive foot joint's
+    axis, where a flat stance foot's ground force acts (the joint carries no torque). In the world at the
+    standing pose: the line from the joint axis to the point is perpendicular to the toe-heel line and to the
+    axis (both feet); Cassie's point is 0.375 of the line from the heel."""
+    from models.kinematics import Kinematics
+    from models.robot_file import read_robot_file
+
+    p, q = standing
+    k = Kinematics("cassie")
+    data = read_robot_file("cassie")
+    assert cfg.foot_point_fraction == pytest.approx(0.375, abs=1e-4)
+    for sigma, leg in ((1, "left"), (-1, "right")):
+        toe, heel = ctl.foot_points(sigma, q)
+        point = ctl.foot_point(toe, heel)
+        body = f"{leg}-foot"
+        joint = np.array(k.function(f"j_{leg}", {"p": k.position(body, np.zeros(3))})(q=q)["p"]).ravel()
+        R = np.array(k.function(f"R_{leg}", {"R": k.rotation(body)})(q=q)["R"])
+        axis = R @ data.body(body).axis
+        d = point - joint
+        assert abs(d @ (toe - heel)) < 1e-12 and abs(d @ axis) < 1e-12
+        assert np.linalg.norm(d) > 0.02  # the axis is above the line (0.037 m on Cassie): a real offset
+
+
+def test_foot_point_midpoint_rule_and_bad_rule(tmp_path):
+    from controllers.walking import DATA_DIR
+    text = (DATA_DIR / "walking_cassie.toml").read_text()
+    bad = tmp_path / "walking_cassie.toml"
+    bad.write_text(text.replace('foot_point = "under_joint"', 'foot_point = "midpoint"'))
+    assert load_walking_config("cassie", bad).foot_point_fraction == 0.5
+    bad.write_text(text.replace('foot_point = "under_joint"', 'foot_point = "ankle"'))
+    with pytest.raises(ParameterError, match=r"walking_cassie.toml: \[robot\] foot_point: expected"):
+        load_walking_config("cassie", bad)
 
 
 def test_step_ends_on_a_swing_touchdown_after_the_minimum_time_or_at_the_guard(cfg, standing):

@@ -80,10 +80,7 @@ def cassie_flat_forward():
 
 
 @check("walking.cassie.flat_lateral", tolerance=0.1, unit="m/s", slow=True,
-       equations=("(3.21)", "(3.22)", "(3.23)"),
-       known_failure=("issue 19: walks 10 s (33 steps) since the contact rework, but drifts forward: mean velocity "
-                      "(0.109, 0.276) m/s for (0, 0.3), error 0.112 (bar 0.1); the same 0.11 m/s forward drift when "
-                      "stepping in place (R1), cause not found (docs/walking.md)"))
+       equations=("(3.21)", "(3.22)", "(3.23)"))
 def cassie_flat_lateral():
     """Cassie walks sideways at 0.3 m/s on flat ground (mu = 1) in the bundled scenario cassie_walk_flat_lateral
     (the three FMUs as in walking.cassie.flat_forward; the lateral command enters the MPC through L^x,offset of
@@ -95,8 +92,8 @@ def cassie_flat_lateral():
 
 
 @check("walking.cassie.flat_turn", tolerance=0.1, unit="m/s", slow=True, equations=("(3.22)", "(3.23)"),
-       known_failure=("issue 19: walks 10 s (33 steps, velocity error 0.061 m/s) but turns at 0.264 rad/s for 0.3: "
-                      "yaw-rate error 0.036 rad/s over its bar of 0.03 (stance-foot twist slips, 183 slip events; "
+       known_failure=("issue 19: walks 10 s (33 steps, velocity error 0.055 m/s) but turns at 0.370 rad/s for 0.3: "
+                      "yaw-rate error 0.070 rad/s over its bar of 0.03 (stance-foot twist slips, 179 slip events; "
                       "docs/walking.md)"))
 def cassie_flat_turn():
     """Cassie walks 0.5 m/s forward turning at 0.3 rad/s on flat ground (mu = 1) in the bundled scenario
@@ -255,9 +252,10 @@ def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=
 
 
 @check("walking.cassie.r1_lateral_slope_hold", tolerance=0.05, unit="m/s", slow=True,
-       known_failure=("issue 19: both controllers walk 10 s and hold the slope equally (|v_y| 0.0029226 m/s ALIP-MPC,"
-                      " 0.0029200 ALIP-1step): the 1-step does not drift downhill, so the thesis claim (MPC drifts "
-                      "less) does not reproduce; both drift forward 0.11 m/s"),
+       known_failure=("issue 19: both controllers walk 10 s and hold the slope equally (|v_y| 0.0099085 m/s ALIP-MPC,"
+                      " 0.0099056 ALIP-1step): the 1-step does not drift downhill, so the thesis claim (MPC drifts "
+                      "less) does not reproduce; both walk 0.049 m/s backward (the 0.11 m/s forward drift is fixed, "
+                      "docs/walking.md)"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r1_lateral_slope_hold():
     """R1 (thesis Fig 3.4a, Sect. 3.5): Cassie on a 5 deg lateral slope (k_y = tan 5 deg), zero velocity command,
@@ -277,8 +275,8 @@ def cassie_r1_lateral_slope_hold():
 
 
 @check("walking.cassie.r2_steep_lateral", tolerance=0.1, unit="m/s", slow=True,
-       known_failure=("issue 19: the ALIP-MPC falls at 5.926 s (MPC status non-zero from 3.98 s, IK residual up to "
-                      "0.41) while ALIP-1step walks 10 s (error 0.081 m/s): the opposite of the thesis result"),
+       known_failure=("issue 19: both walk 10 s, but the ALIP-MPC tracks worse (error 0.147 m/s, v (-0.146, -0.510) "
+                      "for (0, -0.5)) than the ALIP-1step (0.112): the opposite of the thesis result"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r2_steep_lateral():
     """R2 (thesis Fig 3.4b): Cassie walking sideways downhill at 0.5 m/s on an 11 deg lateral slope, bundled

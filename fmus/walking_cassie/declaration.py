@@ -11,6 +11,7 @@ from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
 ROBOT = "cassie"
 ROLES = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot")
 LEGS = ("left", "right")
+SWING_INERTIA = ("hip_pitch", "knee", "hip_pitch_knee", "hip_roll")  # the order of WalkingConfig.swing_inertia
 OUTPUT_DOC = ("torso pitch", "torso roll", "stance hip yaw", "swing hip yaw",
               "CoM height above the inclined ground", "swing foot x (heading frame) rel. stance foot",
               "swing foot y (heading frame) rel. stance foot", "swing foot z rel. stance foot",
@@ -62,9 +63,12 @@ def _params_of(cfg, total_mass) -> dict:
     P = {"T_s": cfg.alip.T_s, "z_H": cfg.alip.z_H, "g": cfg.alip.g, "m": total_mass, "z_cl": cfg.z_cl,
          "s_cl": cfg.s_cl, "height_blend_s": cfg.height_blend_s, "step_time_min": cfg.step_time_min,
          "step_time_max": cfg.step_time_max,
-         "heading_gain": cfg.heading_gain, "heading_correction_max": cfg.heading_correction_max, "tarsus_offset": cfg.tarsus_offset,
-         "contact_radius": cfg.contact_radius, "ik_iterations": cfg.ik_iterations, "ik_step_cap": cfg.ik_step_cap,
+         "heading_gain": cfg.heading_gain, "heading_correction_max": cfg.heading_correction_max,
+         "contact_radius": cfg.contact_radius,
+         "foot_point_fraction": cfg.foot_point_fraction, "ik_iterations": cfg.ik_iterations, "ik_step_cap": cfg.ik_step_cap,
          "swing_reaction": int(cfg.swing_reaction), "stance0": 1}
+    for k, val in zip(SWING_INERTIA, cfg.swing_inertia):
+        P[f"swing_inertia_{k}"] = val
     for r in ROLES:
         kp, kd = cfg.gains[cfg.joint[r]]
         P[f"kp_{r}"], P[f"kd_{r}"] = kp, kd
@@ -92,11 +96,13 @@ def _controller_with(P: dict):
                   height_bezier=tuple(P[f"height_bezier_{i}"] for i in range(6)),
                   step_time_min=P["step_time_min"], step_time_max=P["step_time_max"],
                   heading_gain=P["heading_gain"], heading_correction_max=P["heading_correction_max"],
-                  tarsus_offset=P["tarsus_offset"], contact_radius=P["contact_radius"],
+                  contact_radius=P["contact_radius"],
+                  foot_point_fraction=P["foot_point_fraction"],
                   ik_iterations=int(P["ik_iterations"]), ik_step_cap=P["ik_step_cap"], gains=gains,
                   stance_gains=stance_gains,
                   torso_gains={a: (P[f"kp_torso_{a}"], P[f"kd_torso_{a}"]) for a in ("pitch", "roll")},
-                  swing_reaction=bool(P["swing_reaction"]))
+                  swing_reaction=bool(P["swing_reaction"]),
+                  swing_inertia=tuple(P[f"swing_inertia_{k}"] for k in SWING_INERTIA))
     ctl.cfg = cfg
     ctl.mass = P["m"]
     ctl.kp = np.array([gains[cfg.joint[r]][0] for _ in LEGS for r in ROLES])
@@ -148,6 +154,8 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
             P["kp_knee"] = float(rng.uniform(200, 800))
             P["heading_gain"] = float(rng.uniform(0.0, 2.0))
             P["heading_correction_max"] = float(rng.uniform(0.0, 0.3))
+            P["foot_point_fraction"] = float(rng.uniform(0.3, 0.7))
+            P["swing_inertia_hip_pitch_knee"] = float(rng.uniform(0.0, 0.6))
         q = q0.copy()
         q[7:] += rng.normal(scale=0.05, size=q.size - 7)
         _unit_ball_quaternions(q, qn)
@@ -240,10 +248,11 @@ def _variables():
              start=P["heading_gain"], min=0.0, max=2.0),
         Real("heading_correction_max", "parameter", "largest heading correction of one step's turn", "rad",
              start=P["heading_correction_max"], min=0.0, max=1.0),
-        Real("tarsus_offset", "parameter", "closed chain: q_tarsus = -q_knee - springs + offset", "rad",
-             start=P["tarsus_offset"]),
         Real("contact_radius", "parameter", "contact sphere radius (stance point on the ground)", "m",
              start=P["contact_radius"], min=0.0),
+        Real("foot_point_fraction", "parameter", "foot point = heel + f (toe - heel): ALIP pivot, outputs 5-8, "
+             "gravity feedforward (data: under the foot joint)", "1", start=P["foot_point_fraction"], min=0.0,
+             max=1.0),
         Integer("ik_iterations", "parameter", "Newton steps of the IK per call", start=P["ik_iterations"], min=1,
                 max=20),
         Real("ik_step_cap", "parameter", "largest IK step per component", "rad", start=P["ik_step_cap"], min=1e-6),
@@ -254,6 +263,8 @@ def _variables():
         *[Real(f"{g}_torso_{a}", "parameter", f"torso {a} feedback on the stance hip "
                f"({'stiffness' if g == 'kp' else 'damping'})", "N.m/rad" if g == "kp" else "N.m.s/rad",
                start=P[f"{g}_torso_{a}"], min=0.0) for a in ("pitch", "roll") for g in ("kp", "kd")],
+        *[Real(f"swing_inertia_{k}", "parameter", f"swing leg inertial feedforward: {k.replace('_', ' ')} entry of "
+               "the joint-space inertia", "kg.m2", start=P[f"swing_inertia_{k}"]) for k in SWING_INERTIA],
         Integer("swing_reaction", "parameter", "1: the stance hip pitch and roll cancel the swing hip's torque",
                 start=P["swing_reaction"], min=0, max=1, allowed=(0, 1)),
         Integer("stance0", "parameter", "stance of the first step: +1 left, -1 right", start=1, min=-1, max=1,
@@ -312,7 +323,7 @@ placement `u_x, u_y`, the slopes `k_x, k_y` and `turn_rate`. Each call: step man
 touchdown of the swing foot after `step_time_min T_s`, or at `step_time_max T_s`), references (3.23) at phase
 `s = t_in_step / T_s` with the per-step turn `turn_rate T_s` plus the heading feedback (`heading_gain`,
 `heading_correction_max`), IK (`ik_iterations` capped Newton steps, least squares, warm-started, stance foot pinned,
-`q_tarsus = -q_knee - springs + tarsus_offset`), joint PD plus the stance gravity feedforward along the ALIP
+`q_tarsus = q_tarsus,meas - (q_knee - q_knee,meas)`), joint PD plus the stance gravity feedforward along the ALIP
 ground force, torso feedback on the stance hip, passive stance toe. Outputs: the 10 motor torques (names of the
 plant FMU's inputs), `stance`, `t_in_step`, the ALIP state `x_c, y_c, L_x, L_y` about the stance point in the
 heading frame, the tracking errors `err_0..8` of (3.22), `ik_residual`, step counters. Outputs are direct
