@@ -3,7 +3,8 @@
 Every scenario runs the plant ``plant_cassie.fmu`` from Cassie's static standing equilibrium on the terrain under
 its feet (``controllers/standing.py`` on the plant's own terrain; the values are data computed here), the walking
 law ``walking_cassie.fmu`` (1 kHz) and a foot placement, ``alip_mpc.fmu`` (250 Hz, thesis Sect. 3.6) or the
-one-step ALIP placement ``alip_1step.fmu`` (told flat ground, the thesis's baseline; its own scenario: the MPC's parameters ``robot``, ``N_s``,
+one-step ALIP placement ``alip_1step.fmu`` (the thesis's baseline: it and the walking law are told flat ground, the
+slope-aware outputs (3.22)/(3.23) being the ALIP-MPC controller's; its own scenario: the MPC's parameters ``robot``, ``N_s``,
 ``per_step_terrain`` are not variables of ``alip_1step.fmu``, so ``--controller`` cannot swap it in). The
 velocity commands rise from 0 over ``ramp_s`` (a standing start: a step command makes the first foot placement
 step backwards and the speed run away, measured with the Python loop).
@@ -35,7 +36,7 @@ FOOT_PLACEMENT = {
     # name: (FMU, its parameters besides mu and the commands, description in the header)
     "mpc": ("alip_mpc.fmu", "robot = 0, N_s = {N_s}, per_step_terrain = {per_step}, ",
             "alip_mpc.fmu\n# (foot placement (3.16), N_s = {N_s}, 250 Hz)"),
-    "1step": ("alip_1step.fmu", "", "alip_1step.fmu\n# (the one-step ALIP foot placement, 250 Hz, told flat ground: the thesis's baseline ignores the slope)"),
+    "1step": ("alip_1step.fmu", "", "alip_1step.fmu\n# (the one-step ALIP foot placement, 250 Hz, told flat ground, as is the walking law: the thesis's baseline ignores the slope)"),
 }
 
 #: Tilt of the pelvis (rad) beyond which a run is a fall. With the pelvis quaternion (w, x, y, z), the tilt of its
@@ -247,8 +248,11 @@ def scenario_text(w: Walk) -> str:
                       for t, target, value in schedule)
     patches = "\n".join("[[terrain.patches]]\n" + "\n".join(f"{k} = {_fmt(v)}" for k, v in pt.items()) + "\n"
                         for pt in w.patches)
-    # the one-step baseline of [8] is told flat ground (fmus/alip_1step/README.md): its k_x, k_y stay 0
-    slope_conn = ('[[connections]]\nfrom = "terrain"\nto = "controller"\nmatch = "k_*"\n'
+    # the one-step baseline of [8] is told flat ground, foot placement and virtual constraints alike (thesis
+    # Sect. 3.5, Fig 3.4: "the lack of slope information in the ALIP-1step controller"; the slope-aware outputs
+    # (3.22)/(3.23) are the ALIP-MPC controller's): the k_x, k_y of alip_1step.fmu and of the walking law stay 0
+    slope_conn = ('[[connections]]\nfrom = "terrain"\nto = "walking"\nmatch = "k_*"\n'
+                  '[[connections]]\nfrom = "terrain"\nto = "controller"\nmatch = "k_*"\n'
                   if w.foot_placement == "mpc" else "")
     mu_conn = "" if w.mu_told is not None else ('[[connections]]\nfrom = "terrain.mu"\nto = "controller.mu"\n')
     told = (f"the MPC is told mu = {w.mu_told}" if w.mu_told is not None else
@@ -320,10 +324,6 @@ to = "controller"
 from = "controller"
 to = "walking"
 match = "u_*"
-[[connections]]
-from = "terrain"
-to = "walking"
-match = "k_*"
 {slope_conn}{mu_conn}
 [terrain]
 probe_x = "p_st_x"
