@@ -254,6 +254,9 @@ def scenario_text(w: Walk) -> str:
     slope_conn = ('[[connections]]\nfrom = "terrain"\nto = "walking"\nmatch = "k_*"\n'
                   '[[connections]]\nfrom = "terrain"\nto = "controller"\nmatch = "k_*"\n'
                   if w.foot_placement == "mpc" else "")
+    # the walk summaries read the ground's mu (terrain.mu); with nothing connected to the terrain (the 1-step
+    # baseline told mu) it is logged by name
+    log_terrain = ', "terrain.mu"' if w.foot_placement != "mpc" else ""
     mu_conn = "" if w.mu_told is not None else ('[[connections]]\nfrom = "terrain.mu"\nto = "controller.mu"\n')
     told = (f"the MPC is told mu = {w.mu_told}" if w.mu_told is not None else
             "the MPC reads mu under the stance foot from the terrain source")
@@ -383,7 +386,7 @@ kind = "status"
 on = "nonzero"
 {slip_events}
 [logging]
-variables = ["*", "controller.mu"]
+variables = ["*", "controller.mu"{log_terrain}]
 
 [metrics]
 settle_time = {ramp_s + 1.0!r}
