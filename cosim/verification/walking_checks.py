@@ -252,10 +252,6 @@ def run_walk(name: str, duration: float, settings: dict | None = None, on_patch=
 
 
 @check("walking.cassie.r1_lateral_slope_hold", tolerance=0.05, unit="m/s", slow=True,
-       known_failure=("issue 19: both controllers walk 10 s and hold the slope equally (|v_y| 0.0099085 m/s ALIP-MPC,"
-                      " 0.0099056 ALIP-1step): the 1-step does not drift downhill, so the thesis claim (MPC drifts "
-                      "less) does not reproduce; both walk 0.049 m/s backward (the 0.11 m/s forward drift is fixed, "
-                      "docs/walking.md)"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r1_lateral_slope_hold():
     """R1 (thesis Fig 3.4a, Sect. 3.5): Cassie on a 5 deg lateral slope (k_y = tan 5 deg), zero velocity command,
@@ -275,8 +271,10 @@ def cassie_r1_lateral_slope_hold():
 
 
 @check("walking.cassie.r2_steep_lateral", tolerance=0.1, unit="m/s", slow=True,
-       known_failure=("issue 19: both walk 10 s, but the ALIP-MPC tracks worse (error 0.147 m/s, v (-0.146, -0.510) "
-                      "for (0, -0.5)) than the ALIP-1step (0.112): the opposite of the thesis result"),
+       known_failure=("issue 19: the ALIP-MPC walks 10 s (33 steps, MPC status 0) but 0.147 m/s off the command "
+                      "(v (-0.146, -0.510) for (0, -0.5): a backward drift) against the bar 0.1; the ALIP-1step, "
+                      "told flat ground in placement and virtual constraints, stops at 0.568 s (u_y = -2.19 m out "
+                      "of range)"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r2_steep_lateral():
     """R2 (thesis Fig 3.4b): Cassie walking sideways downhill at 0.5 m/s on an 11 deg lateral slope, bundled
@@ -296,9 +294,9 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: with the margin mu / 1.8 both horizons place the same feet up to the patch (one "
-                      "narrower step meets the lateral bound) and both fall on the mu = 0.2 patch (N_s = 8 at 7.879 s,"
-                      " N_s = 2 at 7.743 s; 158 and 153 slip events): the law's own point friction demand exceeds 0.2"),
+       known_failure=("issue 19: with the margin mu / 1.8 both horizons walk alike up to the patch and both fall on "
+                      "the mu = 0.2 patch (N_s = 8 at 7.911 s, N_s = 2 at 7.910 s; 133 and 135 slip events, worst "
+                      "stance-foot ratio/mu 1.79): the law's own friction demand exceeds 0.2"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
@@ -328,9 +326,9 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s: told 0.6 (margin 1.8) the slip bound binds (v_y "
-                      "0.627 m/s, 287 slip events), told 1.0 it does not (v_y 0.704, 271 slip events) and does not "
-                      "fall; on mu = 0.5 told 1.0 falls at 0.569 s, in its first step"),
+       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s: told 0.6 (margin 1.8) the slip bound binds (v "
+                      "(-0.598, 0.628) m/s, 234 slip events), told 1.0 it does not (v (-0.652, 0.735), 254 slip "
+                      "events, 11 frictionless fallback impacts) and does not fall"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
@@ -352,9 +350,9 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
 
 
 @check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
-       known_failure=("issue 19: 4 of the 6 walks fall (22 deg forward at 7.188 s, 22 deg lateral at 5.381 s, forward "
-                      "onto 13 deg at 8.763 s, lateral onto 13 deg at 9.848 s); 6 deg forward (1.06 m/s for 1.5) and "
-                      "lateral 13 deg walk 10 s"))
+       known_failure=("issue 19: 5 of the 6 walks fall (6 deg forward 1.5 m/s at 7.154 s, 13 deg lateral at 6.239 s, "
+                      "22 deg forward at 5.088 s, 22 deg lateral at 1.412 s, lateral onto 13 deg at 5.380 s); forward "
+                      "onto 13 deg walks 10 s (error 0.146 m/s)"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
