@@ -50,8 +50,8 @@ heading_correction_max). Over a step the pelvis turns by ``h3^init + dpsi/2`` re
 (``h3^init`` ~ the previous step's ``dpsi/2``), so the heading error obeys
 ``e_{k+1} = (1 - g_psi/2) e_k - (g_psi/2) e_{k-1} + d_k`` (``d_k`` the step's yaw disturbance): stable for
 ``0 < g_psi < 2``, a constant disturbance leaves the constant offset ``d/g_psi`` and no rate error. The data
-file turns it off (``heading_gain = 0``: ``dpsi = turn_rate T_s``, fixed at the step start), because the measured
-walks with it on fell more often (docs/walking.md).
+file sets ``g_psi = 0.5``, ``c = 0.15`` rad (since session 8: the turning walk then tracks 0.312 rad/s for 0.3,
+open loop it turned at 0.370; ``heading_gain = 0`` gives the open-loop ``dpsi = turn_rate T_s``; docs/walking.md).
 ``z_H(t)`` blends from the initial CoM height to z_H with the Bezier polynomial of the data file over
 ``height_blend_s`` (the standing start).
 

@@ -91,10 +91,7 @@ def cassie_flat_lateral():
     return (d["mean_velocity_error_m_s"] if _walked(d, duration) else float("inf")), d
 
 
-@check("walking.cassie.flat_turn", tolerance=0.1, unit="m/s", slow=True, equations=("(3.22)", "(3.23)"),
-       known_failure=("issue 19: walks 10 s (33 steps, velocity error 0.055 m/s) but turns at 0.370 rad/s for 0.3: "
-                      "yaw-rate error 0.070 rad/s over its bar of 0.03 (stance-foot twist slips, 179 slip events; "
-                      "docs/walking.md)"))
+@check("walking.cassie.flat_turn", tolerance=0.1, unit="m/s", slow=True, equations=("(3.22)", "(3.23)"))
 def cassie_flat_turn():
     """Cassie walks 0.5 m/s forward turning at 0.3 rad/s on flat ground (mu = 1) in the bundled scenario
     cassie_walk_flat_turn (stance and swing hip yaw blended to -+dpsi/2 of (3.23), the per-step turn with the
@@ -271,10 +268,6 @@ def cassie_r1_lateral_slope_hold():
 
 
 @check("walking.cassie.r2_steep_lateral", tolerance=0.1, unit="m/s", slow=True,
-       known_failure=("issue 19: the ALIP-MPC walks 10 s (33 steps, MPC status 0) but 0.147 m/s off the command "
-                      "(v (-0.146, -0.510) for (0, -0.5): a backward drift) against the bar 0.1; the ALIP-1step, "
-                      "told flat ground in placement and virtual constraints, stops at 0.568 s (u_y = -2.19 m out "
-                      "of range)"),
        equations=("(3.10)", "(3.16)", "(3.23)"))
 def cassie_r2_steep_lateral():
     """R2 (thesis Fig 3.4b): Cassie walking sideways downhill at 0.5 m/s on an 11 deg lateral slope, bundled
@@ -295,7 +288,7 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
        known_failure=("issue 19: with the margin mu / 1.8 both horizons walk alike up to the patch and both fall on "
-                      "the mu = 0.2 patch (N_s = 8 at 7.911 s, N_s = 2 at 7.910 s; 133 and 135 slip events, worst "
+                      "the mu = 0.2 patch (N_s = 8 at 7.913 s, N_s = 2 at 7.918 s; 130 and 129 slip events, worst "
                       "stance-foot ratio/mu 1.79): the law's own friction demand exceeds 0.2"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
@@ -326,9 +319,9 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s: told 0.6 (margin 1.8) the slip bound binds (v "
-                      "(-0.598, 0.628) m/s, 234 slip events), told 1.0 it does not (v (-0.652, 0.735), 254 slip "
-                      "events, 11 frictionless fallback impacts) and does not fall"),
+       known_failure=("issue 19: on mu = 0.6 both runs fall: told 0.6 (margin 1.8) at 3.997 s (92 slip events, MPC "
+                      "status non-zero in 204 samples), told 1.0 at 3.416 s (90 slip events); the thesis's contrast "
+                      "(told 1.0 falls, told the true mu walks) needs the first to walk"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
@@ -350,9 +343,9 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
 
 
 @check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
-       known_failure=("issue 19: 5 of the 6 walks fall (6 deg forward 1.5 m/s at 7.154 s, 13 deg lateral at 6.239 s, "
-                      "22 deg forward at 5.088 s, 22 deg lateral at 1.412 s, lateral onto 13 deg at 5.380 s); forward "
-                      "onto 13 deg walks 10 s (error 0.146 m/s)"))
+       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 7.950 s, 22 deg forward at 5.363 s, "
+                      "22 deg lateral at 1.292 s, lateral onto 13 deg at 5.385 s); 13 deg lateral (error 0.248 m/s) "
+                      "and forward onto 13 deg (0.032 m/s) walk 10 s"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
