@@ -680,6 +680,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nu = 2 * N, iters = 0, code = DENSE_QP_INFEASIBLE, soft = 0, solves = 0;
+    int m_soft = 0;                                          /* > 0: the slack layout's rows are in C, b */
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
     /* The factor of Hu serves both phases, and later calls while Hu is bit for bit the same. With (3.12) the impact
@@ -697,11 +698,20 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         /* (an optimal warm set may be empty: the unconstrained minimiser was the answer) */
         int m_hard = 0, have_warm = c->warm_start && (w->n_warm_hard > 0 || w->warm_hard_optimal);
         if (have_warm && !w->warm_hard_optimal) {
-            m_hard = build_constraints(w, in, nu, 0);
-            if (proof_holds(w, nu, m_hard, w->warm_hard, w->n_warm_hard)) {
+            /* The proof is checked on the rows of the slack layout, which the slack problem then uses as they are:
+             * a hard row is its slack-layout row (soft_row; a merged x_c bound is the tighter of its two bounds),
+             * bit for bit the same coefficients and right-hand side. */
+            int Ps[ALIP_MPC_QP_NMAX], np = w->n_warm_hard, ok = np <= 2 * N + 1;
+            for (int k = 0; k < np && ok; ++k) {
+                ok = w->warm_hard[k] >= 0 && w->warm_hard[k] < 12 * N;
+                if (ok) Ps[k] = soft_row(w, w->warm_hard[k]);
+            }
+            int m = build_constraints(w, in, 7 * N, 1);
+            if (ok && proof_holds(w, 7 * N, m, Ps, np)) {
                 w->n_active = w->n_warm_hard - 1;            /* the proof's rows seed the slack problem */
                 memcpy(w->active, w->warm_hard, (size_t)w->n_active * sizeof(int));
                 m_hard = -1;
+                m_soft = m;
             }
         } else if (!have_warm) {
             /* No warm start: the first step's rows alone often prove the hard problem infeasible (cheaply) */
@@ -739,7 +749,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
             n_seed = w->n_active;
             for (int k = 0; k < n_seed; ++k) seed[k] = soft_row(w, w->active[k]);
         }
-        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, direct, &iters, 0);
+        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, direct, &iters, m_soft);
         solves++;
     }
     out->qp_code = code;
