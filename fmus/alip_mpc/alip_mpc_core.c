@@ -701,17 +701,23 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
             /* The proof is checked on the rows of the slack layout, which the slack problem then uses as they are:
              * a hard row is its slack-layout row (soft_row; a merged x_c bound is the tighter of its two bounds),
              * bit for bit the same coefficients and right-hand side. */
-            int Ps[ALIP_MPC_QP_NMAX], np = w->n_warm_hard, ok = np <= 2 * N + 1;
+            /* A warm list that cannot be a full-rank proof (the hard rows of step j involve u_0 .. u_j, so a proof
+             * in n variables has n + 1 rows; an incomplete list is a warm start only) goes to the hard solve with
+             * the hard layout as before. */
+            int Ps[ALIP_MPC_QP_NMAX], np = w->n_warm_hard, dim = 0, ok = np >= 2 && np <= 2 * N + 1;
             for (int k = 0; k < np && ok; ++k) {
                 ok = w->warm_hard[k] >= 0 && w->warm_hard[k] < 12 * N;
                 if (ok) Ps[k] = soft_row(w, w->warm_hard[k]);
+                if (ok && 2 * (w->warm_hard[k] / 12) + 2 > dim) dim = 2 * (w->warm_hard[k] / 12) + 2;
             }
-            int m = build_constraints(w, in, 7 * N, 1);
-            if (ok && proof_holds(w, 7 * N, m, Ps, np)) {
-                w->n_active = w->n_warm_hard - 1;            /* the proof's rows seed the slack problem */
-                memcpy(w->active, w->warm_hard, (size_t)w->n_active * sizeof(int));
-                m_hard = -1;
-                m_soft = m;
+            if (ok && dim == np - 1) {
+                int m = build_constraints(w, in, 7 * N, 1);
+                if (proof_holds(w, 7 * N, m, Ps, np)) {
+                    w->n_active = w->n_warm_hard - 1;        /* the proof's rows seed the slack problem */
+                    memcpy(w->active, w->warm_hard, (size_t)w->n_active * sizeof(int));
+                    m_hard = -1;
+                    m_soft = m;
+                }
             }
         } else if (!have_warm) {
             /* No warm start: the first step's rows alone often prove the hard problem infeasible (cheaply) */
