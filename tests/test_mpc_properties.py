@@ -162,30 +162,31 @@ def test_endpoint_samples_give_the_sampled_solution(robot, soft):
     assert n_active >= 3   # the comparison must include solutions with active constraints
 
 
+def _hard_infeasible(ref, inp) -> bool:
+    """The hard problem of ``inp`` (the reference's endpoint problem) is infeasible: HiGHS's verdict on its rows."""
+    from scipy.optimize import linprog
+
+    qp, _ = ref.build(inp, soft=False, endpoints_only=True)
+    up, lo = np.isfinite(qp.hi), np.isfinite(qp.lo)
+    r = linprog(np.zeros(qp.A.shape[1]), A_ub=np.vstack([qp.A[up], -qp.A[lo]]),
+                b_ub=np.concatenate([qp.hi[up], -qp.lo[lo]]), bounds=[(None, None)] * qp.A.shape[1], method="highs")
+    return r.status == 2
+
+
 def test_carried_over_infeasibility_proof_is_used_only_when_the_hard_problem_is_infeasible():
     """A warm call after a hard-infeasible one skips the hard solve when the last proof's rows still prove
     infeasibility on the new rows (Farkas, alip_mpc_core.c proof_holds). Every skipped call must have an infeasible
     hard problem (HiGHS on the reference's endpoint problem), including calls moved towards feasible states."""
-    from scipy.optimize import linprog
-
     from cosim.verification.mpc_checks import slack_family_input
 
     cfg = load_config("cassie", N_s=4, impact_map="4.12")
     ref = AlipMpcReference(cfg.with_(dt=cfg.p.T_s))
     rng = np.random.default_rng(16)
 
-    def hard_infeasible(inp):
-        qp, _ = ref.build(inp, soft=False, endpoints_only=True)
-        up, lo = np.isfinite(qp.hi), np.isfinite(qp.lo)
-        r = linprog(np.zeros(qp.A.shape[1]), A_ub=np.vstack([qp.A[up], -qp.A[lo]]),
-                    b_ub=np.concatenate([qp.hi[up], -qp.lo[lo]]), bounds=[(None, None)] * qp.A.shape[1],
-                    method="highs")
-        return r.status == 2
-
     seq = []
     while len(seq) < 2 * 120:
         a = slack_family_input(rng, cfg.p, cfg.N_s)
-        if not hard_infeasible(a):
+        if not _hard_infeasible(ref, a):
             continue
         o = _near_orbit(rng, cfg.p, cfg.N_s)
         lam = rng.uniform(0.0, 0.1) if len(seq) % 4 else rng.uniform(0.0, 1.0)   # a little or far towards o
@@ -195,8 +196,27 @@ def test_carried_over_infeasibility_proof_is_used_only_when_the_hard_problem_is_
     res, _ = alip_mpc_c.run(cfg, seq, warm_start=True)
     skipped = [k for k in range(1, len(seq), 2) if res[k].qp_solves == 1 and res[k].slack_columns > 0]
     assert len(skipped) > 10                                # the proof is used
-    assert all(hard_infeasible(seq[k]) for k in skipped)
+    assert all(_hard_infeasible(ref, seq[k]) for k in skipped)
     assert any(res[k].status == 0 for k in range(1, len(seq), 2))   # and feasible calls are among the tested
+
+
+def test_carried_over_proof_with_fewer_active_rows_than_variables_is_used_only_when_infeasible():
+    """In closed loop the hard problem's infeasibility proof often has fewer active rows than the variables they
+    involve (the Fig. 3.5 friction-drop loop at N_s = 4: 4 rows in 8 variables); proof_holds then finds the Farkas
+    weights by least squares. Every call of that loop that skips the hard solve must have an infeasible hard problem
+    (HiGHS on the reference's endpoint problem), and the carried-over proof must be used in most of the loop's
+    slack-problem calls (689 of 690; before the least-squares branch: none)."""
+    from cosim.verification.mpc_checks import friction_drop_inputs
+
+    cfg = load_config("cassie", N_s=4, impact_map="4.12")
+    ref = AlipMpcReference(cfg.with_(dt=cfg.p.T_s))
+    seq = friction_drop_inputs(4)
+    res, _ = alip_mpc_c.run(cfg, seq, warm_start=True)
+
+    slack_calls = [k for k in range(len(seq)) if res[k].slack_columns > 0]
+    skipped = [k for k in slack_calls if res[k].qp_solves == 1]
+    assert len(skipped) > 0.9 * len(slack_calls)
+    assert all(_hard_infeasible(ref, seq[k]) for k in skipped)
 
 
 @pytest.mark.parametrize("impact_map", ["3.12", "4.12"])

@@ -571,8 +571,7 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
         memcpy(warm, w->active, (size_t)na * sizeof(int));
         *nw = na;
         if (!soft) w->warm_hard_optimal = code == DENSE_QP_OPTIMAL;
-        if (code == DENSE_QP_INFEASIBLE && na == proof_dim(w, w->active, na + 1))
-            warm[(*nw)++] = w->active[na];                   /* full-rank proof (in its variables) */
+        if (code == DENSE_QP_INFEASIBLE) warm[(*nw)++] = w->active[na];   /* the proof's violated row, last */
     } else {
         *nw = 0;
         if (!soft) w->warm_hard_optimal = 0;
@@ -595,11 +594,12 @@ static int soft_row(const AlipMpcWork *w, int r)
 }
 
 /* Does the last call's infeasibility proof of the hard problem still hold on this call's rows (C, b of the hard
- * layout, row stride n_c = 2 N_s)? P[0..n-1] are the proof's active rows, P[n] its violated row (np = n + 1 rows),
- * all of them in the variables u_0 .. u_{n-1} only (n = proof_dim: the whole horizon, or the first steps for a
- * proof of the first step's rows, see first_step_proof). Farkas: with y_{P_n} = 1 and
- * y_{P_0..n-1} >= 0 solving sum_k y_k C_{P_k} = -C_{P_n} (LU with partial pivoting), the combination of the rows
- * reads r u <= y'b with a residual r ~ 0. Every feasible u lies in the foot-placement box (those rows are in the
+ * layout, row stride n_c = 2 N_s, or the same rows in the slack layout)? P[0..n-1] are the proof's active rows, P[n]
+ * its violated row (np = n + 1 rows), all of them in the variables u_0 .. u_{dim-1} only (dim = proof_dim >= n: the
+ * whole horizon, or the first steps for a proof of the first step's rows, see first_step_proof). Farkas: with
+ * y_{P_n} = 1 and y_{P_0..n-1} >= 0 solving sum_k y_k C_{P_k} = -C_{P_n} (LU with partial pivoting if dim = n, least
+ * squares if the active rows do not span the dim variables), the combination of the rows reads r u <= y'b with a
+ * residual r ~ 0. Every feasible u lies in the foot-placement box (those rows are in the
  * problem), where r u >= -sum_k |r_k| U_k; so y'b + sum_k |r_k| U_k < -1e-9 m (1 + sum y) proves that no u
  * satisfies C u <= b, rigorously up to the rounding of that sum. Returns 1 if proven; 0 sends the call to the hard
  * solve. */
@@ -610,35 +610,75 @@ static int proof_holds(const AlipMpcWork *w, int n_c, int m, const int *P, int n
     int perm[NU_MAX];
     for (int k = 0; k < np; ++k)
         if (P[k] < 0 || P[k] >= m) return 0;
-    int n = np - 1;                                          /* the proof's variables u_0 .. u_{n-1} */
-    if (n < 1 || proof_dim(w, P, np) != n) return 0;
-    for (int i = 0; i < n; ++i) {                            /* M = [C_P0' ... C_Pn-1' | -C_Pn'] */
-        for (int k = 0; k <= n; ++k) {
-            int r = P[k];
-            M[i][k] = i < w->row_prefix[r] ? w->C[r * n_c + i] : 0.0;
+    int n = np - 1, dim = proof_dim(w, P, np);               /* n active rows in the variables u_0 .. u_{dim-1} */
+    if (n < 1 || dim < n) return 0;
+    if (dim == n) {
+        for (int i = 0; i < n; ++i) {                        /* M = [C_P0' ... C_Pn-1' | -C_Pn'] */
+            for (int k = 0; k <= n; ++k) {
+                int r = P[k];
+                M[i][k] = i < w->row_prefix[r] ? w->C[r * n_c + i] : 0.0;
+            }
+            M[i][n] = -M[i][n];
+            perm[i] = i;
         }
-        M[i][n] = -M[i][n];
-        perm[i] = i;
-    }
-    for (int col = 0; col < n; ++col) {                      /* Gaussian elimination, partial pivoting */
-        int p = col;
-        for (int i = col + 1; i < n; ++i)
-            if (fabs(M[perm[i]][col]) > fabs(M[perm[p]][col])) p = i;
-        int t = perm[col];
-        perm[col] = perm[p];
-        perm[p] = t;
-        double piv = M[perm[col]][col];
-        if (piv == 0.0) return 0;
-        for (int i = col + 1; i < n; ++i) {
-            double f = M[perm[i]][col] / piv;
-            for (int k = col; k <= n; ++k) M[perm[i]][k] -= f * M[perm[col]][k];
+        for (int col = 0; col < n; ++col) {                  /* Gaussian elimination, partial pivoting */
+            int p = col;
+            for (int i = col + 1; i < n; ++i)
+                if (fabs(M[perm[i]][col]) > fabs(M[perm[p]][col])) p = i;
+            int t = perm[col];
+            perm[col] = perm[p];
+            perm[p] = t;
+            double piv = M[perm[col]][col];
+            if (piv == 0.0) return 0;
+            for (int i = col + 1; i < n; ++i) {
+                double f = M[perm[i]][col] / piv;
+                for (int k = col; k <= n; ++k) M[perm[i]][k] -= f * M[perm[col]][k];
+            }
         }
-    }
-    for (int k = n - 1; k >= 0; --k) {
-        double s = M[perm[k]][n];
-        for (int j = k + 1; j < n; ++j) s -= M[perm[k]][j] * y[j];
-        y[k] = s / M[perm[k]][k];
-        if (!(y[k] >= 0.0)) return 0;
+        for (int k = n - 1; k >= 0; --k) {
+            double s = M[perm[k]][n];
+            for (int j = k + 1; j < n; ++j) s -= M[perm[k]][j] * y[j];
+            y[k] = s / M[perm[k]][k];
+            if (!(y[k] >= 0.0)) return 0;
+        }
+    } else {
+        /* Fewer active rows than variables (the active normals do not span them): y by least squares, the normal
+         * equations (A'A) y = -A'c with A = [C_P0' ... C_Pn-1'], c = C_Pn' (Cholesky). Any y >= 0 gives a valid
+         * combination; how accurate y is only decides whether the bound below proves infeasibility. */
+        double A[NU_MAX][NU_MAX + 1];
+        for (int i = 0; i < dim; ++i)
+            for (int k = 0; k <= n; ++k) A[i][k] = i < w->row_prefix[P[k]] ? w->C[P[k] * n_c + i] : 0.0;
+        for (int k = 0; k < n; ++k) {                        /* M = A'A (lower triangle), M[k][n] = -A'c */
+            for (int j = 0; j <= k; ++j) {
+                double s = 0.0;
+                for (int i = 0; i < dim; ++i) s += A[i][k] * A[i][j];
+                M[k][j] = s;
+            }
+            double s = 0.0;
+            for (int i = 0; i < dim; ++i) s += A[i][k] * A[i][n];
+            M[k][n] = -s;
+        }
+        for (int k = 0; k < n; ++k) {                        /* Cholesky M = L L' in place, then L z = rhs */
+            for (int j = 0; j < k; ++j) {
+                double s = M[k][j];
+                for (int q = 0; q < j; ++q) s -= M[k][q] * M[j][q];
+                M[k][j] = s / M[j][j];
+            }
+            double d = M[k][k];
+            for (int q = 0; q < k; ++q) d -= M[k][q] * M[k][q];
+            if (!(d > 0.0)) return 0;
+            M[k][k] = sqrt(d);
+            double s = M[k][n];
+            for (int q = 0; q < k; ++q) s -= M[k][q] * y[q];
+            y[k] = s / M[k][k];
+        }
+        for (int k = n - 1; k >= 0; --k) {                   /* L' y = z */
+            double s = y[k];
+            for (int j = k + 1; j < n; ++j) s -= M[j][k] * y[j];
+            y[k] = s / M[k][k];
+        }
+        for (int k = 0; k < n; ++k)
+            if (!(y[k] >= 0.0)) return 0;
     }
     double yb = w->b[P[n]], ysum = 1.0;
     for (int k = 0; k < n; ++k) {
@@ -646,7 +686,7 @@ static int proof_holds(const AlipMpcWork *w, int n_c, int m, const int *P, int n
         ysum += y[k];
     }
     double ux = fmax(fabs(c->u_x_min), fabs(c->u_x_max)), uy = fmax(fabs(c->u_y_min), fabs(c->u_y_max));
-    for (int i = 0; i < n; ++i) {                            /* residual r_i = C_Pn,i + sum_k y_k C_Pk,i */
+    for (int i = 0; i < dim; ++i) {                          /* residual r_i = C_Pn,i + sum_k y_k C_Pk,i */
         double r = i < w->row_prefix[P[n]] ? w->C[P[n] * n_c + i] : 0.0;
         for (int k = 0; k < n; ++k)
             if (i < w->row_prefix[P[k]]) r += y[k] * w->C[P[k] * n_c + i];
@@ -701,16 +741,12 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
             /* The proof is checked on the rows of the slack layout, which the slack problem then uses as they are:
              * a hard row is its slack-layout row (soft_row; a merged x_c bound is the tighter of its two bounds),
              * bit for bit the same coefficients and right-hand side. */
-            /* A warm list that cannot be a full-rank proof (the hard rows of step j involve u_0 .. u_j, so a proof
-             * in n variables has n + 1 rows; an incomplete list is a warm start only) goes to the hard solve with
-             * the hard layout as before. */
-            int Ps[ALIP_MPC_QP_NMAX], np = w->n_warm_hard, dim = 0, ok = np >= 2 && np <= 2 * N + 1;
+            int Ps[ALIP_MPC_QP_NMAX], np = w->n_warm_hard, ok = np >= 2 && np <= 2 * N + 1;
             for (int k = 0; k < np && ok; ++k) {
                 ok = w->warm_hard[k] >= 0 && w->warm_hard[k] < 12 * N;
                 if (ok) Ps[k] = soft_row(w, w->warm_hard[k]);
-                if (ok && 2 * (w->warm_hard[k] / 12) + 2 > dim) dim = 2 * (w->warm_hard[k] / 12) + 2;
             }
-            if (ok && dim == np - 1) {
+            if (ok) {
                 int m = build_constraints(w, in, 7 * N, 1);
                 if (proof_holds(w, 7 * N, m, Ps, np)) {
                     w->n_active = w->n_warm_hard - 1;        /* the proof's rows seed the slack problem */
@@ -728,7 +764,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
                 if (c->warm_start) {                         /* kept as the next call's proof, as in solve_phase */
                     memcpy(w->warm_hard, w->active, (size_t)na * sizeof(int));
                     w->n_warm_hard = na;
-                    if (na == proof_dim(w, w->active, na + 1)) w->warm_hard[w->n_warm_hard++] = w->active[na];
+                    w->warm_hard[w->n_warm_hard++] = w->active[na];
                     w->warm_hard_optimal = 0;
                 }
                 m_hard = -1;

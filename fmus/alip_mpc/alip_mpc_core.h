@@ -70,8 +70,9 @@ typedef struct {
     double ell;                      /* 1/s */
     double Abar[16];                 /* exp(A T_s) */
     double P[16];                    /* terminal cost Q_f / Q_term */
-    int warm_hard[ALIP_MPC_QP_NMAX], n_warm_hard;   /* previous active sets (warm start); 2 N_s + 1 hard rows:
-                                                     * a full-rank infeasibility proof, its violated row last */
+    int warm_hard[ALIP_MPC_QP_NMAX], n_warm_hard;   /* previous active sets (warm start); of the hard problem at
+                                                     * most 2 N_s + 1 rows: an optimal active set, or an
+                                                     * infeasibility proof (its active rows, the violated row last) */
     int warm_soft[ALIP_MPC_QP_NMAX], n_warm_soft;
     int warm_hard_optimal;                          /* warm_hard is an optimal active set (not a proof) */
     /* problem data of the current call */
