@@ -79,7 +79,7 @@ static void mv4(const double *A, const double *x, double *y)
 /* ---------------------------------------------------------------------------------------------------- */
 static void desired_state(const AlipMpcWork *w, int sigma, double Ly, double Lx_off, double *xd)
 {
-    double k = w->cfg.m * w->cfg.z_H * w->ell, th = tanh(w->ell * w->cfg.T_s / 2.0);
+    double k = w->cfg.m * w->cfg.z_H * w->ell, th = w->tanh_half;
     xd[0] = th / k * Ly;
     xd[1] = -0.5 * sigma * w->cfg.W - th / k * Lx_off;   /* exact lateral offset, docs/models.md */
     xd[2] = 0.5 * sigma * k * w->cfg.W * th + Lx_off;
@@ -244,6 +244,7 @@ int alip_mpc_init(AlipMpcWork *w, const AlipMpcConfig *cfg, char *msg, size_t le
             return -1;
         }
     w->ell = sqrt(c->g / c->z_H);
+    w->tanh_half = tanh(w->ell * c->T_s / 2.0);
     transition(w, c->T_s, w->Abar);
     if (terminal_cost(w, c->terminal_period ? c->terminal_period : c->N_s, msg, len) != 0) return -1;
     return 0;
@@ -295,9 +296,10 @@ static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in)
     double T[16], mz = c->m * c->z_H;
     transition(w, fmax(c->T_s - in->t_in_step, 0.0), T);
     mv4(T, in->x, w->c[0]);                                  /* x_0 (3.13) */
-    memset(w->G, 0, sizeof w->G);
+    for (int j = 0; j <= N; ++j)                             /* G_j: 4 x 2 N_s used of the 4 x 16 */
+        for (int r = 0; r < 4; ++r) memset(w->G[j][r], 0, (size_t)(2 * N) * sizeof(double));
     /* desired momenta and orbit (3.21); periodic footsteps */
-    double kk = mz * w->ell, th = tanh(w->ell * c->T_s / 2.0), gain = kk * c->T_s / (2.0 * th);
+    double kk = mz * w->ell, th = w->tanh_half, gain = kk * c->T_s / (2.0 * th);
     double Ly = gain * in->v_x_des, Lx_off = -gain * in->v_y_des;
     int sg = in->stance;
     for (int j = 0; j <= N; ++j, sg = -sg) desired_state(w, sg, Ly, Lx_off, w->xdes[j]);

@@ -68,6 +68,7 @@ typedef struct {
 typedef struct {
     AlipMpcConfig cfg;
     double ell;                      /* 1/s */
+    double tanh_half;                /* tanh(ell T_s / 2) of the periodic orbit (3.21) */
     double Abar[16];                 /* exp(A T_s) */
     double P[16];                    /* terminal cost Q_f / Q_term */
     int warm_hard[ALIP_MPC_QP_NMAX], n_warm_hard;   /* previous active sets (warm start); of the hard problem at
