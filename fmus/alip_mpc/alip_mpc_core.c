@@ -79,7 +79,7 @@ static void mv4(const double *A, const double *x, double *y)
 /* ---------------------------------------------------------------------------------------------------- */
 static void desired_state(const AlipMpcWork *w, int sigma, double Ly, double Lx_off, double *xd)
 {
-    double k = w->cfg.m * w->cfg.z_H * w->ell, th = tanh(w->ell * w->cfg.T_s / 2.0);
+    double k = w->cfg.m * w->cfg.z_H * w->ell, th = w->tanh_half;
     xd[0] = th / k * Ly;
     xd[1] = -0.5 * sigma * w->cfg.W - th / k * Lx_off;   /* exact lateral offset, docs/models.md */
     xd[2] = 0.5 * sigma * k * w->cfg.W * th + Lx_off;
@@ -244,6 +244,7 @@ int alip_mpc_init(AlipMpcWork *w, const AlipMpcConfig *cfg, char *msg, size_t le
             return -1;
         }
     w->ell = sqrt(c->g / c->z_H);
+    w->tanh_half = tanh(w->ell * c->T_s / 2.0);
     transition(w, c->T_s, w->Abar);
     if (terminal_cost(w, c->terminal_period ? c->terminal_period : c->N_s, msg, len) != 0) return -1;
     return 0;
@@ -295,9 +296,10 @@ static void build_prediction(AlipMpcWork *w, const AlipMpcInput *in)
     double T[16], mz = c->m * c->z_H;
     transition(w, fmax(c->T_s - in->t_in_step, 0.0), T);
     mv4(T, in->x, w->c[0]);                                  /* x_0 (3.13) */
-    memset(w->G, 0, sizeof w->G);
+    for (int j = 0; j <= N; ++j)                             /* G_j: 4 x 2 N_s used of the 4 x 16 */
+        for (int r = 0; r < 4; ++r) memset(w->G[j][r], 0, (size_t)(2 * N) * sizeof(double));
     /* desired momenta and orbit (3.21); periodic footsteps */
-    double kk = mz * w->ell, th = tanh(w->ell * c->T_s / 2.0), gain = kk * c->T_s / (2.0 * th);
+    double kk = mz * w->ell, th = w->tanh_half, gain = kk * c->T_s / (2.0 * th);
     double Ly = gain * in->v_x_des, Lx_off = -gain * in->v_y_des;
     int sg = in->stance;
     for (int j = 0; j <= N; ++j, sg = -sg) desired_state(w, sg, Ly, Lx_off, w->xdes[j]);
@@ -571,8 +573,7 @@ static int solve_phase(AlipMpcWork *w, const AlipMpcInput *in, int soft, const i
         memcpy(warm, w->active, (size_t)na * sizeof(int));
         *nw = na;
         if (!soft) w->warm_hard_optimal = code == DENSE_QP_OPTIMAL;
-        if (code == DENSE_QP_INFEASIBLE && na == proof_dim(w, w->active, na + 1))
-            warm[(*nw)++] = w->active[na];                   /* full-rank proof (in its variables) */
+        if (code == DENSE_QP_INFEASIBLE) warm[(*nw)++] = w->active[na];   /* the proof's violated row, last */
     } else {
         *nw = 0;
         if (!soft) w->warm_hard_optimal = 0;
@@ -595,11 +596,12 @@ static int soft_row(const AlipMpcWork *w, int r)
 }
 
 /* Does the last call's infeasibility proof of the hard problem still hold on this call's rows (C, b of the hard
- * layout, row stride n_c = 2 N_s)? P[0..n-1] are the proof's active rows, P[n] its violated row (np = n + 1 rows),
- * all of them in the variables u_0 .. u_{n-1} only (n = proof_dim: the whole horizon, or the first steps for a
- * proof of the first step's rows, see first_step_proof). Farkas: with y_{P_n} = 1 and
- * y_{P_0..n-1} >= 0 solving sum_k y_k C_{P_k} = -C_{P_n} (LU with partial pivoting), the combination of the rows
- * reads r u <= y'b with a residual r ~ 0. Every feasible u lies in the foot-placement box (those rows are in the
+ * layout, row stride n_c = 2 N_s, or the same rows in the slack layout)? P[0..n-1] are the proof's active rows, P[n]
+ * its violated row (np = n + 1 rows), all of them in the variables u_0 .. u_{dim-1} only (dim = proof_dim >= n: the
+ * whole horizon, or the first steps for a proof of the first step's rows, see first_step_proof). Farkas: with
+ * y_{P_n} = 1 and y_{P_0..n-1} >= 0 solving sum_k y_k C_{P_k} = -C_{P_n} (LU with partial pivoting if dim = n, least
+ * squares if the active rows do not span the dim variables), the combination of the rows reads r u <= y'b with a
+ * residual r ~ 0. Every feasible u lies in the foot-placement box (those rows are in the
  * problem), where r u >= -sum_k |r_k| U_k; so y'b + sum_k |r_k| U_k < -1e-9 m (1 + sum y) proves that no u
  * satisfies C u <= b, rigorously up to the rounding of that sum. Returns 1 if proven; 0 sends the call to the hard
  * solve. */
@@ -610,35 +612,75 @@ static int proof_holds(const AlipMpcWork *w, int n_c, int m, const int *P, int n
     int perm[NU_MAX];
     for (int k = 0; k < np; ++k)
         if (P[k] < 0 || P[k] >= m) return 0;
-    int n = np - 1;                                          /* the proof's variables u_0 .. u_{n-1} */
-    if (n < 1 || proof_dim(w, P, np) != n) return 0;
-    for (int i = 0; i < n; ++i) {                            /* M = [C_P0' ... C_Pn-1' | -C_Pn'] */
-        for (int k = 0; k <= n; ++k) {
-            int r = P[k];
-            M[i][k] = i < w->row_prefix[r] ? w->C[r * n_c + i] : 0.0;
+    int n = np - 1, dim = proof_dim(w, P, np);               /* n active rows in the variables u_0 .. u_{dim-1} */
+    if (n < 1 || dim < n) return 0;
+    if (dim == n) {
+        for (int i = 0; i < n; ++i) {                        /* M = [C_P0' ... C_Pn-1' | -C_Pn'] */
+            for (int k = 0; k <= n; ++k) {
+                int r = P[k];
+                M[i][k] = i < w->row_prefix[r] ? w->C[r * n_c + i] : 0.0;
+            }
+            M[i][n] = -M[i][n];
+            perm[i] = i;
         }
-        M[i][n] = -M[i][n];
-        perm[i] = i;
-    }
-    for (int col = 0; col < n; ++col) {                      /* Gaussian elimination, partial pivoting */
-        int p = col;
-        for (int i = col + 1; i < n; ++i)
-            if (fabs(M[perm[i]][col]) > fabs(M[perm[p]][col])) p = i;
-        int t = perm[col];
-        perm[col] = perm[p];
-        perm[p] = t;
-        double piv = M[perm[col]][col];
-        if (piv == 0.0) return 0;
-        for (int i = col + 1; i < n; ++i) {
-            double f = M[perm[i]][col] / piv;
-            for (int k = col; k <= n; ++k) M[perm[i]][k] -= f * M[perm[col]][k];
+        for (int col = 0; col < n; ++col) {                  /* Gaussian elimination, partial pivoting */
+            int p = col;
+            for (int i = col + 1; i < n; ++i)
+                if (fabs(M[perm[i]][col]) > fabs(M[perm[p]][col])) p = i;
+            int t = perm[col];
+            perm[col] = perm[p];
+            perm[p] = t;
+            double piv = M[perm[col]][col];
+            if (piv == 0.0) return 0;
+            for (int i = col + 1; i < n; ++i) {
+                double f = M[perm[i]][col] / piv;
+                for (int k = col; k <= n; ++k) M[perm[i]][k] -= f * M[perm[col]][k];
+            }
         }
-    }
-    for (int k = n - 1; k >= 0; --k) {
-        double s = M[perm[k]][n];
-        for (int j = k + 1; j < n; ++j) s -= M[perm[k]][j] * y[j];
-        y[k] = s / M[perm[k]][k];
-        if (!(y[k] >= 0.0)) return 0;
+        for (int k = n - 1; k >= 0; --k) {
+            double s = M[perm[k]][n];
+            for (int j = k + 1; j < n; ++j) s -= M[perm[k]][j] * y[j];
+            y[k] = s / M[perm[k]][k];
+            if (!(y[k] >= 0.0)) return 0;
+        }
+    } else {
+        /* Fewer active rows than variables (the active normals do not span them): y by least squares, the normal
+         * equations (A'A) y = -A'c with A = [C_P0' ... C_Pn-1'], c = C_Pn' (Cholesky). Any y >= 0 gives a valid
+         * combination; how accurate y is only decides whether the bound below proves infeasibility. */
+        double A[NU_MAX][NU_MAX + 1];
+        for (int i = 0; i < dim; ++i)
+            for (int k = 0; k <= n; ++k) A[i][k] = i < w->row_prefix[P[k]] ? w->C[P[k] * n_c + i] : 0.0;
+        for (int k = 0; k < n; ++k) {                        /* M = A'A (lower triangle), M[k][n] = -A'c */
+            for (int j = 0; j <= k; ++j) {
+                double s = 0.0;
+                for (int i = 0; i < dim; ++i) s += A[i][k] * A[i][j];
+                M[k][j] = s;
+            }
+            double s = 0.0;
+            for (int i = 0; i < dim; ++i) s += A[i][k] * A[i][n];
+            M[k][n] = -s;
+        }
+        for (int k = 0; k < n; ++k) {                        /* Cholesky M = L L' in place, then L z = rhs */
+            for (int j = 0; j < k; ++j) {
+                double s = M[k][j];
+                for (int q = 0; q < j; ++q) s -= M[k][q] * M[j][q];
+                M[k][j] = s / M[j][j];
+            }
+            double d = M[k][k];
+            for (int q = 0; q < k; ++q) d -= M[k][q] * M[k][q];
+            if (!(d > 0.0)) return 0;
+            M[k][k] = sqrt(d);
+            double s = M[k][n];
+            for (int q = 0; q < k; ++q) s -= M[k][q] * y[q];
+            y[k] = s / M[k][k];
+        }
+        for (int k = n - 1; k >= 0; --k) {                   /* L' y = z */
+            double s = y[k];
+            for (int j = k + 1; j < n; ++j) s -= M[j][k] * y[j];
+            y[k] = s / M[k][k];
+        }
+        for (int k = 0; k < n; ++k)
+            if (!(y[k] >= 0.0)) return 0;
     }
     double yb = w->b[P[n]], ysum = 1.0;
     for (int k = 0; k < n; ++k) {
@@ -646,7 +688,7 @@ static int proof_holds(const AlipMpcWork *w, int n_c, int m, const int *P, int n
         ysum += y[k];
     }
     double ux = fmax(fabs(c->u_x_min), fabs(c->u_x_max)), uy = fmax(fabs(c->u_y_min), fabs(c->u_y_max));
-    for (int i = 0; i < n; ++i) {                            /* residual r_i = C_Pn,i + sum_k y_k C_Pk,i */
+    for (int i = 0; i < dim; ++i) {                          /* residual r_i = C_Pn,i + sum_k y_k C_Pk,i */
         double r = i < w->row_prefix[P[n]] ? w->C[P[n] * n_c + i] : 0.0;
         for (int k = 0; k < n; ++k)
             if (i < w->row_prefix[P[k]]) r += y[k] * w->C[P[k] * n_c + i];
@@ -680,6 +722,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
 {
     const AlipMpcConfig *c = &w->cfg;
     int N = c->N_s, nu = 2 * N, iters = 0, code = DENSE_QP_INFEASIBLE, soft = 0, solves = 0;
+    int m_soft = 0;                                          /* > 0: the slack layout's rows are in C, b */
     memset(out, 0, sizeof *out);
     build_prediction(w, in);
     /* The factor of Hu serves both phases, and later calls while Hu is bit for bit the same. With (3.12) the impact
@@ -697,11 +740,22 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
         /* (an optimal warm set may be empty: the unconstrained minimiser was the answer) */
         int m_hard = 0, have_warm = c->warm_start && (w->n_warm_hard > 0 || w->warm_hard_optimal);
         if (have_warm && !w->warm_hard_optimal) {
-            m_hard = build_constraints(w, in, nu, 0);
-            if (proof_holds(w, nu, m_hard, w->warm_hard, w->n_warm_hard)) {
-                w->n_active = w->n_warm_hard - 1;            /* the proof's rows seed the slack problem */
-                memcpy(w->active, w->warm_hard, (size_t)w->n_active * sizeof(int));
-                m_hard = -1;
+            /* The proof is checked on the rows of the slack layout, which the slack problem then uses as they are:
+             * a hard row is its slack-layout row (soft_row; a merged x_c bound is the tighter of its two bounds),
+             * bit for bit the same coefficients and right-hand side. */
+            int Ps[ALIP_MPC_QP_NMAX], np = w->n_warm_hard, ok = np >= 2 && np <= 2 * N + 1;
+            for (int k = 0; k < np && ok; ++k) {
+                ok = w->warm_hard[k] >= 0 && w->warm_hard[k] < 12 * N;
+                if (ok) Ps[k] = soft_row(w, w->warm_hard[k]);
+            }
+            if (ok) {
+                int m = build_constraints(w, in, 7 * N, 1);
+                if (proof_holds(w, 7 * N, m, Ps, np)) {
+                    w->n_active = w->n_warm_hard - 1;        /* the proof's rows seed the slack problem */
+                    memcpy(w->active, w->warm_hard, (size_t)w->n_active * sizeof(int));
+                    m_hard = -1;
+                    m_soft = m;
+                }
             }
         } else if (!have_warm) {
             /* No warm start: the first step's rows alone often prove the hard problem infeasible (cheaply) */
@@ -712,7 +766,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
                 if (c->warm_start) {                         /* kept as the next call's proof, as in solve_phase */
                     memcpy(w->warm_hard, w->active, (size_t)na * sizeof(int));
                     w->n_warm_hard = na;
-                    if (na == proof_dim(w, w->active, na + 1)) w->warm_hard[w->n_warm_hard++] = w->active[na];
+                    w->warm_hard[w->n_warm_hard++] = w->active[na];
                     w->warm_hard_optimal = 0;
                 }
                 m_hard = -1;
@@ -739,7 +793,7 @@ int alip_mpc_solve(AlipMpcWork *w, const AlipMpcInput *in, AlipMpcOutput *out)
             n_seed = w->n_active;
             for (int k = 0; k < n_seed; ++k) seed[k] = soft_row(w, w->active[k]);
         }
-        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, direct, &iters, 0);
+        code = solve_phase(w, in, 1, n_seed ? seed : NULL, n_seed, direct, &iters, m_soft);
         solves++;
     }
     out->qp_code = code;
