@@ -365,10 +365,8 @@ def qp_dual_active_set(H, g, G, h, max_changes: int | None = None):
 
     Parameters
     ----------
-    H : numpy.ndarray, shape (n, n)
-    g : numpy.ndarray, shape (n,)
-    G : numpy.ndarray, shape (m, n)
-    h : numpy.ndarray, shape (m,)
+    H, g, G, h : numpy.ndarray
+        The problem, as in :func:`qp_interior_point`.
     max_changes : int, optional
         Active-set changes (additions + removals) before giving up; default ``3 (n + m)``.
 

@@ -118,8 +118,7 @@ def bezier_ds(alpha, s):
 
     Parameters
     ----------
-    alpha : array_like or casadi.SX, shape (n, M+1)
-    s : float or casadi.SX
+    alpha, s : as in :func:`bezier`.
     """
     M = alpha.shape[1] - 1
     b = _bernstein(M - 1, s)
@@ -131,8 +130,7 @@ def bezier_dds(alpha, s):
 
     Parameters
     ----------
-    alpha : array_like or casadi.SX, shape (n, M+1)
-    s : float or casadi.SX
+    alpha, s : as in :func:`bezier`.
     """
     M = alpha.shape[1] - 1
     b = _bernstein(M - 2, s)

@@ -39,6 +39,8 @@ Example
 """
 from __future__ import annotations
 
+import inspect
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -88,6 +90,35 @@ DEFAULT_TOML = Path(__file__).resolve().parent / "robots" / "rabbit.toml"
 
 _LEG_JOINTS = {"right": ("right_hip", "right_knee"), "left": ("left_hip", "left_knee")}
 _FUN_OPTS = {"cse": True}
+# The arguments most methods of the two models take, documented once as numpydoc entries (type, description).
+# In a method decorated with :func:`_shared_arguments`, the docstring line ``{parameters}`` stands for the
+# Parameters section header and the entries of those of its arguments listed here (in signature order); the
+# entries of its other arguments follow that line in the docstring itself.
+_SHARED_ARGUMENTS = {
+    "q": ("array_like, shape (7,)", "Coordinates (m, rad)."),
+    "dq": ("array_like, shape (7,)", "Velocities (m/s, rad/s)."),
+    "leg": ('{"right", "left"}', "Leg."),
+    "q5": ("array_like, shape (5,)", "Pinned coordinates, rad."),
+    "dq5": ("array_like, shape (5,)", "Pinned velocities, rad/s."),
+}
+_PARAMETERS_SLOT = "{parameters}"
+
+
+def _shared_arguments(method):
+    """Write the Parameters header and the entries of ``method``'s shared arguments (:data:`_SHARED_ARGUMENTS`)
+    into the ``{parameters}`` line of its docstring, at that line's indentation."""
+    doc = method.__doc__
+    if doc is None:  # python -OO
+        return method
+    at = doc.index(_PARAMETERS_SLOT)
+    indent = doc[doc.rindex("\n", 0, at) + 1:at]
+    names = [n for n in inspect.signature(method).parameters
+             if n in _SHARED_ARGUMENTS and not re.search(rf"^\s*{n} :", doc, re.M)]
+    lines = ["Parameters", "----------"]
+    for n in names:
+        lines += [f"{n} : {_SHARED_ARGUMENTS[n][0]}", f"    {_SHARED_ARGUMENTS[n][1]}"]
+    method.__doc__ = doc[:at] + f"\n{indent}".join(lines) + doc[at + len(_PARAMETERS_SLOT):]
+    return method
 
 
 class DimensionError(ValueError):
@@ -565,13 +596,11 @@ class RabbitModel:
         return self._pinned[_check_leg(stance, "stance")]
 
     # ------------------------------------------------------------------ dynamics terms
+    @_shared_arguments
     def mass_matrix(self, q) -> np.ndarray:
         r"""Mass matrix :math:`D(q)` of (A.1), :math:`T = \tfrac12 \dot q^T D(q) \dot q`.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
+        {parameters}
 
         Returns
         -------
@@ -580,6 +609,7 @@ class RabbitModel:
         """
         return _mat(self.D_fun(_check(q, (NQ,), "q")))
 
+    @_shared_arguments
     def coriolis_matrix(self, q, dq) -> np.ndarray:
         r"""Christoffel (Coriolis/centrifugal) matrix :math:`C(q, \dot q)` of (A.1).
 
@@ -588,19 +618,16 @@ class RabbitModel:
             C_{kj} = \sum_i \tfrac12 \left(\frac{\partial D_{kj}}{\partial q_i} + \frac{\partial D_{ki}}{\partial
             q_j} - \frac{\partial D_{ij}}{\partial q_k}\right) \dot q_i , \qquad \dot D - 2C = -(\dot D - 2C)^T
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
+        {parameters}
 
         Returns
         -------
         numpy.ndarray, shape (7, 7)
+            Units kg/s (x, z rows/columns), kg m/s (mixed), kg m^2/s (angles), so that ``C dq`` is in N and N m.
         """
         return _mat(self.C_fun(_check(q, (NQ,), "q"), _check(dq, (NQ,), "dq")))
 
+    @_shared_arguments
     def coriolis_vector(self, q, dq) -> np.ndarray:
         r"""Coriolis/centrifugal vector :math:`C(q,\dot q)\dot q`, from the Euler-Lagrange equations of T.
 
@@ -609,12 +636,7 @@ class RabbitModel:
             C(q,\dot q)\dot q = \frac{\partial}{\partial q}\left(\frac{\partial T}{\partial \dot q}\right)\dot q
             - \frac{\partial T}{\partial q}
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
+        {parameters}
 
         Returns
         -------
@@ -623,13 +645,11 @@ class RabbitModel:
         """
         return _vec(self.Cdq_fun(_check(q, (NQ,), "q"), _check(dq, (NQ,), "dq")))
 
+    @_shared_arguments
     def gravity_vector(self, q) -> np.ndarray:
         r"""Gravity vector :math:`G(q) = \partial V / \partial q`, :math:`V = \sum_i m_i g z_i`.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
+        {parameters}
 
         Returns
         -------
@@ -639,15 +659,11 @@ class RabbitModel:
         return _vec(self.G_fun(_check(q, (NQ,), "q")))
 
     # ------------------------------------------------------------------ kinematics
+    @_shared_arguments
     def foot_position(self, q, leg: str) -> np.ndarray:
         """World (x, z) position of the point foot of ``leg`` (0.4 m along the tibia's +z).
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        leg : {"right", "left"}
-            Leg.
+        {parameters}
 
         Returns
         -------
@@ -656,17 +672,11 @@ class RabbitModel:
         """
         return _vec(self.foot_position_fun[_check_leg(leg, "leg")](_check(q, (NQ,), "q")))
 
+    @_shared_arguments
     def foot_velocity(self, q, dq, leg: str) -> np.ndarray:
         r"""World velocity of the foot of ``leg``, :math:`\dot p = J(q)\dot q`.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
-        leg : {"right", "left"}
-            Leg.
+        {parameters}
 
         Returns
         -------
@@ -676,15 +686,11 @@ class RabbitModel:
         return _vec(self.foot_velocity_fun[_check_leg(leg, "leg")](_check(q, (NQ,), "q"),
                                                                     _check(dq, (NQ,), "dq")))
 
+    @_shared_arguments
     def contact_jacobian(self, q, leg: str) -> np.ndarray:
         r"""Contact Jacobian :math:`J(q) = \partial p_{foot} / \partial q` of ``leg`` (x and z rows).
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        leg : {"right", "left"}
-            Leg.
+        {parameters}
 
         Returns
         -------
@@ -693,17 +699,11 @@ class RabbitModel:
         """
         return _mat(self.J_fun[_check_leg(leg, "leg")](_check(q, (NQ,), "q")))
 
+    @_shared_arguments
     def contact_jacobian_dot_times_dq(self, q, dq, leg: str) -> np.ndarray:
         r""":math:`\dot J(q,\dot q)\,\dot q` of ``leg``, the velocity-product term of (A.2).
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
-        leg : {"right", "left"}
-            Leg.
+        {parameters}
 
         Returns
         -------
@@ -712,13 +712,11 @@ class RabbitModel:
         """
         return _vec(self.Jdot_dq_fun[_check_leg(leg, "leg")](_check(q, (NQ,), "q"), _check(dq, (NQ,), "dq")))
 
+    @_shared_arguments
     def com_position(self, q) -> np.ndarray:
         r"""Centre of mass :math:`p_{com} = \sum_i m_i r_i / M` in world (x, z).
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
+        {parameters}
 
         Returns
         -------
@@ -727,15 +725,11 @@ class RabbitModel:
         """
         return _vec(self.com_fun(_check(q, (NQ,), "q")))
 
+    @_shared_arguments
     def com_velocity(self, q, dq) -> np.ndarray:
         r"""Centre-of-mass velocity :math:`\dot p_{com} = J_{com}(q)\dot q`.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
+        {parameters}
 
         Returns
         -------
@@ -744,6 +738,7 @@ class RabbitModel:
         """
         return _vec(self.com_velocity_fun(_check(q, (NQ,), "q"), _check(dq, (NQ,), "dq")))
 
+    @_shared_arguments
     def stance_leg_angle(self, q, leg: str) -> float:
         r"""Absolute leg angle :math:`\bar q_{st} = \psi + q_{1} + \tfrac12 q_{2}` of (A.7) for ``leg``.
 
@@ -751,10 +746,7 @@ class RabbitModel:
         convention of this model: :math:`\pi` for a vertical leg, :math:`\pi - \delta` with the foot ahead of the
         hip and :math:`\pi + \delta` behind it, so it increases as the hip moves forward over the stance foot.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
+        {parameters}
         leg : {"right", "left"}
             Leg whose hip and knee angles are used.
 
@@ -766,15 +758,11 @@ class RabbitModel:
         return float(self.stance_leg_angle_fun[_check_leg(leg, "leg")](_check(q, (NQ,), "q")))
 
     # ------------------------------------------------------------------ energy and momentum
+    @_shared_arguments
     def kinetic_energy(self, q, dq) -> float:
         r"""Kinetic energy :math:`T = \tfrac12 \dot q^T D(q) \dot q` (includes the rotor term when enabled).
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
+        {parameters}
 
         Returns
         -------
@@ -783,13 +771,11 @@ class RabbitModel:
         """
         return float(self.kinetic_energy_fun(_check(q, (NQ,), "q"), _check(dq, (NQ,), "dq")))
 
+    @_shared_arguments
     def potential_energy(self, q) -> float:
         r"""Gravitational potential :math:`V = \sum_i m_i g z_i`, zero at world z = 0.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
+        {parameters}
 
         Returns
         -------
@@ -798,15 +784,11 @@ class RabbitModel:
         """
         return float(self.potential_energy_fun(_check(q, (NQ,), "q")))
 
+    @_shared_arguments
     def total_energy(self, q, dq) -> float:
         r"""Total mechanical energy :math:`E = T + V`.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
+        {parameters}
 
         Returns
         -------
@@ -815,6 +797,7 @@ class RabbitModel:
         """
         return float(self.energy_fun(_check(q, (NQ,), "q"), _check(dq, (NQ,), "dq")))
 
+    @_shared_arguments
     def angular_momentum(self, q, dq, point=(0.0, 0.0)) -> float:
         r"""Angular momentum about +y of the robot about a fixed world point :math:`p`.
 
@@ -822,12 +805,7 @@ class RabbitModel:
 
             L_p = \sum_i I_i \omega_i + m_i \left[(z_i - p_z)\dot x_i - (x_i - p_x)\dot z_i\right]
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
+        {parameters}
         point : array_like, shape (2,), optional
             World (x, z) of the reference point, m (default the origin).  Pass the CoM for the centroidal
             momentum, the stance foot for the ALIP ``L_y``.
@@ -841,15 +819,11 @@ class RabbitModel:
                                                _check(point, (2,), "point")))
 
     # ------------------------------------------------------------------ forward dynamics
+    @_shared_arguments
     def flight_dynamics(self, q, dq, u) -> np.ndarray:
         r"""Accelerations with no contact: :math:`\ddot q = D^{-1}(B u - C\dot q - G)`.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
+        {parameters}
         u : array_like, shape (4,)
             Joint torques, N m.
 
@@ -861,6 +835,7 @@ class RabbitModel:
         return _vec(self.flight_dynamics_fun(_check(q, (NQ,), "q"), _check(dq, (NQ,), "dq"),
                                              _check(u, (NU,), "u")))
 
+    @_shared_arguments
     def stance_dynamics(self, q, dq, u, stance: str) -> tuple[np.ndarray, np.ndarray]:
         r"""Single-support accelerations and contact force, (A.1) with the constraint (A.2).
 
@@ -874,10 +849,7 @@ class RabbitModel:
         (the second form is the one written in (A.12)).  The contact is bilateral here: the sign of
         :math:`\lambda_z` and the friction cone are not enforced.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
+        {parameters}
         dq : array_like, shape (7,)
             Velocities (m/s, rad/s); the stance foot velocity should be zero.
         u : array_like, shape (4,)
@@ -934,6 +906,7 @@ class RabbitModel:
             _check(q, (NQ,), "q"), _check(dq_minus, (NQ,), "dq_minus"))
         return _vec(dqp), _vec(F)
 
+    @_shared_arguments
     def reset(self, q, dq) -> tuple[np.ndarray, np.ndarray]:
         r"""Stance relabelling (A.4): swap the right and left leg coordinates.
 
@@ -945,10 +918,7 @@ class RabbitModel:
         here.  The hip position and pitch are unchanged.  Valid because the legs are identical
         (:attr:`RabbitParameters.is_symmetric`).
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
+        {parameters}
         dq : array_like, shape (7,)
             Velocities (m/s, rad/s), normally the output of :meth:`impact`.
 
@@ -1067,13 +1037,11 @@ class PinnedRabbitModel:
         self.impact_reset_fun = fun("impact_reset", [q5, dq5], ["q5", "dq5_minus"], [qr[2:], dqr[2:], F],
                                     ["q5_plus", "dq5_plus", "F"])
 
+    @_shared_arguments
     def mass_matrix(self, q5) -> np.ndarray:
         r"""Pinned mass matrix :math:`D_5(q_5)`.
 
-        Parameters
-        ----------
-        q5 : array_like, shape (5,)
-            Pinned coordinates, rad.
+        {parameters}
 
         Returns
         -------
@@ -1082,31 +1050,24 @@ class PinnedRabbitModel:
         """
         return _mat(self.D_fun(_check(q5, (NQ_PINNED,), "q5")))
 
+    @_shared_arguments
     def coriolis_matrix(self, q5, dq5) -> np.ndarray:
         r"""Pinned Christoffel matrix :math:`C_5(q_5, \dot q_5)` (:math:`\dot D_5 - 2C_5` skew-symmetric).
 
-        Parameters
-        ----------
-        q5 : array_like, shape (5,)
-            Pinned coordinates, rad.
-        dq5 : array_like, shape (5,)
-            Pinned velocities, rad/s.
+        {parameters}
 
         Returns
         -------
         numpy.ndarray, shape (5, 5)
+            kg m^2/s.
         """
         return _mat(self.C_fun(_check(q5, (NQ_PINNED,), "q5"), _check(dq5, (NQ_PINNED,), "dq5")))
 
+    @_shared_arguments
     def coriolis_vector(self, q5, dq5) -> np.ndarray:
         r"""Pinned Coriolis/centrifugal vector :math:`C_5\dot q_5`.
 
-        Parameters
-        ----------
-        q5 : array_like, shape (5,)
-            Pinned coordinates, rad.
-        dq5 : array_like, shape (5,)
-            Pinned velocities, rad/s.
+        {parameters}
 
         Returns
         -------
@@ -1115,13 +1076,11 @@ class PinnedRabbitModel:
         """
         return _vec(self.Cdq_fun(_check(q5, (NQ_PINNED,), "q5"), _check(dq5, (NQ_PINNED,), "dq5")))
 
+    @_shared_arguments
     def gravity_vector(self, q5) -> np.ndarray:
         r"""Pinned gravity vector :math:`G_5 = \partial V / \partial q_5`.
 
-        Parameters
-        ----------
-        q5 : array_like, shape (5,)
-            Pinned coordinates, rad.
+        {parameters}
 
         Returns
         -------
@@ -1130,6 +1089,7 @@ class PinnedRabbitModel:
         """
         return _vec(self.G_fun(_check(q5, (NQ_PINNED,), "q5")))
 
+    @_shared_arguments
     def dynamics(self, q5, dq5, u) -> tuple[np.ndarray, np.ndarray]:
         r"""Pinned accelerations and the stance-foot ground reaction force.
 
@@ -1137,12 +1097,7 @@ class PinnedRabbitModel:
 
             \ddot q_5 = D_5^{-1}(B_5 u - C_5\dot q_5 - G_5), \qquad \lambda = M(\ddot p_{com} + g\,e_z)
 
-        Parameters
-        ----------
-        q5 : array_like, shape (5,)
-            Pinned coordinates, rad.
-        dq5 : array_like, shape (5,)
-            Pinned velocities, rad/s.
+        {parameters}
         u : array_like, shape (4,)
             Joint torques, N m.
 
@@ -1157,15 +1112,11 @@ class PinnedRabbitModel:
                                       _check(u, (NU,), "u"))
         return _vec(ddq5), _vec(lam)
 
+    @_shared_arguments
     def to_floating(self, q5, dq5, p_st=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         r"""Floating coordinates of a pinned state: :math:`[x,z] = p_{st} - r_{st}(q_5)`.
 
-        Parameters
-        ----------
-        q5 : array_like, shape (5,)
-            Pinned coordinates, rad.
-        dq5 : array_like, shape (5,)
-            Pinned velocities, rad/s.
+        {parameters}
         p_st : array_like, shape (2,), optional
             World (x, z) of the stance foot, m (default the origin).
 
@@ -1179,18 +1130,14 @@ class PinnedRabbitModel:
                                      _check(p_st, (2,), "p_st"))
         return _vec(q), _vec(dq)
 
+    @_shared_arguments
     def from_floating(self, q, dq) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pinned coordinates of a floating state, and the stance foot position.
 
         The hip velocity is dropped, so the result is exact only if the stance foot velocity of ``(q, dq)`` is
         zero.
 
-        Parameters
-        ----------
-        q : array_like, shape (7,)
-            Coordinates (m, rad).
-        dq : array_like, shape (7,)
-            Velocities (m/s, rad/s).
+        {parameters}
 
         Returns
         -------
@@ -1202,13 +1149,11 @@ class PinnedRabbitModel:
         q5, dq5, p = self.from_floating_fun(_check(q, (NQ,), "q"), _check(dq, (NQ,), "dq"))
         return _vec(q5), _vec(dq5), _vec(p)
 
+    @_shared_arguments
     def swing_foot_position(self, q5) -> np.ndarray:
         """Swing foot position relative to the stance foot, world (x, z).
 
-        Parameters
-        ----------
-        q5 : array_like, shape (5,)
-            Pinned coordinates, rad.
+        {parameters}
 
         Returns
         -------
@@ -1217,15 +1162,11 @@ class PinnedRabbitModel:
         """
         return _vec(self.swing_foot_position_fun(_check(q5, (NQ_PINNED,), "q5")))
 
+    @_shared_arguments
     def total_energy(self, q5, dq5) -> float:
         """Total energy ``T + V`` with the potential zero at the stance foot height.
 
-        Parameters
-        ----------
-        q5 : array_like, shape (5,)
-            Pinned coordinates, rad.
-        dq5 : array_like, shape (5,)
-            Pinned velocities, rad/s.
+        {parameters}
 
         Returns
         -------
