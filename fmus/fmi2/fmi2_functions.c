@@ -282,122 +282,106 @@ fmi2Status fmi2Reset(fmi2Component c) {
 #define GET_STATES (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_TERMINATED | FMU_ERROR)
 #define SET_STATES (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE)
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+/* Address of variable `vr` inside the instance's ModelVariables struct. */
+static char *variable_address(ModelInstance *inst, fmi2ValueReference vr) {
+    return (char *)&inst->snap.v + fmu_variable_info[vr].offset;
+}
+
+/* The checks every get/set of values makes first: the call sequence, then the arrays. 0: rejected (logged). */
+static int value_call_ok(ModelInstance *inst, const char *fn, int allowed_states, const fmi2ValueReference vr[],
+                         size_t nvr, const void *value) {
+    if (!check_state(inst, fn, allowed_states)) return 0;
+    if (nvr > 0 && (!vr || !value)) {
+        fmu_log(inst, fmi2Error, "logStatusError", "%s: NULL vr or value array", fn);
+        fail(inst);
+        return 0;
+    }
+    return 1;
+}
+
+/* Bytes of one value of `type` in the ModelVariables struct and the value arrays. */
+static size_t value_size(FmuType type) { return type == FMU_REAL ? sizeof(fmi2Real) : sizeof(fmi2Integer); }
+
+/* fmi2GetReal / fmi2GetInteger: `value` holds `nvr` elements of the C type of `type` (double or int). */
+static fmi2Status get_values(fmi2Component c, const char *fn, FmuType type, const fmi2ValueReference vr[],
+                             size_t nvr, void *value) {
     ModelInstance *inst = INST(c);
     size_t i;
-    if (!check_state(inst, "fmi2GetReal", GET_STATES)) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) {
-        fmu_log(inst, fmi2Error, "logStatusError", "fmi2GetReal: NULL vr or value array");
-        return fail(inst);
-    }
+    if (!value_call_ok(inst, fn, GET_STATES, vr, nvr, value)) return fmi2Error;
     if (inst->snap.state & (FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE)) {
         if (update_outputs(inst) > fmi2Warning) return fmi2Error;
     }
     for (i = 0; i < nvr; i++) {
-        if (!vr_ok(inst, "fmi2GetReal", vr[i], FMU_REAL)) return fail(inst);
-        value[i] = *(const double *)((const char *)&inst->snap.v + fmu_variable_info[vr[i]].offset);
+        if (!vr_ok(inst, fn, vr[i], type)) return fail(inst);
+        memcpy((char *)value + i * value_size(type), variable_address(inst, vr[i]), value_size(type));
     }
     return fmi2OK;
+}
+
+/* fmi2SetReal / fmi2SetInteger, `value` as in get_values. Every value is validated first, so that a rejected
+ * call changes nothing. */
+static fmi2Status set_values(fmi2Component c, const char *fn, FmuType type, const fmi2ValueReference vr[],
+                             size_t nvr, const void *value) {
+    ModelInstance *inst = INST(c);
+    size_t i;
+    if (!value_call_ok(inst, fn, SET_STATES, vr, nvr, value)) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        const VariableInfo *vi;
+        const double v = type == FMU_REAL ? ((const fmi2Real *)value)[i] : (double)((const fmi2Integer *)value)[i];
+        if (!vr_ok(inst, fn, vr[i], type)) return fail(inst);
+        vi = &fmu_variable_info[vr[i]];
+        if (!settable(inst, fn, vi) || !value_ok(inst, fn, vi, v)) return fail(inst);
+    }
+    for (i = 0; i < nvr; i++)
+        memcpy(variable_address(inst, vr[i]), (const char *)value + i * value_size(type), value_size(type));
+    if (nvr) inst->snap.dirty = 1;
+    return fmi2OK;
+}
+
+/* Get/set of Boolean and String variables: no FMU here has any, so only an empty call succeeds. */
+static fmi2Status no_variables(fmi2Component c, const char *fn, int allowed_states, const char *type_name,
+                               size_t nvr) {
+    ModelInstance *inst = INST(c);
+    if (!check_state(inst, fn, allowed_states)) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    fmu_log(inst, fmi2Error, "logStatusError", "%s: " MODEL_IDENTIFIER " has no %s variables", fn, type_name);
+    return fail(inst);
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    return get_values(c, "fmi2GetReal", FMU_REAL, vr, nvr, value);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    ModelInstance *inst = INST(c);
-    size_t i;
-    if (!check_state(inst, "fmi2GetInteger", GET_STATES)) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) {
-        fmu_log(inst, fmi2Error, "logStatusError", "fmi2GetInteger: NULL vr or value array");
-        return fail(inst);
-    }
-    if (inst->snap.state & (FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE)) {
-        if (update_outputs(inst) > fmi2Warning) return fmi2Error;
-    }
-    for (i = 0; i < nvr; i++) {
-        if (!vr_ok(inst, "fmi2GetInteger", vr[i], FMU_INTEGER)) return fail(inst);
-        value[i] = *(const int *)((const char *)&inst->snap.v + fmu_variable_info[vr[i]].offset);
-    }
-    return fmi2OK;
+    return get_values(c, "fmi2GetInteger", FMU_INTEGER, vr, nvr, value);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    ModelInstance *inst = INST(c);
-    (void)vr;
-    (void)value;
-    if (!check_state(inst, "fmi2GetBoolean", GET_STATES)) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    fmu_log(inst, fmi2Error, "logStatusError", "fmi2GetBoolean: " MODEL_IDENTIFIER " has no Boolean variables");
-    return fail(inst);
+    (void)vr; (void)value;
+    return no_variables(c, "fmi2GetBoolean", GET_STATES, "Boolean", nvr);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    ModelInstance *inst = INST(c);
-    (void)vr;
-    (void)value;
-    if (!check_state(inst, "fmi2GetString", GET_STATES)) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    fmu_log(inst, fmi2Error, "logStatusError", "fmi2GetString: " MODEL_IDENTIFIER " has no String variables");
-    return fail(inst);
+    (void)vr; (void)value;
+    return no_variables(c, "fmi2GetString", GET_STATES, "String", nvr);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    ModelInstance *inst = INST(c);
-    size_t i;
-    if (!check_state(inst, "fmi2SetReal", SET_STATES)) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) {
-        fmu_log(inst, fmi2Error, "logStatusError", "fmi2SetReal: NULL vr or value array");
-        return fail(inst);
-    }
-    /* Validate everything first so that a rejected call changes nothing. */
-    for (i = 0; i < nvr; i++) {
-        const VariableInfo *vi;
-        if (!vr_ok(inst, "fmi2SetReal", vr[i], FMU_REAL)) return fail(inst);
-        vi = &fmu_variable_info[vr[i]];
-        if (!settable(inst, "fmi2SetReal", vi) || !value_ok(inst, "fmi2SetReal", vi, value[i])) return fail(inst);
-    }
-    for (i = 0; i < nvr; i++)
-        *(double *)((char *)&inst->snap.v + fmu_variable_info[vr[i]].offset) = value[i];
-    if (nvr) inst->snap.dirty = 1;
-    return fmi2OK;
+    return set_values(c, "fmi2SetReal", FMU_REAL, vr, nvr, value);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    ModelInstance *inst = INST(c);
-    size_t i;
-    if (!check_state(inst, "fmi2SetInteger", SET_STATES)) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) {
-        fmu_log(inst, fmi2Error, "logStatusError", "fmi2SetInteger: NULL vr or value array");
-        return fail(inst);
-    }
-    for (i = 0; i < nvr; i++) {
-        const VariableInfo *vi;
-        if (!vr_ok(inst, "fmi2SetInteger", vr[i], FMU_INTEGER)) return fail(inst);
-        vi = &fmu_variable_info[vr[i]];
-        if (!settable(inst, "fmi2SetInteger", vi) || !value_ok(inst, "fmi2SetInteger", vi, (double)value[i]))
-            return fail(inst);
-    }
-    for (i = 0; i < nvr; i++)
-        *(int *)((char *)&inst->snap.v + fmu_variable_info[vr[i]].offset) = value[i];
-    if (nvr) inst->snap.dirty = 1;
-    return fmi2OK;
+    return set_values(c, "fmi2SetInteger", FMU_INTEGER, vr, nvr, value);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    ModelInstance *inst = INST(c);
-    (void)vr;
-    (void)value;
-    if (!check_state(inst, "fmi2SetBoolean", SET_STATES)) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    fmu_log(inst, fmi2Error, "logStatusError", "fmi2SetBoolean: " MODEL_IDENTIFIER " has no Boolean variables");
-    return fail(inst);
+    (void)vr; (void)value;
+    return no_variables(c, "fmi2SetBoolean", SET_STATES, "Boolean", nvr);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    ModelInstance *inst = INST(c);
-    (void)vr;
-    (void)value;
-    if (!check_state(inst, "fmi2SetString", SET_STATES)) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    fmu_log(inst, fmi2Error, "logStatusError", "fmi2SetString: " MODEL_IDENTIFIER " has no String variables");
-    return fail(inst);
+    (void)vr; (void)value;
+    return no_variables(c, "fmi2SetString", SET_STATES, "String", nvr);
 }
 
 /* ---- FMU state: one copy of the snapshot struct ----------------------------------------------------- */
@@ -509,26 +493,25 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 
 /* ---- Co-Simulation ---------------------------------------------------------------------------------- */
 
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[]) {
+/* Input and output derivatives: not supported (the capability flag `why` says so), an empty call succeeds. */
+static fmi2Status no_derivatives(fmi2Component c, const char *fn, const char *why, size_t nvr) {
     ModelInstance *inst = INST(c);
-    (void)vr; (void)order; (void)value;
     if (!inst) return fmi2Error;
     if (nvr == 0) return fmi2OK;
-    fmu_log(inst, fmi2Error, "logStatusError", "fmi2SetRealInputDerivatives is not supported "
-            "(canInterpolateInputs=false)");
+    fmu_log(inst, fmi2Error, "logStatusError", "%s is not supported (%s)", fn, why);
     return fail(inst);
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    (void)vr; (void)order; (void)value;
+    return no_derivatives(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs=false", nvr);
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
-    ModelInstance *inst = INST(c);
     (void)vr; (void)order; (void)value;
-    if (!inst) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    fmu_log(inst, fmi2Error, "logStatusError", "fmi2GetRealOutputDerivatives is not supported "
-            "(maxOutputDerivativeOrder=0)");
-    return fail(inst);
+    return no_derivatives(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder=0", nvr);
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
@@ -578,10 +561,13 @@ static fmi2Status no_status(ModelInstance *inst, const char *fn) {
     return fmi2Discard;
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    (void)s; (void)value;
-    return no_status(INST(c), "fmi2GetStatus");
-}
+/* The three status getters of the form fn(c, s, *value) that never have anything to report: one body. */
+#define NO_STATUS(fn, element) \
+    fmi2Status fn(fmi2Component c, const fmi2StatusKind s, element *value) { \
+        (void)s; (void)value; return no_status(INST(c), #fn); }
+NO_STATUS(fmi2GetStatus, fmi2Status)
+NO_STATUS(fmi2GetIntegerStatus, fmi2Integer)
+NO_STATUS(fmi2GetStringStatus, fmi2String)
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     ModelInstance *inst = INST(c);
@@ -592,11 +578,6 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     return no_status(inst, "fmi2GetRealStatus");
 }
 
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s; (void)value;
-    return no_status(INST(c), "fmi2GetIntegerStatus");
-}
-
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     ModelInstance *inst = INST(c);
     if (inst && s == fmi2Terminated && value) {
@@ -604,11 +585,6 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
         return fmi2OK;
     }
     return no_status(inst, "fmi2GetBooleanStatus");
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s; (void)value;
-    return no_status(INST(c), "fmi2GetStringStatus");
 }
 
 /* ---- Model Exchange: not supported (Co-Simulation only), present so every fmi2* symbol exists -------- */
@@ -640,27 +616,11 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
     return no_me(c, "fmi2SetTime");
 }
 
-fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
-    return no_me(c, "fmi2SetContinuousStates");
-}
-
-fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    (void)derivatives; (void)nx;
-    return no_me(c, "fmi2GetDerivatives");
-}
-
-fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    (void)eventIndicators; (void)ni;
-    return no_me(c, "fmi2GetEventIndicators");
-}
-
-fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
-    return no_me(c, "fmi2GetContinuousStates");
-}
-
-fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    (void)x_nominal; (void)nx;
-    return no_me(c, "fmi2GetNominalsOfContinuousStates");
-}
+/* The five Model Exchange functions of the form fn(c, x[], n): one body. */
+#define NO_ME_ARRAY(fn, element) \
+    fmi2Status fn(fmi2Component c, element x[], size_t n) { (void)x; (void)n; return no_me(c, #fn); }
+NO_ME_ARRAY(fmi2SetContinuousStates, const fmi2Real)
+NO_ME_ARRAY(fmi2GetDerivatives, fmi2Real)
+NO_ME_ARRAY(fmi2GetEventIndicators, fmi2Real)
+NO_ME_ARRAY(fmi2GetContinuousStates, fmi2Real)
+NO_ME_ARRAY(fmi2GetNominalsOfContinuousStates, fmi2Real)
