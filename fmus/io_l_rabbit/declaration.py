@@ -112,7 +112,7 @@ FMU = FMUDeclaration(
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    extra_sources=("fmus/rabbit_common/rabbit_gait.c",),
+    extra_sources=("fmus/rabbit_common/rabbit_gait.c", "fmus/rabbit_common/rabbit_torques.c"),
     codegen_sources=("fmus/rabbit_gait.py", "controllers/rabbit_iol.py", "models/hzd.py", "models/rabbit_symbolic.py",
                      "models/robots/rabbit.toml", "fmus/io_l_rabbit/declaration.py"),
     step_size=1e-3,

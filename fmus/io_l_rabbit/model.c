@@ -4,6 +4,7 @@
 #include "fmu_instance.h"
 #include "model_functions.h"
 #include "rabbit_gait.h"
+#include "rabbit_torques.h"
 
 #define NQ 7
 
@@ -44,10 +45,7 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
             u[i] = u[i] > 0 ? v->tau_max : -v->tau_max;
         }
     }
-    v->tau_right_hip = u[0];
-    v->tau_right_knee = u[1];
-    v->tau_left_hip = u[2];
-    v->tau_left_knee = u[3];
+    rabbit_set_torques(v, u);
     v->y_st_hip = y[0];
     v->y_st_knee = y[1];
     v->y_sw_hip = y[2];

@@ -8,6 +8,7 @@
 #include "ionmpc_core.h"
 #include "model_functions.h"
 #include "rabbit_gait.h"
+#include "rabbit_torques.h"
 
 typedef char ionmpc_work_fits[(sizeof(IonmpcWork) <= sizeof(((ModelState *)0)->work)) ? 1 : -1];
 typedef char ionmpc_gait_layout[(IONMPC_NGAIT == RABBIT_GAIT_LEN) ? 1 : -1];
@@ -64,10 +65,7 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
     }
     st->n_pending = N;
     st->pending_stance = v->stance;
-    v->tau_right_hip = r.tau[0];
-    v->tau_right_knee = r.tau[1];
-    v->tau_left_hip = r.tau[2];
-    v->tau_left_knee = r.tau[3];
+    rabbit_set_torques(v, r.tau);
     v->status = r.status;
     v->iterations = r.iterations;
     v->qp_iterations = r.qp_iterations;

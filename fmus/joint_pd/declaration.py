@@ -83,7 +83,8 @@ declaration (numpy).
     casadi_functions=casadi_functions,
     random_cases=random_cases,
     reference=reference,
-    extra_sources=("fmus/fmi2/stateless_model.c",),  # model_exit_initialization, model_do_step
+    extra_sources=("fmus/fmi2/stateless_model.c",   # model_exit_initialization, model_do_step
+                   "fmus/rabbit_common/rabbit_torques.c"),
     codegen_sources=("fmus/joint_pd/declaration.py",),
     step_size=1e-3,
     lifecycle_inputs={"q_right_hip": 0.1, "qd_left_knee": -0.5},

@@ -4,6 +4,7 @@
 
 #include "fmu_instance.h"
 #include "model_functions.h"
+#include "rabbit_torques.h"
 
 fmi2Status model_calculate_outputs(ModelInstance *inst) {
     ModelVariables *v = V(inst);
@@ -27,10 +28,7 @@ fmi2Status model_calculate_outputs(ModelInstance *inst) {
             ++n_sat;
         }
     }
-    v->tau_right_hip = tau[0];
-    v->tau_right_knee = tau[1];
-    v->tau_left_hip = tau[2];
-    v->tau_left_knee = tau[3];
+    rabbit_set_torques(v, tau);
     v->saturated = n_sat;
     return fmi2OK;
 }
