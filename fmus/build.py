@@ -17,6 +17,7 @@ Usage: ``cosim fmus build [NAME ...] [--force]`` or ``python -m fmus.build``.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
@@ -50,6 +51,8 @@ STRICT_FLAGS = ["-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 GENERATED_FLAGS = ["-Wall", "-Wno-unused-parameter", "-Wno-unused-function"]
 GENERIC_SOURCES = ["fmi2_functions.c"]
 GENERIC_HEADERS = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "fmu_instance.h"]
+# The declaration's functions that FMUDeclaration takes from its module when they are not passed to it.
+HOOKS = ("casadi_functions", "random_cases", "reference")
 
 
 class BuildError(RuntimeError):
@@ -84,6 +87,20 @@ def load_declaration(name: str):
     if decl.name != name:
         raise ValueError(f"{path}: FMU.name is {decl.name!r}, expected the folder name {name!r}")
     decl.directory = str(path.parent)
+    from fmus.toolchain import DeclarationError, readme_doc
+
+    if decl.doc is None:
+        decl.doc = readme_doc(str(path))
+
+    if decl.reference is None and callable(getattr(mod, "step_outputs", None)):
+        decl.reference = functools.partial(decl.stateless_reference, mod.step_outputs)
+    for hook in HOOKS:
+        if getattr(decl, hook) is None:
+            fn = getattr(mod, hook, None)
+            if not callable(fn):
+                raise DeclarationError(f"{path}: no function {hook}() (define it in the declaration module or pass "
+                                       f"{hook}= to FMUDeclaration)")
+            setattr(decl, hook, fn)
     return decl
 
 

@@ -146,7 +146,7 @@ def ionmpc_fmu_matches_reference():
     g = _library()[NMPC_GAIT]
     params = d.gait_parameters(g) | {"N": 10, "mu": 0.6, "u_max": 150.0, "warm_start": 0, "max_iter": 50,
                                      "tol": 1e-9}
-    P = {v.name: v.start for v in d.FMU.variables if v.causality == "parameter"} | params
+    P = d.FMU.start_values("parameter", params)
     st, gp, Kp, Kd = d.settings_of(P)
     n_states = count(*N_REFERENCE_STATES)
     states, legs = [], []
@@ -211,7 +211,7 @@ def ionmpc_unconstrained_matches_iol():
         sess, d = _nmpc_session({}, f"unconstrained_{name}")
         params = d.gait_parameters(g) | {"N": 10, "q_y": 0.0, "q_dy": 0.0, "w_term": 0.0, "r": 0.5,
                                          "mu": 1e3, "u_max": 1e5, "swing_constraint": 0, "warm_start": 1}
-        P = {v.name: v.start for v in d.FMU.variables if v.causality == "parameter"} | params
+        P = d.FMU.start_values("parameter", params)
         _, gp, Kp, Kd = d.settings_of(P)
         states = []
         while len(states) < 100:

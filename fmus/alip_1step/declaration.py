@@ -63,33 +63,15 @@ def reference_u(P: dict, inp: dict) -> np.ndarray:
     return np.linalg.solve(M @ B, target[2:4] - M @ xm)
 
 
-def reference(case: Case) -> list[dict]:
-    out = []
-    for inp in case.inputs:
-        u = reference_u(case.params, inp)
-        out.append({"u_x": float(u[0]), "u_y": float(u[1]), "status": 0, "iterations": 0})
-    return out
+def step_outputs(P: dict, x: dict) -> dict:
+    """The outputs for parameters ``P`` and inputs ``x`` (stateless: nothing else matters)."""
+    u = reference_u(P, x)
+    return {"u_x": float(u[0]), "u_y": float(u[1]), "status": 0, "iterations": 0}
 
 
 FMU = FMUDeclaration(
     name="alip_1step",
     description="ALIP-1step: one-step-ahead deadbeat foot placement of the 3D-ALIP [8] (thesis baseline)",
-    doc=r"""
-The controller of [8] (Gong and Grizzle) that the thesis compares ALIP-MPC against. From the measured ALIP
-state `x` and the time in the current step it predicts the pre-impact state (3.13),
-`x^- = exp(A max(T_s - t_in_step, 0)) x`, and chooses the foot placement `u` so that the angular momentum at
-the end of the *next* step equals the periodic-orbit target (3.21) for stance `-stance`, with
-`L_y^des, L_x^offset` from the velocity command (`models.alip.desired_momenta`):
-
-`C exp(A T_s) (x^- + B u) = [L_x^des(-stance), L_y^des]`, `C = [0 I]` (a 2x2 linear system, closed form).
-
-`B` is the slope-aware (4.12) with the ALIP end-of-step velocity; for `k_x = k_y = 0` it is (3.12) and `u` is
-the closed form of `models.alip.one_step_foot_placement`. The thesis baseline ignores the slope: wire
-`k_x = k_y = 0` to reproduce it; wiring the true slope gives a terrain-aware 1-step controller.
-Positions are not regulated and no constraints are imposed. `mu` is accepted for port compatibility with
-`alip_mpc.fmu` and is not used. Outputs are direct feedthrough (computed from the current inputs);
-`status` is always 0 (solved) and `iterations` 0 (closed form).
-""",
     variables=[
         MASS, COM_HEIGHT, STEP_DURATION,
         Real("W", "parameter", "step width of the periodic gait (3.21)", "m", start=0.27, min=0.0),
@@ -110,9 +92,6 @@ Positions are not regulated and no constraints are imposed. `mu` is accepted for
         Integer("status", "output", "0 solved (always: closed form), 1 slack active, 2 infeasible/fallback"),
         Integer("iterations", "output", "solver iterations (0: closed form)"),
     ],
-    casadi_functions=casadi_functions,
-    random_cases=random_cases,
-    reference=reference,
     extra_sources=("fmus/fmi2/stateless_model.c",),  # model_exit_initialization, model_do_step
     codegen_sources=("models/alip_casadi.py", "controllers/alip_1step.py", "fmus/alip_ports.py"),
     step_size=4e-3,

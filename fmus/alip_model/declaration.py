@@ -92,24 +92,6 @@ def reference(case: Case) -> list[dict]:
 FMU = FMUDeclaration(
     name="alip_model",
     description="3D-ALIP hybrid reduced plant: flow (3.10) in closed form, impact (3.11) with (3.12)/(4.12) every T_s",
-    doc=r"""
-State `x = [x_c, y_c, L_x, L_y]` about the stance contact. Between impacts the state flows by (3.10) in closed
-form, `x(t + dt) = exp(A dt) x(t)` (`models.alip_casadi.transition`). Impacts happen at
-`t_k = t_start + (T_s - t_in_step0) + k T_s` (computed from the index, no accumulated drift), at their exact
-time even inside a communication step: `fmi2DoStep` flows to `t_k`, applies the reset (3.11)
-`x+ = x- + B u` with the foot placement `u = (u_x, u_y)` latched from the inputs of that communication step,
-alternates the stance, and flows on. An impact within 1e-12 (relative) of the end of a communication step is
-applied in that step, so a master sampling at `k T_s` sees the post-impact state and `t_in_step = 0`.
-
-- `impact_model = 0`: (3.12), `B = [-I; 0]`.
-- `impact_model = 1`: slope-aware (4.12) (dimensionally consistent, `models.alip.impact_B_412`) with the
-  slope inputs `k_x, k_y` and the ALIP end-of-step velocity `v = (L_y/(m z_H), -L_x/(m z_H), k_x v_x + k_y v_y)`
-  (the CoM moves parallel to the ground plane, (3.7)).
-
-The stance contact position `p_st` (heading frame, starts at 0) advances by `(u_x, u_y, k_x u_x + k_y u_y)` at
-each impact, so the CoM position is `p_st + (x_c, y_c, .)`. Reference: `models.alip.flow`, `impact_B_312`,
-`impact_B_412`, `apply_impact`.
-""",
     variables=[
         MASS, COM_HEIGHT, STEP_DURATION, GRAVITY, IMPACT_MODEL,
         Real("x_c0", "parameter", "initial x_c", "m", start=0.0),
@@ -138,9 +120,6 @@ each impact, so the CoM position is `p_st + (x_c, y_c, .)`. Reference: `models.a
         StateField("int", "n_impacts", "impacts so far"),
         StateField("int", "stance", "+1 left, -1 right"),
     ],
-    casadi_functions=casadi_functions,
-    random_cases=random_cases,
-    reference=reference,
     codegen_sources=("models/alip_casadi.py", "fmus/alip_ports.py"),
     step_size=5e-4,
     lifecycle_inputs={"x_c0": 0.05, "L_y0": 10.0, "L_x0": -2.0, "u_x": 0.1, "u_y": -0.2},

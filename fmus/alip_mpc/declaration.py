@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
@@ -12,7 +11,6 @@ from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
 N_MAX = 8
 ROBOTS = ("cassie", "digit")
 SLACK_OUT = ("slack_x_com", "slack_slip_x", "slack_slip_y", "slack_fp_x", "slack_fp_y")
-_README = Path(__file__).with_name("README.md")
 WORK_DOUBLES = 40960   # >= sizeof(AlipMpcWork) / 8 (checked at compile time in model.c)
 
 
@@ -52,8 +50,7 @@ def _reference_solver(key):
 
 def reference_solver(params: dict):
     """The Python reference (:class:`controllers.alip_mpc_reference.AlipMpcReference`) for FMU parameters."""
-    P = {v.name: v.start for v in FMU.variables if v.causality == "parameter"}
-    P.update(params)
+    P = FMU.start_values("parameter", params)
     key = (int(P["robot"]), int(P["N_s"]), int(P["form"]), int(P["impact_map"]), int(P["terminal_period"]),
            int(P["slack_policy"]), float(P["m"]), float(P["z_H"]), float(P["T_s"]), float(P["W"]), float(P["g"]),
            float(P["dt"]), float(P["u_x_max"]), float(P["x_com_max"]))
@@ -65,8 +62,7 @@ def mpc_input(params: dict, inp: dict):
     friction coefficient divided by the parameter ``mu_margin`` (the under-approximated mu of (3.20))."""
     from controllers.alip_mpc import MpcInput
 
-    I = {v.name: v.start for v in FMU.variables if v.causality == "input"}
-    I.update(inp)
+    I = FMU.start_values("input", inp)
     margin = float(params.get("mu_margin", 1.0))
     per_step = int(params.get("per_step_terrain", 0))
     if per_step:
@@ -212,7 +208,6 @@ def _variables():
 FMU = FMUDeclaration(
     name="alip_mpc",
     description="ALIP-MPC foot placement (Gibson 2023, (3.16)/(4.6)): condensed QP, Goldfarb-Idnani active set",
-    doc=_README.read_text().split("\n", 2)[2] if _README.is_file() else "",
     variables=_variables(),
     state=[StateField(f"double[{WORK_DOUBLES}]", "work", "AlipMpcWork (alip_mpc_core.h): constants, problem, solver"),
            StateField("int[56]", "warm_hard", "active set of the hard problem committed at the last doStep"),
@@ -227,9 +222,6 @@ FMU = FMUDeclaration(
            StateField("int", "n_pending_soft", "its size"),
            StateField("double[35]", "solved_input", "inputs of the last solve (ALIP_MPC_IN_LEN, the cache key)"),
            StateField("int", "solved", "1: the outputs hold the solve of solved_input")],
-    casadi_functions=casadi_functions,
-    random_cases=random_cases,
-    reference=reference,
     extra_sources=("alip_mpc_core.c", "fmus/qp/dense_qp.c"),
     codegen_sources=("controllers/alip_mpc.py", "models/data/alip_cassie.toml", "models/data/alip_digit.toml",
                      "fmus/alip_ports.py"),

@@ -38,39 +38,22 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
     return cases
 
 
-def reference(case: Case) -> list[dict]:
+def step_outputs(P: dict, x: dict) -> dict:
+    """The outputs for parameters ``P`` and inputs ``x`` (stateless: nothing else matters)."""
     from models import alip
 
-    out = []
-    for inp in case.inputs:
-        x = [inp[s] for s in STATE]
-        u = [inp["u_x"], inp["u_y"]]
-        if case.params["impact_model"] == 1:
-            B = alip.impact_B_412(case.params["m"], inp["k_x"], inp["k_y"],
-                                  (inp["v_x_eos"], inp["v_y_eos"], inp["v_z_eos"]))
-        else:
-            B = alip.impact_B_312()
-        xp = alip.apply_impact(x, u, B)
-        out.append({f"{s}_plus": float(xp[i]) for i, s in enumerate(STATE)})
-    return out
+    u = [x["u_x"], x["u_y"]]
+    if P["impact_model"] == 1:
+        B = alip.impact_B_412(P["m"], x["k_x"], x["k_y"], (x["v_x_eos"], x["v_y_eos"], x["v_z_eos"]))
+    else:
+        B = alip.impact_B_312()
+    xp = alip.apply_impact([x[s] for s in STATE], u, B)
+    return {f"{s}_plus": float(xp[i]) for i, s in enumerate(STATE)}
 
 
 FMU = FMUDeclaration(
     name="impact_map",
     description="ALIP impact map x+ = x- + B u with B from (3.12) or the slope-aware (4.12)",
-    doc=r"""
-Reset (3.11) of the 3D-ALIP at a step transition, re-expressing the state about the new contact point
-`p_new = p_old + [u_x, u_y, k_x u_x + k_y u_y]`:
-
-- `impact_model = 0`, (3.12): `x+ = x- + [-u_x, -u_y, 0, 0]` (momentum about the contact unchanged);
-- `impact_model = 1`, (4.12) in its dimensionally consistent form (entries of the momentum rows multiplied
-  by `m`, as `models.alip.impact_B_412`):
-  `L_x+ = L_x- + m [k_x v_y u_x + (k_y v_y - v_z) u_y]`, `L_y+ = L_y- + m [(v_z - k_x v_x) u_x - k_y v_x u_y]`
-  with `v = (v_x_eos, v_y_eos, v_z_eos)` the CoM velocity at the end of the step.
-
-Stateless: the outputs follow the inputs immediately (direct feedthrough); `fmi2DoStep` only advances time.
-Reference: `models.alip.apply_impact` with `impact_B_312` / `impact_B_412`.
-""",
     variables=[
         MASS, IMPACT_MODEL,
         *[Real(s, "input", f"pre-impact {s} about the old contact", UNIT[s], start=0.0) for s in STATE],
@@ -82,9 +65,6 @@ Reference: `models.alip.apply_impact` with `impact_B_312` / `impact_B_412`.
         Real("v_z_eos", "input", "CoM velocity z at the end of the step", "m/s", start=0.0),
         *[Real(f"{s}_plus", "output", f"post-impact {s} about the new contact", UNIT[s]) for s in STATE],
     ],
-    casadi_functions=casadi_functions,
-    random_cases=random_cases,
-    reference=reference,
     extra_sources=("fmus/fmi2/stateless_model.c",),  # model_exit_initialization, model_do_step
     codegen_sources=("models/alip_casadi.py", "fmus/alip_ports.py"),
     step_size=1e-3,

@@ -1,8 +1,6 @@
 """io_l_rabbit.fmu: input-output linearising (IO-L) controller of RABBIT, thesis (A.8)-(A.11)."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from fmus.rabbit_gait import (COORDS, DEGREE, JOINTS, ROWS, gait_library, gait_parameter_variables,  # noqa: F401
@@ -10,7 +8,6 @@ from fmus.rabbit_gait import (COORDS, DEGREE, JOINTS, ROWS, gait_library, gait_p
                               state_near_gait)
 from fmus.toolchain import Case, FMUDeclaration, Integer, Real
 
-_README = Path(__file__).with_name("README.md")
 
 
 def casadi_functions():
@@ -67,35 +64,28 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
     return cases
 
 
-def reference(case: Case) -> list[dict]:
+def step_outputs(P: dict, x: dict) -> dict:
+    """The outputs for parameters ``P`` and inputs ``x`` (stateless: nothing else matters)."""
     from controllers.rabbit_iol import pd_gains
     from controllers.rabbit_iol_reference import iol_reference
 
-    P = {v.name: v.start for v in FMU.variables if v.causality == "parameter"}
-    P.update(case.params)
     alpha = np.array([[P[f"alpha_{r}_{k}"] for k in range(DEGREE + 1)] for r in ROWS])
     Kp, Kd = pd_gains(P["settling_time"], P["damping"])
-    x = {v.name: v.start for v in FMU.variables if v.causality == "input"}
-    out = []
-    for inp in case.inputs:
-        x.update(inp)
-        q = np.array([x[f"q_{c}"] for c in COORDS])
-        dq = np.array([x[f"qd_{c}"] for c in COORDS])
-        leg = "left" if x["stance"] == 1 else "right"
-        r = iol_reference(rabbit_model(), q, dq, leg, alpha, P["theta_begin"], P["theta_end"], Kp, Kd)
-        tau = np.clip(r["u"], -P["tau_max"], P["tau_max"])
-        row = {f"tau_{j}": float(tau[i]) for i, j in enumerate(JOINTS)}
-        row.update({f"y_{rw}": float(r["y"][i]) for i, rw in enumerate(ROWS)})
-        row.update(s=r["s"], lam_x=float(r["lam"][0]), lam_z=float(r["lam"][1]),
-                   saturated=int(np.sum(np.abs(r["u"]) > P["tau_max"])))
-        out.append(row)
-    return out
+    q = np.array([x[f"q_{c}"] for c in COORDS])
+    dq = np.array([x[f"qd_{c}"] for c in COORDS])
+    leg = "left" if x["stance"] == 1 else "right"
+    r = iol_reference(rabbit_model(), q, dq, leg, alpha, P["theta_begin"], P["theta_end"], Kp, Kd)
+    tau = np.clip(r["u"], -P["tau_max"], P["tau_max"])
+    row = {f"tau_{j}": float(tau[i]) for i, j in enumerate(JOINTS)}
+    row.update({f"y_{rw}": float(r["y"][i]) for i, rw in enumerate(ROWS)})
+    row.update(s=r["s"], lam_x=float(r["lam"][0]), lam_z=float(r["lam"][1]),
+               saturated=int(np.sum(np.abs(r["u"]) > P["tau_max"])))
+    return row
 
 
 FMU = FMUDeclaration(
     name="io_l_rabbit",
     description="RABBIT input-output linearising controller (Gibson 2023, (A.8)-(A.11)), HZD gait as parameters",
-    doc=_README.read_text().split("\n", 2)[2],
     variables=[
         *gait_parameter_variables(),
         *output_dynamics_parameters(damping_min=1e-2),
@@ -109,9 +99,6 @@ FMU = FMUDeclaration(
         Real("lam_z", "output", "predicted stance-foot force, z (A.12)", "N"),
         Integer("saturated", "output", "number of joints at the torque limit"),
     ],
-    casadi_functions=casadi_functions,
-    random_cases=random_cases,
-    reference=reference,
     extra_sources=("fmus/rabbit_common/rabbit_gait.c", "fmus/rabbit_common/rabbit_torques.c"),
     codegen_sources=("fmus/rabbit_gait.py", "controllers/rabbit_iol.py", "models/hzd.py", "models/rabbit_symbolic.py",
                      "models/robots/rabbit.toml", "fmus/io_l_rabbit/declaration.py"),

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
@@ -14,7 +13,6 @@ from fmus.toolchain import Case, FMUDeclaration, Integer, Real, StateField
 STATE_NAMES = tuple(f"q_{c}" for c in COORDS) + tuple(f"qd_{c}" for c in COORDS)
 N_MAX = 20
 WORK_DOUBLES = 60000        # >= sizeof(IonmpcWork) / 8 (checked at compile time in model.c)
-_README = Path(__file__).with_name("README.md")
 
 
 def casadi_functions():
@@ -77,8 +75,7 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
                       max_iter=int(rng.integers(1, 6)), tol=0.0)
         leg = ("right", "left")[int(rng.integers(2))]
         steps = []
-        st, gp, Kp, Kd = settings_of({**{v.name: v.start for v in FMU.variables if v.causality == "parameter"},
-                                      **params})
+        st, gp, Kp, Kd = settings_of(FMU.start_values("parameter", params))
         for _ in range(int(rng.integers(1, 3))):
             x = state_near_gait(rng, g, leg)
             # As for io_l_rabbit: torques and forces are small differences of ~300 N m / N terms, with an
@@ -104,11 +101,10 @@ def reference(case: Case) -> list[dict]:
     """The Python SQP (:class:`controllers.rabbit_ionmpc.IONMPC`) with the FMU's warm-start rule."""
     from controllers.rabbit_ionmpc import IONMPC
 
-    P = {v.name: v.start for v in FMU.variables if v.causality == "parameter"}
-    P.update(case.params)
+    P = FMU.start_values("parameter", case.params)
     st, gp, Kp, Kd = settings_of(P)
     solver = IONMPC(st, functions=_functions())
-    x = {v.name: v.start for v in FMU.variables if v.causality == "input"}
+    x = FMU.start_values("input")
     warm, warm_leg = None, None
     out = []
     # fmi2ExitInitializationMode computes the outputs once (with the initial inputs); the first fmi2DoStep
@@ -138,7 +134,6 @@ def reference(case: Case) -> list[dict]:
 FMU = FMUDeclaration(
     name="io_nmpc_rabbit",
     description="RABBIT input-output NMPC (Gibson 2023, (A.12)-(A.18)): Gauss-Newton SQP, dual active-set QP",
-    doc=_README.read_text().split("\n", 2)[2],
     variables=[
         *gait_parameter_variables(),
         *output_dynamics_parameters(damping_min=0.7072, damping_note=", >= 1/sqrt(2) for the LQR terminal cost"),
@@ -179,9 +174,6 @@ FMU = FMUDeclaration(
            StateField("int", "n_pending", "length of u_pending (nodes)"),
            StateField("int", "warm_stance", "stance of u_warm (+1 left, -1 right, 0 none)"),
            StateField("int", "pending_stance", "stance of u_pending")],
-    casadi_functions=casadi_functions,
-    random_cases=random_cases,
-    reference=reference,
     extra_sources=("ionmpc_core.c", "fmus/qp/dense_qp.c", "fmus/rabbit_common/rabbit_gait.c",
                    "fmus/rabbit_common/rabbit_torques.c"),
     codegen_sources=("fmus/rabbit_gait.py", "controllers/rabbit_ionmpc.py", "controllers/rabbit_iol.py", "models/hzd.py",

@@ -42,34 +42,18 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
     return cases
 
 
-def reference(case: Case) -> list[dict]:
-    P = case.params
-    q = {f"q_{j}": 0.0 for j in JOINTS} | {f"qd_{j}": 0.0 for j in JOINTS}
-    out = []
-    for inp in case.inputs:
-        q.update(inp)
-        tau, n_sat = pd_reference([q[f"q_{j}"] for j in JOINTS], [q[f"qd_{j}"] for j in JOINTS],
-                                  [P[f"q_ref_{j}"] for j in JOINTS], P["K_p"], P["T_d"], P["tau_max"])
-        row = {f"tau_{j}": float(tau[i]) for i, j in enumerate(JOINTS)}
-        row["saturated"] = n_sat
-        out.append(row)
-    return out
+def step_outputs(P: dict, x: dict) -> dict:
+    """The outputs for parameters ``P`` and inputs ``x`` (stateless: nothing else matters)."""
+    tau, n_sat = pd_reference([x[f"q_{j}"] for j in JOINTS], [x[f"qd_{j}"] for j in JOINTS],
+                              [P[f"q_ref_{j}"] for j in JOINTS], P["K_p"], P["T_d"], P["tau_max"])
+    row = {f"tau_{j}": float(tau[i]) for i, j in enumerate(JOINTS)}
+    row["saturated"] = n_sat
+    return row
 
 
 FMU = FMUDeclaration(
     name="joint_pd",
     description="Saturated joint PD controller for RABBIT's four actuated joints (posture holding)",
-    doc=r"""
-Holds RABBIT's actuated joints (right/left hip and knee, relative angles as in `models/robots/rabbit.toml`)
-at fixed references, e.g. while the robot is dropped onto the ground (`rabbit_drop` scenario):
-
-`tau_j = sat(K_p (q_ref_j - q_j - T_d qd_j), tau_max)`, `sat(x, a) = min(max(x, -a), a)`,
-
-with one proportional gain `K_p` (N m/rad) and derivative time `T_d` (s) for all joints (`K_d = K_p T_d`).
-`saturated` counts the joints whose unsaturated torque exceeds `tau_max`. Stateless: the outputs follow the
-inputs immediately (direct feedthrough); `fmi2DoStep` only advances time. Reference: `pd_reference` in the
-declaration (numpy).
-""",
     variables=[
         Real("K_p", "parameter", "proportional gain, N m per rad (K_d = K_p T_d)", "N.m", start=300.0, min=0.0),
         Real("T_d", "parameter", "derivative time (K_d = K_p T_d)", "s", start=0.05, min=0.0),
@@ -80,9 +64,6 @@ declaration (numpy).
         *[Real(f"tau_{j}", "output", f"motor torque at {j} (joint side)", "N.m") for j in JOINTS],
         Integer("saturated", "output", "number of joints at the torque limit"),
     ],
-    casadi_functions=casadi_functions,
-    random_cases=random_cases,
-    reference=reference,
     extra_sources=("fmus/fmi2/stateless_model.c",   # model_exit_initialization, model_do_step
                    "fmus/rabbit_common/rabbit_torques.c"),
     codegen_sources=("fmus/joint_pd/declaration.py",),

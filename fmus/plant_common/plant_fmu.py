@@ -199,8 +199,7 @@ _PATCH_DEFAULT = {"x_min": -UNBOUNDED, "x_max": UNBOUNDED, "y_min": -UNBOUNDED, 
 
 def terrain_dict(decl, p: dict) -> tuple[dict, dict]:
     """The ``plant.Plant`` terrain of the FMU parameters ``p`` (defaults from the declaration), and all values."""
-    v = {x.name: x.start for x in decl.variables if x.causality == "parameter"}
-    v.update(p)
+    v = decl.start_values("parameter", p)
     kind = int(v["terrain_kind"])
     t = {"kind": ("flat", "slope", "stairs", "patches")[kind], "mu": float(v["mu"])}
     if kind == 1:
@@ -288,14 +287,12 @@ def reference(decl, robot: str, case: Case) -> list[dict]:
     terrain, v = terrain_dict(decl, case.params)
     p = plant.Plant(robot, terrain=terrain, rtol=float(v["rtol"]), atol=float(v["atol"]),
                     max_num_steps=int(v.get("max_num_steps", 500000)), init_step=float(v.get("init_step", INIT_STEP)))
-    inputs = {x.name: x.start for x in decl.variables if x.causality == "input"}
     declared = [x.name for x in decl.variables if x.causality == "output"]
     p.set_state([v[f"q0_{sanitise(c)}"] for c in p.coordinate_names],
                 [v[f"qd0_{sanitise(c)}"] for c in p.core.speed_names], t=case.start_time)
     out = []
     _, held = python_outputs(p, 0)  # the FMU's outputs at initialisation choose the first stance
-    for k, inp in enumerate(case.inputs):
-        inputs.update(inp)
+    for k, inputs in enumerate(decl.held_inputs(case)):
         p.set_torques([inputs[f"tau_{sanitise(j)}"] for j in p.actuated_joints])
         p.push(p.body_names[0], [inputs["F_push_x"], inputs.get("F_push_y", 0.0), inputs["F_push_z"]])
         p.advance(case.start_time + k * case.h + case.h)

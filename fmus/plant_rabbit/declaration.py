@@ -146,7 +146,7 @@ FMU = FMUDeclaration(
         Integer("impact_count", "output", "impacts since initialisation"),
         *plant_fmu.solver_parameters(),
     ],
-    state=plant_fmu.state_fields(STATE_MAX), random_cases=random_cases, reference=reference,
+    state=plant_fmu.state_fields(STATE_MAX),
     **plant_fmu.build_settings("rabbit"),
     step_size=1e-3, lifecycle_cycles=20,
 )

@@ -433,7 +433,7 @@ def bad_input_report(fmu_path, decl: FMUDeclaration) -> dict:
     After each refusal the instance is reset and must run a normal step again (the importer stays alive).
     """
     s = FmpySession(fmu_path, decl, instance_name="bad_input")
-    params = {v.name: v.start for v in decl.variables if v.causality == "parameter"}
+    params = decl.start_values("parameter")
     findings, results = [], []
 
     def attempt(label, fn):

@@ -65,6 +65,16 @@ class Variable:
         return "continuous" if self.type == "Real" else "discrete"
 
 
+def readme_doc(declaration_file: str) -> str:
+    """The default ``doc`` of an FMU: its README.md (next to ``declaration_file``) below the title line."""
+    from pathlib import Path
+
+    readme = Path(declaration_file).with_name("README.md")
+    if not readme.is_file():
+        raise DeclarationError(f"{readme}: missing (the FMU's doc is read from it)")
+    return readme.read_text().split("\n", 2)[2]
+
+
 def Real(name, causality, description, unit="1", **kw) -> Variable:
     """Shorthand for a Real :class:`Variable`."""
     return Variable(name, "Real", causality, description, unit, **kw)
@@ -108,14 +118,19 @@ class FMUDeclaration:
         Model identifier and file name (``fmus/<name>.fmu``).
     description : str
         One line for modelDescription.xml.
-    doc : str
-        Markdown: the equations and behaviour, for docs/fmus.md.
     variables : sequence of Variable
         In value-reference order (vr = index).
+    doc : str, optional
+        Markdown: the equations and behaviour, for docs/fmus.md. Default: the FMU's README.md (shipped as
+        ``documentation/README.md``) below its title line, filled in by ``fmus.build.load_declaration``, so that
+        the equations are written once (:func:`readme_doc`).
     state : sequence of StateField
         Internal state of the model file.
     casadi_functions : callable () -> list of casadi.Function
-        The numerical code; each function is generated to C as ``<name>_<function name>``.
+        The numerical code; each function is generated to C as ``<name>_<function name>``. This and the next
+        two hooks, when not passed, are the declaration module's functions of the same name (filled in by
+        ``fmus.build.load_declaration``, like ``directory``); a stateless FMU's module may define
+        ``step_outputs(parameters, inputs) -> dict`` instead of ``reference`` (:meth:`stateless_reference`).
     model_c : str
         File name of the thin model file next to the declaration.
     random_cases : callable (numpy Generator, n) -> list of Case
@@ -156,11 +171,11 @@ class FMUDeclaration:
 
     name: str
     description: str
-    doc: str
     variables: Sequence[Variable]
-    casadi_functions: Callable[[], list]
-    random_cases: Callable
-    reference: Callable
+    doc: str | None = None
+    casadi_functions: Callable[[], list] | None = None
+    random_cases: Callable | None = None
+    reference: Callable | None = None
     state: Sequence[StateField] = ()
     model_c: str = "model.c"
     step_size: float = 1e-3
@@ -193,6 +208,28 @@ class FMUDeclaration:
 
     def by_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables if v.causality == causality]
+
+    def start_values(self, causality: str, overrides: dict | None = None) -> dict:
+        """Name -> start value of the variables of one causality ("parameter", "input"), then ``overrides``
+        (e.g. a :class:`Case`'s ``params``) on top."""
+        values = {v.name: v.start for v in self.by_causality(causality)}
+        values.update(overrides or {})
+        return values
+
+    def stateless_reference(self, step_outputs: Callable[[dict, dict], dict], case: Case) -> list[dict]:
+        """The reference of a stateless FMU (its outputs depend on its parameters and inputs only):
+        ``step_outputs(parameters, inputs)`` with the values of :meth:`start_values` and :meth:`held_inputs`
+        during each step of ``case``."""
+        parameters = self.start_values("parameter", case.params)
+        return [step_outputs(parameters, inputs) for inputs in self.held_inputs(case)]
+
+    def held_inputs(self, case: Case):
+        """The input values during each step of ``case`` as an importer holds them: the start values, then
+        ``case.inputs[k]`` on top of the values of step k - 1 (an input keeps its value until it is set again)."""
+        held = self.start_values("input")
+        for inp in case.inputs:
+            held.update(inp)
+            yield dict(held)
 
     # -- validation --------------------------------------------------------------------------------------
     def validate(self) -> None:
