@@ -91,7 +91,6 @@ def load_declaration(name: str):
 
     if decl.doc is None:
         decl.doc = readme_doc(str(path))
-
     if decl.reference is None and callable(getattr(mod, "step_outputs", None)):
         decl.reference = functools.partial(decl.stateless_reference, mod.step_outputs)
     for hook in HOOKS:

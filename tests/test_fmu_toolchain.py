@@ -1,16 +1,67 @@
 """The FMU toolchain: declarations are validated, generated files agree with them, builds are incremental."""
 import os
+import sys
 
 import pytest
 
 from fmus import build
-from fmus.toolchain import DeclarationError, FMUDeclaration, Integer, Real, generate
+from fmus.toolchain import Case, DeclarationError, FMUDeclaration, Integer, Real, generate
 from fmus.toolchain.harness import FMI2_FUNCTIONS
 
 
 def _decl(variables):
     return FMUDeclaration(name="demo", description="d", doc="", variables=variables,
                           casadi_functions=lambda: [], random_cases=lambda rng, n: [], reference=lambda c: [])
+
+
+
+_LOADED_DECLARATION = """
+from fmus.toolchain import FMUDeclaration, Real
+
+def casadi_functions():
+    return []
+
+def random_cases(rng, n):
+    return []
+{extra}
+FMU = FMUDeclaration(name="{name}", description="d", variables=[Real("k", "parameter", "gain", start=1.0),
+                                                               Real("u", "input", "u", start=0.0),
+                                                               Real("y", "output", "y")])
+"""
+
+
+def _load(tmp_path, monkeypatch, name, extra="", readme="# title\n\nThe equations.\n"):
+    folder = tmp_path / name
+    folder.mkdir()
+    (folder / "declaration.py").write_text(_LOADED_DECLARATION.format(name=name, extra=extra))
+    if readme is not None:
+        (folder / "README.md").write_text(readme)
+    monkeypatch.setattr(build, "FMUS_DIR", tmp_path)
+    monkeypatch.delitem(sys.modules, f"fmus.{name}.declaration", raising=False)
+    return build.load_declaration(name)
+
+
+def test_loader_takes_the_modules_functions_the_readme_and_a_stateless_reference(tmp_path, monkeypatch):
+    decl = _load(tmp_path, monkeypatch, "demo_loaded", extra="""
+def step_outputs(P, x):
+    return {"y": P["k"] * x["u"]}
+""")
+    mod = sys.modules["fmus.demo_loaded.declaration"]
+    assert decl.casadi_functions is mod.casadi_functions and decl.random_cases is mod.random_cases
+    assert decl.doc == "The equations.\n"
+    # the parameter from the case, the input held over the second step, the start value before it is set
+    case = Case(params={"k": 2.0}, inputs=[{}, {"u": 3.0}, {}], h=0.1)
+    assert decl.reference(case) == [{"y": 0.0}, {"y": 6.0}, {"y": 6.0}]
+
+
+def test_loader_names_the_file_of_a_declaration_without_reference(tmp_path, monkeypatch):
+    with pytest.raises(DeclarationError, match=r"demo_noref/declaration\.py: no function reference\(\)"):
+        _load(tmp_path, monkeypatch, "demo_noref")
+
+
+def test_loader_names_the_missing_readme_of_a_declaration_without_doc(tmp_path, monkeypatch):
+    with pytest.raises(DeclarationError, match=r"demo_noreadme/README\.md: missing"):
+        _load(tmp_path, monkeypatch, "demo_noreadme", extra="\ndef reference(case):\n    return []\n", readme=None)
 
 
 def test_declaration_rejects_a_duplicate_variable():
