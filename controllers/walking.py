@@ -11,13 +11,27 @@ Phase and steps
 contact modes) after ``step_time_min T_s``, or at ``step_time_max T_s`` as a guard (counted). Stance sign
 ``sigma`` = +1 left, -1 right.
 
-Outputs (3.22), all measured in the heading frame (yaw of the pelvis, ``R_z(psi)``)
----------------------------------------------------------------------------------
+Outputs (3.22), all measured in the heading frame (``R_z(psi)``, "Heading frame" below)
+------------------------------------------------------------------------------------
 1. torso pitch, 2. torso roll (Z-Y-X Euler angles of the pelvis),
 3. stance hip yaw, 4. swing hip yaw (joint angles),
 5. CoM height above the inclined ground, ``p^z - k_x p^x - k_y p^y`` with ``p = p_CoM - p_st`` (world),
 6.-8. ``p_st->sw``: swing foot point minus stance foot point, in the heading frame,
 9. absolute swing toe pitch: the angle of the swing foot's heel->toe line above the horizontal, along the heading.
+
+Heading frame
+-------------
+The frame of outputs 6-9, of the foot placement ``u`` and of the ALIP state is ``R_z(psi)``. With ``[reference]
+heading_frame = "pelvis"`` (the law before session 9) ``psi`` is the pelvis yaw. With ``"desired"`` (the data
+file's choice since session 9; project choice, measured) it is the desired heading of the turning feedback below,
+advancing within the step: ``psi = psi_des + turn_rate t`` (continuous across step ends, where ``psi_des`` takes
+that value). Why: a line foot's toe slips in yaw (torsion), so the pelvis yaw swings every step and drifts in
+slip-heavy walks; in the pelvis frame the swing target, the placement and the ALIP state turn with it, the
+placement's lateral offset (``|u_y|`` ~ 0.25-0.5 m) then moves the landing foot by about ``|u_y| delta`` along the
+walk, and a heading offset turns the commanded velocity in the world. The desired frame does not swing; the pelvis
+is still turned towards it by the stance hip yaw and the heading feedback. Measured (R4, 1 m/s sideways on mu =
+0.6, MPC told 0.6; docs/walking.md, "Heading frame"): the pelvis frame fell at 3.997 s, the desired frame walks
+the 10 s at (-0.025, 0.816) m/s in the world for (0, 1.0).
 
 Foot point
 ----------
@@ -90,7 +104,7 @@ not printed). A purely vertical F pitched the torso forward whenever the CoM was
 ALIP state for the MPC
 ----------------------
 ``[x_c, y_c] = (R_z^T (p_CoM - p_st))_{x,y}``, ``[L_x, L_y] = (R_z^T L_st)_{x,y}`` with ``L_st`` the angular
-momentum about the stance point.
+momentum about the stance point and ``R_z`` the heading frame's.
 """
 from __future__ import annotations
 
@@ -135,6 +149,7 @@ class WalkingConfig:
     step_time_max: float
     heading_gain: float           # g_psi of the heading feedback (module docstring, "Turning")
     heading_correction_max: float  # rad: largest heading correction added to one step's turn
+    desired_heading_frame: bool   # the law's heading frame: the desired heading (True) or the pelvis yaw (False)
     ik_iterations: int
     ik_step_cap: float
     ik_tolerance: float
@@ -198,6 +213,7 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         step_time_min=get("reference", "step_time_min"), step_time_max=get("reference", "step_time_max"),
         heading_gain=get("reference", "heading_gain"),
         heading_correction_max=get("reference", "heading_correction_max"),
+        desired_heading_frame=heading_frame_rule(get("reference", "heading_frame", str), path.name),
         ik_iterations=iters, ik_step_cap=get("ik", "step_cap"), ik_tolerance=get("ik", "tolerance"), gains=gains,
         stance_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("stance_gains", {}).items()},
         torso_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("torso", {}).items()
@@ -205,6 +221,13 @@ def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
         swing_reaction=bool(data.get("torso", {}).get("swing_reaction", False)),
         swing_inertia=tuple(get("swing_inertia", k) for k in ("hip_pitch", "knee", "hip_pitch_knee", "hip_roll")),
         pelvis_height_min=get("fall", "pelvis_height_min"), tilt_max=get("fall", "tilt_max"))
+
+
+def heading_frame_rule(rule: str, source: str) -> bool:
+    """True for ``"desired"`` (the frame of the desired heading), False for ``"pelvis"`` (the pelvis yaw)."""
+    if rule not in ("desired", "pelvis"):
+        raise ParameterError(f"{source}: [reference] heading_frame: expected 'desired' or 'pelvis', got {rule!r}")
+    return rule == "desired"
 
 
 def foot_point_fraction(robot: str, rule: str, source: str, toe: str, heel: str) -> float:
@@ -657,10 +680,11 @@ class WalkingController:
         return q, qd, res
 
     # ---------------------------------------------------------------- ALIP state
-    def alip_state(self, q, u, sigma, k_x, k_y) -> np.ndarray:
-        """``[x_c, y_c, L_x, L_y]`` about the stance point in the heading frame."""
+    def alip_state(self, q, u, sigma, k_x, k_y, psi=None) -> np.ndarray:
+        """``[x_c, y_c, L_x, L_y]`` about the stance point in the heading frame of yaw ``psi`` (default: the
+        pelvis yaw of ``q``)."""
         p_st = self.stance_point(q, sigma, k_x, k_y)
-        Rh = rot_z(self.heading(q)).T
+        Rh = rot_z(self.heading(q) if psi is None else psi).T
         rel = Rh @ (self.kin.com(q) - p_st)
         L = Rh @ self.kin.angular_momentum(p_st, q, u)
         return np.array([rel[0], rel[1], L[0], L[1]])
@@ -731,10 +755,14 @@ class WalkingController:
         self.q_d = None
         self.steps, self.guard_steps = 0, 0
 
+    def frame_heading(self, q, t_in: float, turn_rate: float) -> float:
+        """The yaw of the law's heading frame (module docstring, "Heading frame"): the desired heading
+        ``psi_des + turn_rate t_in`` or the pelvis yaw."""
+        return self.psi_des + turn_rate * t_in if self.cfg.desired_heading_frame else self.heading(q)
+
     def _new_step(self, t, q, k_x, k_y):
         self.t_start = t
-        psi = self.heading(q)
-        self.h_init, _ = self.outputs(q, self.stance, k_x, k_y, psi)
+        self.h_init, _ = self.outputs(q, self.stance, k_x, k_y, self.frame_heading(q, 0.0, 0.0))
         if self.z_init is None:
             self.z_init = self.h_init[4]
 
@@ -770,7 +798,7 @@ class WalkingController:
         if self.dpsi is None:
             self.dpsi = self.step_turn(q, turn_rate)
         sigma = self.stance
-        psi = self.heading(q)
+        psi = self.frame_heading(q, t_in, turn_rate)
         hd, dhd, ddhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.dpsi, psi, self.z_init,
                                    accelerations=True)
         h, _ = self.outputs(q, sigma, k_x, k_y, psi)
@@ -787,7 +815,7 @@ class WalkingController:
                 tau[self.motor_joints.index(self.jname(self.leg(sigma), r))] -= \
                     tau[self.motor_joints.index(self.jname(self.leg(-sigma), r))]
         tau[self.motor_joints.index(self.jname(self.leg(sigma), "foot"))] = 0.0  # stance toe passive
-        return WalkingOutput(tau=tau, stance=sigma, t_in_step=t_in, alip=self.alip_state(q, u, sigma, k_x, k_y),
+        return WalkingOutput(tau=tau, stance=sigma, t_in_step=t_in, alip=self.alip_state(q, u, sigma, k_x, k_y, psi),
                              errors=h - hd, ik_residual=res, step_ended=ended, step_end_by_guard=guard, h=h, h_d=hd)
 
 

@@ -309,6 +309,31 @@ def test_desired_heading_advances_by_the_turn_rate_times_each_steps_duration(sta
     assert hd[2] == pytest.approx(-c.dpsi / 2) and hd[3] == pytest.approx(c.dpsi / 2)
 
 
+def test_heading_frame_is_the_desired_heading_continuous_across_step_ends(standing):
+    """Module docstring, "Heading frame": with heading_frame = "desired" the ALIP state is measured in the frame
+    psi_des + turn_rate t_in, whatever the pelvis yaw; the frame's yaw at a step end equals the new step's."""
+    from dataclasses import replace
+    from controllers.walking import rot_z
+    p, q = standing
+    c = walking_controller("cassie")
+    assert c.cfg.desired_heading_frame  # the data file's choice
+    qy = _yawed(q, 0.2)  # the pelvis 0.2 rad off the desired heading (that of q at the start)
+    down, u = {n: True for n in p.contact_names}, np.zeros(p.core.nu)
+    c.start(0.0, q, stance=1)
+    t = 0.1
+    out = c.step(t, qy, u, down, np.zeros(2), turn_rate=0.4)
+    psi = c.heading(q) + 0.4 * t
+    assert c.frame_heading(qy, t, 0.4) == pytest.approx(psi, abs=1e-12)
+    assert np.allclose(out.alip, c.alip_state(qy, u, 1, 0.0, 0.0, psi), atol=1e-12)
+    assert not np.allclose(out.alip[:2], c.alip_state(qy, u, 1, 0.0, 0.0)[:2], atol=1e-3)  # not the pelvis frame
+    t_end = 0.8 * c.cfg.alip.T_s
+    before = c.frame_heading(qy, t_end, 0.4)
+    assert c.step(t_end, qy, u, down, np.zeros(2), turn_rate=0.4).step_ended
+    assert c.frame_heading(qy, 0.0, 0.4) == pytest.approx(before, abs=1e-12)
+    c.cfg = replace(c.cfg, desired_heading_frame=False)  # the law before: the pelvis yaw
+    assert c.frame_heading(qy, t, 0.4) == pytest.approx(c.heading(qy), abs=1e-12)
+
+
 def test_stance_toe_gets_no_torque(ctl, standing):
     p, q = standing
     c = walking_controller("cassie")
@@ -327,6 +352,9 @@ def test_bad_configuration_names_the_file_and_the_key(tmp_path):
         load_walking_config("cassie", bad)
     bad.write_text(text.replace("z_cl = 0.15\n", ""))
     with pytest.raises(ParameterError, match=r"missing key \[reference\] z_cl"):
+        load_walking_config("cassie", bad)
+    bad.write_text(text.replace('heading_frame = "desired"', 'heading_frame = "torso"'))
+    with pytest.raises(ParameterError, match=r"walking_cassie.toml: \[reference\] heading_frame: expected"):
         load_walking_config("cassie", bad)
     bad.write_text(text.replace("knee = [500.0, 15.0]", "knee = [500.0]"))
     with pytest.raises(ParameterError, match=r"\[gains\] knee"):

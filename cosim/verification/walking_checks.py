@@ -319,9 +319,10 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: on mu = 0.6 both runs fall: told 0.6 (margin 1.8) at 3.997 s (92 slip events, MPC "
-                      "status non-zero in 204 samples), told 1.0 at 3.416 s (90 slip events); the thesis's contrast "
-                      "(told 1.0 falls, told the true mu walks) needs the first to walk"),
+       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s: told 0.6 (margin 1.8) at v (-0.025, 0.816) m/s "
+                      "for (0, 1.0), its friction bound active, 233 slip events; told 1.0 at (-0.007, 0.966), 233 "
+                      "slip events: told 1.0 neither falls nor slips more (the toe slips in yaw in both, point "
+                      "ratio/mu p95 1.00; foot resultant/mu p95 0.44 and 0.49)"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6

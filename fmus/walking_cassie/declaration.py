@@ -66,7 +66,8 @@ def _params_of(cfg, total_mass) -> dict:
          "heading_gain": cfg.heading_gain, "heading_correction_max": cfg.heading_correction_max,
          "contact_radius": cfg.contact_radius,
          "foot_point_fraction": cfg.foot_point_fraction, "ik_iterations": cfg.ik_iterations, "ik_step_cap": cfg.ik_step_cap,
-         "swing_reaction": int(cfg.swing_reaction), "stance0": 1}
+         "swing_reaction": int(cfg.swing_reaction), "stance0": 1,
+         "heading_frame": int(cfg.desired_heading_frame)}
     for k, val in zip(SWING_INERTIA, cfg.swing_inertia):
         P[f"swing_inertia_{k}"] = val
     for r in ROLES:
@@ -102,6 +103,7 @@ def _controller_with(P: dict):
                   stance_gains=stance_gains,
                   torso_gains={a: (P[f"kp_torso_{a}"], P[f"kd_torso_{a}"]) for a in ("pitch", "roll")},
                   swing_reaction=bool(P["swing_reaction"]),
+                  desired_heading_frame=bool(P["heading_frame"]),
                   swing_inertia=tuple(P[f"swing_inertia_{k}"] for k in SWING_INERTIA))
     ctl.cfg = cfg
     ctl.mass = P["m"]
@@ -156,6 +158,7 @@ def random_cases(rng: np.random.Generator, n: int) -> list[Case]:
             P["heading_correction_max"] = float(rng.uniform(0.0, 0.3))
             P["foot_point_fraction"] = float(rng.uniform(0.3, 0.7))
             P["swing_inertia_hip_pitch_knee"] = float(rng.uniform(0.0, 0.6))
+            P["heading_frame"] = int(rng.choice([0, 1]))
         q = q0.copy()
         q[7:] += rng.normal(scale=0.05, size=q.size - 7)
         _unit_ball_quaternions(q, qn)
@@ -267,6 +270,9 @@ def _variables():
                "the joint-space inertia", "kg.m2", start=P[f"swing_inertia_{k}"]) for k in SWING_INERTIA],
         Integer("swing_reaction", "parameter", "1: the stance hip pitch and roll cancel the swing hip's torque",
                 start=P["swing_reaction"], min=0, max=1, allowed=(0, 1)),
+        Integer("heading_frame", "parameter", "heading frame of the swing target, foot placement and ALIP state: "
+                "1 the desired heading psi_des + turn_rate t_in, 0 the pelvis yaw", start=P["heading_frame"], min=0,
+                max=1, allowed=(0, 1)),
         Integer("stance0", "parameter", "stance of the first step: +1 left, -1 right", start=1, min=-1, max=1,
                 allowed=(-1, 1)),
     ]

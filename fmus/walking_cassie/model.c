@@ -463,9 +463,15 @@ static void references(const ModelVariables *v, double t_in, double t, const dou
 }
 
 /* ---------------------------------------------------------------------------------------------- the law */
+/* The yaw of the law's heading frame (controllers/walking.py, "Heading frame"): the desired heading
+ * psi_des + turn_rate t_in, or the pelvis yaw. */
+static double frame_heading(const ModelVariables *v, const Law *w, const double *q, double t_in, double turn_rate) {
+    return v->heading_frame ? w->psi_des + turn_rate * t_in : heading(q);
+}
+
 static void new_step(Ctx *c, Law *w, double t, const double *q, const Kin *K, double kx, double ky, int first) {
     w->t_start = t;
-    outputs(c, q, K, w->stance, kx, ky, heading(q), w->h_init, NULL);
+    outputs(c, q, K, w->stance, kx, ky, frame_heading(c->v, w, q, 0.0, 0.0), w->h_init, NULL);
     if (first) w->z_init = w->h_init[4];
 }
 
@@ -512,7 +518,7 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
         w->dpsi_set = 1;
     }
     sigma = w->stance; st = leg_of(sigma); sw = leg_of(-sigma);
-    psi = heading(q);
+    psi = frame_heading(v, w, q, t_in, v->turn_rate);
     references(v, t_in, t - w->t0, w->h_init, v->u_x, v->u_y, kx, ky, w->dpsi, psi, w->z_init, hd, dhd, ddhd);
     outputs(c, q, &K, sigma, kx, ky, psi, h, NULL);
     o->ik_residual = inverse_kinematics(c, q, &K, w->has_q_d ? w->q_d : NULL, hd, dhd, ddhd, sigma, kx, ky, psi, q_d,
@@ -578,9 +584,9 @@ static void law_step(Ctx *c, Law *w, double t, const double *q, const double *u,
     /* ALIP state about the stance point, heading frame */
     stance_point(v, &K, sigma, kx, ky, p_st);
     for (k = 0; k < 3; k++) tmp[k] = K.com[k] - p_st[k];
-    rot_zT(heading(q), tmp, rel);
+    rot_zT(psi, tmp, rel);
     angular_momentum_cached(c->cache, q, u, p_st, Lw);
-    rot_zT(heading(q), Lw, tmp);
+    rot_zT(psi, Lw, tmp);
     o->alip[0] = rel[0]; o->alip[1] = rel[1]; o->alip[2] = tmp[0]; o->alip[3] = tmp[1];
 }
 
