@@ -11,7 +11,7 @@ R      runs (bundled scenario, overrides)            figures
 r1     cassie_r1_lateral_slope5 (+ ``_1step``)       velocity (Fig 3.4a), footholds
 r2     cassie_r2_lateral_slope11 (+ ``_1step``)      velocity (Fig 3.4b), footholds
 r3     cassie_r3_friction_drop, N_s = 8 and 2        friction ratio (Fig 3.5), footholds
-r4     cassie_r4_low_friction, told mu = 0.6, 1.0    slip (Figs 3.14/3.15), friction ratio
+r4     cassie_r4_low_friction, told mu = 0.55, 1.0   slip (Figs 3.14/3.15), friction ratio
 r5     the six cassie_r5_* walks                     velocity, momentum (Figs 3.10-3.13), footholds
 =====  ==========================================  ==============================================================
 
@@ -32,7 +32,7 @@ RUNS = {
     "r2_1step": ("cassie_r2_lateral_slope11_1step", {}, "ALIP-1step"),
     "r3_ns8": ("cassie_r3_friction_drop", {}, "N_s = 8"),
     "r3_ns2": ("cassie_r3_friction_drop", {"components.controller.parameters.N_s": 2}, "N_s = 2"),
-    "r4_true": ("cassie_r4_low_friction", {}, "told mu = 0.6 (true)"),
+    "r4_true": ("cassie_r4_low_friction", {}, "told mu = 0.55 (true)"),
     "r4_mu1": ("cassie_r4_low_friction", {"components.controller.parameters.mu": 1.0}, "told mu = 1.0"),
     "r5_fwd6": ("cassie_r5_forward_slope6", {}, "1.5 m/s up 6 deg"),
     "r5_lat13": ("cassie_r5_lateral_slope13", {}, "0.5 m/s sideways up 13 deg"),

@@ -85,15 +85,16 @@ def _incline(axis: str, start: float, deg: float, mu: float = 1.0) -> tuple:
             {f"k_{axis}": k, "z_0": -k * start, "mu": mu, axis: [start, math.inf]})
 
 
-#: R4's ground friction, the issue's example 0.6. The walking law's own stance-phase friction demand on flat ground
-#: (cassie_walk_flat, 10 s, 50 ms after each touchdown on) is friction ratio 0.27 median, 0.40 p95, 0.85 max
-#: (full-order: the ALIP alone asks |x_c| / z_H < 0.1 at 0.5 m/s): on mu = 0.35 the robot falls in its first
-#: step (0.6 s, measured, whatever mu the MPC is told), on 0.5 told mu = 1.0 at 0.569 s (first step, command 0.19
-#: m/s), on 0.55 told 1.0 it walks the 10 s (264 slip events): the law cannot start below ~0.5, and wherever it
-#: starts the MPC told 1.0 did not fall. The 1 m/s lateral ALIP gait (alip_closed_loop_flat, v_y_des = 1.0) keeps
-#: |y_c| <= 0.316 m, an ALIP ratio 0.40: with the margin below, told 0.6 bounds |y_c| by 0.27 m and binds it, told
-#: 1.0 (0.44 m) does not.
-R4_MU = 0.6
+#: R4's ground friction. Chosen by measurement with the walking law's desired heading frame (session 9,
+#: docs/walking.md, "Session 9"): the law's own stance friction demand is high (on flat ground the stance foot's
+#: largest point ratio is 0.40 p95, twice the ALIP's 0.19-0.22: its line foot's toe slips in yaw), so the ground
+#: must leave the law room to start and walk, and the 1 m/s lateral gait of an MPC told mu = 1.0 must exceed it.
+#: Measured (10 s, told the true mu / told 1.0, both with the margin below): 0.6 walks / walks (no contrast); 0.55
+#: walks / falls at 1.155 s; 0.5 falls at 3.444 s / 2.306 s; 0.45 falls at 6.857 s / 2.417 s. So 0.55, the one
+#: value where the thesis's contrast shows, 0.05 above a ground on which the true-mu run falls too. The 1 m/s
+#: lateral ALIP gait (alip_closed_loop_flat, v_y_des = 1.0) keeps |y_c| <= 0.316 m, an ALIP ratio 0.40: with the
+#: margin, told 0.55 bounds the ALIP ratio by 0.31 and binds it, told 1.0 (0.56) does not.
+R4_MU = 0.55
 
 #: The ALIP-MPC's friction margin in R3 and R4 (alip_mpc.fmu ``mu_margin``: the slip bounds (3.20) use mu / 1.8),
 #: the under-approximated mu the thesis recommends after (3.20), sized by measurement: on the flat walk

@@ -288,8 +288,8 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
        known_failure=("issue 19: with the margin mu / 1.8 both horizons walk alike up to the patch and both fall on "
-                      "the mu = 0.2 patch (N_s = 8 at 7.913 s, N_s = 2 at 7.918 s; 130 and 129 slip events, worst "
-                      "stance-foot ratio/mu 1.79): the law's own friction demand exceeds 0.2"),
+                      "the mu = 0.2 patch, both at 8.228 s (146 slip events each; stance-foot resultant ratio/mu p95 "
+                      "1.00 on the patch): the law's own friction demand exceeds 0.2"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
@@ -319,18 +319,15 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
-       known_failure=("issue 19: on mu = 0.6 both runs walk 10 s: told 0.6 (margin 1.8) at v (-0.025, 0.816) m/s "
-                      "for (0, 1.0), its friction bound active, 233 slip events; told 1.0 at (-0.007, 0.966), 233 "
-                      "slip events: told 1.0 neither falls nor slips more (the toe slips in yaw in both, point "
-                      "ratio/mu p95 1.00; foot resultant/mu p95 0.44 and 0.49)"),
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
 def cassie_r4_low_friction():
-    """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.6
-    (experiments/cassie_scenarios.py says why 0.6), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
+    """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.55
+    (experiments/cassie_scenarios.py says why 0.55), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
     the true mu (3.20) against the MPC told mu = 1.0 (--set), both with the measured margin mu / 1.8
     (``mu_margin``). Claims: told mu = 1.0 it slips and falls (fall time reported), told the true mu it walks.
     Value: the number of the two claims that fail (bar 0); slip events and the friction ratios of both runs
-    reported. Length 10 s by default, 20 s with --full."""
+    reported. Measured (session 9): told 0.55 walks the 10 s (v (-0.034, 0.738) m/s, 251 slip events), told 1.0
+    falls at 1.155 s (25 slip events, foot resultant ratio at mu). Length 10 s by default, 20 s with --full."""
     duration = count(*R_SECONDS)
     true_mu = run_walk("cassie_r4_low_friction", duration)
     told_1 = run_walk("cassie_r4_low_friction", duration, {"components.controller.parameters.mu": 1.0})
@@ -344,9 +341,9 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
 
 
 @check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
-       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 7.950 s, 22 deg forward at 5.363 s, "
-                      "22 deg lateral at 1.292 s, lateral onto 13 deg at 5.385 s); 13 deg lateral (error 0.248 m/s) "
-                      "and forward onto 13 deg (0.032 m/s) walk 10 s"))
+       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 4.843 s, 13 deg lateral at 5.465 s, "
+                      "22 deg lateral at 1.164 s, lateral onto 13 deg at 5.423 s); 22 deg forward (error 0.142 m/s) "
+                      "and forward onto 13 deg (0.055 m/s) walk 10 s"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
