@@ -22,7 +22,7 @@ from .robot import RobotFileError, load_robot, terrain_spec
 
 __all__ = ["Plant", "IntegratorError", "RobotFileError", "load_robot", "terrain_spec"]
 
-_OPTION_NAMES = ("method", "rtol", "atol", "max_step", "init_step", "max_num_steps", "baumgarte_omega", "zeno_speed",
+_OPTION_NAMES = ("method", "rtol", "atol", "max_step", "init_step", "continue_tol", "max_num_steps", "baumgarte_omega", "zeno_speed",
                  "zeno_count", "zeno_window", "gap_tol", "vel_tol")
 
 
@@ -39,7 +39,8 @@ class Plant:
         Override the file's choice of adding rotor inertia ``I_r N^2`` to D(q).
     **options
         Integrator/event options: method ('adams' | 'bdf'), rtol, atol, max_step (s), init_step (s, the first
-        step after every restart; 0 = CVODE's estimate), max_num_steps,
+        step after every restart; 0 = CVODE's estimate), continue_tol (new torques or pushes alone continue
+        CVODE's history when the jump's error estimate is at most this; 0 = restart at every advance), max_num_steps,
         baumgarte_omega (rad/s), zeno_speed (m/s), zeno_count, zeno_window (s), gap_tol (m), vel_tol (m/s).
     """
 

@@ -132,11 +132,12 @@ def test_save_restore_continues_bit_identically():
 
 
 def test_fixed_first_step_takes_one_cvode_step_per_quiet_input_and_restores_bit_identically():
-    """init_step: CVODE's first step after every restart. A block resting on the ground (sticking) needs one 1 ms
-    step per 1 ms input with init_step = 1 ms, three with CVODE's own estimate; a RABBIT landing run with a fixed
-    first step, saved between inputs, continues bit-identically (the option is all the first step depends on)."""
+    """init_step: CVODE's first step after every restart. A block resting on the ground (sticking), restarted at
+    every 1 ms input (continue_tol = 0), needs one 1 ms step per input with init_step = 1 ms, three with CVODE's
+    own estimate; a RABBIT landing run with a fixed first step, saved between inputs, continues bit-identically
+    (the option is all the first step depends on)."""
     def rest(**opt):
-        p = plant.Plant("block", **opt)
+        p = plant.Plant("block", continue_tol=0, **opt)
         p.set_state([0.0, 0.0, 0.0], np.zeros(3), modes={"bottom": "stick"})
         s0 = p.core.integrator_stats()
         for _ in range(20):
@@ -162,6 +163,68 @@ def test_fixed_first_step_takes_one_cvode_step_per_quiet_input_and_restores_bit_
     assert np.array_equal(p.q, q1) and np.array_equal(p.u, u1) and p.impact_count == n1
     with pytest.raises(ValueError, match=r"init_step must be a finite number >= 0"):
         plant.Plant("rabbit", init_step=-1e-3)
+
+
+def test_small_input_jumps_continue_the_integrator_history_and_anything_else_restarts_it():
+    """continue_tol (default 0.1): an advance after which only the torques changed, by a jump whose error estimate
+    h |udot+ - udot-| is within continue_tol, continues CVODE (no restart); large jumps, a new state or a snapshot
+    restart it. RABBIT in flight under torques that change by about 1e-7 N m every 1 ms: every input continues, at
+    less than half the solves (measured 618 against 4162), and q stays within 2e-8 (rad or m) of an rtol 1e-11 run
+    (the run restarted at every input, at order 1, within 2e-6); under torques that jump by 1-2 N m
+    every 1 ms every input restarts, bit for bit as continue_tol = 0; a saving plant and a restored one continue
+    bit-identically."""
+    q0 = [0.0, 1.5, 0.05, math.pi - 0.25, 0.3, math.pi + 0.2, 0.2]
+
+    def run(p, n, torques, save_at=None):
+        snap = None
+        for k in range(n):
+            p.set_torques(torques(p.t, k))
+            if k == save_at:
+                snap = p.save()
+            p.advance(p.t + 1e-3)
+        return snap
+
+    smooth = lambda t, k: [5.0 + 5e-5 * math.sin(3 * t), -3.0, 2.0, 1.0 + 1e-5 * t]  # jumps of about 1e-7 N m
+    jumpy = lambda t, k: [5.0 * math.sin(30 * t), -3.0, 2.0 + k % 3, 1.0]
+    out = {}
+    for name, opt in (("default", {}), ("restarted", {"continue_tol": 0}),
+                      ("tight", {"rtol": 1e-11, "atol": 1e-12, "continue_tol": 0})):
+        p = plant.Plant("rabbit", **opt)
+        p.set_state(q0, np.zeros(7))
+        run(p, 200, smooth)  # in flight
+        assert p.impact_count == 0
+        out[name] = (p.q, p.core.integrator_stats())
+    stats = out["default"][1]
+    assert stats["continuations"] == 199 and stats["reinits"] == 1
+    assert out["restarted"][1]["continuations"] == 0 and out["restarted"][1]["reinits"] == 200
+    assert out["default"][1]["solves"] < 0.5 * out["restarted"][1]["solves"]
+    assert np.max(np.abs(out["default"][0] - out["tight"][0])) < 2e-8     # measured 3.9e-9
+    assert np.max(np.abs(out["restarted"][0] - out["tight"][0])) < 2e-6   # measured 9.6e-7: order 1 every 1 ms
+    jumps = []
+    for opt in ({}, {"continue_tol": 0}):
+        p = plant.Plant("rabbit", **opt)
+        p.set_state(q0, np.zeros(7))
+        run(p, 200, jumpy)
+        jumps.append((p.q, p.u, p.core.integrator_stats()["continuations"]))
+    assert jumps[0][2] == 0 and np.array_equal(jumps[0][0], jumps[1][0]) and np.array_equal(jumps[0][1], jumps[1][1])
+    p = plant.Plant("rabbit")
+    p.set_state(q0, np.zeros(7))
+    run(p, 10, smooth)
+    n = p.core.integrator_stats()["reinits"]
+    p.set_state(p.q, p.u)  # a new state restarts
+    run(p, 1, smooth)
+    assert p.core.integrator_stats()["reinits"] == n + 1
+    a = plant.Plant("rabbit")
+    a.set_state(q0, np.zeros(7))
+    snap = run(a, 200, smooth, save_at=120)
+    b = plant.Plant("rabbit")
+    b.restore(snap)
+    for k in range(120, 200):
+        b.set_torques(smooth(b.t, k))
+        b.advance(b.t + 1e-3)
+    assert np.array_equal(b.q, a.q) and np.array_equal(b.u, a.u)
+    with pytest.raises(ValueError, match=r"continue_tol must be a finite number >= 0"):
+        plant.Plant("rabbit", continue_tol=-1.0)
 
 
 def test_a_zero_push_leaves_the_dynamics_bit_identical():

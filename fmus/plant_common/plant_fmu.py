@@ -66,6 +66,8 @@ def sanitise(name: str) -> str:
 MAX_PATCHES = 8   # PG_MAX_PATCHES of plant_glue.h
 #: the plant FMUs' default first step after a restart (s): plant.Plant's default init_step (docs/plant.md)
 INIT_STEP = 0.0
+#: the plant FMUs' default continue_tol: plant.Plant's default (docs/plant.md, "Continuing CVODE across inputs")
+CONTINUE_TOL = 0.1
 UNBOUNDED = 1e300  # the patch bound meaning "no bound" (as plant.robot.terrain_spec)
 
 
@@ -145,7 +147,10 @@ def solver_parameters() -> list:
     """Integrator parameters declared last (after every output), so that the value references of the older
     variables stay as they were."""
     return [Real("init_step", "parameter", "CVODE's first step after every restart (each fmi2DoStep and each "
-                 "event); 0: CVODE's own estimate", "s", start=INIT_STEP, min=0.0, max=1.0)]
+                 "event); 0: CVODE's own estimate", "s", start=INIT_STEP, min=0.0, max=1.0),
+            Real("continue_tol", "parameter", "a step whose only change is a jump of the inputs continues CVODE's "
+                 "history when the jump's error estimate is at most this (docs/plant.md); 0: restart at every step",
+                 "1", start=CONTINUE_TOL, min=0.0)]
 
 
 def first_step_parameter(j: int) -> dict:
@@ -287,7 +292,8 @@ def reference(decl, robot: str, case: Case) -> list[dict]:
 
     terrain, v = terrain_dict(decl, case.params)
     p = plant.Plant(robot, terrain=terrain, rtol=float(v["rtol"]), atol=float(v["atol"]),
-                    max_num_steps=int(v.get("max_num_steps", 500000)), init_step=float(v.get("init_step", INIT_STEP)))
+                    max_num_steps=int(v.get("max_num_steps", 500000)), init_step=float(v.get("init_step", INIT_STEP)),
+                    continue_tol=float(v.get("continue_tol", CONTINUE_TOL)))
     inputs = {x.name: x.start for x in decl.variables if x.causality == "input"}
     declared = [x.name for x in decl.variables if x.causality == "output"]
     p.set_state([v[f"q0_{sanitise(c)}"] for c in p.coordinate_names],

@@ -69,6 +69,7 @@ std::string terrain_records(const PgTerrain& t) {
   s += "option rtol " + num(t.rtol) + "\noption atol " + num(t.atol) + "\n";
   s += "option max_num_steps " + std::to_string(t.max_num_steps) + "\n";
   s += "option init_step " + num(t.init_step) + "\n";
+  if (t.continue_tol >= 0) s += "option continue_tol " + num(t.continue_tol) + "\n";
   return s;
 }
 

@@ -41,6 +41,7 @@ typedef struct {
     double rtol, atol;          /* CVODE tolerances */
     long max_num_steps;         /* integrator steps allowed in one advance (one fmi2DoStep) */
     double init_step;           /* CVODE's first step after every restart (s), 0: its own estimate */
+    double continue_tol;        /* input jumps continued without a CVODE restart up to this estimate; < 0: default */
 } PgTerrain;
 
 typedef struct {

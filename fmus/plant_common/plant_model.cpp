@@ -3,7 +3,7 @@
 // Robot-independent: the FMU's variables are found by name in the generated variable table, from the plant's
 // own coordinate, speed, actuator and contact names (sanitised: '-' and ':' become '_'):
 //   parameters  terrain_kind k_x [k_y] rise run count direction start_x mu friction_change_time
-//               friction_change_mu rtol atol max_num_steps init_step, q0_<coordinate>, qd0_<speed>  (all required but k_y)
+//               friction_change_mu rtol atol max_num_steps init_step (continue_tol optional), q0_<coordinate>, qd0_<speed>  (all required but k_y)
 //               n_patches, patch_<i>_{x_min,x_max,y_min,y_max,z_0,k_x,k_y,mu}, i < 8 (terrain_kind 3; optional)
 //   inputs      tau_<actuated joint> (required), F_push_x [F_push_y] F_push_z (base body origin, world)
 //   outputs     q_<coordinate>, qd_<speed>, com_{x,y,z}, com_v{x,y,z}, stance, n_contacts, p_st_{x,y,z},
@@ -42,6 +42,7 @@ struct Bindings {
   // parameters
   int terrain_kind = -1, k_x = -1, k_y = -1, rise = -1, run = -1, count = -1, direction = -1, start_x = -1,
       mu = -1, fc_time = -1, fc_mu = -1, rtol = -1, atol = -1, max_num_steps = -1, init_step = -1;
+  int continue_tol = -1;                 // optional (-1: not declared, the plant's default)
   int n_patches = -1;                    // terrain_kind 3 (-1: the FMU has no patch parameters)
   int patch[PG_MAX_PATCHES][8];          // patch_<i>_<PATCH_KEYS[k]> (-1: not declared, planar: no y keys)
   std::vector<int> q0, qd0;
@@ -113,6 +114,7 @@ fmi2Status bind_fixed(ModelInstance* inst) {
   b.start_x = need("start_x"); b.mu = need("mu"); b.fc_time = need("friction_change_time");
   b.fc_mu = need("friction_change_mu"); b.rtol = need("rtol"); b.atol = need("atol");
   b.max_num_steps = need("max_num_steps"); b.init_step = need("init_step");
+  b.continue_tol = find_var("continue_tol");
   b.n_patches = find_var("n_patches");
   for (int i = 0; i < PG_MAX_PATCHES; ++i)
     for (int k = 0; k < 8; ++k) b.patch[i][k] = find_var("patch_" + std::to_string(i) + "_" + PATCH_KEYS[k]);
@@ -221,6 +223,7 @@ PgTerrain terrain_of(ModelInstance* inst) {
   t.atol = get_value(inst, b.atol);
   t.max_num_steps = long(get_value(inst, b.max_num_steps));
   t.init_step = get_value(inst, b.init_step);
+  t.continue_tol = b.continue_tol >= 0 ? get_value(inst, b.continue_tol) : -1.0;
   if (t.kind == 3 && b.n_patches >= 0) {
     t.n_patches = int(get_value(inst, b.n_patches));
     for (int i = 0; i < t.n_patches && i < PG_MAX_PATCHES; ++i) {
@@ -384,6 +387,10 @@ fmi2Status model_exit_initialization(ModelInstance* inst) {
   }
   if (!(t.init_step >= 0) || !std::isfinite(t.init_step)) {
     fmu_log(inst, fmi2Error, "logStatusError", "init_step must be a finite number >= 0 (s), got %g", t.init_step);
+    return fmi2Error;
+  }
+  if (b.continue_tol >= 0 && (!(t.continue_tol >= 0) || !std::isfinite(t.continue_tol))) {
+    fmu_log(inst, fmi2Error, "logStatusError", "continue_tol must be a finite number >= 0, got %g", t.continue_tol);
     return fmi2Error;
   }
   if (t.max_num_steps < 1) {

@@ -110,6 +110,7 @@ PYBIND11_MODULE(_plant, m) {
       .def_readwrite("method", &Options::method).def_readwrite("rtol", &Options::rtol)
       .def_readwrite("atol", &Options::atol).def_readwrite("max_step", &Options::max_step)
       .def_readwrite("init_step", &Options::init_step)
+      .def_readwrite("continue_tol", &Options::continue_tol)
       .def_readwrite("max_num_steps", &Options::max_num_steps)
       .def_readwrite("baumgarte_omega", &Options::baumgarte_omega)
       .def_readwrite("zeno_speed", &Options::zeno_speed).def_readwrite("zeno_count", &Options::zeno_count)
@@ -189,7 +190,7 @@ PYBIND11_MODULE(_plant, m) {
                                            {"err_test_fails", s.err_test_fails}, {"nonlin_iters", s.nonlin_iters},
                                            {"nonlin_conv_fails", s.nonlin_conv_fails}, {"root_evals", s.root_evals},
                                            {"reinits", s.reinits}, {"solves", s.solves},
-                                           {"solve_reuses", s.solve_reuses}};
+                                           {"solve_reuses", s.solve_reuses}, {"continuations", s.continuations}};
       })
       .def("eval_rhs", &HybridPlant::eval_rhs, py::arg("n") = 1, py::call_guard<py::gil_scoped_release>())
       .def("guards", [](HybridPlant& p) {  // the CVODE root functions at the current state (2 per contact)

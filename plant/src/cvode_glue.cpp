@@ -59,6 +59,9 @@ void HybridPlant::init_cvode() {
   if (!(opt_.init_step >= 0) || !std::isfinite(opt_.init_step))
     throw std::invalid_argument("options: init_step must be a finite number >= 0 (s; 0 = CVODE's estimate), got " +
                                 std::to_string(opt_.init_step));
+  if (!(opt_.continue_tol >= 0) || !std::isfinite(opt_.continue_tol))
+    throw std::invalid_argument("options: continue_tol must be a finite number >= 0 (0 = restart at every advance), got " +
+                                std::to_string(opt_.continue_tol));
   // A fixed first step depends on nothing but the options, so a restored snapshot continues bit-identically.
   cv_check(CVodeSetInitStep(cv_->mem, opt_.init_step), "CVodeSetInitStep");
   const int nr = 2 * num_contacts();
@@ -103,6 +106,25 @@ void HybridPlant::reinit_cvode() {
   ++stats_.reinits;
   std::copy(x_.data(), x_.data() + n, N_VGetArrayPointer(cv_->y));
   cv_check(CVodeReInit(cv_->mem, t_, cv_->y), "CVodeReInit");
+}
+
+// A continued step after a jump of the inputs integrates the new udot with the Adams weights of the old history:
+// its error is about h |udot+ - udot-| (the old derivatives weigh 1 - beta_0). Measured like CVODE's error test
+// (weights 1 / (rtol |y| + atol), RMS over all of y; q does not jump).
+double HybridPlant::input_jump_estimate() {
+  const double eps = 1e-12 * std::max(1.0, std::abs(t_));
+  if (!(std::abs(guard_t_ - t_) <= eps) || guard_udot_.size() != model_.nu()) return HUGE_VAL;
+  load(t_, x_.data());
+  const Dynamics& d = solve(t_, modes());  // the settle pass has just solved this
+  double h = 0;
+  cv_check(CVodeGetCurrentStep(cv_->mem, &h), "CVodeGetCurrentStep");
+  const int nq = model_.nq(), nu = model_.nu();
+  double s = 0;
+  for (int i = 0; i < nu; ++i) {
+    const double e = h * (d.udot[i] - guard_udot_[i]) / (opt_.rtol * std::abs(x_[nq + i]) + opt_.atol);
+    s += e * e;
+  }
+  return std::sqrt(s / (nq + nu));
 }
 
 int HybridPlant::rhs(double t, const double* x, double* xdot) {

@@ -16,6 +16,8 @@ int HybridPlant::roots(double t, const double* x, double* g) {
   try {
     load(t, x);
     const Dynamics& d = solve(t, modes());  // no copy: nothing else is solved before d is used
+    guard_t_ = t;
+    guard_udot_ = d.udot;
     for (int i = 0; i < num_contacts(); ++i) {
       double ga = 1.0, gb = 1.0;
       const ContactState& c = cs_[i];

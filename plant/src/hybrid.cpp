@@ -219,7 +219,14 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
   // turned negative with the new torques stayed stuck, pulling). Make the modes consistent first.
   settle(t_, pending_apex_);
   pending_apex_.clear();
-  reinit_cvode();
+  // Only the inputs changed since the last advance ended (no event, mode change, new state or snapshot): the state
+  // is continuous and only the right-hand side jumps with the inputs. A small jump is left to CVODE's history
+  // (step size and order kept, input_jump_estimate); a large one, or anything else, restarts it at order 1.
+  const bool keep = opt_.continue_tol > 0 && !history_key_.empty() && continuation_key() == history_key_ &&
+                    input_jump_estimate() <= opt_.continue_tol;
+  if (keep) ++stats_.continuations;
+  else reinit_cvode();
+  history_key_.clear();  // until this advance completes
   n_warnings_ = 0;
   defer_settle = defer_settle && std::find(stop_on.begin(), stop_on.end(), "impact") != stop_on.end();
   double last_t = t_;
@@ -291,6 +298,7 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
   }
   t_ = std::max(t_, t_end);
   load(t_, x_.data());
+  history_key_ = continuation_key();
   return out;
 }
 

@@ -120,7 +120,8 @@ struct IntegratorStats {
   long nonlin_iters = 0;      ///< nonlinear (functional or Newton) iterations
   long nonlin_conv_fails = 0; ///< nonlinear solver convergence failures
   long root_evals = 0;        ///< root function (guard) evaluations
-  long reinits = 0;           ///< CVODE restarts (CVodeReInit: new inputs, events)
+  long reinits = 0;           ///< CVODE restarts (CVodeReInit: events, mode or state changes, snapshots)
+  long continuations = 0;     ///< advance() calls that continued CVODE's history (only the inputs had changed)
   long solves = 0;            ///< constrained-dynamics solves computed, any caller
   long solve_reuses = 0;      ///< solves answered by the previous one (identical inputs: see solve_key)
 };
@@ -190,6 +191,8 @@ class HybridPlant {
   /// The complete hybrid state as plain doubles (time, q, u, held torques and pushes, per-contact mode,
   /// arming, anchor, slip direction, patch, gap_ref, terrain friction, counters): restore() of it continues
   /// bit-identically. Layout: see serialize() in snapshot.cpp; the size depends only on the model.
+  /// A snapshot carries no integrator history, so taking one makes the next advance() restart CVODE in this
+  /// plant too (the saving plant and a restored one continue bit-identically).
   std::vector<double> serialize() const;
   void deserialize(const std::vector<double>& data);
 
@@ -235,6 +238,13 @@ class HybridPlant {
   /// the point slips.
   bool start_slip(double t, int i, const Dynamics& d, const char* why);
   void log(double t, const std::string& kind, int c, double v, const std::string& detail = "");
+  /// h |udot(new inputs) - udot(old inputs)| at the current state in CVODE's weighted RMS norm (h: CVODE's next
+  /// step; the old udot from the guards at the last step's end); infinite when those are not at this state.
+  double input_jump_estimate();
+  std::vector<double> snapshot() const;          ///< serialize() without its effect on the integrator history
+  /// The hybrid state that CVODE's history belongs to: the snapshot without the inputs (torques, pushes) and the
+  /// counters (impacts, drift).
+  std::vector<double> continuation_key() const;
   void init_cvode();
   void reinit_cvode();
   void measure_drift();
@@ -270,6 +280,11 @@ class HybridPlant {
   IntegratorStats stats_;          ///< counters of finished CVODE runs (before the last restart), and solves
   size_t next_fc_ = 0;             ///< next friction change
   std::vector<int> pending_apex_;  ///< points at their apex when a post-impact settle was deferred
+  /// continuation_key() at the end of the last completed advance(); empty when CVODE must restart (a snapshot
+  /// was taken, an advance stopped early or failed)
+  mutable std::vector<double> history_key_;
+  double guard_t_ = -1e300;        ///< time of the last root function evaluation
+  VectorXd guard_udot_;            ///< its udot
   std::string cb_error_;
   int n_warnings_ = 0;             ///< CVODE warnings logged in this advance() (capped)
   struct Cvode;

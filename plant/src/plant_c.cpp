@@ -12,7 +12,7 @@
 //   actuator joint gear_ratio rotor_inertia torque_limit speed_limit
 //   patch    x_min x_max y_min y_max z0 k_x k_y mu
 //   friction_change time mu patch
-//   option   name value          (method, rtol, atol, max_step, init_step, max_num_steps, baumgarte_omega, zeno_speed,
+//   option   name value          (method, rtol, atol, max_step, init_step, continue_tol, max_num_steps, baumgarte_omega, zeno_speed,
 //                                 zeno_count, zeno_window, gap_tol, vel_tol)
 #include "plant_c.h"
 
@@ -158,6 +158,7 @@ void read_spec(const std::string& path, RobotSpec& robot, TerrainSpec& terrain, 
       else if (name == "atol") opt.atol = v;
       else if (name == "max_step") opt.max_step = v;
       else if (name == "init_step") opt.init_step = v;
+      else if (name == "continue_tol") opt.continue_tol = v;
       else if (name == "max_num_steps") opt.max_num_steps = long(v);
       else if (name == "baumgarte_omega") opt.baumgarte_omega = v;
       else if (name == "zeno_speed") opt.zeno_speed = v;

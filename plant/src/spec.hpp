@@ -118,6 +118,10 @@ struct Options {
   double atol = 1e-9;
   double max_step = 0.0;          ///< s, 0 = unlimited
   double init_step = 0.0;         ///< s: first step after every restart (CVodeReInit), 0 = CVODE's estimate
+  /// An advance() after which only the inputs (torques, pushes) changed continues CVODE's history instead of
+  /// restarting it when the jump's error estimate h |udot+ - udot-| (CVODE's weighted RMS norm) is at most this;
+  /// 0: restart at every advance (see HybridPlant::advance).
+  double continue_tol = 0.1;
   long max_num_steps = 500000;    ///< per advance() call
   double baumgarte_omega = 20.0;  ///< rad/s, constraint stabilisation a + 2 w v + w^2 p = 0 (0 = off)
   double zeno_speed = 1e-6;       ///< m/s: an impact slower than this is plastic (sustained contact)
