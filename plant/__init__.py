@@ -106,7 +106,9 @@ class Plant:
 
     def save(self) -> np.ndarray:
         """The complete hybrid state (time, q, u, inputs, modes, anchors, arming, terrain friction) as a flat
-        float array; :meth:`restore` continues from it exactly (FMU state get/set, rollback)."""
+        float array; :meth:`restore` continues from it exactly (FMU state get/set, rollback). The snapshot holds
+        no integrator history, so this plant restarts CVODE at its next advance too (bit-identical continuations)."""
+        self.core.restart_integrator()
         return np.array(self.core.serialize())
 
     def restore(self, snapshot) -> None:

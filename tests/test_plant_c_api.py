@@ -27,7 +27,7 @@ def _lib():
     lib.plant_create_error.restype = ctypes.c_char_p
     lib.plant_last_error.restype = ctypes.c_char_p
     lib.plant_last_error.argtypes = [ctypes.c_void_p]
-    for name in ("plant_free",):
+    for name in ("plant_free", "plant_restart_integrator"):
         getattr(lib, name).argtypes = [ctypes.c_void_p]
     for name in ("plant_nq", "plant_nu", "plant_state_size"):
         getattr(lib, name).argtypes = [ctypes.c_void_p]
@@ -79,9 +79,11 @@ def test_c_api_reproduces_the_python_plant_bit_for_bit(tmp_path, first_step):
         lib.plant_get_q(h, _ptr(qc))
         assert np.array_equal(qc, py.q)
         assert lib.plant_impact_count(h) == py.impact_count >= 1
-        # state array: save, run, restore, run again -> identical
+        # state array: save (the snapshot holds no CVODE history: restart it here too), run, restore, run again
+        # -> identical
         st = np.zeros(lib.plant_state_size(h))
         lib.plant_get_state(h, _ptr(st))
+        lib.plant_restart_integrator(h)
         lib.plant_advance(h, 0.5)
         lib.plant_get_q(h, _ptr(qc))
         q_a = qc.copy()

@@ -415,6 +415,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
         fmu_log(inst, fmi2Error, "logStatusError", "fmi2GetFMUstate: out of memory");
         return fail(inst);
     }
+#ifdef FMU_MODEL_HOOKS
+    model_state_taken(inst);
+#endif
     *copy = inst->snap;
     *FMUstate = copy;
     return fmi2OK;

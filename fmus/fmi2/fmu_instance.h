@@ -106,6 +106,9 @@ FMU_HIDDEN fmi2Status model_do_step(ModelInstance *inst, double t, double h);
  * fmi2FreeInstance. inst->model_data belongs to the model file and is not copied by fmi2GetFMUstate. */
 FMU_HIDDEN fmi2Status model_instantiate(ModelInstance *inst, const char *resource_location);
 FMU_HIDDEN void model_free(ModelInstance *inst);
+/* Called by fmi2GetFMUstate before it copies the snapshot (the model data may hold more than the snapshot, e.g.
+ * an integrator's history, that a restored state cannot have). */
+FMU_HIDDEN void model_state_taken(ModelInstance *inst);
 #endif
 
 #endif /* FMU_INSTANCE_H */

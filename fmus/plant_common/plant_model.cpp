@@ -345,6 +345,12 @@ fmi2Status model_instantiate(ModelInstance* inst, const char* resource_location)
   return bind_fixed(inst);
 }
 
+// The FMU state holds no CVODE history: the running plant restarts CVODE at its next step, as a restored one does.
+void model_state_taken(ModelInstance* inst) {
+  PlantFmu* pf = PF(inst);
+  if (pf && pf->plant) plant_restart_integrator(pf->plant);
+}
+
 void model_free(ModelInstance* inst) {
   PlantFmu* pf = PF(inst);
   if (!pf) return;
@@ -389,7 +395,7 @@ fmi2Status model_exit_initialization(ModelInstance* inst) {
     fmu_log(inst, fmi2Error, "logStatusError", "init_step must be a finite number >= 0 (s), got %g", t.init_step);
     return fmi2Error;
   }
-  if (b.continue_tol >= 0 && (!(t.continue_tol >= 0) || !std::isfinite(t.continue_tol))) {
+  if (pf->vars.continue_tol >= 0 && (!(t.continue_tol >= 0) || !std::isfinite(t.continue_tol))) {
     fmu_log(inst, fmi2Error, "logStatusError", "continue_tol must be a finite number >= 0, got %g", t.continue_tol);
     return fmi2Error;
   }

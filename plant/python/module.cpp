@@ -192,6 +192,7 @@ PYBIND11_MODULE(_plant, m) {
                                            {"reinits", s.reinits}, {"solves", s.solves},
                                            {"solve_reuses", s.solve_reuses}, {"continuations", s.continuations}};
       })
+      .def("restart_integrator", &HybridPlant::restart_integrator)
       .def("eval_rhs", &HybridPlant::eval_rhs, py::arg("n") = 1, py::call_guard<py::gil_scoped_release>())
       .def("guards", [](HybridPlant& p) {  // the CVODE root functions at the current state (2 per contact)
         std::vector<double> g(2 * p.num_contacts());

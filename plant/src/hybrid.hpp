@@ -191,9 +191,11 @@ class HybridPlant {
   /// The complete hybrid state as plain doubles (time, q, u, held torques and pushes, per-contact mode,
   /// arming, anchor, slip direction, patch, gap_ref, terrain friction, counters): restore() of it continues
   /// bit-identically. Layout: see serialize() in snapshot.cpp; the size depends only on the model.
-  /// A snapshot carries no integrator history, so taking one makes the next advance() restart CVODE in this
-  /// plant too (the saving plant and a restored one continue bit-identically).
+  /// A snapshot carries no integrator history: a restored plant restarts CVODE at its next advance(). Whoever
+  /// takes a snapshot to continue from it later calls restart_integrator() too, so that the saving plant and a
+  /// restored one continue bit-identically (plant.Plant.save, the plant FMUs' fmi2GetFMUstate).
   std::vector<double> serialize() const;
+  void restart_integrator() { history_key_.clear(); }  ///< the next advance() restarts CVODE
   void deserialize(const std::vector<double>& data);
 
   double max_constraint_drift() const { return max_drift_; }  ///< m, since last reset
@@ -241,8 +243,7 @@ class HybridPlant {
   /// h |udot(new inputs) - udot(old inputs)| at the current state in CVODE's weighted RMS norm (h: CVODE's next
   /// step; the old udot from the guards at the last step's end); infinite when those are not at this state.
   double input_jump_estimate();
-  std::vector<double> snapshot() const;          ///< serialize() without its effect on the integrator history
-  /// The hybrid state that CVODE's history belongs to: the snapshot without the inputs (torques, pushes) and the
+  /// The hybrid state that CVODE's history belongs to: serialize() without the inputs (torques, pushes) and the
   /// counters (impacts, drift).
   std::vector<double> continuation_key() const;
   void init_cvode();
@@ -282,7 +283,7 @@ class HybridPlant {
   std::vector<int> pending_apex_;  ///< points at their apex when a post-impact settle was deferred
   /// continuation_key() at the end of the last completed advance(); empty when CVODE must restart (a snapshot
   /// was taken, an advance stopped early or failed)
-  mutable std::vector<double> history_key_;
+  std::vector<double> history_key_;
   double guard_t_ = -1e300;        ///< time of the last root function evaluation
   VectorXd guard_udot_;            ///< its udot
   std::string cb_error_;

@@ -280,6 +280,7 @@ int plant_get_state(const PlantC* p, double* data) {
   std::copy(s.begin(), s.end(), data);
   return 0;
 }
+void plant_restart_integrator(PlantC* p) { p->p->restart_integrator(); }
 int plant_set_state(PlantC* p, const double* data) {
   return guarded(p, [&] { p->p->deserialize(std::vector<double>(data, data + plant_state_size(p))); });
 }

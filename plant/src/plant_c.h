@@ -50,6 +50,9 @@ PLANT_C_API long plant_frictionless_fallback_count(const PlantC *p);
 PLANT_C_API int plant_state_size(const PlantC *p);
 PLANT_C_API int plant_get_state(const PlantC *p, double *data);
 PLANT_C_API int plant_set_state(PlantC *p, const double *data);
+/* The next plant_advance restarts CVODE (a snapshot holds no integrator history: call this when taking a state
+ * that may be restored later, so that this plant and a restored one continue bit-identically). */
+PLANT_C_API void plant_restart_integrator(PlantC *p);
 
 #ifdef __cplusplus
 }

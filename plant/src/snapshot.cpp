@@ -10,20 +10,15 @@ constexpr double kSnapshotVersion = 1.0;
 constexpr int kMaxPushes = 8;
 }  // namespace
 
-std::vector<double> HybridPlant::serialize() const {
-  history_key_.clear();  // a restored plant starts CVODE afresh: so does this one
-  return snapshot();
-}
-
 std::vector<double> HybridPlant::continuation_key() const {
-  std::vector<double> d = snapshot();
+  std::vector<double> d = serialize();
   const auto inputs = d.begin() + 4 + x_.size();  // after version, sizes, t, x: torques, pushes
   d.erase(inputs, inputs + tau_.size() + 1 + kMaxPushes * 11);
   d.resize(d.size() - 3);  // impacts_, fallback_impacts_, max_drift_
   return d;
 }
 
-std::vector<double> HybridPlant::snapshot() const {
+std::vector<double> HybridPlant::serialize() const {
   std::vector<double> d;
   d.push_back(kSnapshotVersion);
   d.push_back(double(x_.size()));
@@ -62,11 +57,12 @@ std::vector<double> HybridPlant::snapshot() const {
 }
 
 void HybridPlant::deserialize(const std::vector<double>& d) {
-  const size_t n = serialize().size();  // (and clears the integrator history)
+  const size_t n = serialize().size();
   if (d.size() != n || d[0] != kSnapshotVersion || d[1] != double(x_.size()) || d[2] != double(num_contacts()))
     throw std::invalid_argument("deserialize: not a snapshot of this model (expected " + std::to_string(n) +
                                 " values, version 1)");
   pending_apex_.clear();  // a snapshot carries no deferred post-impact settle
+  history_key_.clear();   // nor CVODE's history: the next advance restarts it
   size_t k = 3;
   t_ = d[k++];
   for (int i = 0; i < x_.size(); ++i) x_[i] = d[k++];
