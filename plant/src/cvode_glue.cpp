@@ -152,10 +152,17 @@ void HybridPlant::cvode_message(int code, const char* function, const char* msg)
   if (n_warnings_++ < 10) log(t_, "warning", -1, 0, m);
 }
 
+// Each of the n evaluations computes the solve (the memo would answer all but the first one at the same state).
 VectorXd HybridPlant::eval_rhs(int n) {
   VectorXd xdot(x_.size());
-  for (int k = 0; k < n; ++k)
-    if (rhs(t_, x_.data(), xdot.data()) != 0) throw std::runtime_error("rhs failed: " + cb_error_);
+  const int nq = model_.nq();
+  for (int k = 0; k < n; ++k) {
+    load(t_, x_.data());
+    const Dynamics d = compute_dynamics(t_, modes());
+    xdot.head(nq) = model_.qdot(model_.u());
+    xdot.tail(model_.nu()) = d.udot;
+    if (!d.udot.allFinite()) throw std::runtime_error("rhs failed: non-finite accelerations");
+  }
   load(t_, x_.data());
   return xdot;
 }

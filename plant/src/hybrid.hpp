@@ -202,7 +202,8 @@ class HybridPlant {
   void reset_constraint_drift() { max_drift_ = 0; }
   long num_rhs_evals() const { return nrhs_; }
   IntegratorStats integrator_stats() const;  ///< cumulative counters (see IntegratorStats)
-  /// Evaluates the right-hand side n times at the current state (benchmarking the dynamics); returns xdot.
+  /// Evaluates the right-hand side n times at the current state, each a computed solve (benchmarking the
+  /// dynamics; no memo); returns xdot.
   VectorXd eval_rhs(int n);
 
   // CVODE callbacks (public for the C trampolines).
