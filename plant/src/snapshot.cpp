@@ -10,6 +10,14 @@ constexpr double kSnapshotVersion = 1.0;
 constexpr int kMaxPushes = 8;
 }  // namespace
 
+std::vector<double> HybridPlant::continuation_key() const {
+  std::vector<double> d = serialize();
+  const auto inputs = d.begin() + 4 + x_.size();  // after version, sizes, t, x: torques, pushes
+  d.erase(inputs, inputs + tau_.size() + 1 + kMaxPushes * 11);
+  d.resize(d.size() - 3);  // impacts_, fallback_impacts_, max_drift_
+  return d;
+}
+
 std::vector<double> HybridPlant::serialize() const {
   std::vector<double> d;
   d.push_back(kSnapshotVersion);
@@ -54,6 +62,7 @@ void HybridPlant::deserialize(const std::vector<double>& d) {
     throw std::invalid_argument("deserialize: not a snapshot of this model (expected " + std::to_string(n) +
                                 " values, version 1)");
   pending_apex_.clear();  // a snapshot carries no deferred post-impact settle
+  history_key_.clear();   // nor CVODE's history: the next advance restarts it
   size_t k = 3;
   t_ = d[k++];
   for (int i = 0; i < x_.size(); ++i) x_[i] = d[k++];
