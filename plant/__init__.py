@@ -22,8 +22,8 @@ from .robot import RobotFileError, load_robot, terrain_spec
 
 __all__ = ["Plant", "IntegratorError", "RobotFileError", "load_robot", "terrain_spec"]
 
-_OPTION_NAMES = ("method", "rtol", "atol", "max_step", "init_step", "continue_tol", "max_num_steps", "baumgarte_omega", "zeno_speed",
-                 "zeno_count", "zeno_window", "gap_tol", "vel_tol")
+_OPTION_NAMES = ("method", "rtol", "atol", "max_step", "init_step", "continue_tol", "max_num_steps", "baumgarte_omega",
+                 "zeno_speed", "zeno_count", "zeno_window", "gap_tol", "vel_tol")
 
 
 class Plant:

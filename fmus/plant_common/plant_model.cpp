@@ -3,7 +3,8 @@
 // Robot-independent: the FMU's variables are found by name in the generated variable table, from the plant's
 // own coordinate, speed, actuator and contact names (sanitised: '-' and ':' become '_'):
 //   parameters  terrain_kind k_x [k_y] rise run count direction start_x mu friction_change_time
-//               friction_change_mu rtol atol max_num_steps init_step (continue_tol optional), q0_<coordinate>, qd0_<speed>  (all required but k_y)
+//               friction_change_mu rtol atol max_num_steps init_step, q0_<coordinate>, qd0_<speed>  (all required but
+//               k_y; continue_tol optional)
 //               n_patches, patch_<i>_{x_min,x_max,y_min,y_max,z_0,k_x,k_y,mu}, i < 8 (terrain_kind 3; optional)
 //   inputs      tau_<actuated joint> (required), F_push_x [F_push_y] F_push_z (base body origin, world)
 //   outputs     q_<coordinate>, qd_<speed>, com_{x,y,z}, com_v{x,y,z}, stance, n_contacts, p_st_{x,y,z},

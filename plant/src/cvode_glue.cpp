@@ -60,7 +60,8 @@ void HybridPlant::init_cvode() {
     throw std::invalid_argument("options: init_step must be a finite number >= 0 (s; 0 = CVODE's estimate), got " +
                                 std::to_string(opt_.init_step));
   if (!(opt_.continue_tol >= 0) || !std::isfinite(opt_.continue_tol))
-    throw std::invalid_argument("options: continue_tol must be a finite number >= 0 (0 = restart at every advance), got " +
+    throw std::invalid_argument("options: continue_tol must be a finite number >= 0 (0 = restart at every advance), "
+                                "got " +
                                 std::to_string(opt_.continue_tol));
   // A fixed first step depends on nothing but the options, so a restored snapshot continues bit-identically.
   cv_check(CVodeSetInitStep(cv_->mem, opt_.init_step), "CVodeSetInitStep");

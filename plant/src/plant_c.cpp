@@ -12,8 +12,8 @@
 //   actuator joint gear_ratio rotor_inertia torque_limit speed_limit
 //   patch    x_min x_max y_min y_max z0 k_x k_y mu
 //   friction_change time mu patch
-//   option   name value          (method, rtol, atol, max_step, init_step, continue_tol, max_num_steps, baumgarte_omega, zeno_speed,
-//                                 zeno_count, zeno_window, gap_tol, vel_tol)
+//   option   name value          (method, rtol, atol, max_step, init_step, continue_tol, max_num_steps,
+//                                 baumgarte_omega, zeno_speed, zeno_count, zeno_window, gap_tol, vel_tol)
 #include "plant_c.h"
 
 #include <cmath>

@@ -8,13 +8,15 @@ namespace plant {
 namespace {
 constexpr double kSnapshotVersion = 1.0;
 constexpr int kMaxPushes = 8;
+constexpr int kPushFields = 11;    // per push slot: body, point, force, rate, t0 (serialize)
+constexpr int kCounterFields = 3;  // the last values: impacts_, fallback_impacts_, max_drift_ (serialize)
 }  // namespace
 
 std::vector<double> HybridPlant::continuation_key() const {
   std::vector<double> d = serialize();
   const auto inputs = d.begin() + 4 + x_.size();  // after version, sizes, t, x: torques, pushes
-  d.erase(inputs, inputs + tau_.size() + 1 + kMaxPushes * 11);
-  d.resize(d.size() - 3);  // impacts_, fallback_impacts_, max_drift_
+  d.erase(inputs, inputs + tau_.size() + 1 + kMaxPushes * kPushFields);
+  d.resize(d.size() - kCounterFields);
   return d;
 }
 
