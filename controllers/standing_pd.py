@@ -114,3 +114,31 @@ def standing_controller(p, robot: str, eq, q_unloaded=None) -> StandingControlle
     knees = ("left-knee", "right-knee") if bal["roll_gain"] else ()
     return StandingController(p, eq, kp, kd, bal["pitch_gain"], feet, bal["roll_gain"], knees,
                               load_scaled=q_unloaded is not None, q_unloaded=q_unloaded)
+
+
+#: The toe (foot) motors per robot: Cassie's foot motor drives the toe through the plantar rod; Digit's toe-a and
+#: toe-b motors drive the toe pitch and roll through their rods.
+TOE_MOTORS = {"cassie": ("-foot",), "digit": ("-toe-a", "-toe-b")}
+
+#: The joint PD laws the plain-PD drops of issue 18 compare (cosim/verification/plant_pd_drop.py):
+#: ``load_scaled`` the standing law with q_unloaded = the free-fall pose (the issue's law: feedforward and targets
+#: follow the share of the weight on the ground, which the law reads from the contact forces); ``full_feedforward``
+#: the same gains about the equilibrium with its full feedforward from the start (reads no contact force);
+#: ``passive_toes`` the issue's law with the toe motors passive (zero gains and feedforward, as the stance toe of
+#: the thesis's walking laws, Table 4.3: stance toe K_p 0); ``no_toe_damping`` the issue's law without the damping
+#: term on the toe motors.
+DROP_LAWS = ("load_scaled", "full_feedforward", "passive_toes", "no_toe_damping")
+
+
+def drop_controller(p, robot: str, eq, q_free, law: str = "load_scaled") -> StandingController:
+    """The joint PD law ``law`` of :data:`DROP_LAWS` for a drop of ``robot`` from the free-fall pose ``q_free``
+    onto its equilibrium ``eq``."""
+    if law not in DROP_LAWS:
+        raise ValueError(f"drop_controller: unknown law '{law}'; expected one of {DROP_LAWS}")
+    ctl = standing_controller(p, robot, eq, q_unloaded=None if law == "full_feedforward" else q_free)
+    toes = np.array([j.endswith(TOE_MOTORS[robot]) for j in p.actuated_joints])
+    if law == "passive_toes":
+        ctl.kp[toes] = ctl.kd[toes] = ctl.tau_ff[toes] = 0.0
+    elif law == "no_toe_damping":
+        ctl.kd[toes] = 0.0
+    return ctl

@@ -127,3 +127,16 @@ def test_frictionless_fallback_impulses_are_listed_and_never_reported_as_slips_o
     fallback = [e for e in events if e.kind == "frictionless_impact"]
     assert [e.contact for e in fallback] == [6]
     assert any(e.kind == "impact" and e.contact == 6 and "frictionless" in e.detail for e in events)
+
+
+def test_pd_drop_rocking_bursts_end_without_zeno_events():
+    # Cassie's 5 cm drop under the standing joint PD law rocks toe-heel in bursts of impacts microseconds apart. A
+    # toe released with a separating acceleration that another point's mode change turned round a few ns later
+    # reached its apex at the level it left at (gap 1.6e-10 m, 0.2021 s): it was forced into stick as a Zeno event,
+    # pulling -8.8 N. The settle now judges it as a resting contact (plant/src/events.cpp).
+    from cosim.verification.plant_pd_drop import pd_drop
+    r = pd_drop("cassie", 0.3)
+    assert r["impact_resets"] > 10  # the bursts are there
+    assert r["zeno_events"] == 0
+    assert r["deepest_penetration_m"] < 1e-9
+    assert r["worst_relative_energy_change_at_impact"] <= 1e-9

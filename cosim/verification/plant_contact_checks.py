@@ -222,15 +222,20 @@ def lcp_solution_complementary():
 
 # ------------------------------------------------------------------------------------------- PD drops
 PD_DROP_SECONDS = 1.0
+#: An impact "increases the energy" when T+ - T- exceeds this share of T-: the impact map's solve leaves a
+#: rounding error of about 1e-11 J at kinetic energies of several J (1e-12 relative), which is not a physical gain
+ENERGY_ROUNDING_REL = 1e-9
 
 
-def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS, variants: bool = True):
-    """The criteria of issue 18 for the drop under plain joint PD; returns (number violated, figures). Without
-    ``variants`` the reordered and the shifted runs are left out (their criteria count as violated)."""
-    base = pd_drop(robot, duration)
+def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS, variants: bool = True,
+                       law: str = "load_scaled"):
+    """The criteria of issue 18 for the drop under plain joint PD (``law``: controllers.standing_pd.DROP_LAWS);
+    returns (number violated, figures). Energy "not increasing" at an impact: T+ - T- <= ENERGY_ROUNDING_REL T-.
+    Without ``variants`` the reordered and the shifted runs are left out (their criteria count as violated)."""
+    base = pd_drop(robot, duration, law=law)
     if variants:
-        reordered = pd_drop(robot, duration, order=list(range(len(base["impacts_per_point"])))[::-1])
-        shifted = pd_drop(robot, duration, drop=0.05 + 1e-9)
+        reordered = pd_drop(robot, duration, order=list(range(len(base["impacts_per_point"])))[::-1], law=law)
+        shifted = pd_drop(robot, duration, drop=0.05 + 1e-9, law=law)
     else:
         reordered, shifted = ({**base, "impact_resets": -1, "liftoff_log": []} for _ in range(2))
     for r in (base, reordered, shifted):
@@ -247,7 +252,7 @@ def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS, variants: 
         "no_liftoff_after_settling": rest is not None and base["liftoffs_after_rest"] == 0,
         "no_point_deeper_than_1mm": base["deepest_penetration_m"] <= 1e-3,
         "at_rest_before_1s": rest is not None and rest < duration,
-        "energy_not_increasing_at_impacts": base["worst_energy_change_at_impact_J"] <= 0,
+        "energy_not_increasing_at_impacts": base["worst_relative_energy_change_at_impact"] <= ENERGY_ROUNDING_REL,
         "same_with_contacts_reordered": same_order,
         "same_with_drop_height_plus_1e-9m": same_height,
     }

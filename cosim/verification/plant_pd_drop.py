@@ -98,18 +98,19 @@ def classify_cop(cop: np.ndarray, support: np.ndarray, size: float, rel_tol: flo
 
 
 def pd_drop(robot: str, duration: float, drop: float = 0.05, mu: float = 1.0, order=None, wall_limit=math.inf,
-            settle_ke: float = 1e-3, load_scaled: bool = True):
+            settle_ke: float = 1e-3, law: str = "load_scaled"):
     """Drop ``robot`` from ``drop`` m under the standing PD law (module docstring) for ``duration`` s.
 
-    ``load_scaled`` False: the PD law about the equilibrium with its full feedforward from the start (no
-    q_unloaded). ``order``: a permutation of the robot's contact points (the robot file's [[contact]] tables listed in that
-    order), to check that the outcome does not depend on it. Returns a dict of the measured figures: impacts,
+    ``law``: one of the joint PD laws of ``controllers.standing_pd.DROP_LAWS`` (default: the issue's law, module
+    docstring). ``order``: a permutation of the robot's contact points (the robot file's [[contact]] tables listed
+    in that order), to check that the outcome does not depend on it. Returns a dict of the measured figures: impacts,
     Zeno events, lift-offs split by the CoP ('inside' / 'edge' / 'at_impact'), slips, the deepest penetration, the
     time from which the kinetic energy stays below ``settle_ke``, lift-offs after the feet settled, energy changes
-    across impacts, per-point impact counts, wall time."""
+    across impacts (the worst in J and the worst relative to the kinetic energy before the impact), per-point
+    impact counts, wall time."""
     import plant
     from controllers.standing import standing_guess
-    from controllers.standing_pd import STANDING, standing_controller
+    from controllers.standing_pd import drop_controller
 
     from .plant_3d_contact_checks import equilibrium
     spec = None
@@ -122,7 +123,7 @@ def pd_drop(robot: str, duration: float, drop: float = 0.05, mu: float = 1.0, or
     probe = plant.Plant(spec if spec is not None else robot, terrain=p.terrain)
     q0 = standing_guess(p, robot)
     q0[p.core.coordinate_names.index("z")] += drop
-    ctl = standing_controller(p, robot, eq, q_unloaded=q0 if load_scaled else None)
+    ctl = drop_controller(p, robot, eq, q0, law)
     p.set_torques(ctl.torques(q0, np.zeros(p.core.nu)))
     p.set_state(q0, np.zeros(p.core.nu))
     p.core.clear_event_log()
@@ -166,10 +167,11 @@ def pd_drop(robot: str, duration: float, drop: float = 0.05, mu: float = 1.0, or
         if e.kind == "impact" and e.contact >= 0:
             impacts_per_point[e.contact] += 1
     dE = [tp - tm for _, tm, tp in p.core.impact_energies]
+    dE_rel = [(tp - tm) / tm for _, tm, tp in p.core.impact_energies if tm > 0]
     split = {k: sum(1 for x in lifts if x["class"] == k) for k in ("inside", "edge", "at_impact", "at_impact_tiny")}
     split["released_into_terrain"] = sum(1 for e in log if e.kind == "disarm" and "released" in e.detail)
     return {
-        "robot": robot, "drop_m": drop, "simulated_s": p.t, "wall_s": time.perf_counter() - t0,
+        "robot": robot, "law": law, "drop_m": drop, "simulated_s": p.t, "wall_s": time.perf_counter() - t0,
         "impact_resets": p.impact_count, "frictionless_fallback_impacts": p.frictionless_fallback_count,
         "impacts_per_point": dict(zip(names, impacts_per_point)),
         "zeno_events": kinds.count("zeno"), "liftoffs": len(lifts), "liftoff_cop_split": split,
@@ -177,6 +179,7 @@ def pd_drop(robot: str, duration: float, drop: float = 0.05, mu: float = 1.0, or
         "slips": kinds.count("stick_to_slip"), "deepest_penetration_m": depth,
         "time_to_rest_s": t_rest, "final_kinetic_energy_J": p.kinetic_energy(),
         "worst_energy_change_at_impact_J": max(dE) if dE else 0.0,
+        "worst_relative_energy_change_at_impact": max(dE_rel) if dE_rel else 0.0,
         "final_modes": p.modes(), "final_q": p.q.tolist(), "liftoff_log": lifts,
         "fell": bool(p.q[p.core.coordinate_names.index("z")] < 0.5 * q0[p.core.coordinate_names.index("z")]),
     }
