@@ -6,7 +6,7 @@ xdot = A x + B dtau), closed by a joint PD law of ``controllers.standing_pd.DROP
 ``full_feedforward``; the load-scaled law equals it once the whole weight is on the ground). The law's gain
 K = d tau / d x comes from central differences (1e-6) of the law's own torques. Printed: the slowest closed-loop
 poles (largest real parts) and the speeds that dominate their modes. A mode with real part sigma loses its
-kinetic energy as exp(2 sigma t): from the about 13 J left after the landing to 1e-3 J within the 0.9 s the
+kinetic energy as exp(2 sigma t): from the about 15 J left right after the landing to 1e-3 J within the 0.9 s the
 check leaves takes sigma below about -5.3 1/s in every excited mode.
 
 With ``--search`` also the slowest pole over a grid of gain multipliers (toe motors' kp x 1-8 and kd x 1-30, the

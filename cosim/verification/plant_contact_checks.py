@@ -276,15 +276,19 @@ def _register_pd_drop(robot, what, short):
         "with q_unloaded = the free-fall pose (controllers/standing_pd.py), 1 ms control steps, 1 s, run three "
         "times (as listed, contact points in reverse order, drop height + 1e-9 m): the number of violated criteria "
         "of issue 18 (at most one impact per point, no Zeno event, no lift-off after the feet settled, no point "
-        "deeper than 1 mm, kinetic energy below 1e-3 J before 1 s, no energy increase across an impact, the same "
+        "deeper than 1 mm, kinetic energy below 1e-3 J before 1 s, no energy increase across an impact beyond "
+        "ENERGY_ROUNDING_REL = 1e-9 of the kinetic energy before it, the same "
         "outcome in the other two runs). Details: impacts, Zeno events, lift-offs split by the centre of pressure, "
         "slips, time to rest, wall time." + (
             "" if short is None else
-            f" By default (its 1 s runs take minutes each) one run of {short:g} s only, which already violates the "
+            f" By default (its three 1 s runs take 1-3 min) one run of {short:g} s only, which already violates the "
             "cycling criteria when they fail; all three 1 s runs with --full."))
     check(f"plant.{robot}.pd_drop_no_cycling", tolerance=0, unit="violations", slow=True,
-          known_failure="issue 18: under this PD law the feet really roll and rock after the flat landing (the PD "
-                        "torques pull the toes off the ground; docs/plant.md, 'Drops under plain joint PD')"
+          known_failure="issue 18: under this PD law the feet really roll and rock after the flat landing (the "
+                        "post-impact motion and the law's damping pull the toes), and with every point held its "
+                        "slowest closed-loop stance pole is -0.27 1/s (Cassie) / -0.09 1/s (Digit), far too slow "
+                        "for rest before 1 s (scripts/pd_stance_poles.py; docs/plant.md, 'Drops under plain "
+                        "joint PD')"
           )(pd_drop_no_cycling)
 
 
