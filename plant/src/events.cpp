@@ -83,13 +83,20 @@ bool HybridPlant::handle_roots(double t, const int* found, bool defer_settle) {
         }
         if (rb && !ra && c.rising) {  // apex
           c.rising = false;
-          // A flight whose apex is not above the level it left at (a point released with a separating
-          // acceleration that another point's mode change turned round a few ns later) never left the terrain: at
-          // its apex it is touching and at rest along n, so the settle below judges it as a resting contact (it
-          // enters if it would accelerate into the terrain, with the force the complementarity problem gives it,
-          // and a pulling force releases it again only if it then separates). Any other apex keeps the point free
-          // until its touchdown (not judged as resting: it falls back onto the terrain through an impact).
-          if (d.gap[i] - c.gap_ref > kHysteresis) apex.push_back(i);
+          const bool flat = d.gap[i] - c.gap_ref <= kHysteresis;  // the apex is not above the level it left at
+          if (flat && model_.spec().contacts[i].restitution > 0) {
+            // A rebound below the integrator's resolution: the accumulation point of a chattering (Zeno) sequence
+            // of rebounds. Sustained contact from here.
+            stick_at(i, d);
+            log(t, "zeno", i, d.gap[i], "apex not above the terrain; sustained contact from here");
+          }
+          // A plastic contact (e = 0) does not rebound: its flight began at a release (a point released with a
+          // separating acceleration that another point's mode change turned round a few ns later). If its apex is
+          // not above the level it left at, it never left the terrain: touching and at rest along n, it is judged
+          // by the settle below as a resting contact (it enters if it would accelerate into the terrain, with the
+          // force the complementarity problem gives it; a pulling force releases it again only if it then
+          // separates). Any other apex keeps the point free until its touchdown impact.
+          if (!flat) apex.push_back(i);
           break;
         }
         if (d.gap[i] < -1e3 * opt_.gap_tol - 1e-6) {  // jumped inside (patch edge crossed from the side)
