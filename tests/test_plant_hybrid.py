@@ -298,7 +298,9 @@ def test_rabbit_drop_stick_contacts_never_pull():
     for k in range(round(sc["scenario"]["stop_time"] / dt)):
         q, u = p.q, p.u
         p.set_torques(np.clip(pd["K_p"] * (q_ref - q[3:] - pd["T_d"] * u[3:]), -pd["tau_max"], pd["tau_max"]))
-        zeno += sum(e.kind == "zeno" for e in p.advance((k + 1) * dt))
+        # the chattering sequence ends at a flat apex: a Zeno event, or (since issue 18, a plastic contact) a resting
+        # contact judged by the settle (at 0.3933 s: the left foot starts as slip, then sticks)
+        zeno += sum(e.kind in ("zeno", "contact") for e in p.advance((k + 1) * dt))
         d = p.core.dynamics()
         for i, m in enumerate(p.modes().values()):
             if m == "stick":
