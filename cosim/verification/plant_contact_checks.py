@@ -222,15 +222,20 @@ def lcp_solution_complementary():
 
 # ------------------------------------------------------------------------------------------- PD drops
 PD_DROP_SECONDS = 1.0
+#: An impact "increases the energy" when T+ - T- exceeds this share of T-: the impact map's solve leaves a
+#: rounding error of about 1e-11 J at kinetic energies of several J (1e-12 relative), which is not a physical gain
+ENERGY_ROUNDING_REL = 1e-9
 
 
-def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS, variants: bool = True):
-    """The criteria of issue 18 for the drop under plain joint PD; returns (number violated, figures). Without
-    ``variants`` the reordered and the shifted runs are left out (their criteria count as violated)."""
-    base = pd_drop(robot, duration)
+def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS, variants: bool = True,
+                       law: str = "load_scaled"):
+    """The criteria of issue 18 for the drop under plain joint PD (``law``: controllers.standing_pd.DROP_LAWS);
+    returns (number violated, figures). Energy "not increasing" at an impact: T+ - T- <= ENERGY_ROUNDING_REL T-.
+    Without ``variants`` the reordered and the shifted runs are left out (their criteria count as violated)."""
+    base = pd_drop(robot, duration, law=law)
     if variants:
-        reordered = pd_drop(robot, duration, order=list(range(len(base["impacts_per_point"])))[::-1])
-        shifted = pd_drop(robot, duration, drop=0.05 + 1e-9)
+        reordered = pd_drop(robot, duration, order=list(range(len(base["impacts_per_point"])))[::-1], law=law)
+        shifted = pd_drop(robot, duration, drop=0.05 + 1e-9, law=law)
     else:
         reordered, shifted = ({**base, "impact_resets": -1, "liftoff_log": []} for _ in range(2))
     for r in (base, reordered, shifted):
@@ -247,7 +252,7 @@ def pd_drop_violations(robot: str, duration: float = PD_DROP_SECONDS, variants: 
         "no_liftoff_after_settling": rest is not None and base["liftoffs_after_rest"] == 0,
         "no_point_deeper_than_1mm": base["deepest_penetration_m"] <= 1e-3,
         "at_rest_before_1s": rest is not None and rest < duration,
-        "energy_not_increasing_at_impacts": base["worst_energy_change_at_impact_J"] <= 0,
+        "energy_not_increasing_at_impacts": base["worst_relative_energy_change_at_impact"] <= ENERGY_ROUNDING_REL,
         "same_with_contacts_reordered": same_order,
         "same_with_drop_height_plus_1e-9m": same_height,
     }
@@ -271,15 +276,19 @@ def _register_pd_drop(robot, what, short):
         "with q_unloaded = the free-fall pose (controllers/standing_pd.py), 1 ms control steps, 1 s, run three "
         "times (as listed, contact points in reverse order, drop height + 1e-9 m): the number of violated criteria "
         "of issue 18 (at most one impact per point, no Zeno event, no lift-off after the feet settled, no point "
-        "deeper than 1 mm, kinetic energy below 1e-3 J before 1 s, no energy increase across an impact, the same "
+        "deeper than 1 mm, kinetic energy below 1e-3 J before 1 s, no energy increase across an impact beyond "
+        "ENERGY_ROUNDING_REL = 1e-9 of the kinetic energy before it, the same "
         "outcome in the other two runs). Details: impacts, Zeno events, lift-offs split by the centre of pressure, "
         "slips, time to rest, wall time." + (
             "" if short is None else
-            f" By default (its 1 s runs take minutes each) one run of {short:g} s only, which already violates the "
+            f" By default (its three 1 s runs take 1-3 min) one run of {short:g} s only, which already violates the "
             "cycling criteria when they fail; all three 1 s runs with --full."))
     check(f"plant.{robot}.pd_drop_no_cycling", tolerance=0, unit="violations", slow=True,
-          known_failure="issue 18: under this PD law the feet really roll and rock after the flat landing (the PD "
-                        "torques pull the toes off the ground; docs/plant.md, 'Drops under plain joint PD')"
+          known_failure="issue 18: under this PD law the feet really roll and rock after the flat landing (the "
+                        "post-impact motion and the law's damping pull the toes), and with every point held its "
+                        "slowest closed-loop stance pole is -0.27 1/s (Cassie) / -0.09 1/s (Digit), far too slow "
+                        "for rest before 1 s (scripts/pd_stance_poles.py; docs/plant.md, 'Drops under plain "
+                        "joint PD')"
           )(pd_drop_no_cycling)
 
 
