@@ -92,7 +92,7 @@ class LegIK(_Solver):
     ----------
     kin : Kinematics
         The robot's kinematics (``Kinematics("digit")``).
-    data : controllers.walking_digit_data.DigitWalkingData
+    data : controllers.walking.WalkingConfig (Digit's)
         Joint names, foot contacts, chain springs, ``ik_iterations`` and ``ik_tolerance``.
     """
 

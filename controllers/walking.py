@@ -1,7 +1,24 @@
 """Walking controller of the 3D bipeds: virtual constraints (3.22)/(3.23), inverse kinematics, joint PD.
 
-Gibson (2023), Sect. 3.4. One design for Cassie (and later Digit); the robot's numbers are in
-``models/data/walking_<robot>.toml``, the ALIP constants (m, z_H, T_s, W) in ``models/data/alip_<robot>.toml``.
+Gibson (2023), Sect. 3.4 (Cassie) and Sect. 4.4 (Digit). One law for both robots: one configuration type
+(:class:`WalkingConfig`) read by one reader (:func:`load_walking_config`, every key through
+``models.robot_file.Table``) from ``models/data/walking_<robot>.toml``, the ALIP constants (m, z_H, T_s, W) from
+``models/data/alip_<robot>.toml``. The configuration picks the robot's pieces:
+
+- ``[robot] toe_actuation``: ``"direct"`` (Cassie: one toe motor is the foot joint; 9 outputs, the 9th the swing
+  toe pitch) or ``"linkage"`` (Digit: toe pitch and roll joints driven by two motors through rods; 10 outputs, the
+  9th and 10th the swing foot's pitch and roll from its sole corners, :meth:`WalkingController.outputs_sole`;
+  the toe targets mapped to motor targets by ``models.toe_linkage.ToeLinkage``);
+- ``[ik] method``: ``"pinned_newton"`` (Cassie's whole-body Newton below) or ``"algorithm_b1"`` (Digit: the
+  thesis' Algorithm B.1 on the legs plus direct joint tasks plus the arms' IK,
+  :meth:`WalkingController.inverse_kinematics_b1`);
+- ``[feedforward]``: the ALIP ground force (Cassie) or the stance-knee torque (Digit); ``[torso]`` and
+  ``[swing_inertia]`` (Cassie only); ``[gains]`` in Table 4.3's form (swing K_p, stance K_p, K_d x rho) for both;
+  ``[robot] clip_torques`` (Digit: the robot file's torque limits).
+
+The sections below describe Cassie's instance; Digit's differs where the list above says, and shares the phase,
+step management, references (3.23) (plus the foot roll row ``atan(k)`` across the heading), heading frame and
+ALIP state.
 
 Phase and steps
 ---------------
@@ -127,20 +144,24 @@ OUTPUT_NAMES = ("torso_pitch", "torso_roll", "stance_hip_yaw", "swing_hip_yaw", 
 
 @dataclass(frozen=True)
 class WalkingConfig:
-    """Every constant of the walking law of one robot (``models/data/walking_<robot>.toml`` + ALIP constants)."""
+    """Every constant of the walking law of one robot (``models/data/walking_<robot>.toml`` + ALIP constants),
+    one type for Cassie and Digit. Fields a robot's file does not give are ``None`` or empty (Cassie: no arms, no
+    toe linkage; Digit: no torso or swing-inertia terms)."""
 
     robot: str
     alip: AlipParams
     legs: tuple
-    joint: dict            # suffix role -> joint suffix (hip_roll, hip_yaw, hip_pitch, knee, foot, tarsus)
+    joint: dict            # role -> joint suffix (hip_roll, hip_yaw, hip_pitch, knee, tarsus; foot or toe_pitch/roll)
     chain_springs: tuple
     tarsus_offset: float   # rad
     pelvis: str
-    foot_body: str
-    toe: str
-    heel: str
+    toe_actuation: str     # "direct": one toe motor is the toe joint (Cassie); "linkage": toe pitch, roll by 2 motors
+    clip_torques: bool     # clip every motor torque to the robot file's limit
+    foot_body: str | None  # direct: the foot body; its toe/heel contacts
+    toe: str | None
+    heel: str | None
     contact_radius: float
-    foot_point_fraction: float  # the foot point heel + f (toe - heel) (module docstring, "Foot point")
+    foot_point_fraction: float  # direct: the foot point heel + f (toe - heel) (module docstring, "Foot point")
     z_cl: float
     s_cl: float
     height_blend_s: float
@@ -150,84 +171,200 @@ class WalkingConfig:
     heading_gain: float           # g_psi of the heading feedback (module docstring, "Turning")
     heading_correction_max: float  # rad: largest heading correction added to one step's turn
     desired_heading_frame: bool   # the law's heading frame: the desired heading (True) or the pelvis yaw (False)
+    ik_method: str         # "pinned_newton" (Cassie) or "algorithm_b1" (Digit, Appendix B.2)
     ik_iterations: int
     ik_step_cap: float
     ik_tolerance: float
-    gains: dict            # joint suffix -> (kp, kd)
-    stance_gains: dict     # joint suffix -> (kp, kd) on the stance leg where they differ (Digit: Table 4.3)
+    damping_multiplier: float  # rho of Table 4.3 (the kd below already include it)
+    gains: dict            # leg joint suffix -> (kp, kd) in swing
+    stance_gains: dict     # leg joint suffix -> (kp, kd) in stance (Table 4.3's stance K_p, the same K_d)
+    stance_toes_passive: bool
+    alip_force: bool       # the stance leg pushes the ALIP ground force (Cassie's gravity feedforward)
     torso_gains: dict      # "pitch", "roll" -> (kp, kd): torso feedback on the stance hip
     swing_reaction: bool   # the stance hip pitch and roll also take minus the swing hip's torque
     swing_inertia: tuple   # (hip pitch, knee, hip pitch-knee, hip roll), kg m^2: the swing leg's inertial feedforward
     pelvis_height_min: float
     tilt_max: float
+    # ---- linkage toes, sole feet, arms, Algorithm B.1 (Digit)
+    toe_motors: tuple = ()
+    toe_rods: tuple = ()
+    foot_contacts: tuple = ()      # contact suffixes of a foot; the foot point is their centre
+    foot_lines: dict = field(default_factory=dict)  # leg -> {"back", "front", "right", "left"}: contact suffixes
+    arms: tuple = ()
+    arm_joints: tuple = ()
+    hand_body: str | None = None
+    hand_point: tuple = ()
+    arm_gains: dict = field(default_factory=dict)   # arm joint suffix -> (kp, kd)
+    arm_iterations: int = 0
+    arm_tolerance: float = 0.0
+    toe_iterations: int = 0
+    stance_knee_torque: float = 0.0   # N m, extending the stance knee (public Digit code)
+    stance_knee_sign: tuple = ()      # per leg: the sign of an extending knee torque
+    mu: float | None = None           # Table 4.1
+    v_x_max: float | None = None
+    v_y_max: float | None = None
+    turn_rate_max: float | None = None
+    toe_pitch_range: tuple = ()       # the toe map's regression box (rad)
+    toe_roll_range: tuple = ()
+    toe_fit_points: int = 0
+    standing_knee_guess: float = 0.0  # the standing start's generator (experiments/digit_standing.py)
+    standing_slopes_deg: tuple = ()
+    standing_mu: float | None = None
+
+    @property
+    def n_outputs(self) -> int:
+        """The number of outputs (3.22): the 8 common ones plus one per toe degree of freedom (direct: the toe
+        pitch; linkage: the foot's pitch and roll)."""
+        return 9 if self.toe_actuation == "direct" else 10
 
 
 def load_walking_config(robot: str, path: Path | None = None) -> WalkingConfig:
-    """The walking configuration of ``robot``; errors name the file and the key."""
+    """The walking configuration of ``robot`` (``models/data/walking_<robot>.toml``), read through
+    :class:`models.robot_file.Table`: a missing, malformed or unknown key or table raises ``RobotFileError`` naming
+    the file, the table and the key."""
+    from models.robot_file import RobotFileError, Table
+
     path = Path(path) if path is not None else DATA_DIR / f"walking_{robot}.toml"
+    src = str(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ParameterError(f"{path}: cannot read the walking configuration: {exc}") from None
+        doc = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise RobotFileError(f"{src}: cannot read the walking configuration ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotFileError(f"{src}: not valid TOML: {exc}") from None
+    required = ("robot", "reference", "ik", "gains", "feedforward", "fall")
+    optional = ("swing_inertia", "torso", "table_4_1", "toe_map", "standing")
+    extra = sorted(set(doc) - set(required) - set(optional))
+    if extra:
+        raise RobotFileError(f"{src}: unknown table(s) {extra}; valid: {sorted(required + optional)}")
+    missing = [name for name in required if name not in doc]
+    if missing:
+        raise RobotFileError(f"{src}: missing table(s) {['[' + m + ']' for m in missing]}")
+    t = {name: Table(doc[name], f"[{name}]", src) for name in required + optional if name in doc}
+    pos = lambda v: v > 0  # noqa: E731
+    nonneg = lambda v: v >= 0  # noqa: E731
 
-    def get(table, key, kind=float):
-        try:
-            v = data[table][key]
-        except KeyError:
-            raise ParameterError(f"{path.name}: missing key [{table}] {key}") from None
-        if kind is float:
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ParameterError(f"{path.name}: [{table}] {key}: expected a finite number, got {v!r}")
-            return float(v)
-        return kind(v)
+    def names(tb, key, n=None):
+        return tuple(tb.get(key, "list", check=lambda v: all(isinstance(s, str) and s for s in v) and
+                            (n is None or len(v) == n), expected=f"a list of {n or 'the'} non-empty names"))
 
-    roles = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot", "tarsus")
-    gains = {}
-    for k, v in data.get("gains", {}).items():
-        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and x >= 0 for x in v)):
-            raise ParameterError(f"{path.name}: [gains] {k}: expected [kp, kd] >= 0, got {v!r}")
-        gains[k] = (float(v[0]), float(v[1]))
-    joint = {r: get("robot", r, str) for r in roles}
-    for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot"):
-        if joint[r] not in gains:
-            raise ParameterError(f"{path.name}: [gains] has no entry for the motor '{joint[r]}'")
-    s_cl = get("reference", "s_cl")
-    if not 0.0 < s_cl < 1.0:
-        raise ParameterError(f"{path.name}: [reference] s_cl must lie in (0, 1), got {s_cl}")
-    bez = tuple(float(c) for c in data["reference"].get("height_bezier", []))
-    if len(bez) < 2:
-        raise ParameterError(f"{path.name}: [reference] height_bezier needs at least 2 coefficients")
-    iters = data.get("ik", {}).get("iterations")
-    if not isinstance(iters, int) or iters < 1:
-        raise ParameterError(f"{path.name}: [ik] iterations must be an integer >= 1, got {iters!r}")
-    return WalkingConfig(
-        robot=robot, alip=load_alip_params(robot), legs=tuple(get("robot", "legs", list)), joint=joint,
-        chain_springs=tuple(get("robot", "chain_springs", list)),
-        tarsus_offset=math.radians(get("robot", "tarsus_offset_deg")), pelvis=get("robot", "pelvis", str),
-        foot_body=get("robot", "foot_body", str), toe=get("robot", "toe", str), heel=get("robot", "heel", str),
-        contact_radius=get("robot", "contact_radius"),
-        foot_point_fraction=foot_point_fraction(robot, get("robot", "foot_point", str), path.name,
-                                                get("robot", "toe", str), get("robot", "heel", str)),
-        z_cl=get("reference", "z_cl"), s_cl=s_cl,
-        height_blend_s=get("reference", "height_blend_s"), height_bezier=tuple(c / bez[-1] for c in bez),
-        step_time_min=get("reference", "step_time_min"), step_time_max=get("reference", "step_time_max"),
-        heading_gain=get("reference", "heading_gain"),
-        heading_correction_max=get("reference", "heading_correction_max"),
-        desired_heading_frame=heading_frame_rule(get("reference", "heading_frame", str), path.name),
-        ik_iterations=iters, ik_step_cap=get("ik", "step_cap"), ik_tolerance=get("ik", "tolerance"), gains=gains,
-        stance_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("stance_gains", {}).items()},
-        torso_gains={k: (float(v[0]), float(v[1])) for k, v in data.get("torso", {}).items()
-                     if k in ("pitch", "roll")},
-        swing_reaction=bool(data.get("torso", {}).get("swing_reaction", False)),
-        swing_inertia=tuple(get("swing_inertia", k) for k in ("hip_pitch", "knee", "hip_pitch_knee", "hip_roll")),
-        pelvis_height_min=get("fall", "pelvis_height_min"), tilt_max=get("fall", "tilt_max"))
+    def choice(tb, key, options):
+        return tb.get(key, "str", check=lambda v: v in options, expected=" or ".join(repr(o) for o in options))
 
+    r = t["robot"]
+    r.get("name", "str", check=lambda v: v == robot, expected=repr(robot))
+    legs = names(r, "legs", 2)
+    toe_actuation = choice(r, "toe_actuation", ("direct", "linkage"))
+    roles = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "tarsus") + \
+        (("foot",) if toe_actuation == "direct" else ("shin", "toe_pitch", "toe_roll"))
+    c = dict(robot=robot, legs=legs, joint={role: r.get(role, "str") for role in roles},
+             chain_springs=names(r, "chain_springs"), tarsus_offset=math.radians(r.get("tarsus_offset_deg", "number")),
+             pelvis=r.get("pelvis", "str"), toe_actuation=toe_actuation, clip_torques=r.get("clip_torques", "bool"),
+             contact_radius=r.get("contact_radius", "number", check=nonneg, expected="a radius >= 0 (m)"))
+    if toe_actuation == "direct":
+        toe, heel = r.get("toe", "str"), r.get("heel", "str")
+        c.update(foot_body=r.get("foot_body", "str"), toe=toe, heel=heel,
+                 foot_point_fraction=foot_point_fraction(robot, r.get("foot_point", "str"), path.name, toe, heel))
+    else:
+        c.update(foot_body=None, toe=None, heel=None, foot_point_fraction=0.5,
+                 toe_motors=names(r, "toe_motors", 2), toe_rods=names(r, "toe_rods", 2),
+                 foot_contacts=names(r, "foot_contacts"))
+        lines = {leg: {} for leg in legs}
+        for side in ("back", "front", "right", "left"):
+            tb = Table(r.get(f"foot_{side}", "table"), f"[robot] foot_{side}", src)
+            for leg in legs:
+                lines[leg][side] = names(tb, leg)
+                if not set(lines[leg][side]) <= set(c["foot_contacts"]):
+                    raise RobotFileError(f"{src}: [robot] foot_{side}: {leg}: {list(lines[leg][side])} are not "
+                                         f"all in foot_contacts {list(c['foot_contacts'])}")
+            tb.finish()
+        c["foot_lines"] = lines
+        if "arms" in r.data:
+            c.update(arms=names(r, "arms", 2), arm_joints=names(r, "arm_joints"), hand_body=r.get("hand_body", "str"),
+                     hand_point=tuple(float(x) for x in r.get("hand_point", "vec3")))
 
-def heading_frame_rule(rule: str, source: str) -> bool:
-    """True for ``"desired"`` (the frame of the desired heading), False for ``"pelvis"`` (the pelvis yaw)."""
-    if rule not in ("desired", "pelvis"):
-        raise ParameterError(f"{source}: [reference] heading_frame: expected 'desired' or 'pelvis', got {rule!r}")
-    return rule == "desired"
+    f = t["reference"]
+    bez = f.get("height_bezier", "list", check=lambda v: len(v) >= 2 and all(isinstance(x, (int, float)) for x in v)
+                and v[-1] != 0, expected="at least 2 numbers, the last one non-zero")
+    c.update(z_cl=f.get("z_cl", "number"),
+             s_cl=f.get("s_cl", "number", check=lambda v: 0.0 < v < 1.0, expected="a phase in (0, 1)"),
+             height_blend_s=f.get("height_blend_s", "number"), height_bezier=tuple(x / bez[-1] for x in bez),
+             step_time_min=f.get("step_time_min", "number"), step_time_max=f.get("step_time_max", "number"),
+             heading_gain=f.get("heading_gain", "number"),
+             heading_correction_max=f.get("heading_correction_max", "number"),
+             desired_heading_frame=choice(f, "heading_frame", ("desired", "pelvis")) == "desired")
+
+    k = t["ik"]
+    method = choice(k, "method", ("pinned_newton", "algorithm_b1"))
+    c.update(ik_method=method, ik_iterations=k.get("iterations", "int", check=pos, expected="an integer >= 1"),
+             ik_tolerance=k.get("tolerance", "number", check=pos, expected="a tolerance > 0"),
+             ik_step_cap=k.get("step_cap", "number", check=pos, expected="a step cap > 0 (rad)")
+             if method == "pinned_newton" else math.inf)
+    if method == "algorithm_b1":
+        c.update(arm_iterations=k.get("arm_iterations", "int", check=pos, expected="an integer >= 1"),
+                 arm_tolerance=k.get("arm_tolerance", "number", check=pos, expected="a tolerance > 0 (m)"),
+                 toe_iterations=k.get("toe_iterations", "int", check=pos, expected="an integer >= 1"))
+
+    g = t["gains"]
+    rho = g.get("damping_multiplier", "number", check=pos, expected="rho > 0")
+    leg_keys = [c["joint"][role] for role in ("hip_roll", "hip_yaw", "hip_pitch", "knee")] + \
+        [c["joint"]["foot"] if toe_actuation == "direct" else "toe"]
+    swing, stance, arm = {}, {}, {}
+    for key in leg_keys:
+        kp_sw, kp_st, kd = g.get(key, "vec3", check=lambda v: all(v >= 0),
+                                 expected="[kp swing, kp stance, kd before rho], each >= 0")
+        swing[key], stance[key] = (float(kp_sw), rho * float(kd)), (float(kp_st), rho * float(kd))
+    for key in c.get("arm_joints", ()):
+        kp, kd = g.get(key, "vec2", check=lambda v: all(v >= 0), expected="[kp, kd before rho], each >= 0")
+        arm[key] = (float(kp), rho * float(kd))
+    c.update(damping_multiplier=rho, gains=swing, stance_gains=stance, arm_gains=arm,
+             stance_toes_passive=g.get("stance_toes_passive", "bool"))
+
+    ff = t["feedforward"]
+    c["alip_force"] = ff.get("alip_force", "bool")
+    if "stance_knee" in ff.data:
+        c.update(stance_knee_torque=ff.get("stance_knee", "number", check=nonneg,
+                                           expected="a torque magnitude >= 0 (N m)"),
+                 stance_knee_sign=tuple(float(x) for x in ff.get("stance_knee_sign", "vec2",
+                                                                check=lambda v: all(abs(v) == 1),
+                                                                expected="[+-1, +-1] per leg")))
+    if "swing_inertia" in t:
+        c["swing_inertia"] = tuple(t["swing_inertia"].get(key, "number")
+                                   for key in ("hip_pitch", "knee", "hip_pitch_knee", "hip_roll"))
+    else:
+        c["swing_inertia"] = ()
+    c["torso_gains"], c["swing_reaction"] = {}, False
+    if "torso" in t:
+        tb = t["torso"]
+        c["torso_gains"] = {a: tuple(float(x) for x in tb.get(a, "vec2", check=lambda v: all(v >= 0),
+                                                               expected="[kp, kd] >= 0"))
+                            for a in ("pitch", "roll") if a in tb.data}
+        c["swing_reaction"] = tb.get("swing_reaction", "bool", False)
+    if "table_4_1" in t:
+        w = t["table_4_1"]
+        c.update(mu=w.get("mu", "number", check=pos, expected="a friction coefficient > 0"),
+                 v_x_max=w.get("v_x_max", "number", check=pos, expected="a speed > 0 (m/s)"),
+                 v_y_max=w.get("v_y_max", "number", check=pos, expected="a speed > 0 (m/s)"),
+                 turn_rate_max=w.get("turn_rate_max", "number", check=pos, expected="a rate > 0 (rad/s)"))
+    if "toe_map" in t:
+        tm = t["toe_map"]
+        rng = lambda key: tuple(float(x) for x in tm.get(  # noqa: E731
+            key, "vec2", check=lambda v: v[0] < v[1], expected="[lower, upper] with lower < upper (rad)"))
+        c.update(toe_pitch_range=rng("pitch_range"), toe_roll_range=rng("roll_range"),
+                 toe_fit_points=tm.get("fit_points", "int", check=lambda v: v >= 3, expected="an integer >= 3"))
+    if "standing" in t:
+        st = t["standing"]
+        c.update(standing_knee_guess=st.get("knee_guess", "number", check=lambda v: abs(v) < math.pi,
+                                            expected="an angle (rad)"),
+                 standing_slopes_deg=tuple(float(x) for x in st.get(
+                     "slopes_deg", "list", check=lambda v: all(isinstance(x, (int, float)) and abs(x) < 30 for x in v),
+                     expected="a list of slopes in degrees (|slope| < 30)")),
+                 standing_mu=st.get("mu", "number", check=pos, expected="a friction coefficient > 0"))
+    fa = t["fall"]
+    c.update(pelvis_height_min=fa.get("pelvis_height_min", "number"), tilt_max=fa.get("tilt_max", "number"))
+    for tb in t.values():
+        tb.finish()
+    return WalkingConfig(alip=load_alip_params(robot), **c)
 
 
 def foot_point_fraction(robot: str, rule: str, source: str, toe: str, heel: str) -> float:
@@ -298,6 +435,15 @@ def rot_z(psi: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def quat_zyx(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of ``R_z(yaw) R_y(pitch) R_x(roll)``."""
+    cz, sz = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    cy, sy = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cx, sx = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    return np.array([cz * cy * cx + sz * sy * sx, cz * cy * sx - sz * sy * cx, cz * sy * cx + sz * cy * sx,
+                     sz * cy * cx - cz * sy * sx])
+
+
 def quat_mul(a, b) -> np.ndarray:
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
@@ -357,7 +503,8 @@ def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: f
     T_s = cfg.alip.T_s
     s = min(max(t_in_step / T_s, 0.0), 1.0)
     ds = 1.0 / T_s if 0.0 < t_in_step / T_s < 1.0 else 0.0
-    hd, dhd = np.zeros(N_OUT), np.zeros(N_OUT)
+    n_out = cfg.n_outputs
+    hd, dhd = np.zeros(n_out), np.zeros(n_out)
     hd[2] = (1 - s) * h_init[2] - s * 0.5 * dpsi
     dhd[2] = (-h_init[2] - 0.5 * dpsi) * ds
     hd[3] = (1 - s) * h_init[3] + s * 0.5 * dpsi
@@ -373,9 +520,11 @@ def references(cfg: WalkingConfig, t_in_step: float, t: float, h_init, u, k_x: f
     hd[7] = b1 * s * s + b2 * s + b3
     dhd[7] = (2 * b1 * s + b2) * ds
     hd[8] = math.atan(k_x * math.cos(psi) + k_y * math.sin(psi))
+    if n_out > 9:  # the foot's roll on the slope across the heading (linkage toes)
+        hd[9] = math.atan(-k_x * math.sin(psi) + k_y * math.cos(psi))
     if not accelerations:
         return hd, dhd
-    ddhd = np.zeros(N_OUT)
+    ddhd = np.zeros(n_out)
     for i, target in ((5, u[0]), (6, u[1])):
         ddhd[i] = 0.5 * math.pi * math.pi * c * (target - h_init[i]) * ds * ds
     ddhd[7] = 2 * b1 * ds * ds
@@ -452,9 +601,19 @@ class WalkingKinematics:
 
 
 def walking_points(robot_data, cfg) -> dict:
-    """The points the law evaluates: every foot's toe and heel contact sphere centres and the pin point."""
+    """The points the law evaluates: every foot's toe and heel contact sphere centres and the pin point (direct
+    toe), or every foot's sole contacts (linkage toes)."""
     pts = {}
     contacts = {c.name: c for c in robot_data.contacts}
+    if cfg.toe_actuation == "linkage":
+        for leg in cfg.legs:
+            for role in cfg.foot_contacts:
+                name = f"{leg}-{role}"
+                if name not in contacts:
+                    raise ParameterError(f"walking_{cfg.robot}.toml: contact '{name}' is not in the robot file; "
+                                         f"contacts: {sorted(contacts)}")
+                pts[name] = (contacts[name].body, np.asarray(contacts[name].pos, float))
+        return pts
     for leg in cfg.legs:
         for role in (cfg.toe, cfg.heel):
             name = f"{leg}-{role}"
@@ -483,6 +642,7 @@ class WalkingOutput:
     step_end_by_guard: bool      # ... because the maximum duration passed (no touchdown seen)
     h: np.ndarray = field(default_factory=lambda: np.zeros(N_OUT))
     h_d: np.ndarray = field(default_factory=lambda: np.zeros(N_OUT))
+    ik_converged: bool = True    # the IK met its tolerance (Algorithm B.1: every task error <= tolerance)
 
 
 class WalkingController:
@@ -494,12 +654,15 @@ class WalkingController:
         self.nu = len(self.un)
         self.mass = float(total_mass)
         J = cfg.joint
-        self.motor_roles = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot")
-        self.motor_joints = [f"{leg}-{J[r]}" for leg in cfg.legs for r in self.motor_roles]
         self.iq = {n: self.qn.index(n) for n in self.qn}
         self.iu = {n: self.un.index(n) for n in self.un}
-        self.kp = np.array([cfg.gains[J[r]][0] for _ in cfg.legs for r in self.motor_roles])
-        self.kd = np.array([cfg.gains[J[r]][1] for _ in cfg.legs for r in self.motor_roles])
+        if cfg.toe_actuation == "direct":
+            self.motor_roles = ("hip_roll", "hip_yaw", "hip_pitch", "knee", "foot")
+            self.motor_joints = [f"{leg}-{J[r]}" for leg in cfg.legs for r in self.motor_roles]
+            self.kp = np.array([cfg.gains[J[r]][0] for _ in cfg.legs for r in self.motor_roles])
+            self.kd = np.array([cfg.gains[J[r]][1] for _ in cfg.legs for r in self.motor_roles])
+        else:
+            self._init_linkage()
         self.iquat, self.ipos, self.iw = self.qn.index("qw"), self.qn.index("x"), self.un.index("wx")
         self.stance, self.t_start, self.t0 = 1, 0.0, 0.0
         self.q_d = None
@@ -507,7 +670,9 @@ class WalkingController:
         self.u_fp = np.zeros(2)
 
     def gains(self, sigma: int) -> tuple[np.ndarray, np.ndarray]:
-        """(kp, kd) over the motors in stance ``sigma``: [gains], with [stance_gains] on the stance leg."""
+        """(kp, kd) over the motors in stance ``sigma``: the swing gains, the stance gains on the stance leg."""
+        if self.cfg.toe_actuation == "linkage":
+            return self._gains_linkage(sigma)
         kp, kd = self.kp.copy(), self.kd.copy()
         st = self.leg(sigma)
         for suffix, (p_, d_) in self.cfg.stance_gains.items():
@@ -522,8 +687,10 @@ class WalkingController:
     def jname(self, leg: str, role: str) -> str:
         return f"{leg}-{self.cfg.joint[role]}"
 
-    def contact_names(self, sigma: int) -> tuple[str, str]:
+    def contact_names(self, sigma: int) -> tuple:
         leg = self.leg(sigma)
+        if self.cfg.toe_actuation == "linkage":
+            return tuple(f"{leg}-{c}" for c in self.cfg.foot_contacts)
         return f"{leg}-{self.cfg.toe}", f"{leg}-{self.cfg.heel}"
 
     def set_contact_points(self, points: dict) -> None:
@@ -542,6 +709,8 @@ class WalkingController:
 
     def stance_point(self, q, sigma: int, k_x: float, k_y: float) -> np.ndarray:
         """The stance foot point moved one radius onto the ground (the ALIP pivot)."""
+        if self.cfg.toe_actuation == "linkage":
+            return self.sole_centre(self.contact_names(sigma), q)
         toe, heel = self.foot_points(sigma, q)
         n = np.array([-k_x, -k_y, 1.0]) / math.sqrt(1 + k_x * k_x + k_y * k_y)
         return self.foot_point(toe, heel) - self.cfg.contact_radius * n
@@ -598,7 +767,10 @@ class WalkingController:
 
     # ---------------------------------------------------------------- outputs (3.22) and their Jacobian
     def outputs(self, q, sigma: int, k_x: float, k_y: float, psi: float, S=None):
-        """h(q) (9) and, with the column map ``S``, its Jacobian (9 x S.shape[1])."""
+        """h(q) (9) and, with the column map ``S``, its Jacobian (9 x S.shape[1]); linkage toes:
+        :meth:`outputs_sole` (10)."""
+        if self.cfg.toe_actuation == "linkage":
+            return self.outputs_sole(q, sigma, k_x, k_y, psi, S)
         R = quat_matrix(q[self.iquat:self.iquat + 4])
         yaw, pitch, roll = euler_zyx(R)
         Rh = rot_z(psi).T
@@ -679,7 +851,170 @@ class WalkingController:
         self.torso_sensitivity = (S @ sol[:, 1], S @ sol[:, 2])  # joint motion per unit torso pitch, roll
         return q, qd, res
 
+    # ---------------------------------------------------------------- linkage toes, sole feet, arms (Digit)
+    def _init_linkage(self) -> None:
+        """Motors, gains, torque limits, IK and toe map of a robot with linkage toes (Digit): the motors in the
+        robot file's actuator order (the plant's), each given its role's gains; Algorithm B.1 (``LegIK``), the
+        arms' IK (``ArmIK``) and the toe map (``ToeLinkage``) on the law's own kinematics."""
+        from controllers.digit_ik import ArmIK, LegIK
+        from models.toe_linkage import ToeLinkage
+
+        cfg, k = self.cfg, self.kin.k
+        J = cfg.joint
+        self.motor_joints = [a.joint for a in k.data.actuators]
+        self.torque_limit = np.array([a.torque_limit if a.torque_limit else np.inf for a in k.data.actuators])
+        role_of = {}
+        for leg in cfg.legs:
+            for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee"):
+                role_of[f"{leg}-{J[r]}"] = ("leg", J[r])
+            for m in cfg.toe_motors:
+                role_of[f"{leg}-{m}"] = ("leg", "toe")
+        for arm in cfg.arms:
+            for j in cfg.arm_joints:
+                role_of[f"{arm}-{j}"] = ("arm", j)
+        unknown = [n for n in self.motor_joints if n not in role_of]
+        if unknown:
+            raise ParameterError(f"walking_{cfg.robot}.toml: the robot file's motors {unknown} have no role in the "
+                                 "walking law ([robot] joints, toe_motors, arm_joints)")
+        self.motor_role = [role_of[n] for n in self.motor_joints]
+        self.motor_leg = [next((leg for leg in cfg.legs if n.startswith(leg + "-")), None) for n in self.motor_joints]
+        self.leg_ik = LegIK(k, cfg)
+        self.arm_ik = ArmIK(k, cfg) if cfg.arms else None
+        self.toe_map = ToeLinkage(k, legs=cfg.legs, tarsus=J["tarsus"], pitch=J["toe_pitch"], roll=J["toe_roll"],
+                                  motors=cfg.toe_motors, rods=cfg.toe_rods)
+        self.hand_targets = None
+
+    def _gains_linkage(self, sigma: int) -> tuple[np.ndarray, np.ndarray]:
+        """(kp, kd) over the motors: Table 4.3's stance gains on the stance leg, its swing gains on the other,
+        the arm gains on the arms."""
+        st = self.leg(sigma)
+        kp, kd = np.zeros(len(self.motor_joints)), np.zeros(len(self.motor_joints))
+        for i, ((kind, key), leg) in enumerate(zip(self.motor_role, self.motor_leg)):
+            if kind == "arm":
+                kp[i], kd[i] = self.cfg.arm_gains[key]
+            else:
+                kp[i], kd[i] = (self.cfg.stance_gains if leg == st else self.cfg.gains)[key]
+        return kp, kd
+
+    def sole_centre(self, names, q, jacobian: bool = False):
+        """The centre of the contact points ``names`` (world) or, with ``jacobian``, its Jacobian (3 x nu)."""
+        f = self.kin.point_jacobian if jacobian else self.kin.position
+        return sum(f(*self.points[c], q) for c in names) / len(names)
+
+    def foot_line_names(self, sigma: int, side: str) -> list:
+        leg = self.leg(sigma)
+        return [f"{leg}-{c}" for c in self.cfg.foot_lines[leg][side]]
+
+    def outputs_sole(self, q, sigma: int, k_x: float, k_y: float, psi: float, S=None):
+        """h(q) (10) of a sole foot: rows 1-8 as :meth:`outputs` with the foot point the centre of the sole
+        contacts; 9. the swing foot's pitch, the angle of its back->front line above the horizontal along the
+        heading, 10. its roll, the angle of its right->left line above the horizontal across the heading. With
+        the column map ``S`` also the Jacobian (10 x S.shape[1])."""
+        R = quat_matrix(q[self.iquat:self.iquat + 4])
+        yaw, pitch, roll = euler_zyx(R)
+        Rh = rot_z(psi).T
+        st, sw = self.leg(sigma), self.leg(-sigma)
+        p_st = self.sole_centre(self.contact_names(sigma), q)
+        p_sw = self.sole_centre(self.contact_names(-sigma), q)
+        rel = self.kin.com(q) - p_st
+        lines = {s: self.sole_centre(self.foot_line_names(-sigma, s), q) for s in ("back", "front", "right", "left")}
+        d, e = Rh @ (lines["front"] - lines["back"]), Rh @ (lines["left"] - lines["right"])
+        h = np.array([pitch, roll, q[self.iq[self.jname(st, "hip_yaw")]], q[self.iq[self.jname(sw, "hip_yaw")]],
+                      rel[2] - k_x * rel[0] - k_y * rel[1], *(Rh @ (p_sw - p_st)),
+                      math.atan2(d[2], d[0]), math.atan2(e[2], e[1])])
+        if S is None:
+            return h, None
+        J = np.zeros((10, S.shape[1]))
+        J[0:2] = euler_rate_rows(yaw, pitch) @ S[self.iw:self.iw + 3]
+        J[2] = S[self.iu[self.jname(st, "hip_yaw")]]
+        J[3] = S[self.iu[self.jname(sw, "hip_yaw")]]
+        Jst = self.sole_centre(self.contact_names(sigma), q, True) @ S
+        Jsw = self.sole_centre(self.contact_names(-sigma), q, True) @ S
+        J[4] = np.array([-k_x, -k_y, 1.0]) @ (self.kin.com_jacobian(q, S) - Jst)
+        J[5:8] = Rh @ (Jsw - Jst)
+        Jl = {s: Rh @ (self.sole_centre(self.foot_line_names(-sigma, s), q, True) @ S)
+              for s in ("back", "front", "right", "left")}
+        dd, de = Jl["front"] - Jl["back"], Jl["left"] - Jl["right"]
+        # angle = atan2(v_z, v_a): d angle = (v_a dv_z - v_z dv_a) / (v_a^2 + v_z^2)
+        J[8] = (d[0] * dd[2] - d[2] * dd[0]) / (d[0] * d[0] + d[2] * d[2])
+        J[9] = (e[1] * de[2] - e[2] * de[1]) / (e[1] * e[1] + e[2] * e[2])
+        return h, J
+
+    def _joint_columns(self, names) -> np.ndarray:
+        """nu x len(names): unit columns of the named joints."""
+        S = np.zeros((self.nu, len(names)))
+        for k, n in enumerate(names):
+            S[self.iu[n], k] = 1.0
+        return S
+
+    def inverse_kinematics_b1(self, q_meas, u_meas, hd, dhd, sigma, k_x, k_y, psi):
+        """Digit's IK (thesis Appendix B.2, Sect. 4.4): ``(q_d, qd_d (over the speeds), residual, converged)``.
+
+        1. Direct joint tasks: the pelvis orientation set to the torso targets (outputs 1, 2, the measured yaw),
+           the hip yaws to outputs 3, 4 (joint values already).
+        2. Algorithm B.1 (``LegIK``, world frame) at that orientation for the CoM-from-foot tasks: from the stance
+           foot, the measured horizontal CoM offset with the height of output 5 above the inclined ground; from
+           the swing foot, that minus the swing target of outputs 6-8 (heading frame turned to world). Task rates:
+           the measured horizontal CoM velocity relative to the stance foot, the height rate of output 5, and
+           minus the swing target's rate.
+        3. The swing toe pitch and roll: Newton (``[ik] toe_iterations``) on outputs 9, 10 over the two toe joints;
+           their rates from the outputs' rates minus the legs' share. The stance toe is held (passive).
+        4. The arms: ``ArmIK`` to the hand positions of the walk's start (torso frame), rates 0.
+        The residual is the largest task error (m, rad) left; converged when B.1, the toe and the arms met their
+        tolerances."""
+        cfg = self.cfg
+        q = np.array(q_meas, float)
+        yaw = euler_zyx(quat_matrix(q[self.iquat:self.iquat + 4]))[0]
+        q[self.iquat:self.iquat + 4] = quat_zyx(yaw, hd[0], hd[1])
+        st, sw = self.leg(sigma), self.leg(-sigma)
+        q[self.iq[self.jname(st, "hip_yaw")]], q[self.iq[self.jname(sw, "hip_yaw")]] = hd[2], hd[3]
+        # (B.1) tasks: the CoM from each foot (world)
+        p_st = self.sole_centre(self.contact_names(sigma), q_meas)
+        rel = self.kin.com(q_meas) - p_st
+        v_rel = (self.kin.com_jacobian(q_meas) - self.sole_centre(self.contact_names(sigma), q_meas, True)) @ u_meas
+        Rw = rot_z(psi)
+        x_st = np.array([rel[0], rel[1], hd[4] + k_x * rel[0] + k_y * rel[1]])
+        xd_st = np.array([v_rel[0], v_rel[1], dhd[4] + k_x * v_rel[0] + k_y * v_rel[1]])
+        x_sw, xd_sw = x_st - Rw @ hd[5:8], xd_st - Rw @ dhd[5:8]
+        left_stance = sigma > 0
+        x_des = np.concatenate([x_st, x_sw] if left_stance else [x_sw, x_st])
+        xd_des = np.concatenate([xd_st, xd_sw] if left_stance else [xd_sw, xd_st])
+        legs = self.leg_ik.solve(q, x_des, xd_des)
+        q = legs.q
+        qd = self.leg_ik.S @ legs.qdot
+        qd[self.iu[self.jname(st, "hip_yaw")]], qd[self.iu[self.jname(sw, "hip_yaw")]] = dhd[2], dhd[3]
+        # the swing toe: outputs 9, 10 over its pitch and roll joints
+        toes = [self.jname(sw, "toe_pitch"), self.jname(sw, "toe_roll")]
+        St = self._joint_columns(toes)
+        box = (cfg.toe_pitch_range, cfg.toe_roll_range)
+        for _ in range(cfg.toe_iterations):
+            h, Jt = self.outputs_sole(q, sigma, k_x, k_y, psi, St)
+            step = np.linalg.solve(Jt[8:10], hd[8:10] - h[8:10])
+            for j, n in enumerate(toes):  # the toe map's box (walking_digit.toml [toe_map])
+                q[self.iq[n]] = min(max(q[self.iq[n]] + step[j], box[j][0]), box[j][1])
+        h, Jfull = self.outputs_sole(q, sigma, k_x, k_y, psi, np.eye(self.nu))
+        toe_err = float(np.max(np.abs(hd[8:10] - h[8:10])))
+        qd[[self.iu[n] for n in toes]] = np.linalg.solve(Jfull[8:10] @ St, dhd[8:10] - Jfull[8:10] @ qd)
+        res, ok = max(legs.residual, toe_err), legs.converged and toe_err <= cfg.ik_tolerance
+        if self.arm_ik is not None:
+            if self.hand_targets is None:
+                self.hand_targets = self.arm_ik.task(q_meas)[0]
+            arms = self.arm_ik.solve(q, self.hand_targets)
+            q = arms.q
+            res, ok = max(res, arms.residual), ok and arms.converged
+        self.leg_ik_result = legs
+        return q, qd, res, ok
+
     # ---------------------------------------------------------------- ALIP state
+    def solve_ik(self, q_meas, u_meas, hd, dhd, ddhd, sigma, k_x, k_y, psi):
+        """The IK the configuration names (``[ik] method``): ``(q_d, qd_d (over the speeds), residual,
+        converged)``: Cassie's pinned-foot Newton (:meth:`inverse_kinematics`, warm-started from the last call) or
+        Algorithm B.1 with the direct joint tasks and the arms (:meth:`inverse_kinematics_b1`)."""
+        if self.cfg.ik_method == "algorithm_b1":
+            return self.inverse_kinematics_b1(q_meas, u_meas, hd, dhd, sigma, k_x, k_y, psi)
+        q_d, qd_d, res = self.inverse_kinematics(q_meas, self.q_d, hd, dhd, sigma, k_x, k_y, psi, ddhd)
+        return q_d, qd_d, res, res <= self.cfg.ik_tolerance
+
     def alip_state(self, q, u, sigma, k_x, k_y, psi=None) -> np.ndarray:
         """``[x_c, y_c, L_x, L_y]`` about the stance point in the heading frame of yaw ``psi`` (default: the
         pelvis yaw of ``q``)."""
@@ -754,6 +1089,8 @@ class WalkingController:
         self._new_step(t, q, k_x, k_y)
         self.q_d = None
         self.steps, self.guard_steps = 0, 0
+        if self.cfg.arms:  # the hands are held where they are at the start (torso frame)
+            self.hand_targets = self.arm_ik.task(q)[0]
 
     def frame_heading(self, q, t_in: float, turn_rate: float) -> float:
         """The yaw of the law's heading frame (module docstring, "Heading frame"): the desired heading
@@ -802,21 +1139,75 @@ class WalkingController:
         hd, dhd, ddhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.dpsi, psi, self.z_init,
                                    accelerations=True)
         h, _ = self.outputs(q, sigma, k_x, k_y, psi)
-        q_d, qd_d, res = self.inverse_kinematics(q, self.q_d, hd, dhd, sigma, k_x, k_y, psi, ddhd)
+        q_d, qd_d, res, converged = self.solve_ik(q, u, hd, dhd, ddhd, sigma, k_x, k_y, psi)
         self.q_d = q_d
+        tau = self.low_level(q, u, q_d, qd_d, sigma, k_x, k_y, psi)
+        return WalkingOutput(tau=tau, stance=sigma, t_in_step=t_in, alip=self.alip_state(q, u, sigma, k_x, k_y, psi),
+                             errors=h - hd, ik_residual=res, step_ended=ended, step_end_by_guard=guard, h=h, h_d=hd,
+                             ik_converged=bool(converged))
+
+    def low_level(self, q, u, q_d, qd_d, sigma, k_x, k_y, psi) -> np.ndarray:
+        """Motor torques (module docstring, "Joint PD"): joint PD on the motors with the stance/swing gains
+        (:meth:`motor_targets`: linkage toe targets through the toe map), plus the feed-forward terms the
+        configuration names: the ALIP ground force, the torso feedback, the swing inertia and the swing reaction
+        (Cassie), the stance-knee torque (Digit); the stance toe motors passive; clipped to the torque limits when
+        configured."""
+        cfg = self.cfg
+        qm_d, um_d = self.motor_targets(q, q_d, qd_d, sigma)
         iqm = [self.iq[n] for n in self.motor_joints]
         ium = [self.iu[n] for n in self.motor_joints]
         kp, kd = self.gains(sigma)
-        tau = kp * (q_d[iqm] - q[iqm]) + kd * (qd_d[ium] - u[ium]) + self.gravity_torques(q, sigma, k_x, k_y)
-        tau += self.torso_torques(q, u, sigma, psi)
-        tau += self.swing_inertia_torques(sigma)
+        tau = kp * (qm_d - q[iqm]) + kd * (um_d - u[ium])
+        if cfg.alip_force:
+            tau = tau + self.gravity_torques(q, sigma, k_x, k_y)
+        if cfg.torso_gains:
+            tau += self.torso_torques(q, u, sigma, psi)
+        if cfg.swing_inertia:
+            tau += self.swing_inertia_torques(sigma)
         if cfg.swing_reaction:  # the hips' reactions on the pelvis add up (same joint frames on both sides)
             for r in ("hip_pitch", "hip_roll"):
                 tau[self.motor_joints.index(self.jname(self.leg(sigma), r))] -= \
                     tau[self.motor_joints.index(self.jname(self.leg(-sigma), r))]
-        tau[self.motor_joints.index(self.jname(self.leg(sigma), "foot"))] = 0.0  # stance toe passive
-        return WalkingOutput(tau=tau, stance=sigma, t_in_step=t_in, alip=self.alip_state(q, u, sigma, k_x, k_y, psi),
-                             errors=h - hd, ik_residual=res, step_ended=ended, step_end_by_guard=guard, h=h, h_d=hd)
+        if cfg.stance_knee_torque:  # extends the stance knee (public Digit code)
+            st = self.leg(sigma)
+            tau[self.motor_joints.index(self.jname(st, "knee"))] += \
+                cfg.stance_knee_sign[cfg.legs.index(st)] * cfg.stance_knee_torque
+        if cfg.stance_toes_passive:
+            for n in self.toe_motor_names(sigma):
+                tau[self.motor_joints.index(n)] = 0.0
+        if cfg.clip_torques:
+            tau = np.clip(tau, -self.torque_limit, self.torque_limit)
+        return tau
+
+    def toe_motor_names(self, sigma: int) -> list:
+        """The toe motor(s) of the leg of ``sigma``: the foot motor (direct) or the two linkage motors."""
+        leg = self.leg(sigma)
+        if self.cfg.toe_actuation == "direct":
+            return [self.jname(leg, "foot")]
+        return [f"{leg}-{m}" for m in self.cfg.toe_motors]
+
+    def motor_targets(self, q, q_d, qd_d, sigma):
+        """Position and rate targets over ``motor_joints``: the IK's joint targets; linkage toes: the swing toe's
+        pitch and roll targets mapped to its two motors (:class:`models.toe_linkage.ToeLinkage`, rates through
+        its motor Jacobian), the stance toe motors at their measured positions (they are passive)."""
+        iqm = [self.iq[n] for n in self.motor_joints]
+        ium = [self.iu[n] for n in self.motor_joints]
+        if self.cfg.toe_actuation == "direct":
+            return q_d[iqm], qd_d[ium]
+        qm, um = q_d[iqm].copy(), qd_d[ium].copy()
+        for sgn in (sigma, -sigma):
+            leg = self.leg(sgn)
+            km = [self.motor_joints.index(n) for n in self.toe_motor_names(sgn)]
+            m_meas = q[[self.iq[self.motor_joints[k]] for k in km]]
+            if sgn == sigma:
+                qm[km], um[km] = m_meas, 0.0
+                continue
+            pitch, roll = (q_d[self.iq[self.jname(leg, r)]] for r in ("toe_pitch", "toe_roll"))
+            rates = np.array([qd_d[self.iu[self.jname(leg, r)]] for r in ("toe_pitch", "toe_roll")])
+            m = self.toe_map.motors(leg, pitch, roll, guess=tuple(m_meas))
+            qm[km] = m
+            um[km] = self.toe_map.motor_jacobian(leg, pitch, roll, *m) @ rates
+        return qm, um
 
 
 def walking_controller(robot: str = "cassie") -> WalkingController:

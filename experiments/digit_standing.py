@@ -115,14 +115,14 @@ def measure(d, duration: float = 1.0, repeats: int = 3) -> dict:
 
 
 def main(argv=None) -> int:
-    from controllers.walking_digit_data import load_digit_walking
+    from controllers.walking import load_walking_config
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--measure", action="store_true", help="run 1 s of standing from each equilibrium")
     ap.add_argument("--duration", type=float, default=1.0)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args(argv)
-    d = load_digit_walking()
+    d = load_walking_config("digit")
     if a.measure:
         print(json.dumps(measure(d, a.duration, a.repeats), indent=1, default=str))
         return 0

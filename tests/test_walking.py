@@ -10,6 +10,7 @@ import pytest
 from controllers.walking import (N_OUT, height_reference, load_walking_config, references, rot_z,
                                  walking_controller)
 from models.errors import ParameterError
+from models.robot_file import RobotFileError
 
 
 @pytest.fixture(scope="module")
@@ -344,19 +345,20 @@ def test_stance_toe_gets_no_torque(ctl, standing):
 
 
 def test_bad_configuration_names_the_file_and_the_key(tmp_path):
+    """Every key goes through models.robot_file.Table: a bad, missing or unknown key names the file, table, key."""
     from controllers.walking import DATA_DIR
     text = (DATA_DIR / "walking_cassie.toml").read_text()
     bad = tmp_path / "walking_cassie.toml"
-    bad.write_text(text.replace("s_cl = 0.6666666666666666", "s_cl = 1.5"))
-    with pytest.raises(ParameterError, match=r"walking_cassie.toml: \[reference\] s_cl"):
-        load_walking_config("cassie", bad)
-    bad.write_text(text.replace("z_cl = 0.15\n", ""))
-    with pytest.raises(ParameterError, match=r"missing key \[reference\] z_cl"):
-        load_walking_config("cassie", bad)
-    bad.write_text(text.replace('heading_frame = "desired"', 'heading_frame = "torso"'))
-    with pytest.raises(ParameterError, match=r"walking_cassie.toml: \[reference\] heading_frame: expected"):
-        load_walking_config("cassie", bad)
-    bad.write_text(text.replace("knee = [500.0, 15.0]", "knee = [500.0]"))
-    with pytest.raises(ParameterError, match=r"\[gains\] knee"):
-        load_walking_config("cassie", bad)
-
+    cases = [("s_cl = 0.6666666666666666", "s_cl = 1.5", r"walking_cassie.toml: \[reference\]: key 's_cl': expected a phase"),
+             ("z_cl = 0.15\n", "", r"\[reference\]: missing key 'z_cl'"),
+             ('heading_frame = "desired"', 'heading_frame = "torso"',
+              r"walking_cassie.toml: \[reference\]: key 'heading_frame': expected 'desired' or 'pelvis'"),
+             ("knee = [500.0, 500.0, 15.0]", "knee = [500.0]", r"\[gains\]: key 'knee': expected \[kp swing, kp stance"),
+             ("z_cl = 0.15\n", "z_cl = 0.15\nz_cl_typo = 1.0\n", r"\[reference\]: unknown key\(s\) \['z_cl_typo'\]"),
+             ('method = "pinned_newton"', 'method = "jacobian"', r"\[ik\]: key 'method': expected 'pinned_newton' or"),
+             ("\n[fall]\n", "\n[falls]\n", r"unknown table\(s\) \['falls'\]")]
+    for old, new, message in cases:
+        assert old in text
+        bad.write_text(text.replace(old, new, 1))
+        with pytest.raises(RobotFileError, match=message):
+            load_walking_config("cassie", bad)

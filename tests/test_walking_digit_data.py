@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controllers.walking_digit_data import DATA_DIR, load_digit_standing, load_digit_walking
+from controllers.walking import DATA_DIR, load_walking_config
+from controllers.walking_digit_data import load_digit_standing
 from models.robot_file import RobotFileError
 
 TEXT = (DATA_DIR / "walking_digit.toml").read_text()
@@ -15,20 +16,20 @@ TEXT = (DATA_DIR / "walking_digit.toml").read_text()
 def test_table_4_1_constants_as_printed():
     """Table 4.1: m 46.2104 kg, T_s 0.38 s, z_H 0.95 m, W 0.31 m (alip_digit.toml), mu 0.6, clearance 0.1 m,
     command limits 0.5 (exact decimal values)."""
-    d = load_digit_walking()
+    d = load_walking_config("digit")
     assert (d.alip.m, d.alip.T_s, d.alip.z_H, d.alip.W) == (46.2104, 0.38, 0.95, 0.31)
-    assert (d.mu, d.clearance, d.v_x_max, d.v_y_max, d.turn_rate_max) == (0.6, 0.1, 0.5, 0.5, 0.5)
+    assert (d.mu, d.z_cl, d.v_x_max, d.v_y_max, d.turn_rate_max) == (0.6, 0.1, 0.5, 0.5, 0.5)
 
 
 def test_table_4_3_gains_with_the_damping_multiplier():
     """Table 4.3: K_d = rho x the printed value, rho = 0.9; swing/stance K_p; stance toes passive (K_p 0)."""
-    d = load_digit_walking()
+    d = load_walking_config("digit")
     rho = 0.9
     sw = {"hip-roll": (800, 66.849), "hip-yaw": (400, 26.1129), "hip-pitch": (800, 38.05), "knee": (500, 38.05),
           "toe": (500, 28.5532)}
     st_kp = {"hip-roll": 800, "hip-yaw": 400, "hip-pitch": 400, "knee": 500, "toe": 0}
     for k, (kp, kd) in sw.items():
-        assert d.swing_gains[k] == pytest.approx((kp, rho * kd), rel=1e-15)
+        assert d.gains[k] == pytest.approx((kp, rho * kd), rel=1e-15)
         assert d.stance_gains[k] == pytest.approx((st_kp[k], rho * kd), rel=1e-15)
     arms = {"shoulder-roll": 66.849, "shoulder-pitch": 66.849, "shoulder-yaw": 26.1129, "elbow": 66.849}
     for k, kd in arms.items():
@@ -50,7 +51,7 @@ def test_bad_key_is_an_error_naming_the_file_and_the_key(tmp_path, old, new, mes
     path = tmp_path / "walking_digit.toml"
     path.write_text(TEXT.replace(old, new, 1))
     with pytest.raises(RobotFileError, match=message):
-        load_digit_walking(path)
+        load_walking_config("digit", path)
 
 
 @pytest.mark.parametrize("case", ["flat", "slope5"])

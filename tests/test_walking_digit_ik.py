@@ -4,13 +4,14 @@ import numpy as np
 import pytest
 
 from controllers.digit_ik import ArmIK, LegIK, pseudo_inverse_step
-from controllers.walking_digit_data import load_digit_standing, load_digit_walking
+from controllers.walking import load_walking_config
+from controllers.walking_digit_data import load_digit_standing
 from models.kinematics import Kinematics
 
 
 @pytest.fixture(scope="module")
 def setup():
-    d = load_digit_walking()
+    d = load_walking_config("digit")
     k = Kinematics("digit")
     st = load_digit_standing("flat")
     q0 = np.array([st.q[n] for n in k.coordinate_names])

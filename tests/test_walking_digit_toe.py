@@ -5,7 +5,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from controllers.walking_digit_data import load_digit_walking
+from controllers.walking import load_walking_config
 from models.mjcf import quat_to_matrix
 from models.toe_linkage import ToeLinkage, ToeLinkageError
 
@@ -19,7 +19,7 @@ def linkage():
 
 @pytest.fixture(scope="module")
 def data():
-    return load_digit_walking()
+    return load_walking_config("digit")
 
 
 @pytest.fixture(scope="module")

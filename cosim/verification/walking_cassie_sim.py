@@ -1,5 +1,6 @@
-"""Closed-loop Cassie walks in Python: the plant (``plant.Plant``), the walking law of ``controllers/walking.py``
-and the ALIP-MPC (``alip_mpc.fmu`` through fmpy), each at its own rate. Used by the walking checks and for
+"""Closed-loop Cassie (and Digit) walks in Python: the plant (``plant.Plant``), the walking law of
+``controllers/walking.py`` and the ALIP-MPC (``alip_mpc.fmu`` through fmpy, the robot's variant), each at its own
+rate. Used by the walking checks and for
 iterating on the law; the co-simulation of the three FMUs is the bundled scenario's job.
 
 Loop (Gauss-Seidel in the order plant -> walking -> MPC): every control period the walking law reads the
@@ -19,27 +20,31 @@ import numpy as np
 def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn_rate: float = 0.0,
          control_dt: float = 1e-3, mpc_every: int = 4, mu: float = 1.0, N_s: int = 4, wall_limit: float = math.inf,
          settle_s: float = 3.0, ramp_s: float = 0.0, record: bool = False, k_x: float = 0.0,
-         k_y: float = 0.0, controller=None) -> dict:
+         k_y: float = 0.0, controller=None, robot: str = "cassie") -> dict:
     """Walk Cassie from its static standing equilibrium on the plane ``z = k_x x + k_y y``
     (``controllers.standing.cassie_standing_on_plane``, the bundled scenarios' start; flat by default; the law and
     the MPC are told the slopes); returns the measured quantities. The velocity command rises linearly
     from 0 over ``ramp_s`` (0: a step to the command at t = 0). ``controller``: the walking law (default
-    ``walking_controller("cassie")``, the data file's law)."""
+    ``walking_controller(robot)``, the data file's law). ``robot = "digit"``: Digit from its flat standing start
+    (``models/data/walking_digit_standing.toml``, :func:`digit_standing_start`; slopes not supported here)."""
     import plant
     from controllers.alip_mpc import MpcInput
     from controllers.standing import cassie_standing_on_plane
-    from controllers.walking import euler_zyx, quat_matrix, rot_z, walking_controller
+    from controllers.walking import OUTPUT_NAMES, euler_zyx, quat_matrix, rot_z, walking_controller
     from fmus.alip_mpc_fmu import MpcFmu, fmu_params
 
-    p, eq = cassie_standing_on_plane(k_x, k_y, mu)
-    ctl = controller if controller is not None else walking_controller("cassie")
+    if robot == "cassie":
+        p, eq = cassie_standing_on_plane(k_x, k_y, mu)
+        q0, tau0 = eq.q.copy(), eq.tau
+    else:
+        p, q0, tau0 = digit_standing_start(k_x, k_y, mu)
+    ctl = controller if controller is not None else walking_controller(robot)
     cfg = ctl.cfg
-    q0 = eq.q.copy()
-    p.set_torques(eq.tau)
+    p.set_torques(tau0)
     p.set_state(q0, np.zeros(p.core.nu), modes={c: "stick" for c in p.contact_names})
     p.core.clear_event_log()
     ctl.start(0.0, q0, stance=1, k_x=k_x, k_y=k_y)
-    mpc = MpcFmu(fmu_params("cassie", N_s=N_s), N_s, h=control_dt * mpc_every)
+    mpc = MpcFmu(fmu_params(robot, N_s=N_s), N_s, h=control_dt * mpc_every)
     iquat = p.core.coordinate_names.index("qw")
     ix, iy, iz = (p.core.coordinate_names.index(c) for c in "xyz")
 
@@ -53,7 +58,8 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
     u_fp = np.zeros(2)
     first = True
     n = 0
-    rec = {k: [] for k in ("t", "stance", "t_in_step", "alip", "errors", "ik_residual", "v", "u_fp", "status",
+    rec = {k: [] for k in ("t", "stance", "t_in_step", "alip", "errors", "ik_residual", "ik_converged", "v", "u_fp",
+                           "status",
                            "tau", "z", "stance_points_down", "q", "com", "p_st", "yaw", "u", "step_ended",
                            "contact_forces", "contact_positions")}
     fell_at, fall_reason, integrator_error = None, None, None
@@ -79,6 +85,7 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
             z_rel = q[iz] - p_st[2] - k_x * (q[ix] - p_st[0]) - k_y * (q[iy] - p_st[1])  # above the plane
             rec["t"].append(p.t), rec["stance"].append(out.stance), rec["t_in_step"].append(out.t_in_step)
             rec["alip"].append(out.alip), rec["errors"].append(out.errors), rec["ik_residual"].append(out.ik_residual)
+            rec["ik_converged"].append(out.ik_converged)
             rec["v"].append(v), rec["u_fp"].append(u_fp.copy()), rec["status"].append(statuses[-1])
             rec["tau"].append(out.tau), rec["z"].append(z_rel), rec["yaw"].append(ctl.heading(q))
             rec["q"].append(q.copy()), rec["com"].append(p.com()), rec["p_st"].append(p_st)
@@ -103,7 +110,7 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
     wall = time.perf_counter() - t_wall
     t = np.array(rec["t"])
     V = np.array(rec["v"]) if rec["v"] else np.zeros((0, 3))
-    E = np.array(rec["errors"]) if rec["errors"] else np.zeros((0, 9))
+    E = np.array(rec["errors"]) if rec["errors"] else np.zeros((0, cfg.n_outputs))
     late = t >= settle_s
     yaw = np.unwrap(np.array(rec["yaw"])) if rec["yaw"] else np.zeros(0)
     kinds = [e.kind for e in p.event_log]
@@ -117,11 +124,11 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
         "mean_velocity_after_settle": V[late, :2].mean(axis=0).tolist() if late.any() else None,
         "mean_velocity_all": V[:, :2].mean(axis=0).tolist() if len(V) else None,
         "yaw_rate_after_settle": float(np.polyfit(t[late], yaw[late], 1)[0]) if late.sum() > 1 else None,
-        "rms_tracking_errors": dict(zip(("torso_pitch", "torso_roll", "stance_hip_yaw", "swing_hip_yaw",
-                                         "com_height", "swing_x", "swing_y", "swing_z", "swing_toe_pitch"),
+        "rms_tracking_errors": dict(zip(OUTPUT_NAMES + ("swing_foot_roll",),
                                         np.sqrt((E ** 2).mean(axis=0)).round(5).tolist())) if len(E) else {},
         "ik_residual_max": float(res.max()) if len(res) else None,
         "ik_residual_median": float(np.median(res)) if len(res) else None,
+        "ik_not_converged": int(len(res) - sum(rec["ik_converged"])),
         "mpc_status_counts": {s: statuses.count(s) for s in sorted(set(statuses))},
         "impacts": p.impact_count, "zeno_events": kinds.count("zeno"), "liftoff_events": kinds.count("liftoff"),
         "slip_events": kinds.count("stick_to_slip"), "events": {k: kinds.count(k) for k in sorted(set(kinds))},
@@ -131,3 +138,18 @@ def walk(duration: float = 3.0, v_x_des: float = 0.5, v_y_des: float = 0.0, turn
         out["record"]["contact_names"] = list(p.contact_names)
         out["event_log"] = [(e.t, e.kind, getattr(e, "contact", None)) for e in p.event_log]
     return out
+
+
+def digit_standing_start(k_x: float = 0.0, k_y: float = 0.0, mu: float = 0.6):
+    """(plant, q, tau) of Digit's flat standing start: the static equilibrium of
+    ``models/data/walking_digit_standing.toml [flat]`` (experiments/digit_standing.py) on flat ground of friction
+    ``mu`` (Table 4.1: 0.6), with its actuator torques."""
+    import plant
+    from controllers.walking_digit_data import load_digit_standing
+
+    if k_x or k_y:
+        raise ValueError(f"digit_standing_start: only the flat start is wired here, got k_x={k_x}, k_y={k_y}")
+    st = load_digit_standing("flat")
+    p = plant.Plant("digit", terrain={"kind": "flat", "mu": mu})
+    q = np.array([st.q[n] for n in p.core.coordinate_names])
+    return p, q, np.array([st.tau[n] for n in p.actuated_joints])
