@@ -979,23 +979,35 @@ class WalkingController:
         left_stance = sigma > 0
         x_des = np.concatenate([x_st, x_sw] if left_stance else [x_sw, x_st])
         xd_des = np.concatenate([xd_st, xd_sw] if left_stance else [xd_sw, xd_st])
-        legs = self.leg_ik.solve(q, x_des, xd_des)
-        q = legs.q
-        qd = self.leg_ik.S @ legs.qdot
-        qd[self.iu[self.jname(st, "hip_yaw")]], qd[self.iu[self.jname(sw, "hip_yaw")]] = dhd[2], dhd[3]
-        # the swing toe: outputs 9, 10 over its pitch and roll joints
         toes = [self.jname(sw, "toe_pitch"), self.jname(sw, "toe_roll")]
         St = self._joint_columns(toes)
         box = (cfg.toe_pitch_range, cfg.toe_roll_range)
+        rows = slice(4, 10)
         for _ in range(cfg.toe_iterations):
+            # B.1 on the legs; then one Newton step of the swing toe on outputs 9, 10 (its pitch and roll move the
+            # sole centre, so the two alternate)
+            legs = self.leg_ik.solve(q, x_des)
+            q = legs.q
             h, Jt = self.outputs_sole(q, sigma, k_x, k_y, psi, St)
             step = np.linalg.solve(Jt[8:10], hd[8:10] - h[8:10])
-            for j, n in enumerate(toes):  # the toe map's box (walking_digit.toml [toe_map])
+            for j, n in enumerate(toes):  # kept in the toe map's box (walking_digit.toml [toe_map])
                 q[self.iq[n]] = min(max(q[self.iq[n]] + step[j], box[j][0]), box[j][1])
+            h, _ = self.outputs_sole(q, sigma, k_x, k_y, psi)
+            if np.max(np.abs(hd[rows] - h[rows])) <= cfg.ik_tolerance:
+                break
         h, Jfull = self.outputs_sole(q, sigma, k_x, k_y, psi, np.eye(self.nu))
-        toe_err = float(np.max(np.abs(hd[8:10] - h[8:10])))
-        qd[[self.iu[n] for n in toes]] = np.linalg.solve(Jfull[8:10] @ St, dhd[8:10] - Jfull[8:10] @ qd)
-        res, ok = max(legs.residual, toe_err), legs.converged and toe_err <= cfg.ik_tolerance
+        res = float(np.max(np.abs(hd[rows] - h[rows])))
+        # rates: the hip yaws' (direct), then the six B.1 joints' and the swing toe's together from the B.1 task
+        # rates and the foot orientation rates less the yaws' share (the square 8 x 8 system of (B.4) and rows 9, 10)
+        qd = np.zeros(self.nu)
+        qd[self.iu[self.jname(st, "hip_yaw")]], qd[self.iu[self.jname(sw, "hip_yaw")]] = dhd[2], dhd[3]
+        J_task = np.vstack([self.kin.com_jacobian(q) - self.sole_centre(self.contact_names(s), q, True)
+                            for s in (1, -1)])  # left, then right (LegIK's order)
+        C = np.hstack([self.leg_ik.S, St])
+        A = np.vstack([J_task @ C, Jfull[8:10] @ C])
+        b = np.concatenate([xd_des - J_task @ qd, dhd[8:10] - Jfull[8:10] @ qd])
+        qd += C @ np.linalg.solve(A, b)
+        ok = legs.converged and res <= cfg.ik_tolerance
         if self.arm_ik is not None:
             if self.hand_targets is None:
                 self.hand_targets = self.arm_ik.task(q_meas)[0]

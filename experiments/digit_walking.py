@@ -17,16 +17,21 @@ from pathlib import Path
 import numpy as np
 
 
-def friction_ratios(record) -> np.ndarray:
-    """Per control step, the largest |F_t| / F_n over the contact points that carry load (F_n > 1 N), world
-    z taken as the normal (flat ground)."""
+def friction_ratios(record, min_load: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
+    """Per control step (flat ground, world z the normal): the friction demand of the feet, the largest
+    ``|sum F_t| / sum F_n`` over the feet carrying more than ``min_load`` N, and of the points, the largest
+    ``|F_t| / F_n`` over the contact points carrying more than 1 N (impacts and edges included)."""
     F = np.asarray(record["contact_forces"], float)  # steps x points x 3
     if F.size == 0:
-        return np.zeros(0)
-    fn = F[..., 2]
-    ft = np.linalg.norm(F[..., :2], axis=-1)
-    ratio = np.where(fn > 1.0, ft / np.maximum(fn, 1e-9), 0.0)
-    return ratio.max(axis=1)
+        return np.zeros(0), np.zeros(0)
+    fn, ft = F[..., 2], np.linalg.norm(F[..., :2], axis=-1)
+    point = np.where(fn > 1.0, ft / np.maximum(fn, 1e-9), 0.0).max(axis=1)
+    feet = []
+    for side in ("left", "right"):
+        idx = [k for k, n in enumerate(record["contact_names"]) if n.startswith(side + "-")]
+        s = F[:, idx].sum(axis=1)
+        feet.append(np.where(s[:, 2] > min_load, np.linalg.norm(s[:, :2], axis=1) / np.maximum(s[:, 2], 1e-9), 0.0))
+    return np.max(feet, axis=0), point
 
 
 def run(duration: float, v_x: float, ramp_s: float, mu: float, N_s: int) -> dict:
@@ -34,9 +39,11 @@ def run(duration: float, v_x: float, ramp_s: float, mu: float, N_s: int) -> dict
 
     r = walk(duration=duration, v_x_des=v_x, ramp_s=ramp_s, mu=mu, N_s=N_s, record=True, robot="digit",
              settle_s=min(0.5, duration))
-    ratios = friction_ratios(r["record"])
-    r["friction_ratio_max"] = float(ratios.max()) if len(ratios) else None
-    r["friction_ratio_max_over_mu"] = float(ratios.max() / mu) if len(ratios) else None
+    feet, points = friction_ratios(r["record"])
+    if len(feet):
+        r["friction_ratio_feet_max"], r["friction_ratio_feet_p99"] = float(feet.max()), float(np.percentile(feet, 99))
+        r["friction_ratio_feet_max_over_mu"] = r["friction_ratio_feet_max"] / mu
+        r["friction_ratio_points_max"] = float(points.max())
     r["realtime_factor"] = r["simulated_s"] / r["wall_s"]
     return r
 
@@ -65,7 +72,9 @@ def plots(r: dict, out: Path, title: str) -> None:
     ax[2].plot(t, rec["com"][:, 2], label="CoM z (m)")
     ax[2].plot(t, rec["stance"] * 0.1 + 0.5, label="stance (+0.1 left)")
     ax[2].legend(fontsize=7)
-    ax[3].plot(t, friction_ratios(rec), label="worst |F_t|/F_n")
+    feet, _ = friction_ratios(rec)
+    ax[3].plot(t, feet, label="feet: worst |sum F_t| / sum F_n")
+    ax[3].axhline(r.get("mu", 0.6), color="k", lw=0.8, label="mu")
     ax[3].semilogy(t, np.maximum(rec["ik_residual"], 1e-12), label="IK residual")
     ax[3].legend(fontsize=7)
     ax[3].set_xlabel("t (s)")
@@ -97,6 +106,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="write the figures (and the record as .npz) here")
     a = ap.parse_args(argv)
     r = run(a.duration, a.v_x, a.ramp, a.mu, a.N_s)
+    r["mu"] = a.mu
     rec = r.pop("record")
     r.pop("event_log", None)
     print(json.dumps(r, indent=1, default=str))
