@@ -1043,7 +1043,10 @@ class WalkingController:
         ``tau = -J_leg^T F`` (module docstring)."""
         st = self.leg(sigma)
         tau = np.zeros(len(self.motor_joints))
-        Jst = self.foot_point(*(self.kin.point_jacobian(*self.points[c], q) for c in self.contact_names(sigma)))
+        if self.cfg.toe_actuation == "linkage":
+            Jst = self.sole_centre(self.contact_names(sigma), q, True)
+        else:
+            Jst = self.foot_point(*(self.kin.point_jacobian(*self.points[c], q) for c in self.contact_names(sigma)))
         rel = self.kin.com(q) - self.stance_point(q, sigma, k_x, k_y)
         F = self.mass * self.cfg.alip.g * rel / rel[2]
         for r in ("hip_roll", "hip_yaw", "hip_pitch", "knee"):

@@ -35,7 +35,8 @@ def test_table_4_3_gains_with_the_damping_multiplier():
     for k, kd in arms.items():
         assert d.arm_gains[k] == pytest.approx((100.0, rho * kd), rel=1e-15)
     assert d.stance_toes_passive
-    assert (d.ik_iterations, d.ik_tolerance, d.stance_knee_torque) == (20, 1e-4, 150.0)
+    # the public code's stance-knee 150 N m is replaced by the ALIP-force feed-forward (walking_digit.toml)
+    assert (d.ik_iterations, d.ik_tolerance, d.stance_knee_torque, d.alip_force) == (20, 1e-4, 0.0, True)
 
 
 @pytest.mark.parametrize("old, new, message", [

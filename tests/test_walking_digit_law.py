@@ -144,16 +144,21 @@ def test_gains_are_table_4_3_by_stance(law):
 
 
 def test_stance_knee_feedforward_is_150_N_m_extending(law):
-    """The configured feed-forward adds +150 N m (left stance) / -150 N m (right stance, mirrored knee axes: the
-    sign of the standing equilibrium's knee torque) on the stance knee only, nothing elsewhere (to 1e-12 N m)."""
+    """The public code's stance-knee feed-forward (configured 150 N m; the data file's default is the ALIP force
+    instead) adds +150 N m (left stance) / -150 N m (right stance, mirrored knee axes: the sign of the standing
+    equilibrium's knee torque) on the stance knee only, nothing elsewhere (to 1e-12 N m)."""
     ctl, q0 = law
     started(ctl, q0, 1)
     hd, _ = ctl.outputs(q0, 1, 0.0, 0.0, 0.0)
     for sigma, sign in ((1, 1.0), (-1, -1.0)):
         q_d, qd_d, _, _ = ctl.inverse_kinematics_b1(q0, np.zeros(ctl.nu), hd, np.zeros(10), sigma, 0.0, 0.0, 0.0)
         cfg = ctl.cfg
-        with_ff = ctl.low_level(q0, np.zeros(ctl.nu), q_d, qd_d, sigma, 0.0, 0.0, 0.0)
-        ctl.cfg = replace(cfg, stance_knee_torque=0.0)
+        ctl.cfg = replace(cfg, stance_knee_torque=150.0, alip_force=False)
+        try:
+            with_ff = ctl.low_level(q0, np.zeros(ctl.nu), q_d, qd_d, sigma, 0.0, 0.0, 0.0)
+        finally:
+            ctl.cfg = cfg
+        ctl.cfg = replace(cfg, stance_knee_torque=0.0, alip_force=False)
         try:
             without = ctl.low_level(q0, np.zeros(ctl.nu), q_d, qd_d, sigma, 0.0, 0.0, 0.0)
         finally:
@@ -179,3 +184,17 @@ def test_torques_stay_within_the_robot_file_limits(law):
     tau = ctl.low_level(q, u, q_d, qd_d, 1, 0.0, 0.0, 0.0)
     assert np.all(np.abs(tau) <= ctl.torque_limit)
     assert np.sum(np.abs(tau) == ctl.torque_limit) >= 4
+
+
+def test_alip_force_feedforward_carries_the_weight_at_the_standing_start(law):
+    """The ALIP-force feed-forward (the data file's choice, shared with Cassie's law): at the standing start in
+    left stance, the stance leg's torques -J^T F with F = m g (p_CoM - p_st)/(p_CoM - p_st)_z; its knee torque
+    equals the single-support static knee torque to 15 % (twice the double-support equilibrium's 64 N m: 128 N m;
+    the legs' own weight and the springs make the difference), with the extending sign (+ on the left knee)."""
+    ctl, q0 = law
+    assert ctl.cfg.alip_force and ctl.cfg.stance_knee_torque == 0.0
+    tau = ctl.gravity_torques(q0, 1, 0.0, 0.0)
+    st = load_digit_standing("flat")
+    k = ctl.motor_joints.index("left-knee")
+    assert tau[k] == pytest.approx(2 * st.tau["left-knee"], rel=0.15)
+    assert np.all(tau[[i for i, n in enumerate(ctl.motor_joints) if not n.startswith("left-")]] == 0.0)
