@@ -668,6 +668,7 @@ class WalkingController:
         self.q_d = None
         self.steps, self.guard_steps = 0, 0
         self.u_fp = np.zeros(2)
+        self.yaw_sign = 1.0  # set from the kinematics by :meth:`set_contact_points` (:meth:`hip_yaw_sign`)
 
     def gains(self, sigma: int) -> tuple[np.ndarray, np.ndarray]:
         """(kp, kd) over the motors in stance ``sigma``: the swing gains, the stance gains on the stance leg."""
@@ -696,6 +697,38 @@ class WalkingController:
     def set_contact_points(self, points: dict) -> None:
         """Contact point positions in their foot bodies: ``{name: (body, pos)}`` (from the robot file)."""
         self.points = points
+        self.yaw_sign = self.hip_yaw_sign()
+
+    def foot_yaw(self, q, sigma: int) -> float:
+        """The yaw (world) of the foot of ``sigma``: of its heel->toe line (direct toe) or back->front line."""
+        if self.cfg.toe_actuation == "linkage":
+            d = self.sole_centre(self.foot_line_names(sigma, "front"), q) - \
+                self.sole_centre(self.foot_line_names(sigma, "back"), q)
+        else:
+            toe, heel = self.foot_points(sigma, q)
+            d = toe - heel
+        return math.atan2(d[1], d[0])
+
+    def hip_yaw_sign(self) -> float:
+        """+1 when a positive hip yaw joint angle turns the foot to the left relative to the pelvis (Cassie), -1
+        when to the right (Digit's hip yaw axes point down): the sign of d(foot yaw)/d(q_hip_yaw) at the robot
+        file's reference pose, the same for both legs (else ParameterError). The hip-yaw references of (3.23) are
+        written for +1 (the stance hip to -dpsi/2 turns the pelvis by +dpsi/2 over the stance foot); with -1 the
+        law turns them by ``-dpsi``."""
+        q = np.zeros(len(self.qn))
+        for i, n in enumerate(self.qn):
+            if n == "qw" or n.endswith(":qw"):
+                q[i] = 1.0
+        signs = []
+        for sigma in (1, -1):
+            q1 = q.copy()
+            q1[self.iq[self.jname(self.leg(sigma), "hip_yaw")]] += 1e-3
+            d = self.foot_yaw(q1, sigma) - self.foot_yaw(q, sigma)
+            signs.append(1.0 if d > 0 else -1.0)
+        if signs[0] != signs[1]:
+            raise ParameterError(f"walking_{self.cfg.robot}.toml: the hip yaw joints turn the feet in opposite senses "
+                                 f"({signs}); the law expects mirrored legs with the same sense")
+        return signs[0]
 
     def foot_points(self, sigma: int, q):
         """(toe, heel) sphere centres of the foot of ``sigma`` (world)."""
@@ -1151,7 +1184,8 @@ class WalkingController:
             self.dpsi = self.step_turn(q, turn_rate)
         sigma = self.stance
         psi = self.frame_heading(q, t_in, turn_rate)
-        hd, dhd, ddhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.dpsi, psi, self.z_init,
+        hd, dhd, ddhd = references(cfg, t_in, t - self.t0, self.h_init, u_fp, k_x, k_y, self.yaw_sign * self.dpsi, psi,
+                                   self.z_init,
                                    accelerations=True)
         h, _ = self.outputs(q, sigma, k_x, k_y, psi)
         q_d, qd_d, res, converged = self.solve_ik(q, u, hd, dhd, ddhd, sigma, k_x, k_y, psi)

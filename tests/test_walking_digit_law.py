@@ -198,3 +198,26 @@ def test_alip_force_feedforward_carries_the_weight_at_the_standing_start(law):
     k = ctl.motor_joints.index("left-knee")
     assert tau[k] == pytest.approx(2 * st.tau["left-knee"], rel=0.15)
     assert np.all(tau[[i for i, n in enumerate(ctl.motor_joints) if not n.startswith("left-")]] == 0.0)
+
+
+def test_hip_yaw_references_turn_the_pelvis_the_commanded_way(law):
+    """Digit's hip yaw axes point down (a positive joint angle turns the foot right relative to the pelvis:
+    ``hip_yaw_sign`` -1, Cassie's +1), so the law turns the hip-yaw references (3.23) by -dpsi: at the step end
+    (s = 1) of a step with turn dpsi = 0.2 rad the stance hip yaw reference, set on the standing start, turns the
+    pelvis relative to the stance foot by +dpsi/2 (to 2 %), the swing foot relative to the pelvis by +dpsi/2 (the
+    heading feedback is then negative feedback; with Cassie's sign it spun Digit at 0.30 rad/s at zero command)."""
+    from controllers.walking import references
+
+    ctl, q0 = law
+    assert ctl.yaw_sign == -1.0 and walking_controller("cassie").yaw_sign == 1.0
+    started(ctl, q0, 1)
+    dpsi = 0.2
+    hd, _ = references(ctl.cfg, ctl.cfg.alip.T_s, 1.0, ctl.h_init, ctl.h_init[5:7], 0.0, 0.0, ctl.yaw_sign * dpsi, 0.0,
+                       ctl.z_init)
+    q = q0.copy()
+    q[ctl.iq["left-hip-yaw"]], q[ctl.iq["right-hip-yaw"]] = hd[2], hd[3]
+    pelvis_over_stance = (ctl.heading(q) - ctl.foot_yaw(q, 1)) - (ctl.heading(q0) - ctl.foot_yaw(q0, 1))
+    swing_over_pelvis = (ctl.foot_yaw(q, -1) - ctl.foot_yaw(q0, -1))
+    # with the pelvis held, the stance foot turns by -dpsi/2: the pelvis over the foot by +dpsi/2
+    assert pelvis_over_stance == pytest.approx(dpsi / 2, rel=0.02)
+    assert swing_over_pelvis == pytest.approx(dpsi / 2, rel=0.02)
