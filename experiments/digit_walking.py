@@ -1,4 +1,5 @@
-"""Digit's first steps on the full-order plant: ``python -m experiments.digit_walking [--duration S] [--v-x V]``.
+"""Digit's first steps on the full-order plant: ``python -m experiments.digit_walking [--duration S] [--v-x V]``
+(``--v-y``, ``--turn``: lateral and turning commands).
 
 From the flat standing start (``models/data/walking_digit_standing.toml``) the shared walking law of
 ``controllers/walking.py`` in its Digit instance (``models/data/walking_digit.toml``: Algorithm B.1, the toe map,
@@ -34,10 +35,11 @@ def friction_ratios(record, min_load: float = 50.0) -> tuple[np.ndarray, np.ndar
     return np.max(feet, axis=0), point
 
 
-def run(duration: float, v_x: float, ramp_s: float, mu: float, N_s: int) -> dict:
+def run(duration: float, v_x: float, ramp_s: float, mu: float, N_s: int, v_y: float = 0.0,
+        turn_rate: float = 0.0) -> dict:
     from cosim.verification.walking_cassie_sim import walk
 
-    r = walk(duration=duration, v_x_des=v_x, ramp_s=ramp_s, mu=mu, N_s=N_s, record=True, robot="digit",
+    r = walk(duration=duration, v_x_des=v_x, v_y_des=v_y, turn_rate=turn_rate, ramp_s=ramp_s, mu=mu, N_s=N_s, record=True, robot="digit",
              settle_s=min(0.5, duration))
     feet, points = friction_ratios(r["record"])
     if len(feet):
@@ -99,13 +101,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=1.0, help="simulated s (the plant runs at ~0.03x real time)")
     ap.add_argument("--v-x", type=float, default=0.0, help="commanded forward velocity (m/s)")
+    ap.add_argument("--v-y", type=float, default=0.0, help="commanded lateral velocity (m/s)")
+    ap.add_argument("--turn", type=float, default=0.0, help="commanded turn rate (rad/s)")
     ap.add_argument("--ramp", type=float, default=0.5, help="s over which the command rises from 0")
     ap.add_argument("--mu", type=float, default=0.6, help="ground friction (Table 4.1: 0.6)")
     ap.add_argument("--N-s", type=int, default=4, help="MPC horizon in steps (Table 4.2: 4)")
     ap.add_argument("--plots", type=Path, default=None, help="folder for the figures")
     ap.add_argument("--json", type=Path, default=None, help="write the figures (and the record as .npz) here")
     a = ap.parse_args(argv)
-    r = run(a.duration, a.v_x, a.ramp, a.mu, a.N_s)
+    r = run(a.duration, a.v_x, a.ramp, a.mu, a.N_s, a.v_y, a.turn)
     r["mu"] = a.mu
     rec = r.pop("record")
     r.pop("event_log", None)
@@ -115,7 +119,7 @@ def main(argv=None) -> int:
         np.savez_compressed(a.json.with_suffix(".npz"), **{k: v for k, v in rec.items() if k != "contact_names"})
     if a.plots:
         r["record"] = rec
-        plots(r, a.plots, f"Digit, v_x {a.v_x} m/s, {r['simulated_s']:.3f} s simulated, steps {r['steps']}, "
+        plots(r, a.plots, f"Digit, v_x {a.v_x} m/s, v_y {a.v_y} m/s, turn {a.turn} rad/s, {r['simulated_s']:.3f} s simulated, steps {r['steps']}, "
                           f"fell at {r['fell_at_s']}")
     return 0
 
