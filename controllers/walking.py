@@ -990,11 +990,14 @@ class WalkingController:
            the swing foot, that minus the swing target of outputs 6-8 (heading frame turned to world). Task rates:
            the measured horizontal CoM velocity relative to the stance foot, the height rate of output 5, and
            minus the swing target's rate.
-        3. The swing toe pitch and roll: Newton (``[ik] toe_iterations``) on outputs 9, 10 over the two toe joints;
-           their rates from the outputs' rates minus the legs' share. The stance toe is held (passive).
+        3. The swing toe pitch and roll: one Newton step on outputs 9, 10 over the two toe joints after each B.1
+           solve, at most ``[ik] toe_iterations`` rounds (the toe moves the sole centre, so the two alternate),
+           kept in the toe map's box. The stance toe is held (passive). Rates: the hip yaws' from their
+           references; B.1's six joints and the two toe joints together from the task rates and the rates of
+           outputs 9, 10, less the hip yaws' share (one 8 x 8 solve).
         4. The arms: ``ArmIK`` to the hand positions of the walk's start (torso frame), rates 0.
-        The residual is the largest task error (m, rad) left; converged when B.1, the toe and the arms met their
-        tolerances."""
+        The residual is the largest error of outputs 5-10 (m, rad) and of the arms' tasks; converged when B.1 and
+        the arms met their tolerances and the residual is at most ``[ik] tolerance``."""
         cfg = self.cfg
         q = np.array(q_meas, float)
         yaw = euler_zyx(quat_matrix(q[self.iquat:self.iquat + 4]))[0]
