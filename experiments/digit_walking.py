@@ -39,7 +39,8 @@ def run(duration: float, v_x: float, ramp_s: float, mu: float, N_s: int, v_y: fl
         turn_rate: float = 0.0) -> dict:
     from cosim.verification.walking_cassie_sim import walk
 
-    r = walk(duration=duration, v_x_des=v_x, v_y_des=v_y, turn_rate=turn_rate, ramp_s=ramp_s, mu=mu, N_s=N_s, record=True, robot="digit",
+    r = walk(duration=duration, v_x_des=v_x, v_y_des=v_y, turn_rate=turn_rate, ramp_s=ramp_s, mu=mu, N_s=N_s,
+             record=True, robot="digit",
              settle_s=min(0.5, duration))
     feet, points = friction_ratios(r["record"])
     if len(feet):
@@ -119,7 +120,8 @@ def main(argv=None) -> int:
         np.savez_compressed(a.json.with_suffix(".npz"), **{k: v for k, v in rec.items() if k != "contact_names"})
     if a.plots:
         r["record"] = rec
-        plots(r, a.plots, f"Digit, v_x {a.v_x} m/s, v_y {a.v_y} m/s, turn {a.turn} rad/s, {r['simulated_s']:.3f} s simulated, steps {r['steps']}, "
+        plots(r, a.plots, f"Digit, v_x {a.v_x} m/s, v_y {a.v_y} m/s, turn {a.turn} rad/s, "
+                          f"{r['simulated_s']:.3f} s simulated, steps {r['steps']}, "
                           f"fell at {r['fell_at_s']}")
     return 0
 

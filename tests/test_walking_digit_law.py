@@ -103,7 +103,8 @@ def test_sole_output_jacobian_matches_finite_differences(law):
         a, b = q.copy(), q.copy()
         a[ctl.iq[n]] += h
         b[ctl.iq[n]] -= h
-        Jfd[:, k] = (ctl.outputs_sole(a, -1, 0.02, -0.03, 0.3)[0] - ctl.outputs_sole(b, -1, 0.02, -0.03, 0.3)[0]) / (2 * h)
+        ha, hb = ctl.outputs_sole(a, -1, 0.02, -0.03, 0.3)[0], ctl.outputs_sole(b, -1, 0.02, -0.03, 0.3)[0]
+        Jfd[:, k] = (ha - hb) / (2 * h)
     assert np.max(np.abs(J - Jfd)) <= 1e-6 * np.max(np.abs(J))
 
 
