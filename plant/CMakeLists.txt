@@ -1,4 +1,4 @@
-# The hybrid plant core (C++17: Simbody + SUNDIALS CVODE + Eigen) and its pybind11 module plant._plant.
+# The hybrid plant core (C++17: Simbody + SUNDIALS CVODE and ARKODE + Eigen) and its pybind11 module plant._plant.
 cmake_minimum_required(VERSION 3.18)
 
 find_package(Simbody REQUIRED)
@@ -16,18 +16,20 @@ message(STATUS "plant: pybind11 ${pybind11_VERSION} from ${pybind11_DIR}")
 # SUNDIALS is linked statically with its symbols hidden: Debian's libSimTKmath exports SUNDIALS-named C
 # symbols of its own, and fmpy ships another CVODE; neither may bind to ours (nor ours to theirs).
 find_path(SUNDIALS_INCLUDE_DIR cvode/cvode.h REQUIRED)
-foreach(lib cvode nvecserial sunlinsoldense sunmatrixdense sunnonlinsolfixedpoint sunnonlinsolnewton generic)
+foreach(lib cvode arkode nvecserial sunlinsoldense sunmatrixdense sunnonlinsolfixedpoint sunnonlinsolnewton generic)
   find_library(SUNDIALS_${lib}_A NAMES libsundials_${lib}.a)
   if(SUNDIALS_${lib}_A)
     list(APPEND SUNDIALS_STATIC ${SUNDIALS_${lib}_A})
   endif()
 endforeach()
-if(NOT SUNDIALS_cvode_A)
-  message(FATAL_ERROR "plant: static SUNDIALS libraries (libsundials_cvode.a, ...) not found; install libsundials-dev")
+if(NOT SUNDIALS_cvode_A OR NOT SUNDIALS_arkode_A)
+  message(FATAL_ERROR "plant: static SUNDIALS libraries (libsundials_cvode.a, libsundials_arkode.a, ...) not found; "
+                      "install libsundials-dev")
 endif()
 
 # The hybrid core, one file per job (docs/plant.md "Source layout").
-add_library(plant_core STATIC src/model.cpp src/hybrid.cpp src/terrain.cpp src/cvode_glue.cpp src/contact_forces.cpp
+add_library(plant_core STATIC src/model.cpp src/hybrid.cpp src/terrain.cpp src/integrator.cpp src/cvode_glue.cpp
+                              src/erk_glue.cpp src/contact_forces.cpp
                               src/modes.cpp src/events.cpp src/impact_map.cpp src/snapshot.cpp)
 target_include_directories(plant_core PUBLIC src ${SUNDIALS_INCLUDE_DIR})
 target_include_directories(plant_core SYSTEM PUBLIC ${Simbody_INCLUDE_DIR})

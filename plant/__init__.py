@@ -22,7 +22,7 @@ from .robot import RobotFileError, load_robot, terrain_spec
 
 __all__ = ["Plant", "IntegratorError", "RobotFileError", "load_robot", "terrain_spec"]
 
-_OPTION_NAMES = ("method", "rtol", "atol", "max_step", "init_step", "continue_tol", "max_num_steps", "baumgarte_omega",
+_OPTION_NAMES = ("method", "erk_table", "rtol", "atol", "max_step", "init_step", "continue_tol", "max_num_steps", "baumgarte_omega",
                  "zeno_speed", "zeno_count", "zeno_window", "gap_tol", "vel_tol")
 
 
@@ -38,9 +38,11 @@ class Plant:
     reflected_inertia : bool, optional
         Override the file's choice of adding rotor inertia ``I_r N^2`` to D(q).
     **options
-        Integrator/event options: method ('adams' | 'bdf'), rtol, atol, max_step (s), init_step (s, the first
-        step after every restart; 0 = CVODE's estimate), continue_tol (new torques or pushes alone continue
-        CVODE's history when the jump's error estimate is at most this; 0 = restart at every advance), max_num_steps,
+        Integrator/event options: method ('adams' | 'bdf': CVODE; 'erk': ARKODE's explicit Runge-Kutta pair
+        erk_table, 'bs3' | 'dp5' | 'verner6' | 'fehlberg8'), rtol, atol, max_step (s), init_step (s, the first
+        step after every restart; 0 = the integrator's estimate), continue_tol (new torques or pushes alone continue
+        CVODE's history when the jump's error estimate is at most this, method erk at any jump; 0 = restart at
+        every advance), max_num_steps,
         baumgarte_omega (rad/s), zeno_speed (m/s), zeno_count, zeno_window (s), gap_tol (m), vel_tol (m/s).
     """
 

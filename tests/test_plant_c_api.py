@@ -55,7 +55,8 @@ def _ptr(a):
     return a.ctypes.data_as(D)
 
 
-@pytest.mark.parametrize("first_step", [{}, {"init_step": 2e-4}])  # CVODE's estimate; a fixed first step
+# CVODE's estimate; a fixed first step; the one-step method
+@pytest.mark.parametrize("first_step", [{}, {"init_step": 2e-4}, {"method": "erk", "erk_table": "bs3"}])
 def test_c_api_reproduces_the_python_plant_bit_for_bit(tmp_path, first_step):
     lib = _lib()
     spec = tmp_path / "rabbit.spec"

@@ -47,12 +47,13 @@ def rabbit_dynamics_eval():
     return Samples(values, baseline=name, baseline_values=base)
 
 
-def rabbit_walk(t_end: float = 3.0, dt: float = 1e-3, mu: float = 1.0):
+def rabbit_walk(t_end: float = 3.0, dt: float = 1e-3, mu: float = 1.0, on_step=None, **options):
     """RABBIT dropped from 2 cm onto flat ground under a PD joint controller (torques held over dt): it lands
     (on its front foot), holds the posture for 0.5 s, then steps, lifting each foot in turn for 0.2 s (knee
-    flexion) and putting it back for 0.2 s. Not a balancing gait: after about 1.5 s it falls. Returns the plant."""
+    flexion) and putting it back for 0.2 s. Not a balancing gait: after about 1.5 s it falls. Returns the plant
+    (plant ``options`` on top of the defaults; ``on_step(plant)`` after every input interval)."""
     import plant
-    p = plant.Plant("rabbit", terrain={"kind": "flat", "mu": mu})
+    p = plant.Plant("rabbit", terrain={"kind": "flat", "mu": mu}, **options)
     stand = np.array([math.pi - 0.15, 0.3, math.pi + 0.25, 0.3])  # right hip, knee, left hip, knee
     q = np.concatenate([[0.0, 0.0, 0.0], stand])
     q[1] = -min(p.contact_position("left_foot", q)[2], p.contact_position("right_foot", q)[2]) + 0.02
@@ -74,6 +75,8 @@ def rabbit_walk(t_end: float = 3.0, dt: float = 1e-3, mu: float = 1.0):
         tau[[0, 2]] += 200.0 * qq[2] + 20.0 * uu[2]
         p.set_torques(np.clip(tau, -150.0, 150.0))
         p.advance((k + 1) * dt)
+        if on_step is not None:
+            on_step(p)
     return p
 
 

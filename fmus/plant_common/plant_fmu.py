@@ -24,14 +24,15 @@ from fmus.toolchain import Case, Integer, Real, StateField
 
 SIMBODY_LIBS = ("-lSimTKsimbody", "-lSimTKmath", "-lSimTKcommon")
 SUNDIALS_LIBS = tuple(f"/usr/lib/x86_64-linux-gnu/libsundials_{lib}.a" for lib in (
-    "cvode", "nvecserial", "sunlinsoldense", "sunmatrixdense", "sunnonlinsolfixedpoint", "sunnonlinsolnewton",
+    "cvode", "arkode", "nvecserial", "sunlinsoldense", "sunmatrixdense", "sunnonlinsolfixedpoint", "sunnonlinsolnewton",
     "generic"))
 CXX_SOURCES = ("fmus/plant_common/plant_model.cpp", "fmus/plant_common/plant_glue.cpp", "plant/src/plant_c.cpp",
-               "plant/src/hybrid.cpp", "plant/src/terrain.cpp", "plant/src/cvode_glue.cpp",
+               "plant/src/hybrid.cpp", "plant/src/terrain.cpp", "plant/src/integrator.cpp",
+               "plant/src/cvode_glue.cpp", "plant/src/erk_glue.cpp",
                "plant/src/contact_forces.cpp", "plant/src/modes.cpp", "plant/src/events.cpp",
                "plant/src/impact_map.cpp", "plant/src/snapshot.cpp", "plant/src/model.cpp")
 CXX_HEADERS = ("fmus/plant_common/plant_glue.h", "plant/src/plant_c.h", "plant/src/hybrid.hpp",
-               "plant/src/cvode_glue.hpp", "plant/src/model.hpp", "plant/src/spec.hpp")
+               "plant/src/integrator.hpp", "plant/src/model.hpp", "plant/src/spec.hpp")
 INCLUDE_DIRS = ("/usr/include/simbody", "/usr/include/eigen3")
 CODEGEN_SOURCES = ("plant/src", "plant/robot.py", "fmus/plant_common")
 MODE_CODE = {"free": 0, "stick": 1, "slip": 2}
@@ -68,6 +69,10 @@ MAX_PATCHES = 8   # PG_MAX_PATCHES of plant_glue.h
 INIT_STEP = 0.0
 #: the plant FMUs' default continue_tol: plant.Plant's default (docs/plant.md, "Continuing CVODE across inputs")
 CONTINUE_TOL = 0.1
+#: the plant FMUs' integrator parameter `method` (Integer) and the plant option it stands for; the default is
+#: plant.Plant's (docs/plant.md, "A one-step method: ARKODE's explicit Runge-Kutta pairs")
+METHODS = ("adams", "bdf", "erk")
+METHOD = 0
 UNBOUNDED = 1e300  # the patch bound meaning "no bound" (as plant.robot.terrain_spec)
 
 
@@ -150,7 +155,10 @@ def solver_parameters() -> list:
                  "event); 0: CVODE's own estimate", "s", start=INIT_STEP, min=0.0, max=1.0),
             Real("continue_tol", "parameter", "a step whose only change is a jump of the inputs continues CVODE's "
                  "history when the jump's error estimate is at most this (docs/plant.md); 0: restart at every step",
-                 "1", start=CONTINUE_TOL, min=0.0)]
+                 "1", start=CONTINUE_TOL, min=0.0),
+            Integer("method", "parameter", "integrator: 0 CVODE Adams (functional iteration), 1 CVODE BDF (dense "
+                    "Newton), 2 explicit Runge-Kutta (ARKODE, the plant's erk_table; docs/plant.md)",
+                    start=METHOD, min=0, max=len(METHODS) - 1)]
 
 
 def first_step_parameter(j: int) -> dict:
@@ -292,7 +300,8 @@ def reference(decl, robot: str, case: Case) -> list[dict]:
     terrain, v = terrain_dict(decl, case.params)
     p = plant.Plant(robot, terrain=terrain, rtol=float(v["rtol"]), atol=float(v["atol"]),
                     max_num_steps=int(v.get("max_num_steps", 500000)), init_step=float(v.get("init_step", INIT_STEP)),
-                    continue_tol=float(v.get("continue_tol", CONTINUE_TOL)))
+                    continue_tol=float(v.get("continue_tol", CONTINUE_TOL)),
+                    method=METHODS[int(v.get("method", METHOD))])
     declared = [x.name for x in decl.variables if x.causality == "output"]
     p.set_state([v[f"q0_{sanitise(c)}"] for c in p.coordinate_names],
                 [v[f"qd0_{sanitise(c)}"] for c in p.core.speed_names], t=case.start_time)

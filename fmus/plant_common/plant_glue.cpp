@@ -70,6 +70,8 @@ std::string terrain_records(const PgTerrain& t) {
   s += "option max_num_steps " + std::to_string(t.max_num_steps) + "\n";
   s += "option init_step " + num(t.init_step) + "\n";
   if (t.continue_tol >= 0) s += "option continue_tol " + num(t.continue_tol) + "\n";
+  static const char* const kMethods[] = {"adams", "bdf", "erk"};  // the FMU parameter method (plant_fmu.METHODS)
+  if (t.method >= 0 && t.method < 3) s += std::string("option method ") + kMethods[t.method] + "\n";
   return s;
 }
 

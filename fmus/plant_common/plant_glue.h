@@ -42,6 +42,7 @@ typedef struct {
     long max_num_steps;         /* integrator steps allowed in one advance (one fmi2DoStep) */
     double init_step;           /* CVODE's first step after every restart (s), 0: its own estimate */
     double continue_tol;        /* input jumps continued without a CVODE restart up to this estimate; < 0: default */
+    int method;                 /* integrator: 0 adams, 1 bdf, 2 erk (plant option method); < 0: default */
 } PgTerrain;
 
 typedef struct {

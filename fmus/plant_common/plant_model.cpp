@@ -44,6 +44,7 @@ struct Bindings {
   int terrain_kind = -1, k_x = -1, k_y = -1, rise = -1, run = -1, count = -1, direction = -1, start_x = -1,
       mu = -1, fc_time = -1, fc_mu = -1, rtol = -1, atol = -1, max_num_steps = -1, init_step = -1;
   int continue_tol = -1;                 // optional (-1: not declared, the plant's default)
+  int method = -1;                       // optional (-1: not declared, the plant's default)
   int n_patches = -1;                    // terrain_kind 3 (-1: the FMU has no patch parameters)
   int patch[PG_MAX_PATCHES][8];          // patch_<i>_<PATCH_KEYS[k]> (-1: not declared, planar: no y keys)
   std::vector<int> q0, qd0;
@@ -116,6 +117,7 @@ fmi2Status bind_fixed(ModelInstance* inst) {
   b.fc_mu = need("friction_change_mu"); b.rtol = need("rtol"); b.atol = need("atol");
   b.max_num_steps = need("max_num_steps"); b.init_step = need("init_step");
   b.continue_tol = find_var("continue_tol");
+  b.method = find_var("method");
   b.n_patches = find_var("n_patches");
   for (int i = 0; i < PG_MAX_PATCHES; ++i)
     for (int k = 0; k < 8; ++k) b.patch[i][k] = find_var("patch_" + std::to_string(i) + "_" + PATCH_KEYS[k]);
@@ -225,6 +227,7 @@ PgTerrain terrain_of(ModelInstance* inst) {
   t.max_num_steps = long(get_value(inst, b.max_num_steps));
   t.init_step = get_value(inst, b.init_step);
   t.continue_tol = b.continue_tol >= 0 ? get_value(inst, b.continue_tol) : -1.0;
+  t.method = b.method >= 0 ? int(get_value(inst, b.method)) : -1;
   if (t.kind == 3 && b.n_patches >= 0) {
     t.n_patches = int(get_value(inst, b.n_patches));
     for (int i = 0; i < t.n_patches && i < PG_MAX_PATCHES; ++i) {
@@ -398,6 +401,10 @@ fmi2Status model_exit_initialization(ModelInstance* inst) {
   }
   if (pf->vars.continue_tol >= 0 && (!(t.continue_tol >= 0) || !std::isfinite(t.continue_tol))) {
     fmu_log(inst, fmi2Error, "logStatusError", "continue_tol must be a finite number >= 0, got %g", t.continue_tol);
+    return fmi2Error;
+  }
+  if (pf->vars.method >= 0 && !(t.method >= 0 && t.method <= 2)) {
+    fmu_log(inst, fmi2Error, "logStatusError", "method must be 0 (adams), 1 (bdf) or 2 (erk), got %d", t.method);
     return fmi2Error;
   }
   if (t.max_num_steps < 1) {

@@ -35,7 +35,7 @@ py::dict dynamics_dict(const Dynamics& d, HybridPlant& p) {
 }  // namespace
 
 PYBIND11_MODULE(_plant, m) {
-  m.doc() = "Hybrid multibody plant core (Simbody dynamics, SUNDIALS CVODE events).";
+  m.doc() = "Hybrid multibody plant core (Simbody dynamics, SUNDIALS CVODE or ARKODE with events).";
   static py::exception<IntegratorError> integrator_error(m, "IntegratorError", PyExc_RuntimeError);
   py::register_exception_translator([](std::exception_ptr p) {
     try {
@@ -107,7 +107,8 @@ PYBIND11_MODULE(_plant, m) {
       .def_readwrite("friction_changes", &TerrainSpec::friction_changes);
   py::class_<Options>(m, "Options")
       .def(py::init<>())
-      .def_readwrite("method", &Options::method).def_readwrite("rtol", &Options::rtol)
+      .def_readwrite("method", &Options::method).def_readwrite("erk_table", &Options::erk_table)
+      .def_readwrite("rtol", &Options::rtol)
       .def_readwrite("atol", &Options::atol).def_readwrite("max_step", &Options::max_step)
       .def_readwrite("init_step", &Options::init_step)
       .def_readwrite("continue_tol", &Options::continue_tol)

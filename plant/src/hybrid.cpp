@@ -1,7 +1,8 @@
-// HybridPlant: set-up (construction, state, modes and inputs set from outside) and advance, the CVODE loop with
-// its events and friction changes (see hybrid.hpp). The other parts: terrain.cpp, cvode_glue.cpp,
-// contact_forces.cpp, modes.cpp, events.cpp, impact_map.cpp, snapshot.cpp.
-#include "cvode_glue.hpp"
+// HybridPlant: set-up (construction, state, modes and inputs set from outside) and advance, the integrator loop
+// with its events and friction changes (see hybrid.hpp), the same for every integrator (integrator.hpp). The
+// other parts: terrain.cpp, integrator.cpp, cvode_glue.cpp, erk_glue.cpp, contact_forces.cpp, modes.cpp,
+// events.cpp, impact_map.cpp, snapshot.cpp.
+#include "integrator.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -59,7 +60,7 @@ HybridPlant::HybridPlant(const RobotSpec& robot, const TerrainSpec& terrain, con
     if (f.patch >= int(terrain_.spec().patches.size()))
       throw std::invalid_argument("terrain: friction change refers to patch " + std::to_string(f.patch) +
                                   " but there are " + std::to_string(terrain_.spec().patches.size()));
-  init_cvode();
+  init_integrator();
   set_state(0.0, model_.q(), model_.u());
 }
 
@@ -220,12 +221,18 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
   settle(t_, pending_apex_);
   pending_apex_.clear();
   // Only the inputs changed since the last advance ended (no event, mode change, new state or snapshot): the state
-  // is continuous and only the right-hand side jumps with the inputs. A small jump is left to CVODE's history
-  // (step size and order kept, input_jump_estimate); a large one, or anything else, restarts it at order 1.
-  const bool keep = opt_.continue_tol > 0 && !history_key_.empty() && continuation_key() == history_key_ &&
-                    input_jump_estimate() <= opt_.continue_tol;
-  if (keep) ++stats_.continuations;
-  else reinit_cvode();
+  // is continuous and only the right-hand side jumps with the inputs. A one-step method resumes at its step size;
+  // CVODE keeps its history (step size and order) when the jump is small (input_jump_estimate). A large jump, or
+  // anything else, restarts the integrator (CVODE at order 1).
+  const bool same_state = opt_.continue_tol > 0 && !history_key_.empty() && continuation_key() == history_key_;
+  if (same_state && integ_->one_step()) {
+    ++stats_.continuations;
+    integ_->resume(t_, x_.data());
+  } else if (same_state && input_jump_estimate() <= opt_.continue_tol) {
+    ++stats_.continuations;
+  } else {
+    reinit_integrator(false);
+  }
   history_key_.clear();  // until this advance completes
   n_warnings_ = 0;
   defer_settle = defer_settle && std::find(stop_on.begin(), stop_on.end(), "impact") != stop_on.end();
@@ -237,17 +244,17 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
     double t_stop = t_end;
     if (next_fc_ < fc.size() && fc[next_fc_].time < t_stop) t_stop = fc[next_fc_].time;
     if (t_stop - t_ > eps) {
-      cv_check(CVodeSetStopTime(cv_->mem, t_stop), "CVodeSetStopTime");
-      sunrealtype tret = t_;
+      double tret = t_;
+      StepEnd end = StepEnd::Interior;
+      std::string failure;
       cb_error_.clear();
-      const int flag = CVode(cv_->mem, t_stop, cv_->y, &tret, CV_ONE_STEP);
-      if (flag < 0) {
+      if (!integ_->step(t_stop, x_.data(), tret, end, failure)) {
         x_ = last_x;
         t_ = last_t;
         load(t_, x_.data());
         std::ostringstream s;
         s.precision(17);
-        s << "integrator failure at t = " << tret << " s (" << CVodeGetReturnFlagName(flag) << ")";
+        s << "integrator failure at t = " << tret << " s (" << failure << ")";
         if (!cb_error_.empty()) s << ": " << cb_error_;
         s << "; the last good state (t = " << last_t << " s) is kept";
         throw IntegratorError(last_t, s.str());
@@ -258,19 +265,18 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
                                   "state (t = " + std::to_string(t_) + " s) is kept");
       }
       t_ = tret;
-      std::copy(N_VGetArrayPointer(cv_->y), N_VGetArrayPointer(cv_->y) + x_.size(), x_.data());
       load(t_, x_.data());
       measure_drift();
       last_t = t_;
       last_x = x_;
-      if (flag == CV_ROOT_RETURN) {
-        cv_check(CVodeGetRootInfo(cv_->mem, found.data()), "CVodeGetRootInfo");
+      if (end == StepEnd::Root) {
+        integ_->root_info(found.data());
         const size_t n_before = out.size();
         if (handle_roots(t_, found.data(), defer_settle) && defer_settle) {
           load(t_, x_.data());
           return out;  // right after the impact map: the caller's new inputs decide the post-impact modes
         }
-        reinit_cvode();
+        reinit_integrator(true);
         last_x = x_;
         for (size_t k = n_before; k < out.size(); ++k)
           if (std::find(stop_on.begin(), stop_on.end(), out[k].kind) != stop_on.end()) {
@@ -279,7 +285,7 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
           }
         continue;
       }
-      if (flag != CV_TSTOP_RETURN) continue;
+      if (end != StepEnd::StopTime) continue;
       t_ = t_stop;
     } else {
       t_ = t_stop;
@@ -292,7 +298,7 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
         log(t_, "friction_change", -1, f.mu, f.patch < 0 ? "all patches" : "patch " + std::to_string(f.patch));
       }
       settle(t_);
-      reinit_cvode();
+      reinit_integrator(true);
       last_x = x_;
     }
   }

@@ -114,14 +114,15 @@ struct Dynamics {
 /// Integrator work since construction (diagnostic): CVODE's counters summed over its restarts, and the number of
 /// constrained-dynamics solves (right-hand sides, root functions, mode consistency passes).
 struct IntegratorStats {
-  long steps = 0;             ///< CVODE steps
-  long rhs_evals = 0;         ///< right-hand side evaluations requested by CVODE
+  long steps = 0;             ///< integrator steps (accepted)
+  long rhs_evals = 0;         ///< right-hand side evaluations requested by the integrator
   long err_test_fails = 0;    ///< local error test failures
   long nonlin_iters = 0;      ///< nonlinear (functional or Newton) iterations
   long nonlin_conv_fails = 0; ///< nonlinear solver convergence failures
   long root_evals = 0;        ///< root function (guard) evaluations
-  long reinits = 0;           ///< CVODE restarts (CVodeReInit: events, mode or state changes, snapshots)
-  long continuations = 0;     ///< advance() calls that continued CVODE's history (only the inputs had changed)
+  long reinits = 0;           ///< integrator restarts (events, mode or state changes, snapshots; method erk: after
+                              ///< an event with the step size kept, see reinit_integrator)
+  long continuations = 0;     ///< advance() calls that continued the integrator (only the inputs had changed)
   long solves = 0;            ///< constrained-dynamics solves computed, any caller
   long solve_reuses = 0;      ///< solves answered by the previous one (identical inputs: see solve_key)
 };
@@ -206,8 +207,8 @@ class HybridPlant {
   /// dynamics; no memo); returns xdot.
   VectorXd eval_rhs(int n);
 
-  // CVODE callbacks (public for the C trampolines).
-  void cvode_message(int code, const char* function, const char* msg);
+  // Integrator callbacks (public for the C trampolines of cvode_glue.cpp and erk_glue.cpp).
+  void integrator_message(int code, const char* function, const char* msg);
   int rhs(double t, const double* x, double* xdot);
   int roots(double t, const double* x, double* g);
 
@@ -247,8 +248,12 @@ class HybridPlant {
   /// The hybrid state that CVODE's history belongs to: serialize() without the inputs (torques, pushes) and the
   /// counters (impacts, drift).
   std::vector<double> continuation_key() const;
-  void init_cvode();
-  void reinit_cvode();
+  void init_integrator();  ///< the integrator the option method names (integrator.hpp)
+  /// Restarts the integrator at (t_, x_). With `state_jumped` (an event or a friction change, the state or the
+  /// right-hand side jumped inside an advance) a one-step method resumes with its step size kept; otherwise,
+  /// and always for CVODE, every history is forgotten (a new state, a snapshot, or an input jump too large
+  /// to continue).
+  void reinit_integrator(bool state_jumped);
   void measure_drift();
   std::vector<Mode> modes() const;
 
@@ -279,7 +284,7 @@ class HybridPlant {
   std::array<Dynamics, kMemo> memo_;                 ///< their results
   int memo_next_ = 0;              ///< the slot the next solve overwrites
   std::vector<double> key_;        ///< scratch
-  IntegratorStats stats_;          ///< counters of finished CVODE runs (before the last restart), and solves
+  IntegratorStats stats_;          ///< restarts, continuations and solves (the integrator keeps its own counters)
   size_t next_fc_ = 0;             ///< next friction change
   std::vector<int> pending_apex_;  ///< points at their apex when a post-impact settle was deferred
   /// continuation_key() at the end of the last completed advance(); empty when CVODE must restart (a snapshot
@@ -289,8 +294,7 @@ class HybridPlant {
   VectorXd guard_udot_;            ///< its udot
   std::string cb_error_;
   int n_warnings_ = 0;             ///< CVODE warnings logged in this advance() (capped)
-  struct Cvode;
-  std::unique_ptr<Cvode> cv_;
+  std::unique_ptr<class Integrator> integ_;
   double weight_ = 1;              ///< m g (N), scale of force guards
 };
 

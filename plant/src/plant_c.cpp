@@ -12,7 +12,7 @@
 //   actuator joint gear_ratio rotor_inertia torque_limit speed_limit
 //   patch    x_min x_max y_min y_max z0 k_x k_y mu
 //   friction_change time mu patch
-//   option   name value          (method, rtol, atol, max_step, init_step, continue_tol, max_num_steps,
+//   option   name value          (method, erk_table, rtol, atol, max_step, init_step, continue_tol, max_num_steps,
 //                                 baumgarte_omega, zeno_speed, zeno_count, zeno_window, gap_tol, vel_tol)
 #include "plant_c.h"
 
@@ -153,6 +153,7 @@ void read_spec(const std::string& path, RobotSpec& robot, TerrainSpec& terrain, 
     } else if (kind == "option") {
       const std::string name = r.word("name");
       if (name == "method") { opt.method = r.word("value"); continue; }
+      if (name == "erk_table") { opt.erk_table = r.word("value"); continue; }
       const double v = r.num("value");
       if (name == "rtol") opt.rtol = v;
       else if (name == "atol") opt.atol = v;

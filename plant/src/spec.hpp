@@ -113,11 +113,14 @@ struct TerrainSpec {
 
 /// Integrator and event options.
 struct Options {
-  std::string method = "adams";   ///< "adams" | "bdf" (CVODE linear multistep family)
+  /// "adams" | "bdf" (CVODE's linear multistep methods) | "erk" (ARKODE's explicit Runge-Kutta pair erk_table:
+  /// a one-step method, every input and event continues at the step size reached; docs/plant.md)
+  std::string method = "adams";
+  std::string erk_table = "dp5";  ///< method erk: "bs3" | "dp5" | "verner6" | "fehlberg8" (erk_glue.cpp)
   double rtol = 1e-8;
   double atol = 1e-9;
   double max_step = 0.0;          ///< s, 0 = unlimited
-  double init_step = 0.0;         ///< s: first step after every restart (CVodeReInit), 0 = CVODE's estimate
+  double init_step = 0.0;         ///< s: first step after every restart, 0 = the integrator's estimate
   /// An advance() after which only the inputs (torques, pushes) changed continues CVODE's history instead of
   /// restarting it when the jump's error estimate h |udot+ - udot-| (CVODE's weighted RMS norm) is at most this;
   /// 0: restart at every advance (see HybridPlant::advance).
