@@ -1,9 +1,9 @@
 // ARKODE glue: the Integrator of the explicit Runge-Kutta pairs (method erk, ARKODE's ERKStep; the pair named
 // by the option erk_table), its set-up from the options, the C trampolines to HybridPlant::rhs, roots and
 // integrator_message, and ERKStep's counters. A one-step method: nothing but the step size carries over from
-// one step to the next, so an input jump or an event needs no restart ramp (resume: ERKStepReset keeps the
-// step size and evaluates the first stage anew at the new inputs; a first-same-as-last stage of the old inputs
-// is never reused).
+// one step to the next, so an input jump needs no restart ramp (resume: ERKStepReset keeps the step size and
+// evaluates the first stage anew at the new inputs; a first-same-as-last stage of the old inputs is never
+// reused). After an event HybridPlant restarts it (ERKStepReInit: the first step estimated anew).
 #include "integrator.hpp"
 
 #include <arkode/arkode_erkstep.h>

@@ -231,7 +231,7 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
   } else if (same_state && input_jump_estimate() <= opt_.continue_tol) {
     ++stats_.continuations;
   } else {
-    reinit_integrator(false);
+    reinit_integrator();
   }
   history_key_.clear();  // until this advance completes
   n_warnings_ = 0;
@@ -276,7 +276,7 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
           load(t_, x_.data());
           return out;  // right after the impact map: the caller's new inputs decide the post-impact modes
         }
-        reinit_integrator(true);
+        reinit_integrator();
         last_x = x_;
         for (size_t k = n_before; k < out.size(); ++k)
           if (std::find(stop_on.begin(), stop_on.end(), out[k].kind) != stop_on.end()) {
@@ -298,7 +298,7 @@ std::vector<Event> HybridPlant::advance(double t_end, const std::vector<std::str
         log(t_, "friction_change", -1, f.mu, f.patch < 0 ? "all patches" : "patch " + std::to_string(f.patch));
       }
       settle(t_);
-      reinit_integrator(true);
+      reinit_integrator();
       last_x = x_;
     }
   }

@@ -120,8 +120,7 @@ struct IntegratorStats {
   long nonlin_iters = 0;      ///< nonlinear (functional or Newton) iterations
   long nonlin_conv_fails = 0; ///< nonlinear solver convergence failures
   long root_evals = 0;        ///< root function (guard) evaluations
-  long reinits = 0;           ///< integrator restarts (events, mode or state changes, snapshots; method erk: after
-                              ///< an event with the step size kept, see reinit_integrator)
+  long reinits = 0;           ///< integrator restarts (events, mode or state changes, snapshots, large input jumps)
   long continuations = 0;     ///< advance() calls that continued the integrator (only the inputs had changed)
   long solves = 0;            ///< constrained-dynamics solves computed, any caller
   long solve_reuses = 0;      ///< solves answered by the previous one (identical inputs: see solve_key)
@@ -249,11 +248,12 @@ class HybridPlant {
   /// counters (impacts, drift).
   std::vector<double> continuation_key() const;
   void init_integrator();  ///< the integrator the option method names (integrator.hpp)
-  /// Restarts the integrator at (t_, x_). With `state_jumped` (an event or a friction change, the state or the
-  /// right-hand side jumped inside an advance) a one-step method resumes with its step size kept; otherwise,
-  /// and always for CVODE, every history is forgotten (a new state, a snapshot, or an input jump too large
-  /// to continue).
-  void reinit_integrator(bool state_jumped);
+  /// Restarts the integrator at (t_, x_), every history and the step size forgotten (CVODE at order 1): after an
+  /// event, a friction change, a new state, a snapshot, or an input jump too large for CVODE to continue. (A
+  /// one-step method resumes at its step size after an input jump alone, see advance; after an event it restarts
+  /// too: a step of the size reached before the event can step over a guard that changes sign twice within it,
+  /// e.g. a slip that stops right after it started.)
+  void reinit_integrator();
   void measure_drift();
   std::vector<Mode> modes() const;
 

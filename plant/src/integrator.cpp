@@ -67,10 +67,9 @@ IntegratorStats HybridPlant::integrator_stats() const {
   return s;
 }
 
-void HybridPlant::reinit_integrator(bool state_jumped) {
+void HybridPlant::reinit_integrator() {
   ++stats_.reinits;
-  if (state_jumped && integ_->one_step()) integ_->resume(t_, x_.data());
-  else integ_->restart(t_, x_.data());
+  integ_->restart(t_, x_.data());
 }
 
 // A continued step after a jump of the inputs integrates the new udot with the Adams weights of the old history:

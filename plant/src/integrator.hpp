@@ -21,8 +21,8 @@ enum class StepEnd { Interior, StopTime, Root };
 class Integrator {
  public:
   virtual ~Integrator() = default;
-  /// A one-step method carries nothing from one step to the next but its step size: after an input jump or an
-  /// event it resumes from the new state at the step size reached (resume), with no restart ramp.
+  /// A one-step method carries nothing from one step to the next but its step size: after an input jump it
+  /// resumes at the step size reached (resume), with no restart ramp and no estimate of the jump.
   virtual bool one_step() const = 0;
   /// Forgets every history (CVODE: order 1; both: the first step as the option init_step says) and starts
   /// from (t, y).
