@@ -118,3 +118,25 @@ def test_outputs_consistent_with_contact_modes(session):
         if r["mode_right_foot"] == 0:
             assert r["F_n_right_foot"] == 0.0
         assert np.isfinite(r["friction_ratio"]) and r["friction_ratio"] <= 1.0 + 1e-9
+
+
+def test_method_parameter_runs_the_one_step_method_as_the_python_plant(session):
+    """The Integer parameter method = 2 runs the plant's explicit Runge-Kutta pair (plant option method "erk"):
+    four of the random RABBIT drops (touchdowns, impacts, stairs) give every output bit for bit as plant.Plant with
+    method "erk" driven the same way, and differ from the default method's run; a method outside 0..2 is refused
+    (fmi2Error: its declared range)."""
+    from fmus.plant_rabbit import declaration as rabbit
+    rng = np.random.default_rng(7)
+    differs = False
+    for case in rabbit.random_cases(rng, 4):
+        case.params.pop("init_step", None)
+        erk = type(case)(dict(case.params, method=2), case.inputs, case.h, case.start_time)
+        got = session.run_case(erk)
+        assert got == rabbit.reference(erk)
+        differs = differs or got != session.run_case(case)
+    assert differs
+    with pytest.raises(FMURunError, match=r"fmi2SetInteger returned Error") as exc:
+        session.start({"method": 3})
+    assert exc.value.status == 3
+    session.start({})
+    session.step(0.01)
