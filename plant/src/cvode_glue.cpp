@@ -28,7 +28,8 @@ void cv_err(int code, const char*, const char* function, char* msg, void* ud) {
 #endif
 
 void cv_check(int flag, const char* what) {
-  if (flag < 0) throw std::runtime_error(std::string("CVODE ") + what + " failed: " + CVodeGetReturnFlagName(flag));
+  if (flag < 0)
+    throw std::runtime_error(std::string("CVODE ") + what + " failed: " + flag_name(CVodeGetReturnFlagName, flag));
 }
 
 class Cvode : public Integrator {
@@ -83,7 +84,12 @@ class Cvode : public Integrator {
     sunrealtype tret = t;
     const int flag = CVode(mem_, t_stop, s_.y, &tret, CV_ONE_STEP);
     t = tret;
-    return s_.finish(flag, CVodeGetReturnFlagName(flag), y, end, failure);
+    if (flag < 0) {
+      failure = flag_name(CVodeGetReturnFlagName, flag);
+      return false;
+    }
+    s_.finish(flag, y, end);
+    return true;
   }
   void root_info(int* found) override { cv_check(CVodeGetRootInfo(mem_, found), "CVodeGetRootInfo"); }
   double next_step() override {

@@ -35,7 +35,8 @@ void erk_err(int code, const char*, const char* function, char* msg, void* ud) {
 #endif
 
 void ark_check(int flag, const char* what) {
-  if (flag < 0) throw std::runtime_error(std::string("ARKODE ") + what + " failed: " + ERKStepGetReturnFlagName(flag));
+  if (flag < 0)
+    throw std::runtime_error(std::string("ARKODE ") + what + " failed: " + flag_name(ERKStepGetReturnFlagName, flag));
 }
 
 /// The pairs offered (option erk_table): name, ARKODE table, orders.
@@ -102,7 +103,12 @@ class Erk : public Integrator {
     sunrealtype tret = t;
     const int flag = ERKStepEvolve(mem_, t_stop, s_.y, &tret, ARK_ONE_STEP);
     t = tret;
-    return s_.finish(flag, ERKStepGetReturnFlagName(flag), y, end, failure);
+    if (flag < 0) {
+      failure = flag_name(ERKStepGetReturnFlagName, flag);
+      return false;
+    }
+    s_.finish(flag, y, end);
+    return true;
   }
   void root_info(int* found) override { ark_check(ERKStepGetRootInfo(mem_, found), "ERKStepGetRootInfo"); }
   double next_step() override {

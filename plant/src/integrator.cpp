@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <string>
 
 namespace plant {
@@ -32,15 +33,17 @@ SunState::~SunState() {
 
 void SunState::load(const double* v) { std::copy(v, v + n, N_VGetArrayPointer(y)); }
 
-bool SunState::finish(int flag, const char* flag_name, double* out, StepEnd& end, std::string& failure) const {
+void SunState::finish(int flag, double* out, StepEnd& end) const {
   static_assert(CV_TSTOP_RETURN == ARK_TSTOP_RETURN && CV_ROOT_RETURN == ARK_ROOT_RETURN, "flags differ");
-  if (flag < 0) {
-    failure = flag_name;
-    return false;
-  }
   std::copy(N_VGetArrayPointer(y), N_VGetArrayPointer(y) + n, out);
   end = flag == CV_ROOT_RETURN ? StepEnd::Root : flag == CV_TSTOP_RETURN ? StepEnd::StopTime : StepEnd::Interior;
-  return true;
+}
+
+std::string flag_name(char* (*get_name)(long), int flag) {
+  char* s = get_name(flag);
+  const std::string out = s ? s : "unknown flag " + std::to_string(flag);
+  free(s);
+  return out;
 }
 
 void HybridPlant::init_integrator() {

@@ -79,13 +79,17 @@ struct SunState {
   SunState(const SunState&) = delete;
   SunState& operator=(const SunState&) = delete;
   void load(const double* y);  ///< y (n values) into the vector
-  /// After a step that returned `flag` (CVODE's and ARKODE's flags agree: < 0 failure, 1 stop time, 2 root):
-  /// the vector into y and how the step ended; false (and the flag's name) on failure.
-  bool finish(int flag, const char* flag_name, double* y, StepEnd& end, std::string& failure) const;
+  /// After a step that returned `flag` >= 0 (CVODE's and ARKODE's flags agree: 1 stop time, 2 root): the vector
+  /// into y and how the step ended.
+  void finish(int flag, double* y, StepEnd& end) const;
   int n;
   SUNContext ctx = nullptr;
   N_Vector y = nullptr;
 };
+
+/// The name of a SUNDIALS return flag from `get_name` (CVodeGetReturnFlagName, ERKStepGetReturnFlagName: they
+/// return a string the caller frees).
+std::string flag_name(char* (*get_name)(long), int flag);
 
 /// CVODE, method adams (functional iteration) or bdf (dense Newton); cvode_glue.cpp.
 std::unique_ptr<Integrator> make_cvode(HybridPlant& plant, const Options& opt, int n, double t, const double* y,
