@@ -96,6 +96,12 @@ def _incline(axis: str, start: float, deg: float, mu: float = 1.0) -> tuple:
 #: margin, told 0.55 bounds the ALIP ratio by 0.31 and binds it, told 1.0 (0.56) does not.
 R4_MU = 0.55
 
+#: The plant FMU's integrator in every walk (plant FMU parameter ``method``: 2 = ARKODE's explicit Runge-Kutta pair
+#: dp5, a one-step method; docs/plant.md, "A one-step method"). Measured on a 2 s replay of the flat walk's plant
+#: inputs against an Adams run at rtol 1e-11: error 2.1e-4 at 2 s against the default Adams' 0.087, with 1.75 times
+#: fewer solves (the walking law's torques jump at every 1 ms input, and Adams restarts at order 1 after each).
+PLANT_METHOD = 2
+
 #: The ALIP-MPC's friction margin in R3 and R4 (alip_mpc.fmu ``mu_margin``: the slip bounds (3.20) use mu / 1.8),
 #: the under-approximated mu the thesis recommends after (3.20), sized by measurement: on the flat walk
 #: (cassie_walk_flat, 10 s, single support 50 ms after each touchdown on) the stance foot's largest point friction
@@ -272,7 +278,7 @@ def scenario_text(w: Walk) -> str:
     sin_half = math.sin(TILT_RAD / 2.0)
     slip_events = "".join(f'[[events]]\nsignal = "plant.mode_{c}"\nkind = "slip"\non = "equals"\nvalue = 2.0\n'
                           for c in ("left_toe", "left_heel", "right_toe", "right_heel"))
-    return f"""# Cassie walks {w.title}: plant_cassie.fmu (Simbody + CVODE, 1 kHz
+    return f"""# Cassie walks {w.title}: plant_cassie.fmu (Simbody + ARKODE dp5, 1 kHz
 # communication), walking_cassie.fmu (virtual constraints (3.22)/(3.23), IK, joint PD; 1 kHz) and {fp_doc}. Gauss-Seidel order MPC -> walking -> plant: the MPC reads the walking
 # law's ALIP state of the last base step, the law uses the newest foot placement. The plant starts at the static standing equilibrium on
 # its terrain (residual below {RESIDUAL_BOUND:.0e}); the commands ramp from 0 over {ramp_s} s; {told}.
@@ -292,7 +298,7 @@ order = ["controller", "walking", "plant"]
 fmu = "plant_cassie.fmu"
 role = "plant"
 terrain_parameters = {"false" if flat else "true"}
-parameters = {{ {plant_terrain}{q0} }}
+parameters = {{ {plant_terrain}method = {PLANT_METHOD}, {q0} }}
 
 [components.walking]
 fmu = "walking_cassie.fmu"
