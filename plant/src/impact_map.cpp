@@ -11,8 +11,6 @@ namespace plant {
 
 namespace {
 constexpr double kCaptureSpeed = 1e-4;  ///< m/s: capture below this separation speed (see impact_map)
-constexpr double kSlipAlignTol = 1e-9;  ///< slip direction against v^+_t to this (unit vectors' distance)
-constexpr int kSlipAlignPasses = 50;    ///< fixed-point passes of the slip directions per active-set solve
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------- impacts
@@ -154,77 +152,29 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     im[i] = Mode::Slip;
     sdir[i] = -(Pt[i][0] * t1[i] + Pt[i][1] * t2[i]).normalized();
   };
-  // Coulomb's law at the impulse level (maximal dissipation): a slipping impulse -mu P_n s opposes the point's
-  // post-impact sliding velocity, s = v^+_t / |v^+_t|. Then P^T v^+ = -sum mu P_n |v^+_t| <= 0 (P_n v^+_n = 0 on the
-  // normal rows, v^+ = 0 on the sticking and loop rows), and T^+ - T^- = P^T v^+ - 1/2 P^T W P <= 0. The direction
-  // against the sticking impulse (above) is only the first guess: with the other points of the impact it need not
-  // oppose v^+_t, and then the friction impulse pushes the point along its sliding (Digit's PD drop gained up to
-  // 1e-7 of T- that way). The directions of the pushing slipping points are solved for, with S and the modes fixed:
-  // the angles theta in the tangent plane with n . (s x v^+_t) / |v^+_t| = 0 and s . v^+_t > 0, by Newton's method
-  // (finite-difference Jacobian; each residual is one solve of S), a direction pointing more than 90 degrees off
-  // v^+_t jumping to it first. Returns whether a direction changed; S is solved with the new directions.
+  // Coulomb friction dissipates: T^+ - T^- = P^T v^+ - 1/2 P^T W P, and P^T v^+ = sum over the slipping points of
+  // P_t . v^+_t (P_n v^+_n = 0 on the normal rows, v^+ = 0 on the sticking and loop rows), <= 0 as long as no slipping
+  // impulse -mu P_n s pushes its point along its post-impact sliding. The direction against the sticking impulse
+  // (slip_on_cone) need not do that with the other points of the impact: Digit's PD drop gained up to 1e-7 of T-
+  // that way (t = 0.3317 s: an impacting corner, P_t . v^+_t = +6.1e-8 J). A pushing slipping point whose friction
+  // does positive work, s . v^+_t < 0, is left frictionless, the active set's fallback (listed and logged as such);
+  // returns whether there was one, S then solved again. (Tried and dropped: solving its direction s = v^+_t / |v^+_t|
+  // by Newton's method on its angle, and sticking it again where no such direction exists: Digit's 1 s PD drop then
+  // had 16 Zeno events and a point 1.6 mm deep, against none.)
   auto velocity_t = [&](int i) {
     const Vector3d vp = J.middleRows(3 * i, 3) * up;
     return Vector3d(vp - n[i] * n[i].dot(vp));
   };
-  auto align_slips = [&]() {
-    std::vector<int> ids;
+  auto drop_pushing_friction = [&]() {
+    bool any = false;
     for (int i = 0; i < nc; ++i)
       if (inS[i] && im[i] == Mode::Slip && sdir[i].norm() > 0 && Pn[i] > 0 && velocity_t(i).norm() > opt_.vel_tol &&
-          sdir[i].dot(velocity_t(i)) < 0)
-        ids.push_back(i);
-    const int m = int(ids.size());
-    if (m == 0) return false;
-    VectorXd th(m), th0(m);
-    for (int k = 0; k < m; ++k) th[k] = std::atan2(sdir[ids[k]].dot(t2[ids[k]]), sdir[ids[k]].dot(t1[ids[k]]));
-    th0 = th;
-    auto residual = [&](const VectorXd& a, VectorXd& f, int& off) {  // off: a point whose s . v^+_t < 0, or -1
-      for (int k = 0; k < m; ++k) sdir[ids[k]] = std::cos(a[k]) * t1[ids[k]] + std::sin(a[k]) * t2[ids[k]];
-      solve_set();
-      off = -1;
-      for (int k = 0; k < m; ++k) {
-        const int i = ids[k];
-        const Vector3d vt = velocity_t(i);
-        const double nv = vt.norm();
-        f[k] = nv > opt_.vel_tol ? n[i].dot(sdir[i].cross(vt)) / nv : 0.0;
-        if (nv > opt_.vel_tol && sdir[i].dot(vt) < 0) off = k;
+          sdir[i].dot(velocity_t(i)) < 0) {
+        sdir[i].setZero();
+        any = true;
       }
-    };
-    VectorXd f(m), fh(m), ft(m);
-    MatrixXd Jf(m, m);
-    int off = -1, offh = -1;
-    residual(th, f, off);
-    for (int pass = 0; pass < kSlipAlignPasses; ++pass) {
-      if (off >= 0) {  // more than 90 degrees off: s = v^+_t / |v^+_t|
-        const Vector3d vt = velocity_t(ids[off]);
-        th[off] = std::atan2(vt.dot(t2[ids[off]]), vt.dot(t1[ids[off]]));
-        residual(th, f, off);
-        continue;
-      }
-      if (f.lpNorm<Eigen::Infinity>() <= kSlipAlignTol) break;
-      const double h = 1e-7;
-      for (int k = 0; k < m; ++k) {
-        VectorXd a = th; a[k] += h;
-        residual(a, fh, offh);
-        Jf.col(k) = (fh - f) / h;
-      }
-      VectorXd d = -Jf.completeOrthogonalDecomposition().solve(f);
-      if (d.lpNorm<Eigen::Infinity>() > 0.5) d *= 0.5 / d.lpNorm<Eigen::Infinity>();
-      double step = 1.0;
-      for (int ls = 0; ls < 8; ++ls, step *= 0.5) {  // backtracking on |f|
-        residual(th + step * d, ft, offh);
-        if (ft.norm() < f.norm() || ls == 7) break;
-      }
-      th += step * d;
-      f = ft; off = offh;
-    }
-    residual(th, f, off);
-    // no such direction with this set and these modes: the point is left frictionless (the fallback, listed)
-    bool fallback = false;
-    for (int k = 0; k < m; ++k)
-      if (sdir[ids[k]].dot(velocity_t(ids[k])) < 0) { sdir[ids[k]].setZero(); fallback = true; }
-    if (fallback) solve_set();
-    return fallback || (th - th0).lpNorm<Eigen::Infinity>() > 0;
+    if (any) solve_set();
+    return any;
   };
   solve_set();
   std::vector<double> x = Pn;   // the current feasible normal impulses (P_n >= 0 off the kept points)
@@ -234,8 +184,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   // It is passed over until the set or the modes change, so that another violated point enters; e.g. two corners
   // of a rolling sole edge approach equally fast (a tie within rounding) and only one of them can enter first.
   std::vector<char> blocked(nc, 0);
-  int align_passes = 0;
-  const int max_it = 20 * nc + 20 + kSlipAlignPasses;
+  const int max_it = 21 * nc + 20;
   for (int it = 0; it < max_it; ++it) {
     R.iterations = it + 1;
     // 1. entering: the point of K outside S whose row is violated most (v^+_n < target)
@@ -254,12 +203,11 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       }
       x[enter] = 0.0;
     } else {
-      // 2. converged normal problem: a sticking impulse outside the cone becomes a slipping impact on it, and the
-      // slipping impulses oppose their points' post-impact sliding (align_slips)
+      // 2. converged normal problem: a sticking impulse outside the cone becomes a slipping impact on it, and no
+      // slipping impulse pushes its point along its sliding (drop_pushing_friction)
       const int worst = worst_outside_cone();
       if (worst >= 0) slip_on_cone(worst);
-      else if (align_passes >= kSlipAlignPasses || !align_slips()) break;  // converged
-      else ++align_passes;
+      else if (!drop_pushing_friction()) break;  // converged
       std::fill(blocked.begin(), blocked.end(), 0);
     }
     // 3. solve S; while the solution pulls at a point, cut the step from x at the first impulse reaching zero
@@ -315,7 +263,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     }
     if (captured) {
       solve_set();
-      for (int pass = 0; pass < 2 * nc + kSlipAlignPasses; ++pass) {
+      for (int pass = 0; pass < 3 * nc; ++pass) {
         // a captured point held by a (small) pulling impulse gets no friction from it: frictionless. So does a
         // point of S that the capture's rows make pull: it is held by the capture too (listed as captured), and
         // a pulling slipping impulse -mu P_n s with P_n < 0 would push it along its sliding (Digit's PD drop,
@@ -334,13 +282,19 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
         }
         const int worst = worst_outside_cone();
         if (worst >= 0) slip_on_cone(worst);
-        else if (!align_slips()) break;
+        else if (!drop_pushing_friction()) break;
         solve_set();
       }
+      double scale = 1e-300;
+      for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
+      for (int i = 0; i < nc; ++i)  // a frictionless point of S that the capture makes pull: held by it too
+        if (inS[i] && !keep[i] && Pn[i] < -1e-10 * scale &&
+            std::find(R.captured.begin(), R.captured.end(), i) == R.captured.end())
+          R.captured.push_back(i);
     }
   }
-  // A slipping impulse whose direction the fixed point above did not settle, and whose friction would push its point
-  // along its post-impact sliding, is left frictionless (the active set's fallback, listed below): T^+ <= T^-.
+  // A slipping impulse whose friction still pushes its point along its post-impact sliding (the capture's passes ran
+  // out) is left frictionless (the active set's fallback, listed below): T^+ <= T^-.
   for (int pass = 0; pass < nc; ++pass) {
     int bad = -1;
     for (int i = 0; i < nc; ++i)
