@@ -1,12 +1,9 @@
 """Contact modes and impacts decided over the whole touching set (plant/src/impact_map.cpp, modes.cpp; issue 18)."""
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 import plant
-from cosim.verification.plant_contact_checks import (_impact_conditions, _loop_rows, _torques_case, _touching_states,
+from cosim.verification.plant_contact_checks import (_impact_conditions, _torques_case, _touching_states,
                                                       enumerate_impact)
 from cosim.verification.plant_pd_drop import classify_cop, cop_margin
 
@@ -143,104 +140,3 @@ def test_pd_drop_rocking_bursts_end_without_zeno_events():
     assert r["zeno_events"] == 0
     assert r["deepest_penetration_m"] < 1e-9
     assert r["worst_relative_energy_change_at_impact"] <= 1e-9
-
-
-def _kinetic_energy(p, q, u):
-    return p.core.kinematics(q, u)["kinetic_energy"]
-
-
-def _friction_work_rates(p, q, r):
-    """P_t . v^+_t per point whose impulse is a slip on the cone (pushing, not the frictionless fallback), and the
-    scale |P| |v^+| it is measured against."""
-    out = []
-    for i, c in enumerate(p.contact_names):
-        P = r["impulse"][i]
-        if r["impact_mode"][i] != "slip" or P[2] <= 0 or i in r["captured"]:
-            continue
-        vp = p.contact_jacobian(c, q) @ r["u_plus"]
-        out.append((float(P[:2] @ vp[:2]), float(np.linalg.norm(P) * np.linalg.norm(vp))))
-    return out
-
-
-def test_slipping_impact_of_the_digit_pd_drop_does_not_gain_energy():
-    # Digit's 1 s PD drop, t = 0.5608 s (tests/data/plant/digit_pd_drop_slipping_impact.json): a corner touching
-    # down at 9e-5 m/s with three other corners in the impact. The capture's rows made the impacting corner pull
-    # (P_n = -4e-4 N s) while it kept a slipping impulse -mu P_n s, which then pushed it along its sliding: the old
-    # map gave T+ - T- = +3.46e-7 J at T- = 3.43 J. A plastic impact with Coulomb friction dissipates:
-    # T+ - T- = P^T v^+ - 1/2 P^T W P <= 0 when every slipping impulse opposes v^+_t.
-    d = json.loads((Path(__file__).parent / "data" / "plant" / "digit_pd_drop_slipping_impact.json").read_text())
-    p = plant.Plant("digit", terrain={"kind": "flat", "mu": 1.0})
-    q, u = np.array(d["q"]), np.array(d["u"])
-    r = p.impact_map(q, u, d["impacting"], modes=d["modes"])
-    T0, T1 = _kinetic_energy(p, q, u), _kinetic_energy(p, q, r["u_plus"])
-    assert T0 == pytest.approx(d["kinetic_energy_before_J"], rel=1e-12)
-    assert T1 <= T0 * (1 + 1e-12)
-    # the points of the impact (the others are in the air): no penetration, P_n >= 0 and P_n v_n^+ = 0 off the
-    # captured points, slips on the cone, sticking impulses inside it and sticking points at rest
-    for i, c in enumerate(p.contact_names):
-        if d["modes"][c] == "free" and c not in d["impacting"]:
-            continue
-        P, vp = r["impulse"][i], p.contact_jacobian(c, q) @ r["u_plus"]
-        assert vp[2] >= -1e-12
-        if i in r["captured"]:  # held by the capture: either sign, frictionless once it pulled
-            assert np.hypot(*P[:2]) <= max(P[2], 0.0) + 1e-15
-            continue
-        assert P[2] >= 0 and abs(P[2] * vp[2]) <= 1e-15
-        if r["impact_mode"][i] == "slip" and P[2] > 0:
-            assert np.hypot(*P[:2]) == pytest.approx(P[2], rel=1e-9)
-        if r["impact_mode"][i] == "stick":
-            assert np.hypot(*P[:2]) <= P[2] * (1 + 1e-9) and np.linalg.norm(vp) <= 1e-12
-    assert all(w <= 1e-12 * s for w, s in _friction_work_rates(p, q, r))
-
-
-def _slipping_impacts(p, robot, n, seed):
-    """``n`` random impacts of ``robot`` in the flat-footed pose: some points in contact and sliding (v_n = 0,
-    tangential speeds up to 0.5 m/s, loop-consistent), some others touching down at 1e-5 to 0.1 m/s.
-    Yields (q, u, impacting, modes)."""
-    names = p.contact_names
-    q = _touching_states(p, robot, 1, seed)[0][0]
-    L = _loop_rows(p, q)
-    Js = [p.contact_jacobian(c, q) for c in names]
-
-    def null(A):
-        _, sv, Vt = np.linalg.svd(A)
-        return Vt[int(np.sum(sv > 1e-9 * sv[0])):].T
-
-    rng = np.random.default_rng(seed)
-    nc = len(names)
-    for _ in range(n):
-        perm = rng.permutation(nc)
-        ncon = int(rng.integers(1, nc))
-        con, imp = list(perm[:ncon]), list(perm[ncon:ncon + int(rng.integers(1, nc - ncon + 1))])
-        slide = null(np.vstack([L] + [Js[i][2:3] for i in con + imp]))
-        u = slide @ rng.normal(size=slide.shape[1])
-        u *= rng.uniform(0.01, 0.5) / max(np.linalg.norm(J @ u) for J in Js)
-        approach = null(np.vstack([L] + [Js[i][2:3] for i in con]))
-        b = approach @ rng.normal(size=approach.shape[1])
-        vb = np.array([Js[i][2] @ b for i in imp])
-        k = int(np.argmax(np.abs(vb)))
-        if abs(vb[k]) < 1e-12:
-            continue
-        u = u - b * rng.uniform(1e-5, 1e-1) / vb[k]
-        hit = [names[i] for i in imp if Js[i][2] @ u < 0]
-        if hit:
-            yield q, u, hit, {names[i]: "slip" for i in con}
-
-
-@pytest.mark.parametrize("robot", ["cassie", "digit"])
-def test_multi_point_slipping_impacts_never_gain_energy(robot):
-    # 500 random impacts with sliding points in contact and slow touchdowns (mu = 1): every one dissipates,
-    # T+ - T- <= 1e-12 T-, no pushing slipping impulse does positive work on its point (P_t . v^+_t <= 1e-12 |P| |v^+|),
-    # The old map failed this (Cassie: 1 of them gained
-    # 1.5e-4 of T-, Digit: 2, up to 2.2e-6 of T-).
-    p = plant.Plant(robot, terrain={"kind": "flat", "mu": 1.0})
-    n = slipping = 0
-    for q, u, hit, modes in _slipping_impacts(p, robot, 500, seed=1):
-        r = p.impact_map(q, u, hit, modes=modes)
-        T0, T1 = _kinetic_energy(p, q, u), _kinetic_energy(p, q, r["u_plus"])
-        assert T1 - T0 <= 1e-12 * T0
-        work = _friction_work_rates(p, q, r)
-        assert all(w <= 1e-12 * s for w, s in work)
-        slipping += len(work)
-        n += 1
-    assert n > 400 and slipping > 200

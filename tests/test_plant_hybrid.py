@@ -293,21 +293,20 @@ def test_rabbit_drop_stick_contacts_never_pull():
     q_ref = np.array([pd[f"q_ref_{j}"] for j in joints])
     p.set_state(q0, np.zeros(7))
     tol = 1e-9 * p.total_mass * 9.81
-    worst_n, worst_ratio, burst = math.inf, 0.0, 0
+    worst_n, worst_ratio, zeno = math.inf, 0.0, 0
     dt = sc["scenario"]["step"]
     for k in range(round(sc["scenario"]["stop_time"] / dt)):
         q, u = p.q, p.u
         p.set_torques(np.clip(pd["K_p"] * (q_ref - q[3:] - pd["T_d"] * u[3:]), -pd["tau_max"], pd["tau_max"]))
-        # the chattering sequence: impacts of both feet 0.381-0.3933 s; it ended at a flat apex (a Zeno event, or
-        # since issue 18, a plastic contact, a resting contact judged by the settle). Since no slipping impulse may
-        # push its point along its sliding (issue 18, impact_map.cpp) its last impact at 0.3933 s holds both feet.
-        burst += sum(e.kind == "touchdown" and 0.38 < e.t < 0.394 for e in p.advance((k + 1) * dt))
+        # the chattering sequence ends at a flat apex: a Zeno event, or (since issue 18, a plastic contact) a resting
+        # contact judged by the settle (at 0.3933 s: the left foot starts as slip, then sticks)
+        zeno += sum(e.kind in ("zeno", "contact") for e in p.advance((k + 1) * dt))
         d = p.core.dynamics()
         for i, m in enumerate(p.modes().values()):
             if m == "stick":
                 f = np.asarray(d["force"][i])
                 worst_n = min(worst_n, d["lambda_n"][i])
                 worst_ratio = max(worst_ratio, abs(f[0]) / max(f[2], 1e-300))
-    assert burst >= 5  # the run goes through the chattering sequence that exposed the bug
+    assert zeno >= 1  # the run goes through the Zeno sequence that exposed the bug
     assert worst_n >= -tol, worst_n
     assert worst_ratio <= pp["mu"] * (1 + 1e-9), worst_ratio

@@ -152,30 +152,6 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     im[i] = Mode::Slip;
     sdir[i] = -(Pt[i][0] * t1[i] + Pt[i][1] * t2[i]).normalized();
   };
-  // Coulomb friction dissipates: T^+ - T^- = P^T v^+ - 1/2 P^T W P, and P^T v^+ = sum over the slipping points of
-  // P_t . v^+_t (P_n v^+_n = 0 on the normal rows, v^+ = 0 on the sticking and loop rows), <= 0 as long as no slipping
-  // impulse -mu P_n s pushes its point along its post-impact sliding. The direction against the sticking impulse
-  // (slip_on_cone) need not do that with the other points of the impact: Digit's PD drop gained up to 1e-7 of T-
-  // that way (t = 0.3317 s: an impacting corner, P_t . v^+_t = +6.1e-8 J). A pushing slipping point whose friction
-  // does positive work, s . v^+_t < 0, is left frictionless, the active set's fallback (listed and logged as such);
-  // returns whether there was one, S then solved again. (Tried and dropped: solving its direction s = v^+_t / |v^+_t|
-  // by Newton's method on its angle, and sticking it again where no such direction exists: Digit's 1 s PD drop then
-  // had 16 Zeno events and a point 1.6 mm deep, against none.)
-  auto velocity_t = [&](int i) {
-    const Vector3d vp = J.middleRows(3 * i, 3) * up;
-    return Vector3d(vp - n[i] * n[i].dot(vp));
-  };
-  auto drop_pushing_friction = [&]() {
-    bool any = false;
-    for (int i = 0; i < nc; ++i)
-      if (inS[i] && im[i] == Mode::Slip && sdir[i].norm() > 0 && Pn[i] > 0 && velocity_t(i).norm() > opt_.vel_tol &&
-          sdir[i].dot(velocity_t(i)) < 0) {
-        sdir[i].setZero();
-        any = true;
-      }
-    if (any) solve_set();
-    return any;
-  };
   solve_set();
   std::vector<double> x = Pn;   // the current feasible normal impulses (P_n >= 0 off the kept points)
   std::vector<int> entries(nc, 0);
@@ -184,7 +160,7 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
   // It is passed over until the set or the modes change, so that another violated point enters; e.g. two corners
   // of a rolling sole edge approach equally fast (a tie within rounding) and only one of them can enter first.
   std::vector<char> blocked(nc, 0);
-  const int max_it = 21 * nc + 20;
+  const int max_it = 20 * nc + 20;
   for (int it = 0; it < max_it; ++it) {
     R.iterations = it + 1;
     // 1. entering: the point of K outside S whose row is violated most (v^+_n < target)
@@ -203,11 +179,10 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
       }
       x[enter] = 0.0;
     } else {
-      // 2. converged normal problem: a sticking impulse outside the cone becomes a slipping impact on it, and no
-      // slipping impulse pushes its point along its sliding (drop_pushing_friction)
+      // 2. converged normal problem: a sticking impulse outside the cone becomes a slipping impact on it
       const int worst = worst_outside_cone();
-      if (worst >= 0) slip_on_cone(worst);
-      else if (!drop_pushing_friction()) break;  // converged
+      if (worst < 0) break;  // converged
+      slip_on_cone(worst);
       std::fill(blocked.begin(), blocked.end(), 0);
     }
     // 3. solve S; while the solution pulls at a point, cut the step from x at the first impulse reaching zero
@@ -263,47 +238,18 @@ ImpactResult HybridPlant::impact_map(const VectorXd& q, const VectorXd& u, const
     }
     if (captured) {
       solve_set();
-      for (int pass = 0; pass < 3 * nc; ++pass) {
-        // a captured point held by a (small) pulling impulse gets no friction from it: frictionless. So does a
-        // point of S that the capture's rows make pull: it is held by the capture too (listed as captured), and
-        // a pulling slipping impulse -mu P_n s with P_n < 0 would push it along its sliding (Digit's PD drop,
-        // t = 0.5608 s: an impacting corner at -4e-4 N s, T+ - T- = +3.5e-7 J).
-        double scale = 1e-300;
-        for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
+      for (int pass = 0; pass < 2 * nc; ++pass) {
+        // a captured point held by a (small) pulling impulse gets no friction from it: frictionless
         int pull = -1;
-        for (int i = 0; i < nc; ++i) {
-          const bool cap = std::find(R.captured.begin(), R.captured.end(), i) != R.captured.end();
-          if (inS[i] && !keep[i] && Pn[i] < (cap ? 0.0 : -1e-10 * scale) &&
-              !(im[i] == Mode::Slip && sdir[i].norm() == 0)) { pull = i; break; }
-        }
-        if (pull >= 0) {
-          if (std::find(R.captured.begin(), R.captured.end(), pull) == R.captured.end()) R.captured.push_back(pull);
-          im[pull] = Mode::Slip; sdir[pull].setZero(); solve_set(); continue;
-        }
+        for (int i : R.captured)
+          if (Pn[i] < 0 && !(im[i] == Mode::Slip && sdir[i].norm() == 0)) { pull = i; break; }
+        if (pull >= 0) { im[pull] = Mode::Slip; sdir[pull].setZero(); solve_set(); continue; }
         const int worst = worst_outside_cone();
-        if (worst >= 0) slip_on_cone(worst);
-        else if (!drop_pushing_friction()) break;
+        if (worst < 0) break;
+        slip_on_cone(worst);
         solve_set();
       }
-      double scale = 1e-300;
-      for (int i = 0; i < nc; ++i) scale = std::max(scale, std::abs(Pn[i]));
-      for (int i = 0; i < nc; ++i)  // a frictionless point of S that the capture makes pull: held by it too
-        if (inS[i] && !keep[i] && Pn[i] < -1e-10 * scale &&
-            std::find(R.captured.begin(), R.captured.end(), i) == R.captured.end())
-          R.captured.push_back(i);
     }
-  }
-  // A slipping impulse whose friction still pushes its point along its post-impact sliding (the capture's passes ran
-  // out) is left frictionless (the active set's fallback, listed below): T^+ <= T^-.
-  for (int pass = 0; pass < nc; ++pass) {
-    int bad = -1;
-    for (int i = 0; i < nc; ++i)
-      if (inS[i] && im[i] == Mode::Slip && sdir[i].norm() > 0 && velocity_t(i).norm() > opt_.vel_tol &&
-          Pn[i] * sdir[i].dot(velocity_t(i)) < 0)
-        bad = i;
-    if (bad < 0) break;
-    sdir[bad].setZero();
-    solve_set();
   }
   for (int i = 0; i < nc; ++i)
     if (!inS[i] && !closed[i] && pre[i] != Mode::Free && enabled_[i]) R.released.push_back(i);
