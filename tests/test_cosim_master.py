@@ -177,7 +177,7 @@ EXPECTED_EARLY_STOP = {
     "cassie_r2_lateral_slope11_1step": r"the run failed at t = 0\.5720 s: .*'u_y' = .* out of its range"}
 #: Bundled scenarios that fall before 1.5 s although the thesis's controller walks them (known failures of the
 #: walking issue; strict: the test fails once they walk).
-KNOWN_EARLY_FALL = {"cassie_r5_lateral_slope22": "issue 19: 0.3 m/s sideways up 22 deg falls at 1.164 s "
+KNOWN_EARLY_FALL = {"cassie_r5_lateral_slope22": "issue 19: 0.3 m/s sideways up 22 deg falls at 1.253 s "
                                                  "(walking.cassie.r5_steep)"}
 
 

@@ -288,8 +288,8 @@ R3_DROP_X = 3.0   # m: cassie_r3_friction_drop's mu = 0.2 patch starts here (exp
 
 @check("walking.cassie.r3_friction_drop", tolerance=0.0, unit="-", slow=True,
        known_failure=("issue 19: with the margin mu / 1.8 both horizons walk alike up to the patch and both fall on "
-                      "the mu = 0.2 patch, both at 8.228 s (146 slip events each; stance-foot resultant ratio/mu p95 "
-                      "1.00 on the patch): the law's own friction demand exceeds 0.2"),
+                      "the mu = 0.2 patch, at 7.882 s and 7.884 s (127 and 126 slip events; session 10, plant method 2): "
+                      "the law's own friction demand exceeds 0.2"),
        equations=("(3.16)", "(3.20)", "Fig. 3.5"))
 def cassie_r3_friction_drop():
     """R3 (thesis Fig 3.5): Cassie walking forward at 0.5 m/s on flat ground onto a mu = 0.2 patch (x >= 3 m),
@@ -319,15 +319,19 @@ def cassie_r3_friction_drop():
 
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
-       equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"))
+       equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"),
+       known_failure=("issue 19: told mu = 1.0 the walk does not fall on mu = 0.55 (10 s, 219 slip events); its fall "
+                      "at 1.155 s under the plant's Adams method at rtol 1e-8 was integration error (no fall with "
+                      "Adams at rtol 1e-10 nor with the one-step method the walks now use)"))
 def cassie_r4_low_friction():
     """R4 (thesis Figs 3.14/3.15): Cassie walking sideways at 1 m/s on flat ground with mu = 0.55
     (experiments/cassie_scenarios.py says why 0.55), bundled scenario cassie_r4_low_friction: the ALIP-MPC told
     the true mu (3.20) against the MPC told mu = 1.0 (--set), both with the measured margin mu / 1.8
     (``mu_margin``). Claims: told mu = 1.0 it slips and falls (fall time reported), told the true mu it walks.
     Value: the number of the two claims that fail (bar 0); slip events and the friction ratios of both runs
-    reported. Measured (session 9): told 0.55 walks the 10 s (v (-0.034, 0.738) m/s, 251 slip events), told 1.0
-    falls at 1.155 s (25 slip events, foot resultant ratio at mu). Length 10 s by default, 20 s with --full."""
+    reported. Measured (session 10, plant method 2 = ARKODE dp5): told 0.55 walks the 10 s (velocity error 0.265
+    m/s, 234 slip events), told 1.0 walks the 10 s too (0.042 m/s, 219 slip events): the contrast is not reproduced.
+    Length 10 s by default, 20 s with --full."""
     duration = count(*R_SECONDS)
     true_mu = run_walk("cassie_r4_low_friction", duration)
     told_1 = run_walk("cassie_r4_low_friction", duration, {"components.controller.parameters.mu": 1.0})
@@ -341,9 +345,9 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
 
 
 @check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
-       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 4.843 s, 13 deg lateral at 5.465 s, "
-                      "22 deg lateral at 1.164 s, lateral onto 13 deg at 5.423 s); 22 deg forward (error 0.142 m/s) "
-                      "and forward onto 13 deg (0.055 m/s) walk 10 s"))
+       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 5.554 s, 13 deg lateral at 6.086 s, "
+                      "22 deg lateral at 1.253 s, lateral onto 13 deg at 5.597 s); 22 deg forward (error 0.156 m/s) "
+                      "and forward onto 13 deg (0.065 m/s) walk 10 s (session 10, plant method 2)"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
