@@ -8,10 +8,10 @@ import numpy as np
 
 from .registry import check, count
 
-#: (default, --full) walk lengths of the flat walking checks, s: issue 19 allows a default of at least 10 s
-#: (30 steps) while the plant is slow (0.012-0.07 sim s per wall s with the three FMUs, by machine load,
-#: docs/walking.md); the full length is the issue's 20 s.
-FLAT_WALK_SECONDS = (10.0, 20.0)
+#: (default, --full) walk lengths of the flat walking checks, s: the issue's 20 s in both since session 10 (the
+#: one-step plant integrator walks the three FMUs at a real-time factor of about 0.4 on an idle machine;
+#: docs/walking.md)
+FLAT_WALK_SECONDS = (20.0, 20.0)
 SETTLE_S = 2.5   # s left out of the velocity and yaw-rate errors: the 1.5 s command ramp and one more second
 #: largest error of the mean yaw rate after SETTLE_S in the turning walk (rad/s): 10 % of its 0.3 rad/s command
 #: (a project bar; the issue gives none). Without the law's heading feedback the walk measured 0.377 rad/s.
@@ -73,7 +73,7 @@ def cassie_flat_forward():
     walking_cassie (virtual constraints (3.22)/(3.23), IK, joint PD, 1 kHz) and alip_mpc (3.16) (N_s = 4, 250 Hz)
     FMUs co-simulated by the master from the static standing equilibrium, command ramped over 1.5 s. Value: the
     mean velocity error after 2.5 s (|mean v_xy - v_des|, heading frame, m/s); a fall or a shortened run fails
-    the check. Length 10 s by default (33 steps measured), 20 s with --full."""
+    the check. Length 20 s (66 steps measured), also with --full."""
     duration = count(*FLAT_WALK_SECONDS)
     d = flat_walk("cassie_walk_flat", duration)
     return (d["mean_velocity_error_m_s"] if _walked(d, duration) else float("inf")), d
@@ -85,7 +85,7 @@ def cassie_flat_lateral():
     """Cassie walks sideways at 0.3 m/s on flat ground (mu = 1) in the bundled scenario cassie_walk_flat_lateral
     (the three FMUs as in walking.cassie.flat_forward; the lateral command enters the MPC through L^x,offset of
     (3.21)), command ramped over 1.5 s. Value: the mean velocity error after 2.5 s (heading frame, m/s); a fall or a
-    shortened run fails the check. Length 10 s by default, 20 s with --full."""
+    shortened run fails the check. Length 20 s, also with --full."""
     duration = count(*FLAT_WALK_SECONDS)
     d = flat_walk("cassie_walk_flat_lateral", duration)
     return (d["mean_velocity_error_m_s"] if _walked(d, duration) else float("inf")), d
@@ -97,7 +97,7 @@ def cassie_flat_turn():
     cassie_walk_flat_turn (stance and swing hip yaw blended to -+dpsi/2 of (3.23), the per-step turn with the
     law's heading feedback), commands ramped over 1.5 s. Value: the mean velocity error after 2.5 s (heading frame,
     m/s); a fall, a shortened run or a mean yaw rate after 2.5 s off the command by more than TURN_RATE_BAR
-    (0.03 rad/s) fails the check. Length 10 s by default, 20 s with --full."""
+    (0.03 rad/s) fails the check. Length 20 s, also with --full."""
     duration = count(*FLAT_WALK_SECONDS)
     d = flat_walk("cassie_walk_flat_turn", duration)
     rate = d["yaw_rate_after_settle_rad_s"]
@@ -110,9 +110,8 @@ def cassie_flat_turn():
 
 # ---- thesis results R1-R5 (docs/architecture.md) and the ALIP-prediction premise --------------------------
 #
-#: (default, --full) walk lengths of the R checks, s: 10 s (at least 30 steps) by default while the plant is slow,
-#: the issue's 20 s with --full.
-R_SECONDS = (10.0, 20.0)
+#: (default, --full) walk lengths of the R checks, s: the issue's 20 s in both (see FLAT_WALK_SECONDS)
+R_SECONDS = (20.0, 20.0)
 STANCE_SETTLED_S = 0.05  # s after a touchdown: the friction ratio of the stance phase leaves out the touchdown
                          # burst (toe/heel touchdown-release cycles within a few ms, docs/walking.md)
 #: Cassie's contact points by foot (the plant's contact order) and the foot's sign in ``walking.stance``
@@ -256,7 +255,7 @@ def cassie_r1_lateral_slope_hold():
     cassie_r1_lateral_slope5_1step (ALIP-1step), both from the static equilibrium on the slope. Value: the
     ALIP-MPC's downhill drift, |mean v_y| after 2.5 s (m/s, bar 0.05). The check passes only if the MPC walks the
     whole run and drifts less than the 1-step controller (or the 1-step falls); both runs' figures are reported.
-    Length 10 s by default, 20 s with --full."""
+    Length 20 s, also with --full."""
     duration = count(*R_SECONDS)
     mpc = run_walk("cassie_r1_lateral_slope5", duration)
     one = run_walk("cassie_r1_lateral_slope5_1step", duration)
@@ -274,7 +273,7 @@ def cassie_r2_steep_lateral():
     scenarios cassie_r2_lateral_slope11 (ALIP-MPC (3.16)) and cassie_r2_lateral_slope11_1step (ALIP-1step).
     Value: the ALIP-MPC's mean velocity error after the settle time (|mean v_xy - v_des|, m/s; bar 0.1, the flat
     walk's). Passes only if the MPC walks the whole run and the 1-step falls or tracks worse; both reported.
-    Length 10 s by default, 20 s with --full."""
+    Length 20 s, also with --full."""
     duration = count(*R_SECONDS)
     mpc = run_walk("cassie_r2_lateral_slope11", duration)
     one = run_walk("cassie_r2_lateral_slope11_1step", duration)
@@ -301,7 +300,7 @@ def cassie_r3_friction_drop():
     quantity (3.20) bounds), worst and 95th percentile, its largest point ratio (what slips) and the slip events.
     Value: worst resultant ratio/mu of N_s = 8 minus that of N_s = 2 (must be < 0: the longer horizon keeps the
     ratio further under the cone), or -1 if only N_s = 2 falls; inf if N_s = 8 does not walk or the robot never
-    reaches the patch. Length 10 s by default, 20 s with --full."""
+    reaches the patch. Length 20 s, also with --full."""
     duration = count(*R_SECONDS)
 
     def on_low(x, y):
@@ -320,7 +319,7 @@ def cassie_r3_friction_drop():
 
 @check("walking.cassie.r4_low_friction", tolerance=0.0, unit="-", slow=True,
        equations=("(3.20)", "Fig. 3.14", "Fig. 3.15"),
-       known_failure=("issue 19: told mu = 1.0 the walk does not fall on mu = 0.55 (10 s, 219 slip events); its fall "
+       known_failure=("issue 19: told mu = 1.0 the walk does not fall on mu = 0.55 (20 s, 460 slip events); its fall "
                       "at 1.155 s under the plant's Adams method at rtol 1e-8 was integration error (no fall with "
                       "Adams at rtol 1e-10 nor with the one-step method the walks now use)"))
 def cassie_r4_low_friction():
@@ -329,9 +328,9 @@ def cassie_r4_low_friction():
     the true mu (3.20) against the MPC told mu = 1.0 (--set), both with the measured margin mu / 1.8
     (``mu_margin``). Claims: told mu = 1.0 it slips and falls (fall time reported), told the true mu it walks.
     Value: the number of the two claims that fail (bar 0); slip events and the friction ratios of both runs
-    reported. Measured (session 10, plant method 2 = ARKODE dp5): told 0.55 walks the 10 s (velocity error 0.265
-    m/s, 234 slip events), told 1.0 walks the 10 s too (0.042 m/s, 219 slip events): the contrast is not reproduced.
-    Length 10 s by default, 20 s with --full."""
+    reported. Measured (session 10, plant method 2 = ARKODE dp5): told 0.55 walks the 20 s (velocity error 0.266
+    m/s, 481 slip events), told 1.0 walks the 20 s too (0.048 m/s, 460 slip events): the contrast is not reproduced.
+    Length 20 s, also with --full."""
     duration = count(*R_SECONDS)
     true_mu = run_walk("cassie_r4_low_friction", duration)
     told_1 = run_walk("cassie_r4_low_friction", duration, {"components.controller.parameters.mu": 1.0})
@@ -345,9 +344,9 @@ R5_CASES = ("cassie_r5_forward_slope6", "cassie_r5_lateral_slope13", "cassie_r5_
 
 
 @check("walking.cassie.r5_steep", tolerance=0.0, unit="-", slow=True, equations=("(3.23)", "Sect. 3.7.1"),
-       known_failure=("issue 19: 4 of the 6 walks fall (6 deg forward 1.5 m/s at 5.554 s, 13 deg lateral at 6.086 s, "
-                      "22 deg lateral at 1.253 s, lateral onto 13 deg at 5.597 s); 22 deg forward (error 0.156 m/s) "
-                      "and forward onto 13 deg (0.065 m/s) walk 10 s (session 10, plant method 2)"))
+       known_failure=("issue 19: 5 of the 6 walks fall (6 deg forward 1.5 m/s at 5.554 s, 13 deg lateral at 6.086 s, "
+                      "22 deg lateral at 1.253 s, forward onto 13 deg at 19.683 s, lateral onto 13 deg at 5.597 s); "
+                      "22 deg forward walks the 20 s (error 0.120 m/s; session 10, plant method 2)"))
 def cassie_r5_steep():
     """R5 (thesis Sect. 3.7.1, Figs 3.10-3.13): the ALIP-MPC walks Cassie 1.5 m/s forward up a 6 deg incline,
     0.5 m/s sideways up 13 deg, 1.0 m/s forward and 0.3 m/s sideways up 22 deg (the thesis's two 22 deg walks), and
@@ -355,7 +354,7 @@ def cassie_r5_steep():
     static equilibrium on its slope (R5_CASES), the MPC with the public controller's step bounds |u_x| <= 0.5 m,
     |x_c| <= 0.25 m (``R5_BOUNDS`` in experiments/cassie_scenarios.py: 0.25 m caps the periodic speed at 0.83 m/s).
     Value: the number of the six walks that fall or stop early (bar 0); each case is listed with its outcome.
-    Length 10 s each by default, 20 s with --full."""
+    Length 20 s each, also with --full."""
     duration = count(*R_SECONDS)
     cases = {name: run_walk(name, duration) for name in R5_CASES}
     return float(sum(not walks(d) for d in cases.values())), {"cases": cases}
@@ -409,7 +408,7 @@ def cassie_alip_prediction():
     step end after 2.5 s, L_x and L_y predicted by (3.13) with the 3D-ALIP (3.10) from the state at mid-step
     against the plant's full-order values about the stance contact: relative error distribution (median, p90,
     max), and L_c/L, the CoM's own momentum over the total. Value: the larger of the two median relative errors
-    (bar 0.1); a fall or a shortened run fails. Length 10 s by default, 20 s with --full."""
+    (bar 0.1); a fall or a shortened run fails. Length 20 s, also with --full."""
     duration = count(*FLAT_WALK_SECONDS)
     r = _flat_run("cassie_walk_flat", duration)
     d = alip_prediction(r)
